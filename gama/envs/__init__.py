@@ -1,0 +1,1 @@
+"""Continuous domains of the paper, as gymnasium environments (registered under the ``dail/`` namespace)."""

@@ -1,0 +1,1 @@
+"""Near-optimal expert controllers, one per (domain, task)."""
