@@ -4,8 +4,8 @@ Tasks (the reward changes, the dynamics never do, so one state map serves every 
 - pendulum: swing up and hold the pole at a target angle. ``swingup`` is ``Pendulum-v1``'s task (upright);
   the alignment set adds targets ±0.1 and ±0.2 rad, the target (zero-shot) tasks are ±0.3 rad, outside the
   range the alignment tasks span, as the paper's corner goals lie outside its wall goals.
-- cartpole: swing up and balance with the cart at a target position. ``swingup`` centres the cart; the
-  alignment set adds ±0.5, the target tasks are ±1.0.
+- cartpole: swing up and balance with the cart at a target position. ``swingup`` centres the cart (the
+  paper's task); the alignment set adds ±0.5 m, the target tasks are ±1.0 m.
 A pair's tasks are the task names both its domains define (pen-pen: all seven; pen-cart: ``swingup``).
 """
 
@@ -15,11 +15,12 @@ import gymnasium as gym
 import numpy as np
 
 from gama.domains import Domain, GroundTruth, Pair, Policy, register_domain, register_pair
-from gama.envs import pendulum
+from gama.envs import cartpole, pendulum
 from gama.envs.wrappers import LinearMap, permutation_matrix
+from gama.experts.cartpole import CartpoleExpert
 from gama.experts.pendulum import PendulumExpert, permuted_pendulum_expert
 
-__all__ = ["PENDULUM_ALIGNMENT_TASKS", "PENDULUM_TARGET_TASKS"]
+__all__ = ["PENDULUM_ALIGNMENT_TASKS", "PENDULUM_TARGET_TASKS", "CARTPOLE_ALIGNMENT_TASKS", "CARTPOLE_TARGET_TASKS"]
 
 
 def _register_env(env_id: str, entry_point: str, max_episode_steps: int) -> None:
@@ -27,30 +28,36 @@ def _register_env(env_id: str, entry_point: str, max_episode_steps: int) -> None
         gym.register(env_id, entry_point=entry_point, max_episode_steps=max_episode_steps)
 
 
-def _angle_tasks(angles: tuple[float, ...]) -> dict[str, dict[str, float]]:
-    return {("swingup" if a == 0 else f"swingup{a:+g}"): {"target": a} for a in angles}
+def _target_tasks(prefix: str, targets: tuple[float, ...]) -> dict[str, dict[str, float]]:
+    return {("swingup" if t == 0 else f"{prefix}{t:+g}"): {"target": t} for t in targets}
 
 
-PENDULUM_ALIGNMENT_TASKS = _angle_tasks((0.0, 0.1, -0.1, 0.2, -0.2))
-PENDULUM_TARGET_TASKS = _angle_tasks((0.3, -0.3))
+PENDULUM_ALIGNMENT_TASKS = _target_tasks("swingup", (0.0, 0.1, -0.1, 0.2, -0.2))
+PENDULUM_TARGET_TASKS = _target_tasks("swingup", (0.3, -0.3))
+CARTPOLE_ALIGNMENT_TASKS = _target_tasks("swingup-x", (0.0, 0.5, -0.5))
+CARTPOLE_TARGET_TASKS = _target_tasks("swingup-x", (1.0, -1.0))
 
 _register_env("dail/Pendulum-v0", "gama.envs.pendulum:PendulumEnv", 200)
 _register_env("dail/PermutedPendulum-v0", "gama.envs.pendulum:make_permuted_pendulum", 200)
+_register_env("dail/CartpoleSwingup-v0", "gama.envs.cartpole:CartpoleSwingupEnv", 200)
+
+
+def _task(tasks: dict[str, dict[str, float]], task: str) -> dict[str, float]:
+    if task not in tasks:
+        raise KeyError(f"no task {task!r}; choose one of: {', '.join(tasks)}")
+    return tasks[task]
 
 
 def _pendulum_expert(task: str) -> Policy:
-    return PendulumExpert(**_pendulum_task(task))
+    return PendulumExpert(**_task({**PENDULUM_ALIGNMENT_TASKS, **PENDULUM_TARGET_TASKS}, task))
 
 
 def _permuted_pendulum_expert(task: str) -> Policy:
-    return permuted_pendulum_expert(**_pendulum_task(task))
+    return permuted_pendulum_expert(**_task({**PENDULUM_ALIGNMENT_TASKS, **PENDULUM_TARGET_TASKS}, task))
 
 
-def _pendulum_task(task: str) -> dict[str, float]:
-    tasks = {**PENDULUM_ALIGNMENT_TASKS, **PENDULUM_TARGET_TASKS}
-    if task not in tasks:
-        raise KeyError(f"the pendulum has no task {task!r}; choose one of: {', '.join(tasks)}")
-    return tasks[task]
+def _cartpole_expert(task: str) -> Policy:
+    return CartpoleExpert(**_task({**CARTPOLE_ALIGNMENT_TASKS, **CARTPOLE_TARGET_TASKS}, task))
 
 
 _PERMUTED_LABELS = tuple(pendulum.OBSERVATION_LABELS[i] for i in pendulum.PERMUTATION)
@@ -84,6 +91,21 @@ register_domain(
     )
 )
 
+register_domain(
+    Domain(
+        name="cart",
+        env_id="dail/CartpoleSwingup-v0",
+        agent_dims=(0, 1, 2, 3, 4),
+        goal_dims=(),
+        alignment_tasks=CARTPOLE_ALIGNMENT_TASKS,
+        target_tasks=CARTPOLE_TARGET_TASKS,
+        expert=_cartpole_expert,
+        description="continuous-force cart-pole swing-up; task: balance with the cart at a target position",
+        observation_labels=cartpole.OBSERVATION_LABELS,
+        action_labels=cartpole.ACTION_LABELS,
+    )
+)
+
 _P = permutation_matrix(pendulum.PERMUTATION)
 register_pair(
     Pair(
@@ -100,5 +122,23 @@ register_pair(
             "(the pendulum is symmetric under theta -> -theta), not of the tilted-target tasks.",
         ),
         description="pendulum <- permuted pendulum (a permutation of the observation)",
+    )
+)
+register_pair(
+    Pair(
+        name="pen-cart",
+        self_domain="pen",
+        expert_domain="cart",
+        ground_truth=GroundTruth(
+            state_map=LinearMap(np.eye(3)),
+            state_dims=(2, 3, 4),
+            action_map=None,
+            state_matrix=np.eye(3),
+            note="the pendulum's (cos theta, sin theta, theta_dot) are the pole's (both: theta = 0 upright, "
+            "counter-clockwise positive); the cart's x and x_dot are redundant once the task is solved and "
+            "are not scored. No exact action map exists (torque on a pivot vs force on a cart). The mirror "
+            "map (cos, sin, theta_dot) -> (cos, -sin, -theta_dot) is an equally good correspondence.",
+        ),
+        description="pendulum <- cart-pole swing-up (embodiment mismatch)",
     )
 )
