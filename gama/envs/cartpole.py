@@ -6,7 +6,8 @@ counter-clockwise positive (the pole's tip is at ``x - 2·0.6·sin θ``), as the
 ground truth keeps angle and angular velocity as they are. Observation ``[x, ẋ, cos θ, sin θ, θ̇]``; reset
 from N([0, 0, π, 0], 0.2²) (hanging down); reward ``((cos θ + 1)/2)·cos((x - target)/2.4 · π/2)``; leaving the
 track ends the episode with reward -100; 200 steps. ``target`` (0 by default, the paper's task) is where
-the cart should balance the pole.
+the cart should balance the pole. ``info["is_success"]``: the pole is within 0.2 rad of upright and the
+cart within 0.2 m of the target (read at the last step: the episode ended balanced).
 
 Equations of motion (Lagrangian of a cart and a uniform rod, no friction), with ``c, s = cos θ, sin θ``::
 
@@ -39,6 +40,8 @@ class CartpoleSwingupEnv(gym.Env):
     tau = 0.02
     track_limit = 2.4
     crash_reward = -100.0
+    success_angle = 0.2  # info["is_success"]: pole within this angle (rad) of upright ...
+    success_offset = 0.2  # ... and cart within this distance (m) of the target
 
     def __init__(self, render_mode: str | None = None, target: float = 0.0):
         if render_mode not in (None, *self.metadata["render_modes"]):
@@ -83,7 +86,10 @@ class CartpoleSwingupEnv(gym.Env):
             reward = self.crash_reward
         else:
             reward = (np.cos(theta) + 1) / 2 * np.cos((x - self.target) / self.track_limit * np.pi / 2)
-        return self._observation(), float(reward), terminated, False, {}
+        success = (
+            not terminated and np.cos(theta) > np.cos(self.success_angle) and abs(x - self.target) < self.success_offset
+        )
+        return self._observation(), float(reward), terminated, False, {"is_success": bool(success)}
 
     def _observation(self) -> np.ndarray:
         x, x_dot, theta, theta_dot = self.state

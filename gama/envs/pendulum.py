@@ -2,8 +2,10 @@
 
 Observation ``[cos θ, sin θ, θ̇]`` (θ = 0 upright, counter-clockwise positive), torque in [-2, 2],
 time step 0.05, episodes of 200 steps, reset θ ~ U[-π, π], θ̇ ~ U[-1, 1]: all exactly ``Pendulum-v1``.
-The one addition is the task: the reward ``-(angle(θ - target)² + 0.1 θ̇² + 0.001 u²)`` asks to swing up
-and hold the pole at ``target`` (``target = 0`` is ``Pendulum-v1``'s reward, bit for bit). A tilted pole
+The additions are the task and ``info["is_success"]``. The task: the reward
+``-(angle(θ - target)² + 0.1 θ̇² + 0.001 u²)`` asks to swing up and hold the pole at ``target``
+(``target = 0`` is ``Pendulum-v1``'s reward, bit for bit). ``info["is_success"]``: the pole is within
+0.1 rad of the target and slower than 0.5 rad/s (at the last step: the episode ended holding). A tilted pole
 is held by a constant torque ``(m g l / 2) sin(target)``, so only targets with
 ``|sin(target)| <= 2 max_torque / (m g l)`` (|target| <= 0.41 rad at g = 10) can be held at all.
 
@@ -22,6 +24,8 @@ __all__ = ["PendulumEnv", "PERMUTATION", "make_permuted_pendulum", "max_target",
 
 OBSERVATION_LABELS = ("cos(theta)", "sin(theta)", "theta_dot")
 ACTION_LABELS = ("torque",)
+# info["is_success"]: the pole is held at the target (within this angle, rad, and speed, rad/s).
+SUCCESS_ANGLE, SUCCESS_SPEED = 0.1, 0.5
 # Entry i of the permuted observation is entry PERMUTATION[i] of the pendulum's: (θ̇, cos θ, sin θ).
 PERMUTATION = (2, 0, 1)
 
@@ -51,6 +55,11 @@ class PendulumEnv(gym_pendulum.PendulumEnv):
         u = np.clip(action, -self.max_torque, self.max_torque)[0]  # as Pendulum-v1 computes it
         observation, _, terminated, truncated, info = super().step(action)
         cost = gym_pendulum.angle_normalize(theta - self.target) ** 2 + 0.1 * theta_dot**2 + 0.001 * u**2
+        new_theta, new_theta_dot = self.state
+        info["is_success"] = bool(
+            abs(gym_pendulum.angle_normalize(new_theta - self.target)) < SUCCESS_ANGLE
+            and abs(new_theta_dot) < SUCCESS_SPEED
+        )
         return observation, -float(cost), terminated, truncated, info
 
 
