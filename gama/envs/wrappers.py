@@ -78,6 +78,7 @@ class LinearObservation(gym.ObservationWrapper):
         self.matrix, self.offset = matrix, offset
         self.matrix.flags.writeable = self.offset.flags.writeable = False
         self.observation_space = _box_image(space, matrix, offset)
+        self._undo = LinearMap(np.linalg.inv(matrix), -np.linalg.solve(matrix, offset))
 
     def observation(self, observation: np.ndarray) -> np.ndarray:
         return (self.matrix @ np.asarray(observation, dtype=np.float64) + self.offset).astype(
@@ -86,14 +87,7 @@ class LinearObservation(gym.ObservationWrapper):
 
     def inverse(self, observation: np.ndarray) -> np.ndarray:
         """The wrapped environment's observation(s) behind ``observation`` (rows of a batch, or one vector)."""
-        return _undo(self.matrix, self.offset, observation).astype(self.env.observation_space.dtype)
-
-
-def _undo(matrix: np.ndarray, offset: np.ndarray | None, observation: np.ndarray) -> np.ndarray:
-    observation = np.asarray(observation, dtype=np.float64)
-    if offset is not None:
-        observation = observation - offset
-    return np.linalg.solve(matrix, observation.T).T
+        return self._undo(observation).astype(self.env.observation_space.dtype)
 
 
 def permutation_matrix(order: Sequence[int]) -> np.ndarray:
@@ -126,8 +120,13 @@ class LinearObservationPolicy:
     matrix: np.ndarray
     offset: np.ndarray | None = None
 
+    def __post_init__(self) -> None:
+        self._undo = LinearMap(
+            np.linalg.inv(self.matrix), None if self.offset is None else -np.linalg.solve(self.matrix, self.offset)
+        )
+
     def reset(self, seed: int | None = None) -> None:
         self.policy.reset(seed)
 
     def act(self, observation: np.ndarray) -> np.ndarray:
-        return self.policy.act(_undo(self.matrix, self.offset, observation).astype(np.float32))
+        return self.policy.act(self._undo(observation).astype(np.float32))

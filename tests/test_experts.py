@@ -1,0 +1,86 @@
+"""Expert quality on a few seeds, for every registered domain: it must beat a random policy everywhere, and
+meet the stated return and success thresholds where this file states them (benchmarks/experts.py measures
+the same on more episodes, against references)."""
+
+import numpy as np
+import pytest
+
+from gama.domains import domains, get_domain
+
+SEEDS = range(200, 205)  # not the seeds the experts' gains were tuned on (0-49)
+# domain -> (least mean return over SEEDS, least fraction of episodes ending with info["is_success"]).
+THRESHOLDS = {
+    "pen": (-200.0, 1.0),  # measured -147; SB3 SAC's published mean on Pendulum-v1 is -176
+    "pen-perm": (-200.0, 1.0),
+    "cart": (135.0, 1.0),  # measured 149 of at most 200
+}
+
+
+def _tasks(name: str) -> list[str]:
+    """Two alignment tasks and one target task: enough to catch a task the expert ignores, and fast."""
+    domain = get_domain(name)
+    return list(domain.alignment_tasks)[:2] + list(domain.target_tasks)[:1]
+
+
+def _episodes(name: str, task: str, policy_for, seeds=SEEDS) -> tuple[np.ndarray, list[bool | None]]:
+    domain = get_domain(name)
+    env = domain.make(task)
+    returns, successes = [], []
+    for seed in seeds:
+        obs, _ = env.reset(seed=seed)
+        policy = policy_for(env, seed)
+        total, done, info = 0.0, False, {}
+        while not done:
+            obs, reward, terminated, truncated, info = env.step(policy.act(obs))
+            total += reward
+            done = terminated or truncated
+        returns.append(total)
+        successes.append(info.get("is_success"))
+    return np.array(returns), successes
+
+
+class _Random:
+    def __init__(self, env, seed):
+        self.space = env.action_space
+        self.space.seed(seed)
+
+    def act(self, observation):
+        return self.space.sample()
+
+
+def _expert(name, task):
+    def make(env, seed):
+        policy = get_domain(name).expert(task)
+        policy.reset(seed=seed)
+        return policy
+
+    return make
+
+
+CASES = [(name, task) for name in sorted(domains()) for task in _tasks(name)]
+
+
+@pytest.mark.parametrize(("name", "task"), CASES)
+def test_expert_beats_random_and_meets_its_threshold(name, task):
+    expert_returns, successes = _episodes(name, task, _expert(name, task))
+    random_returns, _ = _episodes(name, task, _Random)
+    assert expert_returns.mean() > random_returns.mean() + 0.5 * abs(random_returns.mean()), (
+        expert_returns,
+        random_returns,
+    )
+    if name in THRESHOLDS:
+        least_return, least_success = THRESHOLDS[name]
+        assert expert_returns.mean() >= least_return, expert_returns
+        assert np.mean([bool(s) for s in successes]) >= least_success, successes
+
+
+def test_classic_thresholds_name_registered_domains():
+    assert set(THRESHOLDS) <= set(domains())
+
+
+def test_expert_is_deterministic():
+    for name in sorted(domains()):
+        task = _tasks(name)[0]
+        first, _ = _episodes(name, task, _expert(name, task), seeds=(200,))
+        second, _ = _episodes(name, task, _expert(name, task), seeds=(200,))
+        np.testing.assert_array_equal(first, second)
