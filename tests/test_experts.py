@@ -10,7 +10,7 @@ from gama.domains import domains, get_domain
 SEEDS = range(200, 205)  # not the seeds the experts' gains were tuned on (0-49)
 # domain -> (least mean return over SEEDS, least fraction of episodes ending with info["is_success"]).
 THRESHOLDS = {
-    "pen": (-200.0, 1.0),  # measured -147; SB3 SAC's published mean on Pendulum-v1 is -176
+    "pen": (-200.0, 1.0),  # measured -142; SB3 SAC's published mean on Pendulum-v1 is -176
     "pen-perm": (-200.0, 1.0),
     "cart": (135.0, 1.0),  # measured 149 of at most 200
 }

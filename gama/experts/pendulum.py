@@ -1,73 +1,110 @@
-"""A near-optimal pendulum controller: bang-bang energy pumping, then LQR around the target.
+"""A near-optimal pendulum controller: value iteration on a grid of the pendulum's two-dimensional state.
 
-Far from the target the controller pumps energy at full torque towards the energy of the pole at rest
-at the target (the time-optimal way to swing up under a torque limit); once the state enters the
-LQR's quadratic basin it switches to the discrete-time LQR whose cost is the environment's reward
-(``angle² + 0.1 θ̇² + 0.001 u²``) around the best holdable equilibrium, with the constant torque
-that holds a tilted pole as feed-forward. On ``Pendulum-v1`` (target 0) it averages about -140 per
-episode, better than published deep-RL agents (see docs/environments.md).
+The pendulum's state ``(θ, θ̇)`` is small enough to solve by dynamic programming: backward induction of
+the environment's own reward and dynamics (:class:`gama.envs.pendulum.PendulumEnv`, including the
+speed clip) on a ``θ × θ̇`` grid with bilinear interpolation gives the value of having ``horizon`` steps
+to go; the controller then picks, at the true continuous state, the torque that maximises reward plus
+the interpolated value of the true next state. With ``horizon`` past the swing-up time the greedy policy
+no longer depends on the step, so it is stationary (a function of the observation, as imitation needs).
+On ``Pendulum-v1`` (target 0) it averages about -130 per episode, better than published deep-RL agents
+and within a few percent of a grid four times finer (benchmarks/experts.py, docs/environments.md).
 """
 
 from __future__ import annotations
 
-import numpy as np
-import scipy.linalg
-import scipy.optimize
+import functools
 
-from gama.envs.pendulum import PERMUTATION
+import numpy as np
+
+from gama.envs.pendulum import PERMUTATION, PendulumEnv
 from gama.envs.wrappers import LinearObservationPolicy, permutation_matrix
 
-__all__ = ["PendulumExpert", "permuted_pendulum_expert"]
+__all__ = ["PendulumValueTable", "PendulumExpert", "permuted_pendulum_expert"]
 
 
-def _wrap(angle: float) -> float:
-    return (angle + np.pi) % (2 * np.pi) - np.pi
+class PendulumValueTable:
+    """Value of ``horizon`` steps to go on a periodic ``n_theta × n_speed`` grid, by value iteration over
+    ``n_actions`` evenly spaced torques (the environment's exact reward and semi-implicit Euler step)."""
+
+    def __init__(
+        self,
+        target: float,
+        g: float = 10.0,
+        n_theta: int = 128,
+        n_speed: int = 81,
+        n_actions: int = 11,
+        horizon: int = 100,
+    ):
+        env = PendulumEnv(g=g, target=target)  # validates target and g; supplies the constants
+        self.target, self.g, self.dt = env.target, env.g, env.dt
+        self.max_speed, self.max_torque, self.m, self.length = env.max_speed, env.max_torque, env.m, env.l
+        self.n_theta, self.n_speed = n_theta, n_speed
+        theta = np.linspace(-np.pi, np.pi, n_theta, endpoint=False)
+        speed = np.linspace(-self.max_speed, self.max_speed, n_speed)
+        theta, speed = (a.ravel()[:, None] for a in np.meshgrid(theta, speed, indexing="ij"))
+        actions = np.linspace(-self.max_torque, self.max_torque, n_actions)[None, :]
+        rewards, corners, weights = self.model(theta, speed, actions)
+        values = np.zeros(n_theta * n_speed)
+        for _ in range(horizon):
+            values = (rewards + (weights * values[corners]).sum(axis=-1)).max(axis=1)
+        self.values = values
+
+    def model(self, theta: np.ndarray, speed: np.ndarray, torque: np.ndarray):
+        """Reward of ``(θ, θ̇, u)`` and the grid corners and weights that interpolate at the next state."""
+        error = (theta - self.target + np.pi) % (2 * np.pi) - np.pi
+        reward = -(error**2 + 0.1 * speed**2 + 0.001 * torque**2)
+        acceleration = 3 * self.g / (2 * self.length) * np.sin(theta) + 3.0 / (self.m * self.length**2) * torque
+        new_speed = np.clip(speed + acceleration * self.dt, -self.max_speed, self.max_speed)
+        new_theta = theta + new_speed * self.dt
+        ti = ((new_theta + np.pi) % (2 * np.pi)) / (2 * np.pi) * self.n_theta
+        si = np.clip(
+            (new_speed + self.max_speed) / (2 * self.max_speed) * (self.n_speed - 1), 0, self.n_speed - 1 - 1e-9
+        )
+        t0, s0 = np.floor(ti).astype(int), np.floor(si).astype(int)
+        wt, ws = ti - t0, si - s0
+        t0, t1 = t0 % self.n_theta * self.n_speed, (t0 + 1) % self.n_theta * self.n_speed
+        corners = np.stack([t0 + s0, t0 + s0 + 1, t1 + s0, t1 + s0 + 1], axis=-1)
+        weights = np.stack([(1 - wt) * (1 - ws), (1 - wt) * ws, wt * (1 - ws), wt * ws], axis=-1)
+        return reward, corners, weights
+
+    def q_values(self, theta: float, speed: float, torques: np.ndarray) -> np.ndarray:
+        """Reward plus interpolated value of the next state, for each torque, at one continuous state."""
+        reward, corners, weights = self.model(np.array([theta]), np.array([speed]), torques)
+        return reward + (weights * self.values[corners]).sum(axis=-1)
+
+
+@functools.lru_cache(maxsize=32)
+def _table(target: float, g: float, n_theta: int, n_speed: int, n_actions: int, horizon: int) -> PendulumValueTable:
+    return PendulumValueTable(target, g, n_theta, n_speed, n_actions, horizon)
 
 
 class PendulumExpert:
-    """Swing-up and hold at ``target`` for :class:`gama.envs.pendulum.PendulumEnv` (observation ``[cos, sin, θ̇]``).
+    """Swing up and hold at ``target`` for :class:`gama.envs.pendulum.PendulumEnv` (observation ``[cos, sin, θ̇]``).
 
-    ``basin`` is the LQR switching level: LQR acts when ``e' S e < basin`` (``S`` the Riccati solution,
-    ``e`` the deviation from the equilibrium); 4 was the best of 0.1-100 on 50 episodes.
+    The default grid (128 × 81, 11 torques, 100 steps) takes about a second to solve and is cached per task;
+    ``lookahead`` torques (finer than the grid's) are compared at each step.
     """
 
-    def __init__(self, target: float = 0.0, g: float = 10.0, basin: float = 4.0):
-        m, length, dt, self.max_torque = 1.0, 1.0, 0.05, 2.0  # Pendulum-v1's constants
-        self.omega2, gain = 3 * g / (2 * length), 3 / (m * length**2)  # θ̈ = omega2 sin θ + gain u
-        hold = m * g * length / 2  # torque that holds the pole horizontal
-        # The rest state with the best reward: angle cost against the torque needed to hold it there.
-        self.equilibrium = scipy.optimize.minimize_scalar(
-            lambda th: (th - target) ** 2 + 0.001 * (hold * np.sin(th)) ** 2,
-            bounds=(target - 0.5, target + 0.5),
-            method="bounded",
-            options={"xatol": 1e-12},
-        ).x
-        self.feedforward = -hold * np.sin(self.equilibrium)
-        if abs(self.feedforward) > self.max_torque:
-            raise ValueError(f"target {target} cannot be held with torque <= {self.max_torque}")
-        # Pendulum-v1 integrates semi-implicitly: θ̇' = θ̇ + dt θ̈, θ' = θ + dt θ̇'. Linearise at the equilibrium.
-        c = np.cos(self.equilibrium)
-        a = np.array([[1 + self.omega2 * c * dt**2, dt], [self.omega2 * c * dt, 1.0]])
-        b = np.array([[gain * dt**2], [gain * dt]])
-        q, r = np.diag([1.0, 0.1]), np.array([[0.001]])
-        self.riccati = scipy.linalg.solve_discrete_are(a, b, q, r)
-        self.gain = np.linalg.solve(r + b.T @ self.riccati @ b, b.T @ self.riccati @ a)[0]
-        self.target_energy = self.omega2 * (np.cos(self.equilibrium) - 1)
-        self.basin = basin
+    def __init__(
+        self,
+        target: float = 0.0,
+        g: float = 10.0,
+        n_theta: int = 128,
+        n_speed: int = 81,
+        n_actions: int = 11,
+        horizon: int = 100,
+        lookahead: int = 81,
+    ):
+        self.table = _table(float(target), float(g), n_theta, n_speed, n_actions, horizon)
+        self.torques = np.linspace(-self.table.max_torque, self.table.max_torque, lookahead)
 
     def reset(self, seed: int | None = None) -> None:
         """Nothing to reset: the controller is a deterministic function of the observation."""
 
     def act(self, observation: np.ndarray) -> np.ndarray:
-        cos, sin, theta_dot = (float(v) for v in observation)
-        theta = np.arctan2(sin, cos)
-        error = np.array([_wrap(theta - self.equilibrium), theta_dot])
-        if error @ self.riccati @ error < self.basin:
-            u = self.feedforward - self.gain @ error
-        else:  # dE/dt = gain θ̇ u for E = θ̇²/2 + omega2 (cos θ - 1): push along θ̇ to gain, against to lose
-            energy = 0.5 * theta_dot**2 + self.omega2 * (cos - 1)
-            u = self.max_torque if theta_dot * (self.target_energy - energy) >= 0 else -self.max_torque
-        return np.array([np.clip(u, -self.max_torque, self.max_torque)], dtype=np.float32)
+        cos, sin, speed = (float(v) for v in observation)
+        q = self.table.q_values(np.arctan2(sin, cos), speed, self.torques)
+        return np.array([self.torques[int(np.argmax(q))]], dtype=np.float32)
 
 
 def permuted_pendulum_expert(target: float = 0.0, g: float = 10.0) -> LinearObservationPolicy:
