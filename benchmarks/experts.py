@@ -5,6 +5,8 @@ against the references this script knows for the domain:
 - ``published``: a published return on the same environment (with its source);
 - ``dp``: for the pendulums, the expert's value iteration on a grid four times finer, over the full
   200-step horizon, on the same seeds: how much return the expert's grid leaves on the table;
+- ``mpc``: for the cart-pole swing-up, cross-entropy model-predictive control with the true model on the
+  first 3 seeds (about a minute per episode): a strong controller independent of the expert;
 - ``bound``: the most any episode can earn (best per-step reward times the episode length).
 ``score = (expert - random) / (reference - random)``: 1 means as good as the reference, above 1 better.
 
@@ -17,7 +19,6 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -30,11 +31,12 @@ from gama.experts.pendulum import PendulumExpert
 
 @dataclass(frozen=True)
 class Reference:
-    """A reference return for a task: either measured on the benchmark's seeds (``per_seed``) or quoted."""
+    """A reference return for a task: measured on (the first ``max_seeds`` of) the benchmark's seeds, or quoted."""
 
     name: str
     returns: Callable[[str, str, Sequence[int]], np.ndarray | float]  # (domain, task, seeds) -> returns
     source: str
+    max_seeds: int | None = None  # slow references run on fewer episodes; the score then uses those only
 
 
 def _quoted(value: float) -> Callable[[str, str, Sequence[int]], float]:
@@ -83,6 +85,45 @@ def pendulum_fine_grid_returns(domain: str, task: str, seeds: Sequence[int]) -> 
     return returns
 
 
+def _cart_batch_returns(env, start: np.ndarray, forces: np.ndarray) -> np.ndarray:
+    """Returns of many open-loop force sequences ``(batch, steps)`` from ``start``, with the env's own equations."""
+    u = env.unwrapped
+    state = np.repeat(start[:, None], len(forces), axis=1)
+    total, alive = np.zeros(len(forces)), np.ones(len(forces), dtype=bool)
+    for force in np.clip(forces, -u.max_force, u.max_force).T:
+        x_acc, theta_acc = u.accelerations(state, force)
+        state = state + u.tau * np.stack([state[1], x_acc, state[3], theta_acc])
+        # Euler as the env: positions move with the old velocities (the stacked update above does exactly that).
+        crashed = np.abs(state[0]) > u.track_limit
+        reward = (np.cos(state[2]) + 1) / 2 * np.cos((state[0] - u.target) / u.track_limit * np.pi / 2)
+        total += alive * np.where(crashed, u.crash_reward, reward)
+        alive &= ~crashed
+    return total
+
+
+def cart_mpc_returns(domain: str, task: str, seeds: Sequence[int], horizon: int = 60, population: int = 300):
+    """Returns of model-predictive control by the cross-entropy method: at every step, 6 rounds of 300 force
+    sequences over the next 60 steps (1.2 s) simulated with the env's equations, warm-started from the last
+    plan; the first force of the best-scoring plan is applied. Independent of the expert, and slow."""
+    returns = []
+    for seed in seeds:
+        env = get_domain(domain).make(task)
+        env.reset(seed=seed)
+        rng, plan, total, done = np.random.default_rng(seed), np.zeros(horizon), 0.0, False
+        while not done:
+            start, std = env.unwrapped.state.copy(), np.full(horizon, 10.0)
+            for _ in range(6):
+                samples = np.clip(
+                    np.vstack([plan, plan + std * rng.standard_normal((population - 1, horizon))]), -20, 20
+                )
+                elite = samples[np.argsort(_cart_batch_returns(env, start, samples))[-population // 10 :]]
+                plan, std = elite.mean(axis=0), 0.5 * std + 0.5 * elite.std(axis=0) + 0.1
+            _, reward, terminated, truncated, _ = env.step(np.array([plan[0]], np.float32))
+            total, done, plan = total + float(reward), terminated or truncated, np.append(plan[1:], 0.0)
+        returns.append(total)
+    return np.array(returns)
+
+
 _SB3_SAC = Reference(
     "published",
     _quoted(-176.33),
@@ -93,8 +134,13 @@ REFERENCES: dict[str, dict[str, list[Reference]]] = {
     # domain -> task ("*" for every task) -> references
     "pen": {"swingup": [_SB3_SAC], "*": [_PENDULUM_DP, Reference("bound", _quoted(0.0), "reward <= 0")]},
     "pen-perm": {"swingup": [_SB3_SAC], "*": [_PENDULUM_DP, Reference("bound", _quoted(0.0), "reward <= 0")]},
-    "cart": {"*": [Reference("bound", _quoted(200.0), "reward <= 1 per step, 200 steps")]},
+    "cart": {
+        "swingup": [Reference("mpc", cart_mpc_returns, "cross-entropy MPC, 60-step horizon, 6x300 plans per step", 3)],
+        "*": [Reference("bound", _quoted(200.0), "reward <= 1 per step, 200 steps")],
+    },
 }
+
+SLOW = ("dp", "mpc")
 
 
 def references_for(domain: str, task: str) -> list[Reference]:
@@ -102,42 +148,38 @@ def references_for(domain: str, task: str) -> list[Reference]:
     return known.get(task, []) + known.get("*", [])
 
 
-def benchmark(names: Sequence[str], episodes: int, first_seed: int, with_dp: bool) -> list[dict]:
+def benchmark(names: Sequence[str], episodes: int, first_seed: int, slow: bool) -> list[dict]:
+    """One row per (domain, task, reference): expert and random returns on the seeds the reference used."""
     seeds = list(range(first_seed, first_seed + episodes))
     jobs = [(name, task) for name in names for task in get_domain(name).tasks]
     rows = []
     for name, task in tqdm(jobs, desc="experts", unit="task"):
-        start = time.perf_counter()
         expert, success = run_episodes(name, task, seeds, expert_policy(name, task))
-        seconds = time.perf_counter() - start
         random, _ = run_episodes(name, task, seeds, random_policy)
-        refs = [r for r in references_for(name, task) if with_dp or r.name != "dp"]
+        refs = [ref for ref in references_for(name, task) if slow or ref.name not in SLOW]
         for ref in refs or [None]:
-            value = None if ref is None else np.mean(ref.returns(name, task, seeds))
-            score = (
-                None
-                if value is None or value == random.mean()
-                else (expert.mean() - random.mean()) / (value - random.mean())
-            )
+            n = len(seeds) if ref is None or ref.max_seeds is None else min(ref.max_seeds, len(seeds))
+            value = None if ref is None else float(np.mean(ref.returns(name, task, seeds[:n])))
+            e, r = float(expert[:n].mean()), float(random[:n].mean())
             rows.append(
                 dict(
                     domain=name,
                     task=task,
-                    expert=expert.mean(),
-                    expert_std=expert.std(),
-                    success=np.nanmean(success) if not np.isnan(success).all() else None,
-                    random=random.mean(),
+                    n=n,
+                    expert=e,
+                    expert_std=float(expert[:n].std()),
+                    success=None if np.isnan(success).all() else float(np.nanmean(success[:n])),
+                    random=r,
                     reference=None if ref is None else ref.name,
                     reference_return=value,
-                    score=score,
-                    ms_per_step=1000 * seconds / (episodes * get_domain(name).make(task).spec.max_episode_steps),
+                    score=None if value is None or value == r else (e - r) / (value - r),
                 )
             )
     return rows
 
 
 def format_table(rows: list[dict]) -> str:
-    head = f"{'domain':<10} {'task':<13} {'expert':>17} {'success':>7} {'random':>9} {'reference':>9} {'ref ret':>9} {'score':>6}"
+    head = f"{'domain':<10} {'task':<13} {'n':>3} {'expert':>17} {'success':>7} {'random':>9} {'reference':>9} {'ref ret':>9} {'score':>6}"
     lines = [head, "-" * len(head)]
     for r in rows:
         success = "n/a" if r["success"] is None else f"{r['success']:.0%}"
@@ -145,7 +187,7 @@ def format_table(rows: list[dict]) -> str:
         value = "-" if r["reference_return"] is None else f"{r['reference_return']:9.1f}"
         score = "-" if r["score"] is None else f"{r['score']:6.3f}"
         lines.append(
-            f"{r['domain']:<10} {r['task']:<13} {r['expert']:9.1f} ± {r['expert_std']:5.1f} {success:>7} "
+            f"{r['domain']:<10} {r['task']:<13} {r['n']:>3} {r['expert']:9.1f} ± {r['expert_std']:5.1f} {success:>7} "
             f"{r['random']:9.1f} {ref:>9} {value:>9} {score:>6}"
         )
     return "\n".join(lines)
@@ -161,7 +203,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--seed", type=int, default=1000, help="first episode seed (default 1000, held out from tuning)"
     )
-    parser.add_argument("--no-dp", action="store_true", help="skip the dynamic-programming references (slowest part)")
+    parser.add_argument("--fast", action="store_true", help="skip the slow references (fine-grid DP, MPC)")
     args = parser.parse_args(argv)
     registered = domains()
     names = args.domains or sorted(registered)
@@ -170,10 +212,17 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"unknown domain(s) {', '.join(unknown)}; known: {', '.join(sorted(registered))}")
     if args.episodes < 1:
         parser.error("--episodes must be at least 1")
-    rows = benchmark(names, args.episodes, args.seed, with_dp=not args.no_dp)
+    slow = not args.fast
+    rows = benchmark(names, args.episodes, args.seed, slow=slow)
     print(format_table(rows))
     print("\nscore = (expert - random) / (reference - random); references:")
-    sources = {(ref.name, ref.source) for name in names for refs in REFERENCES.get(name, {}).values() for ref in refs}
+    sources = {
+        (ref.name, ref.source)
+        for name in names
+        for refs in REFERENCES.get(name, {}).values()
+        for ref in refs
+        if slow or ref.name not in SLOW
+    }
     for name, source in sorted(sources):
         print(f"  {name}: {source}")
     return 0
