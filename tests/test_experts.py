@@ -84,3 +84,31 @@ def test_expert_is_deterministic():
         first, _ = _episodes(name, task, _expert(name, task), seeds=(200,))
         second, _ = _episodes(name, task, _expert(name, task), seeds=(200,))
         np.testing.assert_array_equal(first, second)
+
+
+def test_pendulum_expert_plans_with_the_environment_s_own_model():
+    """The value table's reward and next state (as interpolation weights on its grid) match env.step."""
+    from gama.envs.pendulum import PendulumEnv
+    from gama.experts.pendulum import PendulumValueTable
+
+    table = PendulumValueTable(target=0.2, n_theta=32, n_speed=17, n_actions=3, horizon=2)
+    thetas = np.linspace(-np.pi, np.pi, 32, endpoint=False)
+    speeds = np.linspace(-8, 8, 17)
+    env = PendulumEnv(target=0.2)
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        theta, speed, torque = rng.uniform(-np.pi, np.pi), rng.uniform(-8, 8), rng.uniform(-2, 2)
+        env.state = np.array([theta, speed])
+        _, reward, *_ = env.step(np.array([torque], np.float32))
+        model_reward, corners, weights = table.model(
+            np.array([theta]), np.array([speed]), np.array([np.float32(torque)])
+        )
+        assert model_reward[0] == pytest.approx(reward, abs=1e-9)
+        corner_theta, corner_speed = thetas[corners[0] // 17], speeds[corners[0] % 17]
+        # the interpolation point, unwrapped next to the first corner, is the env's next state
+        unwrapped = corner_theta[0] + (corner_theta - corner_theta[0] + np.pi) % (2 * np.pi) - np.pi
+        point = np.array([weights[0] @ unwrapped, weights[0] @ corner_speed])
+        new_theta, new_speed = env.state
+        assert (point[0] - new_theta + np.pi) % (2 * np.pi) - np.pi == pytest.approx(0, abs=1e-9)
+        assert point[1] == pytest.approx(new_speed, abs=1e-6)
