@@ -7,7 +7,10 @@ import pytest
 
 from gama.domains import domains, get_domain
 
-SEEDS = range(200, 205)  # not the seeds the experts' gains were tuned on (0-49)
+# Not the seeds the experts were tuned on (0-49). Domains with a threshold get 5 episodes (the pendulum's
+# return depends strongly on its start); the others 3, to keep long-episode domains fast.
+SEEDS = range(200, 205)
+FEW_SEEDS = range(200, 203)
 # domain -> (least mean return over SEEDS, least fraction of episodes ending with info["is_success"]).
 THRESHOLDS = {
     "pen": (-200.0, 1.0),  # measured -142; SB3 SAC's published mean on Pendulum-v1 is -176
@@ -22,7 +25,8 @@ def _tasks(name: str) -> list[str]:
     return list(domain.alignment_tasks)[:2] + list(domain.target_tasks)[:1]
 
 
-def _episodes(name: str, task: str, policy_for, seeds=SEEDS) -> tuple[np.ndarray, list[bool | None]]:
+def _episodes(name: str, task: str, policy_for, seeds=None) -> tuple[np.ndarray, list[bool | None]]:
+    seeds = seeds if seeds is not None else (SEEDS if name in THRESHOLDS else FEW_SEEDS)
     domain = get_domain(name)
     env = domain.make(task)
     returns, successes = [], []
