@@ -203,7 +203,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--seed", type=int, default=1000, help="first episode seed (default 1000, held out from tuning)"
     )
-    parser.add_argument("--fast", action="store_true", help="skip the slow references (fine-grid DP, MPC)")
+    parser.add_argument(
+        "--fast", "--no-dp", dest="fast", action="store_true", help="skip the slow references (fine-grid DP, MPC)"
+    )
     args = parser.parse_args(argv)
     registered = domains()
     names = args.domains or sorted(registered)
