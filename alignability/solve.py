@@ -1,35 +1,46 @@
-"""Exact optimal values, optimal actions and the paper's optimality function ``O_M``.
+"""Exact optimal values, optimal actions, optimal policies and the paper's optimality function ``O_M``.
 
-Values are computed by policy iteration in exact rational arithmetic. A float policy iteration
-(sparse linear solves) proposes a policy; its values are then computed *exactly* from the
-policy's functional graph and the Bellman optimality condition is checked exactly. Only when the
-check fails does an exact improvement step run, so a float tie decided wrongly can cost time but
-never a wrong answer.
+**Solving.** Policy iteration whose every decision is exact. A float policy iteration (sparse linear
+solves) proposes a deterministic policy; its values are computed *exactly* from the policy's
+functional graph (:func:`policy_values`); then each Bellman comparison ``Q(s, a)`` vs ``V(s)`` is
+decided either by a float filter with a rigorous rounding-error bound (when the float gap is larger
+than ``1e-14`` times the magnitudes involved, the sign is certain) or, for the near-ties the filter
+cannot certify, by exact rational arithmetic. A strictly improving action found exactly triggers an
+exact improvement step, so a float tie decided wrongly costs time, never a wrong answer.
 
-The optimality function (paper, section "Alignable MDPs"): ``O_M(s, a) = 1`` iff some policy that
-maximises ``J(pi) = E_eta[sum_t gamma^t R]`` has ``(s, a)`` in the support of its occupancy measure.
-For a finite MDP this is exactly::
+**Optimal policies.** By the performance-difference identity
+``J(pi) - J* = sum_s d_pi(s) sum_a pi(a|s) (Q*(s, a) - V*(s))``, with ``d_pi(s) = sum_t gamma^t Pr(s_t = s)``
+and every term ``<= 0``, a (stochastic) policy maximises ``J(pi) = E_eta[sum_t gamma^t R]`` iff it
+plays only ``Q*``-optimal actions at the states it visits (``d_pi(s) > 0``: reachable from
+``supp(eta)`` along edges it plays, since ``gamma > 0``). :func:`is_optimal_policy` checks exactly this.
 
-    O_M(s, a) = 1  <=>  Q*(s, a) = V*(s)  and  s is reachable from supp(eta) along edges
-                         (s', a') with Q*(s', a') = V*(s').
+**The optimality function** (paper, Section 3): ``O_M(s, a) = 1`` iff some optimal policy has
+``(s, a)`` in the support of its occupancy measure ``q_pi(s, a) = pi(a|s) d_pi(s)``. Exactly::
 
-Why: a policy is J-optimal iff it plays only Q*-optimal actions on the states it visits (a
-suboptimal action at a visited state loses value with positive weight, since gamma > 0 gives
-every visited state positive discounted mass), so the states it visits are reachable along optimal
-edges and its support pairs are optimal pairs. Conversely the policy uniform over all optimal
-actions is J-optimal and visits every such state with every optimal action.
+    O_M(s, a) = 1  <=>  Q*(s, a) = V*(s)  and  s is reachable from supp(eta) along optimal edges
+                        (s', a', P(s', a')) with Q*(s', a') = V*(s').
+
+(=>) An optimal ``pi`` with ``q_pi(s, a) > 0`` visits ``s`` and plays ``a`` there, so ``a`` is optimal at
+``s``; the path by which it reaches ``s`` uses edges it plays at visited states, all optimal.
+(<=) The policy uniform over the optimal actions at every state is optimal (it plays only optimal
+actions) and visits every state reachable along optimal edges, playing each optimal action there.
+A deterministic policy suffices too: follow a shortest optimal path from ``supp(eta)`` to ``s``, play
+``a`` at ``s`` and any optimal action elsewhere; so the brute force over deterministic policies in the
+tests computes the same function.
 """
 
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Callable, Iterable, Sequence
 from fractions import Fraction
+from typing import Any, TypeVar
 
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from .chains import InvalidPolicy, stochastic_policy
 from .mdp import FiniteMDP
 
 __all__ = [
@@ -39,7 +50,21 @@ __all__ = [
     "optimal_actions",
     "optimality",
     "optimal_reachable_states",
+    "is_optimal_policy",
 ]
+
+T = TypeVar("T")
+# float filter margin: > 9x the worst-case relative rounding error of r + gamma * v (about 5 ulps)
+MARGIN = 1e-14
+TINY = 1e-300  # absolute slack for underflow
+
+
+def _cached(m: FiniteMDP, key: str, compute: Callable[[], T]) -> T:
+    """Memoise on the (immutable) MDP instance."""
+    cache = m.__dict__.setdefault("_alignability_cache", {})
+    if key not in cache:
+        cache[key] = compute()
+    return cache[key]
 
 
 def policy_values(m: FiniteMDP, policy: Sequence[int]) -> tuple[Fraction, ...]:
@@ -49,14 +74,27 @@ def policy_values(m: FiniteMDP, policy: Sequence[int]) -> tuple[Fraction, ...]:
     ``c_0 .. c_{L-1}`` has ``V(c_0) = sum_k gamma^k r(c_k) / (1 - gamma^L)``; every other state
     follows from ``V(s) = r(s) + gamma V(next(s))``.
     """
-    n, gamma = m.n_states, m.gamma
+    n, k = m.n_states, m.n_actions
     if len(policy) != n:
-        raise ValueError(f"policy: has {len(policy)} entries, the MDP has {n} states")
-    succ = [m.transitions[s][policy[s]] for s in range(n)]
-    reward = [m.rewards[s][policy[s]] for s in range(n)]
+        raise InvalidPolicy(f"policy: has {len(policy)} entries, the MDP has {n} states")
+    for s, a in enumerate(policy):
+        if isinstance(a, bool) or not isinstance(a, (int, np.integer)) or not 0 <= a < k:
+            raise InvalidPolicy(f"policy[{s}]: {a!r} is not an action index 0..{k - 1}")
     values: list[Fraction | None] = [None] * n
-    state_of = [0] * n  # 0 unvisited, 1 on the current path, 2 done
-    for start in range(n):
+    _evaluate(m, [int(a) for a in policy], values, range(n))
+    return tuple(values)  # type: ignore[arg-type]
+
+
+def _evaluate(m: FiniteMDP, policy: Sequence[int], values: list[Fraction | None], todo: Iterable[int]) -> None:
+    """Fill ``values[s]`` for ``s`` in ``todo``; the other entries must already hold their exact values
+    and their policy paths must avoid ``todo``."""
+    gamma = m.gamma
+    succ = [m.transitions[s][a] for s, a in enumerate(policy)]
+    state_of = [2] * len(policy)  # 0 to do, 1 on the current path, 2 done
+    todo = list(todo)
+    for s in todo:
+        state_of[s] = 0
+    for start in todo:
         if state_of[start]:
             continue
         path, s = [], start
@@ -69,24 +107,53 @@ def policy_values(m: FiniteMDP, policy: Sequence[int]) -> tuple[Fraction, ...]:
             path, cycle = path[:split], path[split:]
             total, weight = Fraction(0), Fraction(1)
             for c in cycle:
-                total += weight * reward[c]
+                total += weight * m.rewards[c][policy[c]]
                 weight *= gamma
             values[cycle[0]] = total / (1 - weight)
             for c in reversed(cycle[1:]):
-                values[c] = reward[c] + gamma * values[succ[c]]
+                values[c] = m.rewards[c][policy[c]] + gamma * values[succ[c]]
             for c in cycle:
                 state_of[c] = 2
         for c in reversed(path):
-            values[c] = reward[c] + gamma * values[succ[c]]
+            values[c] = m.rewards[c][policy[c]] + gamma * values[succ[c]]
             state_of[c] = 2
-    return tuple(values)  # type: ignore[arg-type]
 
 
-def _float_policy(m: FiniteMDP, max_iter: int = 200) -> list[int]:
-    """A (numerically) optimal deterministic policy by float policy iteration."""
+def _ancestors(m: FiniteMDP, policy: Sequence[int], changed: Iterable[int]) -> list[int]:
+    """States whose policy path passes through a state in ``changed`` (the states whose value may change)."""
+    preds: list[list[int]] = [[] for _ in policy]
+    for s, a in enumerate(policy):
+        preds[m.transitions[s][a]].append(s)
+    seen = set(changed)
+    stack = list(seen)
+    while stack:
+        for p in preds[stack.pop()]:
+            if p not in seen:
+                seen.add(p)
+                stack.append(p)
+    return sorted(seen)
+
+
+def _float_rewards(m: FiniteMDP) -> np.ndarray | None:
+    """Rewards as floats (correctly rounded), or None when one is too large (then everything runs exactly)."""
+    r = _to_floats(x for row in m.rewards for x in row)
+    if r is None or np.abs(r).max() >= 1e300:
+        return None
+    return r.reshape(m.n_states, m.n_actions)
+
+
+def _to_floats(values: Iterable[Fraction]) -> np.ndarray | None:
+    """Correctly rounded floats (int true division is), or None on overflow."""
+    try:
+        return np.array([x.numerator / x.denominator for x in values], dtype=float)
+    except OverflowError:
+        return None
+
+
+def _float_policy(m: FiniteMDP, r: np.ndarray, max_iter: int = 200) -> list[int]:
+    """A (numerically) optimal deterministic policy by float policy iteration: only a proposal."""
     n = m.n_states
     nxt = m.next_state
-    r = np.array([[float(x) for x in row] for row in m.rewards])
     g = float(m.gamma)
     policy = r.argmax(axis=1)
     rows = np.arange(n)
@@ -103,57 +170,106 @@ def _float_policy(m: FiniteMDP, max_iter: int = 200) -> list[int]:
     return [int(a) for a in policy]
 
 
-def _exact_q(m: FiniteMDP, v: Sequence[Fraction]) -> tuple[tuple[Fraction, ...], ...]:
-    g = m.gamma
-    return tuple(tuple(r + g * v[t] for r, t in zip(rw, tr)) for rw, tr in zip(m.rewards, m.transitions))
+def _certainly_below(m: FiniteMDP, r: np.ndarray | None, vf: np.ndarray | None) -> np.ndarray:
+    """Boolean (S, A): pairs where ``r(s, a) + gamma v(P(s, a)) < v(s)`` is certain from floats.
+
+    ``vf`` holds the correctly rounded ``float(v)``; each float operation adds one rounding, so the float
+    ``q`` is within about 5 ulps of ``|r| + |gamma v|`` of the exact one; ``MARGIN`` is far above that.
+    Pairs not certified here are decided exactly by the caller.
+    """
+    if r is None or vf is None:
+        return np.zeros((m.n_states, m.n_actions), dtype=bool)
+    future = float(m.gamma) * vf[m.next_state]
+    q = r + future
+    q_err = MARGIN * (np.abs(r) + np.abs(future)) + TINY
+    v_err = MARGIN * np.abs(vf) + TINY
+    with np.errstate(invalid="ignore", over="ignore"):
+        return np.isfinite(q_err) & np.isfinite(v_err)[:, None] & (q + q_err < (vf - v_err)[:, None])
 
 
-def _solve(m: FiniteMDP) -> tuple[tuple[Fraction, ...], tuple[tuple[Fraction, ...], ...]]:
-    """Exact (V*, Q*): float-proposed policy, then exact evaluation / improvement until optimal."""
-    cached = m.__dict__.get("_alignability_solution")
-    if cached is not None:
-        return cached
-    policy = _float_policy(m)
+def _exact_q(m: FiniteMDP, v: Sequence[Fraction], s: int, a: int) -> Fraction:
+    return m.rewards[s][a] + m.gamma * v[m.transitions[s][a]]
+
+
+def _sign_of_advantage(m: FiniteMDP, v: Sequence[Fraction], policy: Sequence[int], s: int, a: int) -> int:
+    """The sign of ``Q(s, a) - V(s)`` under the values ``v`` of ``policy``, exactly.
+
+    With equal rewards it is the sign of ``V(P(s, a)) - V(P(s, policy[s]))`` (gamma > 0): a comparison,
+    cheaper than rational additions.
+    """
+    p = policy[s]
+    if m.rewards[s][a] == m.rewards[s][p]:
+        x, y = v[m.transitions[s][a]], v[m.transitions[s][p]]
+    else:
+        x, y = _exact_q(m, v, s, a), v[s]
+    return (x > y) - (x < y)
+
+
+def _solve(m: FiniteMDP) -> tuple[tuple[Fraction, ...], np.ndarray]:
+    """Exact ``V*`` and the exact (S, A) mask ``Q*(s, a) == V*(s)``, by exactly checked policy iteration."""
+    n = m.n_states
+    r = _float_rewards(m)
+    if r is not None:
+        policy = _float_policy(m, r)
+    else:  # exact greedy start: the reward-maximising action
+        policy = [max(range(m.n_actions), key=row.__getitem__) for row in m.rewards]
+    values: list[Fraction | None] = [None] * n
+    todo: Sequence[int] = range(n)
+    vf = np.zeros(n)
     while True:
-        v = policy_values(m, policy)
-        q = _exact_q(m, v)
-        improved = False
-        for s, row in enumerate(q):
-            best = max(range(m.n_actions), key=row.__getitem__)
-            if row[best] > v[s]:
-                policy[s] = best
-                improved = True
-        if not improved:
-            break
-    m.__dict__["_alignability_solution"] = (v, q)  # FiniteMDP is immutable: caching is safe
-    return v, q
+        _evaluate(m, policy, values, todo)
+        update = _to_floats(values[s] for s in todo)
+        vf = None if update is None or vf is None else vf
+        if vf is not None:
+            vf[list(todo)] = update
+        opt = ~_certainly_below(m, r, vf)
+        better: dict[int, int] = {}
+        for s, a in zip(*np.nonzero(opt)):
+            s, a = int(s), int(a)
+            if a == policy[s]:
+                continue
+            sign = _sign_of_advantage(m, values, policy, s, a)  # type: ignore[arg-type]
+            opt[s, a] = sign == 0
+            if sign > 0 and (s not in better or _exact_q(m, values, s, a) > _exact_q(m, values, s, better[s])):
+                better[s] = a
+        if not better:
+            opt.setflags(write=False)
+            return tuple(values), opt  # type: ignore[arg-type]
+        for s, a in better.items():
+            policy[s] = a
+        todo = _ancestors(m, policy, better)
+
+
+def _solution(m: FiniteMDP) -> tuple[tuple[Fraction, ...], np.ndarray]:
+    return _cached(m, "solution", lambda: _solve(m))
 
 
 def optimal_values(m: FiniteMDP) -> tuple[Fraction, ...]:
     """``V*(s)`` for every state, exact."""
-    return _solve(m)[0]
+    return _solution(m)[0]
 
 
 def q_values(m: FiniteMDP) -> tuple[tuple[Fraction, ...], ...]:
     """``Q*(s, a) = R(s, a) + gamma V*(P(s, a))``, exact."""
-    return _solve(m)[1]
+    v = optimal_values(m)
+    return _cached(
+        m, "q", lambda: tuple(tuple(_exact_q(m, v, s, a) for a in range(m.n_actions)) for s in range(m.n_states))
+    )
 
 
 def optimal_actions(m: FiniteMDP) -> np.ndarray:
-    """Boolean (S, A) array: ``Q*(s, a) == V*(s)``, decided exactly."""
-    v, q = _solve(m)
-    return np.array([[qa == v[s] for qa in row] for s, row in enumerate(q)], dtype=bool)
+    """Boolean (S, A) array (read-only): ``Q*(s, a) == V*(s)``, decided exactly."""
+    return _solution(m)[1]
 
 
-def optimal_reachable_states(m: FiniteMDP) -> np.ndarray:
-    """Boolean (S,) array: states reachable from ``supp(initial)`` along optimal actions."""
-    opt = optimal_actions(m)
+def _reachable(m: FiniteMDP, allowed: np.ndarray) -> np.ndarray:
+    """Boolean (S,): states reachable from ``supp(initial)`` along pairs ``(s, a)`` with ``allowed[s, a]``."""
     seen = np.zeros(m.n_states, dtype=bool)
     queue = deque(s for s, p in enumerate(m.initial) if p > 0)
     seen[list(queue)] = True
     while queue:
         s = queue.popleft()
-        for a in np.flatnonzero(opt[s]):
+        for a in np.flatnonzero(allowed[s]):
             t = m.transitions[s][a]
             if not seen[t]:
                 seen[t] = True
@@ -161,6 +277,22 @@ def optimal_reachable_states(m: FiniteMDP) -> np.ndarray:
     return seen
 
 
+def optimal_reachable_states(m: FiniteMDP) -> np.ndarray:
+    """Boolean (S,) array: states reachable from ``supp(initial)`` along optimal actions."""
+    return _reachable(m, optimal_actions(m))
+
+
 def optimality(m: FiniteMDP) -> np.ndarray:
-    """The paper's optimality function ``O_M`` as a boolean (S, A) array (see module docstring)."""
+    """The paper's optimality function ``O_M`` as a boolean (S, A) array (see the module docstring)."""
     return optimal_actions(m) & optimal_reachable_states(m)[:, None]
+
+
+def is_optimal_policy(m: FiniteMDP, pi: Sequence[Any]) -> bool:
+    """Whether ``pi`` (stochastic or deterministic) maximises ``J(pi)`` from ``m.initial``, exactly.
+
+    True iff every action ``pi`` plays with positive probability at a state it visits is optimal
+    (performance-difference identity, module docstring). Off-path states are unconstrained.
+    """
+    support = np.array([[p > 0 for p in row] for row in stochastic_policy(m, pi)], dtype=bool)
+    visited = _reachable(m, support)
+    return bool(np.all(optimal_actions(m)[visited] | ~support[visited]))

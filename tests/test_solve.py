@@ -1,0 +1,161 @@
+from collections import Counter
+from fractions import Fraction
+
+import cvxpy as cp
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from mdp_strategies import deterministic_policies, mdps, stochastic_policies
+
+from alignability import FiniteMDP
+from alignability.chains import InvalidPolicy, occupancy_measure
+from alignability.solve import (
+    is_optimal_policy,
+    optimal_actions,
+    optimal_reachable_states,
+    optimal_values,
+    optimality,
+    policy_values,
+    q_values,
+)
+
+SETTINGS = settings(max_examples=120, derandomize=True, deadline=None)
+
+
+def expected_return(m: FiniteMDP, pi) -> Fraction:
+    """J(pi) from the occupancy measure (exact linear solve), independent of the solver."""
+    q = occupancy_measure(m, pi)
+    return sum(q[s][a] * m.rewards[s][a] for s in range(m.n_states) for a in range(m.n_actions))
+
+
+def brute_optimality(m: FiniteMDP) -> tuple[tuple[Fraction, ...], np.ndarray]:
+    """V* as the best value over every deterministic policy, and O_M from its definition restricted
+    to deterministic optimal policies (enough, see the module docstring): the union of the supports
+    of their occupancy measures."""
+    policies = list(deterministic_policies(m))
+    v_star = tuple(max(vs) for vs in zip(*(policy_values(m, p) for p in policies)))
+    returns = {p: expected_return(m, p) for p in policies}
+    best = max(returns.values())
+    om = np.zeros((m.n_states, m.n_actions), dtype=bool)
+    for p, ret in returns.items():
+        if ret == best:
+            q = occupancy_measure(m, p)
+            om |= np.array([[x > 0 for x in row] for row in q])
+    return v_star, om
+
+
+def test_optimal_values_and_optimality_match_brute_force():
+    seen = Counter()
+
+    @SETTINGS
+    @given(mdps(max_states=4, max_actions=3))
+    def check(m):
+        v_star, om = brute_optimality(m)
+        assert optimal_values(m) == v_star
+        assert np.array_equal(optimality(m), om)
+        seen["ties"] += bool((optimal_actions(m).sum(axis=1) > 1).any())
+        seen["unreached optimal pairs"] += bool((optimal_actions(m) & ~om).any())
+        seen["several optimal pairs"] += om.sum() > m.n_states
+
+    check()
+    assert seen["ties"] >= 15 and seen["unreached optimal pairs"] >= 20 and seen["several optimal pairs"] >= 20, seen
+
+
+@SETTINGS
+@given(mdps(max_states=6, max_actions=3))
+def test_bellman_optimality_holds_exactly(m):
+    v, q = optimal_values(m), q_values(m)
+    for s in range(m.n_states):
+        assert all(q[s][a] == m.rewards[s][a] + m.gamma * v[m.transitions[s][a]] for a in range(m.n_actions))
+        assert v[s] == max(q[s])
+    assert np.array_equal(optimal_actions(m), [[x == v[s] for x in row] for s, row in enumerate(q)])
+    assert np.array_equal(optimality(m), optimal_actions(m) & optimal_reachable_states(m)[:, None])
+
+
+def test_is_optimal_policy_matches_the_expected_return():
+    seen = Counter()
+
+    @SETTINGS
+    @given(st.data())
+    def check(data):
+        m = data.draw(mdps(max_states=5, max_actions=3))
+        opt = optimal_actions(m)
+        pi = [list(row) for row in data.draw(stochastic_policies(m))]
+        for s in range(m.n_states):  # often restrict a row to optimal actions, so optimal policies occur
+            if data.draw(st.booleans()):
+                best = np.flatnonzero(opt[s])
+                pi[s] = [Fraction(int(a in best), len(best)) for a in range(m.n_actions)]
+        j_star = sum(e * v for e, v in zip(m.initial, optimal_values(m)))
+        optimal = expected_return(m, pi) == j_star
+        assert expected_return(m, pi) <= j_star
+        assert is_optimal_policy(m, pi) == optimal
+        seen[optimal] += 1
+        seen["off-path suboptimal"] += optimal and not all(
+            opt[s][a] for s in range(m.n_states) for a in range(m.n_actions) if pi[s][a]
+        )
+
+    check()
+    assert seen[True] >= 20 and seen[False] >= 20 and seen["off-path suboptimal"] >= 5, seen
+
+
+def test_values_match_the_linear_program_solved_with_cvxpy():
+    rng = np.random.default_rng(0)
+    for n, k in [(30, 3), (60, 4)]:
+        m = FiniteMDP(rng.integers(0, n, (n, k)), rng.integers(-5, 6, (n, k)), [1] + [0] * (n - 1), "9/10")
+        v = cp.Variable(n)
+        nxt, r = m.next_state, np.array(m.rewards, dtype=float)
+        constraints = [v[nxt[:, a]] * float(m.gamma) + r[:, a] <= v for a in range(k)]
+        cp.Problem(cp.Minimize(cp.sum(v)), constraints).solve()
+        np.testing.assert_allclose(v.value, [float(x) for x in optimal_values(m)], atol=1e-5)
+
+
+def tie_mdp() -> FiniteMDP:
+    """State 0: action 0 earns 3/10 then stops (absorbing 0-reward state 2); action 1 earns 1/10 and
+    moves to state 1, worth 2/5 (self-loop reward 1/5, gamma 1/2): Q = 1/10 + 1/2 * 2/5 = 3/10, a tie."""
+    return FiniteMDP([[2, 1], [1, 1], [2, 2]], [["3/10", "1/10"], ["1/5", "1/5"], [0, 0]], [1, 0, 0], "1/2")
+
+
+def test_exact_ties_are_kept_where_a_float_argmax_breaks_them():
+    m = tie_mdp()
+    # a float solver: value iteration to convergence, then the argmax set
+    r, g, nxt = np.array(m.rewards, dtype=float), float(m.gamma), m.next_state
+    v = np.zeros(m.n_states)
+    for _ in range(200):
+        v = (r + g * v[nxt]).max(axis=1)
+    q = r + g * v[nxt]
+    assert list(np.flatnonzero(q[0] == q[0].max())) == [1]  # floats: 0.3 < 0.30000000000000004
+    assert q_values(m)[0] == (Fraction(3, 10), Fraction(3, 10))
+    assert optimal_actions(m)[0].tolist() == [True, True]
+    assert optimality(m)[0].tolist() == [True, True]
+    assert is_optimal_policy(m, (0, 0, 0)) and is_optimal_policy(m, (1, 0, 0))
+
+
+def test_differences_below_float_resolution_are_decided_exactly():
+    eps = Fraction(1, 10**30)  # 1 and 1 + eps are the same float
+    m = FiniteMDP([[0, 0], [1, 1]], [[1, 1 + eps], [0, 0]], [1, 0], "1/2")
+    assert optimal_actions(m)[0].tolist() == [False, True]
+    assert optimal_values(m)[0] == 2 * (1 + eps)
+    assert not is_optimal_policy(m, (0, 0))
+
+
+def test_rewards_too_large_for_floats_are_solved_exactly():
+    big = 10**400
+    m = FiniteMDP([[1, 0], [0, 1]], [[big, 0], [0, big + 1]], [1, 0], "1/2")
+    v_star, om = brute_optimality(m)
+    assert optimal_values(m) == v_star and np.array_equal(optimality(m), om)
+
+
+def test_solution_is_cached_and_read_only():
+    m = tie_mdp()
+    assert optimal_actions(m) is optimal_actions(m)
+    with pytest.raises(ValueError):
+        optimal_actions(m)[0, 0] = False
+
+
+@pytest.mark.parametrize(
+    "policy, needle", [((0, 0), "has 2 entries"), ((0, 5, 0), r"policy\[1\]"), ((0, True, 0), r"policy\[1\]")]
+)
+def test_bad_policies_are_rejected(policy, needle):
+    with pytest.raises(InvalidPolicy, match=needle):
+        policy_values(tie_mdp(), policy)
