@@ -1,7 +1,37 @@
 """Exact toolkit for MDP alignment on finite deterministic MDPs (Kim et al., ICML 2020)."""
 
+from .chains import (
+    InvalidPolicy,
+    is_ergodic,
+    is_irreducible,
+    occupancy_measure,
+    period,
+    policy_chain,
+    recurrent_classes,
+    stationary_distribution,
+    transient_states,
+    triple_distribution,
+)
 from .mdp import FiniteMDP, InvalidMDP, dump, load
-from .solve import optimal_actions, optimal_values, optimality, policy_values, q_values
+from .predicates import (
+    covering_policy,
+    dummy_actions,
+    dummy_states,
+    has_dummy_state_and_action,
+    is_covering,
+    is_paper_unichain,
+    is_standard_unichain,
+)
+from .solve import (
+    is_optimal_policy,
+    optimal_actions,
+    optimal_policy,
+    optimal_reachable_states,
+    optimal_values,
+    optimality,
+    policy_values,
+    q_values,
+)
 
 __all__ = [
     "FiniteMDP",
@@ -13,4 +43,24 @@ __all__ = [
     "optimal_actions",
     "optimality",
     "policy_values",
+    "is_optimal_policy",
+    "optimal_policy",
+    "optimal_reachable_states",
+    "InvalidPolicy",
+    "policy_chain",
+    "recurrent_classes",
+    "transient_states",
+    "period",
+    "is_irreducible",
+    "is_ergodic",
+    "stationary_distribution",
+    "occupancy_measure",
+    "triple_distribution",
+    "is_standard_unichain",
+    "is_paper_unichain",
+    "dummy_states",
+    "dummy_actions",
+    "has_dummy_state_and_action",
+    "is_covering",
+    "covering_policy",
 ]

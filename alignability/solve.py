@@ -51,6 +51,7 @@ __all__ = [
     "optimality",
     "optimal_reachable_states",
     "is_optimal_policy",
+    "optimal_policy",
 ]
 
 T = TypeVar("T")
@@ -260,6 +261,11 @@ def q_values(m: FiniteMDP) -> tuple[tuple[Fraction, ...], ...]:
 def optimal_actions(m: FiniteMDP) -> np.ndarray:
     """Boolean (S, A) array (read-only): ``Q*(s, a) == V*(s)``, decided exactly."""
     return _solution(m)[1]
+
+
+def optimal_policy(m: FiniteMDP) -> tuple[int, ...]:
+    """A deterministic policy optimal from every state: the first optimal action of each state."""
+    return tuple(int(np.argmax(row)) for row in optimal_actions(m))
 
 
 def _reachable(m: FiniteMDP, allowed: np.ndarray) -> np.ndarray:
