@@ -44,7 +44,7 @@ def _table(value: Any, field: str) -> list[list[Any]]:
         if isinstance(row, np.ndarray):
             row = row.tolist()
         if isinstance(row, (str, bytes)) or not isinstance(row, Sequence):
-            raise InvalidMDP(f"{field}[{s}]: expected a list with one entry per action, got {row!r}")
+            raise InvalidMDP(f"{field}[{s}]: expected a list with one entry per action, got {row!r:.80}")
         rows.append(list(row))
     width = len(rows[0])
     if width == 0:
@@ -63,7 +63,10 @@ def _names(value: Any, count: int, field: str) -> tuple[str, ...] | None:
         return None
     if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
         raise InvalidMDP(f"{field}: expected a list of {count} names, got {type(value).__name__}")
-    names = tuple(str(n) for n in value)
+    names = tuple(value)
+    for i, name in enumerate(names):
+        if not isinstance(name, str):
+            raise InvalidMDP(f"{field}[{i}]: {name!r:.80} is not a string; names are strings")
     if len(names) != count:
         raise InvalidMDP(f"{field}: has {len(names)} names but the MDP has {count}; give one name each")
     seen: dict[str, int] = {}
@@ -112,7 +115,7 @@ class FiniteMDP:
             out = []
             for a, nxt in enumerate(row):
                 if isinstance(nxt, (bool, float)) or not isinstance(nxt, (int, np.integer)):
-                    raise InvalidMDP(f"transitions[{s}][{a}]: {nxt!r} is not a state index; write an int")
+                    raise InvalidMDP(f"transitions[{s}][{a}]: {nxt!r:.80} is not a state index; write an int")
                 if not 0 <= int(nxt) < n_states:
                     raise InvalidMDP(
                         f"transitions[{s}][{a}]: next state {int(nxt)} is out of range; states are 0..{n_states - 1}"
@@ -203,10 +206,10 @@ class FiniteMDP:
         missing = [k for k in DICT_KEYS if k not in d]
         if missing:
             raise InvalidMDP(f"missing key(s) {', '.join(missing)}; an MDP needs {', '.join(DICT_KEYS)}")
-        unknown = sorted(set(d) - set(DICT_KEYS) - set(OPTIONAL_KEYS))
+        unknown = sorted(set(d) - set(DICT_KEYS) - set(OPTIONAL_KEYS), key=repr)
         if unknown:
             raise InvalidMDP(
-                f"unknown key(s) {', '.join(map(str, unknown))}; allowed: {', '.join(DICT_KEYS + OPTIONAL_KEYS)}"
+                f"unknown key(s) {', '.join(map(repr, unknown))}; allowed: {', '.join(DICT_KEYS + OPTIONAL_KEYS)}"
             )
         return cls(d["transitions"], d["rewards"], d["initial"], d["gamma"], d.get("states"), d.get("actions"))
 
@@ -227,8 +230,8 @@ class FiniteMDP:
         """Inverse of :meth:`to_networkx`: nodes ``0..S-1`` with attr ``initial``; every node has one
         out-edge per action with attrs ``action`` (index) and ``reward``. ``gamma`` defaults to the
         graph attribute."""
-        nodes = sorted(g.nodes)
-        if nodes != list(range(len(nodes))):
+        nodes = list(range(g.number_of_nodes()))
+        if set(g.nodes) != set(nodes):
             raise InvalidMDP(
                 "graph nodes: must be the integers 0..S-1; relabel with nx.convert_node_labels_to_integers"
             )
@@ -241,6 +244,8 @@ class FiniteMDP:
             if "action" not in data or "reward" not in data:
                 raise InvalidMDP(f"graph edge {u}->{v}: needs attributes 'action' (index) and 'reward'")
             a = data["action"]
+            if isinstance(a, bool) or not isinstance(a, (int, np.integer)):
+                raise InvalidMDP(f"graph edge {u}->{v}: action {a!r:.80} is not an action index; write an int")
             if a in transitions[u]:
                 raise InvalidMDP(
                     f"graph edge {u}->{v}: action {a} leaves state {u} twice; dynamics must be deterministic"
@@ -253,12 +258,13 @@ class FiniteMDP:
                 raise InvalidMDP(f"graph node {s}: has actions {sorted(t)}, expected 0..{n_actions - 1}")
         initial = [g.nodes[s].get("initial", 0) for s in nodes]
         names = [g.nodes[s].get("name", str(s)) for s in nodes]
+        default = names == [str(s) for s in nodes]  # to_networkx labels unnamed states by index
         return cls(
             [[t[a] for a in range(n_actions)] for t in transitions],
             [[r[a] for a in range(n_actions)] for r in rewards],
             initial,
             gamma,
-            names if len(set(names)) == len(names) else None,
+            None if default else names,
             g.graph.get("actions"),
         )
 
@@ -267,13 +273,19 @@ def load(path: str | os.PathLike[str]) -> FiniteMDP:
     """Read a FiniteMDP from a JSON file (format: :meth:`FiniteMDP.to_dict`)."""
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise InvalidMDP(f"{path}: no such file") from None
+    except OSError as err:
+        raise InvalidMDP(f"{path}: cannot be read ({err.strerror or err}); give a readable JSON file") from None
+    except UnicodeDecodeError:
+        raise InvalidMDP(f"{path}: is not UTF-8 text; an MDP file is JSON") from None
     try:
         data = json.loads(text)
     except json.JSONDecodeError as err:
         raise InvalidMDP(f"{path}: not valid JSON ({err.msg} at line {err.lineno}, column {err.colno})") from None
+    except RecursionError:
+        raise InvalidMDP(f"{path}: JSON nested too deeply; an MDP file nests lists at most two deep") from None
     try:
         return FiniteMDP.from_dict(data)
     except InvalidMDP as err:

@@ -1,0 +1,221 @@
+import json
+import math
+import os
+import tempfile
+from collections import Counter
+from fractions import Fraction
+from pathlib import Path
+
+import networkx as nx
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from mdp_strategies import mdps
+
+from alignability import FiniteMDP, InvalidMDP, dump, load
+
+SETTINGS = settings(max_examples=300, derandomize=True, deadline=None)
+
+VALID = {"transitions": [[0, 1], [1, 0]], "rewards": [[0, "1/2"], [1, 0]], "initial": [1, 0], "gamma": "9/10"}
+
+json_scalars = (
+    st.none()
+    | st.booleans()
+    | st.integers(-(10**6), 10**6)
+    | st.floats(allow_nan=True, allow_infinity=True)
+    | st.text(max_size=8)
+    | st.sampled_from(["1/2", "0.3", "-1", "1/0", "nan", "inf", "1e3", " 2 ", "x"])
+)
+json_values = st.recursive(
+    json_scalars,
+    lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=5), inner, max_size=4),
+    max_leaves=20,
+)
+
+
+@st.composite
+def mutated_dicts(draw) -> dict:
+    """A valid MDP dict with one value (a field, a row or an entry) replaced by arbitrary JSON, or a key dropped/added."""
+    d = json.loads(json.dumps(draw(mdps(max_states=4, max_actions=3)).to_dict()))
+    if draw(st.booleans()):
+        d["states"] = [f"s{i}" for i in range(len(d["initial"]))]
+    key = draw(st.sampled_from(sorted(d)))
+    how = draw(st.sampled_from(["field", "row", "entry", "drop", "extra", "none"]))
+    if how == "field":
+        d[key] = draw(json_values)
+    elif how in ("row", "entry") and isinstance(d[key], list) and d[key]:
+        i = draw(st.integers(0, len(d[key]) - 1))
+        if how == "entry" and isinstance(d[key][i], list) and d[key][i]:
+            d[key][i][draw(st.integers(0, len(d[key][i]) - 1))] = draw(json_values)
+        else:
+            d[key][i] = draw(json_values)
+    elif how == "drop":
+        del d[key]
+    elif how == "extra":
+        d[draw(st.text(max_size=5))] = draw(json_values)
+    return d
+
+
+def build(value) -> FiniteMDP | None:
+    """from_dict must give a FiniteMDP or raise InvalidMDP: any other exception fails the test."""
+    try:
+        m = FiniteMDP.from_dict(value)
+    except InvalidMDP as err:
+        assert str(err)
+        return None
+    assert FiniteMDP.from_dict(m.to_dict()) == m
+    return m
+
+
+def test_from_dict_on_arbitrary_json_gives_an_mdp_or_invalid_mdp():
+    seen = Counter()
+
+    @SETTINGS
+    @given(json_values | st.dictionaries(st.sampled_from(sorted(VALID) + ["states", "x"]), json_values))
+    def check(value):
+        seen[build(value) is not None] += 1
+
+    check()
+    assert seen[False] >= 250, seen
+
+
+def test_from_dict_on_mutated_mdps_gives_an_mdp_or_invalid_mdp():
+    seen = Counter()
+
+    @SETTINGS
+    @given(mutated_dicts())
+    def check(d):
+        seen[build(d) is not None] += 1
+
+    check()
+    assert seen[True] >= 50 and seen[False] >= 100, seen
+
+
+def test_load_on_arbitrary_files_gives_an_mdp_or_invalid_mdp():
+    seen = Counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "mdp.json"
+
+        @SETTINGS
+        @given(st.binary(max_size=60) | mutated_dicts().map(lambda d: json.dumps(d).encode()))
+        def check(data):
+            path.write_bytes(data)
+            try:
+                m = load(path)
+            except InvalidMDP as err:
+                assert str(path) in str(err)
+                seen["invalid"] += 1
+            else:
+                assert m == FiniteMDP.from_dict(json.loads(data))
+                seen["valid"] += 1
+
+        check()
+    assert seen["valid"] >= 30 and seen["invalid"] >= 100, seen
+
+
+def replaced(**changes) -> dict:
+    d = json.loads(json.dumps(VALID))
+    d.update(changes)
+    return d
+
+
+@pytest.mark.parametrize(
+    "d, needle",
+    [
+        (replaced(transitions=[[0, 1], [0]]), r"transitions\[1\]: has 1 actions .* pad"),
+        (replaced(transitions=[]), "transitions: is empty"),
+        (replaced(transitions=[[], []]), r"transitions\[0\]: has no actions"),
+        (
+            replaced(transitions=[[0, 2], [1, 0]]),
+            r"transitions\[0\]\[1\]: next state 2 is out of range; states are 0..1",
+        ),
+        (replaced(transitions=[[0, 1.0], [1, 0]]), r"transitions\[0\]\[1\]: .* write an int"),
+        (replaced(transitions=[[0, True], [1, 0]]), r"transitions\[0\]\[1\]"),
+        (replaced(rewards=[[0, 0]]), "rewards: shape 1x2 does not match transitions 2x2"),
+        (replaced(rewards=[[0, math.nan], [0, 0]]), r"rewards\[0\]\[1\]: .* finite"),
+        (replaced(rewards=[[0, 0], [math.inf, 0]]), r"rewards\[1\]\[0\]: .* finite"),
+        (replaced(rewards=[[0, "abc"], [0, 0]]), r"rewards\[0\]\[1\]: cannot read 'abc'"),
+        (replaced(rewards=[[0, None], [0, 0]]), r"rewards\[0\]\[1\]: got NoneType"),
+        (replaced(initial=["3/2", "-1/2"]), r"initial\[1\]: -1/2 is negative"),
+        (replaced(initial=["1/2", "1/3"]), "initial: sums to 5/6, not 1"),
+        (replaced(initial=[1]), "initial: has 1 entries but there are 2 states"),
+        (replaced(gamma=1), r"gamma: 1 is outside \(0, 1\)"),
+        (replaced(gamma=0), r"gamma: 0 is outside"),
+        (replaced(gamma="-1/2"), r"gamma: -1/2 is outside"),
+        (replaced(states=["a", "a"]), r"states\[1\]: duplicate name 'a' \(also at index 0\)"),
+        (replaced(actions=["x"]), "actions: has 1 names but the MDP has 2"),
+        (replaced(states=["a", 3]), r"states\[1\]: 3 is not a string"),
+        ({k: v for k, v in VALID.items() if k != "gamma"}, "missing key"),
+        (replaced(extra=1), "unknown key.*'extra'"),
+        ([1, 2], "expected a JSON object"),
+    ],
+)
+def test_bad_input_names_field_index_and_fix(d, needle):
+    with pytest.raises(InvalidMDP, match=needle):
+        FiniteMDP.from_dict(d)
+
+
+def test_load_reports_unreadable_files_clearly(tmp_path):
+    with pytest.raises(InvalidMDP, match="no such file"):
+        load(tmp_path / "missing.json")
+    with pytest.raises(InvalidMDP, match="cannot be read"):
+        load(tmp_path)  # a directory
+    (tmp_path / "bin.json").write_bytes(b"\xff\xfe\x00")
+    with pytest.raises(InvalidMDP, match="not UTF-8"):
+        load(tmp_path / "bin.json")
+    (tmp_path / "deep.json").write_text("[" * 100_000 + "]" * 100_000)
+    with pytest.raises(InvalidMDP, match="nested too deeply"):
+        load(tmp_path / "deep.json")
+    (tmp_path / "bad.json").write_text('{"transitions": [[0]], "rewards": [[0]], "initial": [1], "gamma": 2}')
+    with pytest.raises(InvalidMDP, match=r"bad.json: gamma: 2 is outside"):
+        load(tmp_path / "bad.json")
+
+
+def test_dump_and_load_round_trip_exactly(tmp_path):
+    m = FiniteMDP.from_dict(replaced(rewards=[[0.1, "0.1"], ["-7/3", 10**30]], states=["a", "b"]))
+    assert m.rewards[0][0] == Fraction(3602879701896397, 36028797018963968)  # a float is its binary value
+    assert m.rewards[0][1] == Fraction(1, 10)
+    dump(m, tmp_path / "m.json")
+    assert load(tmp_path / "m.json") == m
+    assert json.loads((tmp_path / "m.json").read_text())["rewards"][1] == ["-7/3", 10**30]
+    assert not [p for p in os.listdir(tmp_path) if p != "m.json"]  # no temporary file left
+
+
+@settings(max_examples=60, derandomize=True, deadline=None)
+@given(mdps(max_states=5, max_actions=3), st.booleans())
+def test_networkx_round_trip(m, named):
+    if named:
+        m = FiniteMDP(
+            m.transitions,
+            m.rewards,
+            m.initial,
+            m.gamma,
+            [f"s{i}" for i in range(m.n_states)],
+            [f"a{i}" for i in range(m.n_actions)],
+        )
+    g = m.to_networkx()
+    assert g.number_of_edges() == m.n_states * m.n_actions
+    assert FiniteMDP.from_networkx(g) == m
+    assert FiniteMDP.from_dict(json.loads(json.dumps(m.to_dict()))) == m
+
+
+def test_from_networkx_errors():
+    m = FiniteMDP.from_dict(VALID)
+    g = m.to_networkx()
+    with pytest.raises(InvalidMDP, match="gamma"):
+        FiniteMDP.from_networkx(nx.MultiDiGraph(nx.MultiDiGraph(g.edges(keys=True, data=True))))
+    bad = g.copy()
+    bad.add_edge(0, 0, key=5, action=0, reward=0)
+    with pytest.raises(InvalidMDP, match="action 0 leaves state 0 twice"):
+        FiniteMDP.from_networkx(bad)
+    bad = g.copy()
+    bad.add_edge(0, 0, key=5, action="up", reward=0)
+    with pytest.raises(InvalidMDP, match="'up' is not an action index"):
+        FiniteMDP.from_networkx(bad)
+    bad = nx.relabel_nodes(g, {0: "a"})
+    with pytest.raises(InvalidMDP, match="0..S-1"):
+        FiniteMDP.from_networkx(bad)
+    bad = g.copy()
+    bad.remove_edge(1, 0, key=1)
+    with pytest.raises(InvalidMDP, match=r"graph node 1: has actions \[0\], expected 0..1"):
+        FiniteMDP.from_networkx(bad)
