@@ -31,14 +31,13 @@ tests computes the same function.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from collections.abc import Callable, Iterable, Sequence
 from fractions import Fraction
 from typing import Any, TypeVar
 
 import numpy as np
-import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from .chains import InvalidPolicy, stochastic_policy
 from .mdp import FiniteMDP
@@ -58,6 +57,7 @@ T = TypeVar("T")
 # float filter margin: > 9x the worst-case relative rounding error of r + gamma * v (about 5 ulps)
 MARGIN = 1e-14
 TINY = 1e-300  # absolute slack for underflow
+Rep = tuple[int, int]  # (M, F): the value M / (L F), see _evaluate
 
 
 def _cached(m: FiniteMDP, key: str, compute: Callable[[], T]) -> T:
@@ -82,14 +82,30 @@ def policy_values(m: FiniteMDP, policy: Sequence[int]) -> tuple[Fraction, ...]:
         if isinstance(a, bool) or not isinstance(a, (int, np.integer)) or not 0 <= a < k:
             raise InvalidPolicy(f"policy[{s}]: {a!r} is not an action index 0..{k - 1}")
     values: list[Fraction | None] = [None] * n
-    _evaluate(m, [int(a) for a in policy], values, range(n))
+    _evaluate(m, [int(a) for a in policy], values, [None] * n, range(n))
     return tuple(values)  # type: ignore[arg-type]
 
 
-def _evaluate(m: FiniteMDP, policy: Sequence[int], values: list[Fraction | None], todo: Iterable[int]) -> None:
-    """Fill ``values[s]`` for ``s`` in ``todo``; the other entries must already hold their exact values
-    and their policy paths must avoid ``todo``."""
-    gamma = m.gamma
+def _integer_rewards(m: FiniteMDP) -> tuple[int, list[list[int]]]:
+    """``(L, rho)`` with ``R(s, a) = rho[s][a] / L``: ``L`` is the lcm of the reward denominators."""
+    lcm = math.lcm(*{r.denominator for row in m.rewards for r in row})
+    if lcm == 1:
+        return 1, [[r.numerator for r in row] for row in m.rewards]
+    return lcm, [[r.numerator * (lcm // r.denominator) for r in row] for row in m.rewards]
+
+
+def _evaluate(
+    m: FiniteMDP, policy: Sequence[int], values: list[Fraction | None], reps: list[Rep | None], todo: Iterable[int]
+) -> None:
+    """Fill ``values[s]`` (and ``reps[s]``) for ``s`` in ``todo``; the other entries must already hold their
+    exact values and their policy paths must avoid ``todo``.
+
+    Cycle values are computed with Fractions; every other state in integers: with ``gamma = p/q`` and
+    ``V(t) = M(t) / (L F(t))``, the state ``s`` with ``next(s) = t`` has ``F(s) = q F(t)`` and
+    ``M(s) = rho(s) F(s) + p M(t)``, so no rational addition (and its gcds) is needed along trees.
+    """
+    p, q = m.gamma.numerator, m.gamma.denominator
+    lcm, rho = _cached(m, "integer rewards", lambda: _integer_rewards(m))
     succ = [m.transitions[s][a] for s, a in enumerate(policy)]
     state_of = [2] * len(policy)  # 0 to do, 1 on the current path, 2 done
     todo = list(todo)
@@ -109,14 +125,22 @@ def _evaluate(m: FiniteMDP, policy: Sequence[int], values: list[Fraction | None]
             total, weight = Fraction(0), Fraction(1)
             for c in cycle:
                 total += weight * m.rewards[c][policy[c]]
-                weight *= gamma
+                weight *= m.gamma
             values[cycle[0]] = total / (1 - weight)
             for c in reversed(cycle[1:]):
-                values[c] = m.rewards[c][policy[c]] + gamma * values[succ[c]]
+                values[c] = m.rewards[c][policy[c]] + m.gamma * values[succ[c]]
             for c in cycle:
                 state_of[c] = 2
+                reps[c] = None
         for c in reversed(path):
-            values[c] = m.rewards[c][policy[c]] + gamma * values[succ[c]]
+            t = succ[c]
+            rep = reps[t]
+            if rep is None:  # a value known only as a Fraction a/b: M = L a, F = b
+                rep = reps[t] = (lcm * values[t].numerator, values[t].denominator)  # type: ignore[union-attr]
+            f = q * rep[1]
+            num = rho[c][policy[c]] * f + p * rep[0]
+            reps[c] = (num, f)
+            values[c] = Fraction(num, lcm * f)
             state_of[c] = 2
 
 
@@ -151,16 +175,42 @@ def _to_floats(values: Iterable[Fraction]) -> np.ndarray | None:
         return None
 
 
+def _value_floats(
+    m: FiniteMDP, values: Sequence[Fraction], reps: Sequence[Rep | None], states: Sequence[int]
+) -> np.ndarray | None:
+    """Correctly rounded ``float(values[s])``, from the integer form ``M / (L F)`` where there is one."""
+    lcm = _cached(m, "integer rewards", lambda: _integer_rewards(m))[0]
+    try:
+        return np.array(
+            [
+                v.numerator / v.denominator if rep is None else rep[0] / (lcm * rep[1])
+                for v, rep in ((values[s], reps[s]) for s in states)
+            ],
+            dtype=float,
+        )
+    except OverflowError:
+        return None
+
+
+def _float_policy_values(succ: np.ndarray, reward: np.ndarray, g: float) -> np.ndarray:
+    """Float ``V^pi`` of a deterministic policy by pointer jumping: after ``k`` rounds
+    ``v(s) = sum_{i < 2^k} g^i r(succ^i(s))``; stop when the tail ``g^(2^k) |V|`` is negligible."""
+    v, jump, weight = reward.copy(), succ.copy(), g
+    while weight > 1e-18 * (1 - g):
+        v = v + weight * v[jump]
+        jump = jump[jump]
+        weight *= weight
+    return v
+
+
 def _float_policy(m: FiniteMDP, r: np.ndarray, max_iter: int = 200) -> list[int]:
     """A (numerically) optimal deterministic policy by float policy iteration: only a proposal."""
-    n = m.n_states
     nxt = m.next_state
     g = float(m.gamma)
     policy = r.argmax(axis=1)
-    rows = np.arange(n)
+    rows = np.arange(m.n_states)
     for _ in range(max_iter):
-        p = sp.csr_matrix((np.ones(n), (rows, nxt[rows, policy])), shape=(n, n))
-        v = spla.spsolve((sp.identity(n, format="csr") - g * p).tocsc(), r[rows, policy])
+        v = _float_policy_values(nxt[rows, policy], r[rows, policy], g)
         q = r + g * v[nxt]
         best = q.argmax(axis=1)
         keep = q[rows, policy] >= q[rows, best] - 1e-12 * (1 + np.abs(v))
@@ -210,18 +260,20 @@ def _solve(m: FiniteMDP) -> tuple[tuple[Fraction, ...], np.ndarray]:
     """Exact ``V*`` and the exact (S, A) mask ``Q*(s, a) == V*(s)``, by exactly checked policy iteration."""
     n = m.n_states
     r = _float_rewards(m)
-    if r is not None:
+    if r is not None and float(m.gamma) < 1:
         policy = _float_policy(m, r)
     else:  # exact greedy start: the reward-maximising action
         policy = [max(range(m.n_actions), key=row.__getitem__) for row in m.rewards]
     values: list[Fraction | None] = [None] * n
+    reps: list[Rep | None] = [None] * n
     todo: Sequence[int] = range(n)
-    vf = np.zeros(n)
+    vf: np.ndarray | None = np.zeros(n)
     while True:
-        _evaluate(m, policy, values, todo)
-        update = _to_floats(values[s] for s in todo)
-        vf = None if update is None or vf is None else vf
-        if vf is not None:
+        _evaluate(m, policy, values, reps, todo)
+        update = _value_floats(m, values, reps, todo)  # type: ignore[arg-type]
+        if update is None or vf is None:
+            vf = None
+        else:
             vf[list(todo)] = update
         opt = ~_certainly_below(m, r, vf)
         better: dict[int, int] = {}

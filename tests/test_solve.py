@@ -159,3 +159,43 @@ def test_solution_is_cached_and_read_only():
 def test_bad_policies_are_rejected(policy, needle):
     with pytest.raises(InvalidPolicy, match=needle):
         policy_values(tie_mdp(), policy)
+
+
+def test_exact_improvement_rounds_fix_float_proposals(monkeypatch):
+    """Rewards differing by 1e-30 are equal in floats: the float proposal is often wrong and exact
+    (incremental) policy-iteration rounds must fix it; checked against brute force."""
+    import alignability.solve as solve
+
+    calls = Counter()
+    evaluate = solve._evaluate
+
+    def counting(*args):
+        calls["rounds"] += 1
+        evaluate(*args)
+
+    monkeypatch.setattr(solve, "_evaluate", counting)
+    tiny = Fraction(1, 10**30)
+    seen = Counter()
+
+    @SETTINGS
+    @given(st.data())
+    def check(data):
+        n, k = data.draw(st.integers(2, 4)), data.draw(st.integers(2, 3))
+        transitions = [[data.draw(st.integers(0, n - 1)) for _ in range(k)] for _ in range(n)]
+        rewards = [[data.draw(st.sampled_from([1, 1 + tiny, 1 - tiny, 0])) for _ in range(k)] for _ in range(n)]
+        m = FiniteMDP(transitions, rewards, [1] + [0] * (n - 1), data.draw(st.sampled_from(["9/10", "1/2"])))
+        calls["rounds"] = 0
+        v_star, om = brute_optimality(m)
+        calls["rounds"] = 0
+        assert optimal_values(m) == v_star and np.array_equal(optimality(m), om)
+        seen["several rounds"] += calls["rounds"] > 1
+
+    check()
+    assert seen["several rounds"] >= 20, seen
+
+
+@pytest.mark.parametrize("gamma", ["999999/1000000", Fraction(1) - Fraction(1, 10**20)])
+def test_discounts_close_to_one(gamma):
+    m = FiniteMDP([[1, 2], [0, 1], [2, 0]], [[0, "1/3"], [1, 0], [0, "1/2"]], [1, 0, 0], gamma)
+    v_star, om = brute_optimality(m)
+    assert optimal_values(m) == v_star and np.array_equal(optimality(m), om)
