@@ -1,8 +1,8 @@
 """Exact optimal values, optimal actions, optimal policies and the paper's optimality function ``O_M``.
 
-**Solving.** Policy iteration whose every decision is exact. A float policy iteration (sparse linear
-solves) proposes a deterministic policy; its values are computed *exactly* from the policy's
-functional graph (:func:`policy_values`); then each Bellman comparison ``Q(s, a)`` vs ``V(s)`` is
+**Solving.** Policy iteration whose every decision is exact. A float policy iteration proposes a
+deterministic policy; its values are computed *exactly* from the policy's functional graph
+(:func:`policy_values`); then each Bellman comparison ``Q(s, a)`` vs ``V(s)`` is
 decided either by a float filter with a rigorous rounding-error bound (when the float gap is larger
 than ``1e-14`` times the magnitudes involved, the sign is certain) or, for the near-ties the filter
 cannot certify, by exact rational arithmetic. A strictly improving action found exactly triggers an
@@ -161,7 +161,11 @@ def _ancestors(m: FiniteMDP, policy: Sequence[int], changed: Iterable[int]) -> l
 
 def _float_rewards(m: FiniteMDP) -> np.ndarray | None:
     """Rewards as floats (correctly rounded), or None when one is too large (then everything runs exactly)."""
-    r = _to_floats(x for row in m.rewards for x in row)
+    lcm, rho = _cached(m, "integer rewards", lambda: _integer_rewards(m))
+    try:  # float(int) is correctly rounded; a ratio needs int true division, also correctly rounded
+        r = np.array(rho, dtype=float) if lcm == 1 else _to_floats(x for row in m.rewards for x in row)
+    except OverflowError:
+        return None
     if r is None or np.abs(r).max() >= 1e300:
         return None
     return r.reshape(m.n_states, m.n_actions)
@@ -259,8 +263,9 @@ def _sign_of_advantage(m: FiniteMDP, v: Sequence[Fraction], policy: Sequence[int
 def _solve(m: FiniteMDP) -> tuple[tuple[Fraction, ...], np.ndarray]:
     """Exact ``V*`` and the exact (S, A) mask ``Q*(s, a) == V*(s)``, by exactly checked policy iteration."""
     n = m.n_states
-    r = _float_rewards(m)
-    if r is not None and float(m.gamma) < 1:
+    # floats only where gamma is a normal float below 1 (so its float has a small relative error)
+    r = _float_rewards(m) if 1e-300 < float(m.gamma) < 1 else None
+    if r is not None:
         policy = _float_policy(m, r)
     else:  # exact greedy start: the reward-maximising action
         policy = [max(range(m.n_actions), key=row.__getitem__) for row in m.rewards]

@@ -199,3 +199,13 @@ def test_discounts_close_to_one(gamma):
     m = FiniteMDP([[1, 2], [0, 1], [2, 0]], [[0, "1/3"], [1, 0], [0, "1/2"]], [1, 0, 0], gamma)
     v_star, om = brute_optimality(m)
     assert optimal_values(m) == v_star and np.array_equal(optimality(m), om)
+
+
+def test_discount_below_float_range_is_solved_exactly():
+    """gamma = 1e-400 is 0.0 as a float, so a float filter would miss the future term gamma V(1) ~ 1e-200."""
+    g = Fraction(1, 10**400)
+    tie = g * 10**200 / (1 - g)  # Q(0, 0) = gamma V(1) = Q(0, 1)
+    m = FiniteMDP([[1, 2], [1, 1], [2, 2]], [[0, tie], [10**200, 10**200], [0, 0]], [1, 0, 0], g)
+    assert optimal_actions(m)[0].tolist() == [True, True]
+    v_star, om = brute_optimality(m)
+    assert optimal_values(m) == v_star and np.array_equal(optimality(m), om)
