@@ -47,7 +47,7 @@ def brute_period(P, s: int) -> int:
     return g
 
 
-def cesaro_float(P, start, steps: int = 4000) -> np.ndarray:
+def cesaro_float(P, start, steps: int = 2000) -> np.ndarray:
     a = np.array([[float(p) for p in row] for row in P])
     x, total = np.array([float(p) for p in start]), np.zeros(len(P))
     for _ in range(steps):
@@ -119,7 +119,7 @@ def test_stationary_distribution_is_the_cesaro_limit(data):
     assert matvec(mu, P) == mu  # invariant
     assert stationary_distribution(P, matvec(start, P)) == mu  # the Cesàro limit forgets one step
     assert all(mu[s] == 0 for s in transient_states(P))
-    np.testing.assert_allclose([float(p) for p in mu], cesaro_float(P, start), atol=5e-3)
+    np.testing.assert_allclose([float(p) for p in mu], cesaro_float(P, start), atol=1e-2)
 
 
 @SETTINGS

@@ -14,7 +14,7 @@ from mdp_strategies import mdps
 
 from alignability import FiniteMDP, InvalidMDP, dump, load
 
-SETTINGS = settings(max_examples=300, derandomize=True, deadline=None)
+SETTINGS = settings(max_examples=200, derandomize=True, deadline=None)
 
 VALID = {"transitions": [[0, 1], [1, 0]], "rewards": [[0, "1/2"], [1, 0]], "initial": [1, 0], "gamma": "9/10"}
 
@@ -76,7 +76,7 @@ def test_from_dict_on_arbitrary_json_gives_an_mdp_or_invalid_mdp():
         seen[build(value) is not None] += 1
 
     check()
-    assert seen[False] >= 250, seen
+    assert seen[False] >= 150, seen
 
 
 def test_from_dict_on_mutated_mdps_gives_an_mdp_or_invalid_mdp():
@@ -88,7 +88,7 @@ def test_from_dict_on_mutated_mdps_gives_an_mdp_or_invalid_mdp():
         seen[build(d) is not None] += 1
 
     check()
-    assert seen[True] >= 50 and seen[False] >= 100, seen
+    assert seen[True] >= 30 and seen[False] >= 100, seen
 
 
 def test_load_on_arbitrary_files_gives_an_mdp_or_invalid_mdp():

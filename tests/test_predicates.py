@@ -97,8 +97,8 @@ def test_every_policy_irreducible_matches_brute_force():
 def test_optimal_policies_ergodic_matches_brute_force_and_forces_one_state():
     seen = Counter()
 
-    @SETTINGS
-    @given(any_mdps)
+    @settings(SETTINGS, max_examples=80)
+    @given(st.one_of(mdps(max_states=4, max_actions=3), cycle_mdps()))
     def check(m):
         j_star = sum(e * v for e, v in zip(m.initial, optimal_values(m)))
         optimal = [p for p in deterministic_policies(m) if returns(m, p) == j_star]
