@@ -57,7 +57,6 @@ T = TypeVar("T")
 # float filter margin: > 9x the worst-case relative rounding error of r + gamma * v (about 5 ulps)
 MARGIN = 1e-14
 TINY = 1e-300  # absolute slack for underflow
-Rep = tuple[int, int]  # (M, F): the value M / (L F), see _evaluate
 
 
 def _cached(m: FiniteMDP, key: str, compute: Callable[[], T]) -> T:
@@ -82,7 +81,7 @@ def policy_values(m: FiniteMDP, policy: Sequence[int]) -> tuple[Fraction, ...]:
         if isinstance(a, bool) or not isinstance(a, (int, np.integer)) or not 0 <= a < k:
             raise InvalidPolicy(f"policy[{s}]: {a!r} is not an action index 0..{k - 1}")
     values: list[Fraction | None] = [None] * n
-    _evaluate(m, [int(a) for a in policy], values, [None] * n, range(n))
+    _evaluate(m, [int(a) for a in policy], values, range(n))
     return tuple(values)  # type: ignore[arg-type]
 
 
@@ -94,18 +93,31 @@ def _integer_rewards(m: FiniteMDP) -> tuple[int, list[list[int]]]:
     return lcm, [[r.numerator * (lcm // r.denominator) for r in row] for row in m.rewards]
 
 
-def _evaluate(
-    m: FiniteMDP, policy: Sequence[int], values: list[Fraction | None], reps: list[Rep | None], todo: Iterable[int]
-) -> None:
-    """Fill ``values[s]`` (and ``reps[s]``) for ``s`` in ``todo``; the other entries must already hold their
-    exact values and their policy paths must avoid ``todo``.
+def _reduced(num: int, den: int) -> Fraction:
+    """The Fraction ``num/den`` for ``num/den`` already in lowest terms with ``den > 0``.
 
-    Cycle values are computed with Fractions; every other state in integers: with ``gamma = p/q`` and
-    ``V(t) = M(t) / (L F(t))``, the state ``s`` with ``next(s) = t`` has ``F(s) = q F(t)`` and
-    ``M(s) = rho(s) F(s) + p M(t)``, so no rational addition (and its gcds) is needed along trees.
+    Skips the gcd that ``Fraction(num, den)`` would recompute (the dominant cost of large solves);
+    callers guarantee lowest terms, which the tests check against normalised Fractions.
+    """
+    f = object.__new__(Fraction)
+    f._numerator, f._denominator = num, den  # type: ignore[attr-defined]
+    return f
+
+
+def _evaluate(m: FiniteMDP, policy: Sequence[int], values: list[Fraction | None], todo: Iterable[int]) -> None:
+    """Fill ``values[s]`` for ``s`` in ``todo``; the other entries must already hold their exact values
+    and their policy paths must avoid ``todo``.
+
+    Cycle values are computed with Fractions. Along the trees hanging off the cycles, with
+    ``gamma = p/q``, ``R(s) = rho/L`` and ``V(t) = a/b`` in lowest terms,
+    ``V(s) = R(s) + gamma V(t) = N / D`` with ``N = rho q b + p L a`` and ``D = L q b``. Since
+    ``N = p L a (mod b)`` and ``gcd(a, b) = 1``, ``gcd(N, b) = gcd(p L, b)``; and ``gcd(N, D)`` divides
+    ``G = gcd(p L, b) gcd(N, L q)``, so ``gcd(N, D) = gcd(N mod G, D mod G, G)``: only remainders by
+    small numbers, instead of a gcd of two large integers per state.
     """
     p, q = m.gamma.numerator, m.gamma.denominator
     lcm, rho = _cached(m, "integer rewards", lambda: _integer_rewards(m))
+    pl, lq = p * lcm, lcm * q
     succ = [m.transitions[s][a] for s, a in enumerate(policy)]
     state_of = [2] * len(policy)  # 0 to do, 1 on the current path, 2 done
     todo = list(todo)
@@ -131,16 +143,15 @@ def _evaluate(
                 values[c] = m.rewards[c][policy[c]] + m.gamma * values[succ[c]]
             for c in cycle:
                 state_of[c] = 2
-                reps[c] = None
         for c in reversed(path):
-            t = succ[c]
-            rep = reps[t]
-            if rep is None:  # a value known only as a Fraction a/b: M = L a, F = b
-                rep = reps[t] = (lcm * values[t].numerator, values[t].denominator)  # type: ignore[union-attr]
-            f = q * rep[1]
-            num = rho[c][policy[c]] * f + p * rep[0]
-            reps[c] = (num, f)
-            values[c] = Fraction(num, lcm * f)
+            v = values[succ[c]]
+            a, b = v.numerator, v.denominator  # type: ignore[union-attr]
+            num, den = rho[c][policy[c]] * q * b + pl * a, lq * b
+            g = math.gcd(pl, b % pl) * math.gcd(num % lq, lq)
+            if g > 1:
+                g = math.gcd(num % g, den % g, g)
+                num, den = num // g, den // g
+            values[c] = _reduced(num, den)
             state_of[c] = 2
 
 
@@ -175,23 +186,6 @@ def _to_floats(values: Iterable[Fraction]) -> np.ndarray | None:
     """Correctly rounded floats (int true division is), or None on overflow."""
     try:
         return np.array([x.numerator / x.denominator for x in values], dtype=float)
-    except OverflowError:
-        return None
-
-
-def _value_floats(
-    m: FiniteMDP, values: Sequence[Fraction], reps: Sequence[Rep | None], states: Sequence[int]
-) -> np.ndarray | None:
-    """Correctly rounded ``float(values[s])``, from the integer form ``M / (L F)`` where there is one."""
-    lcm = _cached(m, "integer rewards", lambda: _integer_rewards(m))[0]
-    try:
-        return np.array(
-            [
-                v.numerator / v.denominator if rep is None else rep[0] / (lcm * rep[1])
-                for v, rep in ((values[s], reps[s]) for s in states)
-            ],
-            dtype=float,
-        )
     except OverflowError:
         return None
 
@@ -270,12 +264,11 @@ def _solve(m: FiniteMDP) -> tuple[tuple[Fraction, ...], np.ndarray]:
     else:  # exact greedy start: the reward-maximising action
         policy = [max(range(m.n_actions), key=row.__getitem__) for row in m.rewards]
     values: list[Fraction | None] = [None] * n
-    reps: list[Rep | None] = [None] * n
     todo: Sequence[int] = range(n)
     vf: np.ndarray | None = np.zeros(n)
     while True:
-        _evaluate(m, policy, values, reps, todo)
-        update = _value_floats(m, values, reps, todo)  # type: ignore[arg-type]
+        _evaluate(m, policy, values, todo)
+        update = _to_floats(values[s] for s in todo)  # type: ignore[misc]
         if update is None or vf is None:
             vf = None
         else:

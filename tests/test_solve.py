@@ -1,3 +1,4 @@
+import math
 from collections import Counter
 from fractions import Fraction
 
@@ -66,6 +67,7 @@ def test_optimal_values_and_optimality_match_brute_force():
 @given(mdps(max_states=6, max_actions=3))
 def test_bellman_optimality_holds_exactly(m):
     v, q = optimal_values(m), q_values(m)
+    assert all(math.gcd(x.numerator, x.denominator) == 1 and x.denominator > 0 for x in v)  # lowest terms
     for s in range(m.n_states):
         assert all(q[s][a] == m.rewards[s][a] + m.gamma * v[m.transitions[s][a]] for a in range(m.n_actions))
         assert v[s] == max(q[s])
@@ -97,6 +99,16 @@ def test_is_optimal_policy_matches_the_expected_return():
 
     check()
     assert seen[True] >= 20 and seen[False] >= 20 and seen["off-path suboptimal"] >= 5, seen
+
+
+def test_large_random_mdp_values_are_in_lowest_terms_and_satisfy_bellman():
+    rng = np.random.default_rng(1)
+    n = 3000
+    m = FiniteMDP(rng.integers(0, n, (n, 3)), (rng.integers(-9, 10, (n, 3)) / 4).tolist(), [1] + [0] * (n - 1), "7/8")
+    v, q = optimal_values(m), q_values(m)
+    assert all(math.gcd(x.numerator, x.denominator) == 1 for x in v)
+    assert all(v[s] == max(q[s]) for s in range(n))
+    assert v == policy_values(m, tuple(int(np.argmax(row)) for row in optimal_actions(m)))
 
 
 def test_values_match_the_linear_program_solved_with_cvxpy():
