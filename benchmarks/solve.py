@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import time
-from fractions import Fraction
 
 import numpy as np
 from tqdm import tqdm
@@ -81,15 +80,12 @@ def main(argv: list[str] | None = None) -> None:
         err = float(np.abs(vi - np.array([float(x) for x in v])).max())
         ties = int(opt.sum() - n)
         bits = max(x.denominator.bit_length() for x in v)
-        # the cost of merely building the answer: one normalised Fraction (a gcd) per state
-        _, t_out = best_time(lambda v=v: [Fraction(x.numerator, x.denominator) for x in v], args.repeats)
-        rows.append((family, n, t_exact, t_out, t_actions, t_pi, t_vi, t_exact / t_pi, t_exact / t_vi, ties, bits, err))
+        rows.append((family, n, t_exact, t_actions, t_pi, t_vi, t_exact / t_pi, t_exact / t_vi, ties, bits, err))
 
     header = (
         "family",
         "states",
         "exact V* s",
-        "of which output Fractions s",
         "+O*(s,a) s",
         "float PI s",
         "float VI s",
@@ -101,9 +97,9 @@ def main(argv: list[str] | None = None) -> None:
     )
     print("| " + " | ".join(header) + " |")
     print("|" + "---|" * len(header))
-    for family, n, t_exact, t_out, t_actions, t_pi, t_vi, ratio_pi, ratio_vi, ties, bits, err in rows:
+    for family, n, t_exact, t_actions, t_pi, t_vi, ratio_pi, ratio_vi, ties, bits, err in rows:
         print(
-            f"| {family} | {n} | {t_exact:.2f} | {t_out:.2f} | {t_actions:.3f} | {t_pi:.3f} | {t_vi:.2f} | {ratio_pi:.1f} | {ratio_vi:.2f} "
+            f"| {family} | {n} | {t_exact:.2f} | {t_actions:.3f} | {t_pi:.3f} | {t_vi:.2f} | {ratio_pi:.1f} | {ratio_vi:.2f} "
             f"| {ties} | {bits} | {err:.1e} |"
         )
 
