@@ -284,8 +284,7 @@ def _solve(m: FiniteMDP) -> tuple[tuple[Fraction, ...], np.ndarray]:
             if sign > 0 and (s not in better or _exact_q(m, values, s, a) > _exact_q(m, values, s, better[s])):
                 better[s] = a
         if not better:
-            opt.setflags(write=False)
-            return tuple(values), opt  # type: ignore[arg-type]
+            return tuple(values), _read_only(opt)  # type: ignore[arg-type]
         for s, a in better.items():
             policy[s] = a
         todo = _ancestors(m, policy, better)
@@ -333,14 +332,19 @@ def _reachable(m: FiniteMDP, allowed: np.ndarray) -> np.ndarray:
     return seen
 
 
+def _read_only(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
+
+
 def optimal_reachable_states(m: FiniteMDP) -> np.ndarray:
-    """Boolean (S,) array: states reachable from ``supp(initial)`` along optimal actions."""
-    return _reachable(m, optimal_actions(m))
+    """Boolean (S,) array (read-only): states reachable from ``supp(initial)`` along optimal actions."""
+    return _cached(m, "optimal reachable", lambda: _read_only(_reachable(m, optimal_actions(m))))
 
 
 def optimality(m: FiniteMDP) -> np.ndarray:
-    """The paper's optimality function ``O_M`` as a boolean (S, A) array (see the module docstring)."""
-    return optimal_actions(m) & optimal_reachable_states(m)[:, None]
+    """The paper's optimality function ``O_M`` as a boolean (S, A) array (read-only; module docstring)."""
+    return _cached(m, "optimality", lambda: _read_only(optimal_actions(m) & optimal_reachable_states(m)[:, None]))
 
 
 def is_optimal_policy(m: FiniteMDP, pi: Sequence[Any]) -> bool:

@@ -160,9 +160,10 @@ def test_rewards_too_large_for_floats_are_solved_exactly():
 
 def test_solution_is_cached_and_read_only():
     m = tie_mdp()
-    assert optimal_actions(m) is optimal_actions(m)
-    with pytest.raises(ValueError):
-        optimal_actions(m)[0, 0] = False
+    for fn in (optimal_actions, optimality, optimal_reachable_states):
+        assert fn(m) is fn(m)
+        with pytest.raises(ValueError):
+            fn(m)[0] = False
 
 
 @pytest.mark.parametrize(
