@@ -286,6 +286,8 @@ def load(path: str | os.PathLike[str]) -> FiniteMDP:
         raise InvalidMDP(f"{path}: not valid JSON ({err.msg} at line {err.lineno}, column {err.colno})") from None
     except RecursionError:
         raise InvalidMDP(f"{path}: JSON nested too deeply; an MDP file nests lists at most two deep") from None
+    except ValueError as err:  # e.g. an integer literal longer than Python's int conversion limit
+        raise InvalidMDP(f"{path}: cannot be parsed as JSON ({err})") from None
     try:
         return FiniteMDP.from_dict(data)
     except InvalidMDP as err:

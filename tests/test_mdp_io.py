@@ -166,6 +166,9 @@ def test_load_reports_unreadable_files_clearly(tmp_path):
     (tmp_path / "deep.json").write_text("[" * 100_000 + "]" * 100_000)
     with pytest.raises(InvalidMDP, match="nested too deeply"):
         load(tmp_path / "deep.json")
+    (tmp_path / "long.json").write_text("[" + "1" * 5000 + "]")
+    with pytest.raises(InvalidMDP, match="cannot be parsed as JSON"):
+        load(tmp_path / "long.json")
     (tmp_path / "bad.json").write_text('{"transitions": [[0]], "rewards": [[0]], "initial": [1], "gamma": 2}')
     with pytest.raises(InvalidMDP, match=r"bad.json: gamma: 2 is outside"):
         load(tmp_path / "bad.json")
