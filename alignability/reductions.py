@@ -1,0 +1,636 @@
+"""MDP reductions (paper, section "Alignable MDPs", Definition 1): checking, enumerating, counting.
+
+A reduction from ``M_x`` to ``M_y`` is a pair of global maps ``phi: S_x -> S_y``, ``psi: A_x -> A_y``
+such that, with ``O`` the optimality function (:func:`alignability.solve.optimality`),
+
+- eq. 1 (optimality):   ``O_y(phi(s), psi(a)) = 1  =>  O_x(s, a) = 1``;
+- eq. 2 (surjectivity): every state and every action of an ``O_y = 1`` pair has a preimage;
+- eq. 3 (dynamics):     ``O_y(phi(s), psi(a)) = 1  =>  P_y(phi(s), psi(a)) = phi(P_x(s, a))``.
+
+It is a *permutation* when ``phi`` and ``psi`` are bijections.
+
+The search chooses ``psi`` first (few actions), keeping a compatibility matrix ``C[s_x, s_y]`` (eq. 1
+for the actions chosen so far), then assigns ``phi`` state by state; every assignment propagates
+eq. 3 forwards (``phi(P_x(s, a))`` is forced) and candidates are filtered against assigned
+successors. Counting (:func:`count_reductions`) searches only the *core* states and counts the
+rest combinatorially: *twins* (states with identical optimal rows and no optimal in-edge from another
+state) are interchangeable, so given the core they choose their images independently from one
+common domain, and the number of ways that also meet eq. 2 (or injectivity) is a closed-form sum.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from fractions import Fraction
+from typing import NamedTuple
+
+import numpy as np
+
+from .mdp import FiniteMDP
+from .solve import optimality
+
+__all__ = [
+    "Reduction",
+    "Violation",
+    "ReductionCheck",
+    "InvalidReduction",
+    "check_reduction",
+    "reductions",
+    "count_reductions",
+    "permutations",
+    "count_permutations",
+    "reduces_to",
+    "alignable",
+    "joint_reductions",
+    "count_joint_reductions",
+    "action_section",
+    "adapt_policy",
+]
+
+
+class Reduction(NamedTuple):
+    """A candidate reduction: ``phi[s_x]`` a state of ``M_y``, ``psi[a_x]`` an action of ``M_y``."""
+
+    phi: tuple[int, ...]
+    psi: tuple[int, ...]
+
+
+class InvalidReduction(ValueError):
+    """Raised for a malformed map (wrong length, out-of-range entry); the message names the field."""
+
+
+@dataclass(frozen=True)
+class Violation:
+    """One failed condition of Definition 1, with its witness.
+
+    ``condition`` is ``'optimality'`` (eq. 1), ``'surjectivity'`` (eq. 2) or ``'dynamics'`` (eq. 3);
+    ``state_x``/``action_x`` is the offending pair of ``M_x`` (None for surjectivity) and
+    ``state_y``/``action_y`` the pair of ``M_y`` it maps onto (or the state/action without a preimage).
+    """
+
+    condition: str
+    state_x: int | None
+    action_x: int | None
+    state_y: int | None
+    action_y: int | None
+    detail: str
+
+    def __str__(self) -> str:
+        return self.detail
+
+
+@dataclass(frozen=True)
+class ReductionCheck:
+    """The result of :func:`check_reduction`: truthy iff ``reduction`` is an MDP reduction."""
+
+    reduction: Reduction
+    violations: tuple[Violation, ...]
+    n_states_y: int
+    n_actions_y: int
+
+    def __bool__(self) -> bool:
+        return not self.violations
+
+    @property
+    def is_permutation(self) -> bool:
+        """A reduction whose maps are bijections (Definition 1, last line)."""
+        phi, psi = self.reduction
+        return (
+            bool(self)
+            and len(set(phi)) == len(phi) == self.n_states_y
+            and len(set(psi)) == len(psi) == self.n_actions_y
+        )
+
+    def __str__(self) -> str:
+        if self:
+            return "a permutation" if self.is_permutation else "a reduction"
+        return "\n".join(str(v) for v in self.violations)
+
+
+def _validate_map(values: Sequence[int], size: int, target: int, field: str, what: str) -> tuple[int, ...]:
+    if isinstance(values, (str, bytes)) or not isinstance(values, Sequence | np.ndarray):
+        raise InvalidReduction(f"{field}: expected a list of {size} {what} indices, got {type(values).__name__}")
+    if len(values) != size:
+        raise InvalidReduction(
+            f"{field}: has {len(values)} entries but M_x has {size} {what}s; give one {what} of M_y for each"
+        )
+    out = []
+    for i, v in enumerate(values):
+        if isinstance(v, (bool, float)) or not isinstance(v, (int, np.integer)):
+            raise InvalidReduction(f"{field}[{i}]: {v!r} is not a {what} index; write an int")
+        if not 0 <= int(v) < target:
+            raise InvalidReduction(f"{field}[{i}]: {int(v)} is out of range; M_y has {what}s 0..{target - 1}")
+        out.append(int(v))
+    return tuple(out)
+
+
+def check_reduction(mx: FiniteMDP, my: FiniteMDP, phi: Sequence[int], psi: Sequence[int]) -> ReductionCheck:
+    """Check Definition 1 for ``(phi, psi)``; the result lists every violation with its witness."""
+    phi = _validate_map(phi, mx.n_states, my.n_states, "phi", "state")
+    psi = _validate_map(psi, mx.n_actions, my.n_actions, "psi", "action")
+    ox, oy = optimality(mx), optimality(my)
+    found: list[Violation] = []
+    for s in range(mx.n_states):
+        for a in range(mx.n_actions):
+            sy, ay = phi[s], psi[a]
+            if not oy[sy, ay]:
+                continue
+            where = f"(s_x={mx.state_label(s)}, a_x={mx.action_label(a)}) -> (s_y={my.state_label(sy)}, a_y={my.action_label(ay)})"
+            if not ox[s, a]:
+                found.append(
+                    Violation("optimality", s, a, sy, ay, f"optimality (eq. 1): O_y = 1 but O_x = 0 at {where}")
+                )
+            want, got = my.transitions[sy][ay], phi[mx.transitions[s][a]]
+            if want != got:
+                found.append(
+                    Violation(
+                        "dynamics",
+                        s,
+                        a,
+                        sy,
+                        ay,
+                        f"dynamics (eq. 3): at {where}, P_y gives {my.state_label(want)} "
+                        f"but phi(P_x) = {my.state_label(got)}",
+                    )
+                )
+    hit_s, hit_a = set(phi), set(psi)
+    for sy in np.flatnonzero(oy.any(axis=1)):
+        if int(sy) not in hit_s:
+            found.append(
+                Violation(
+                    "surjectivity",
+                    None,
+                    None,
+                    int(sy),
+                    None,
+                    f"surjectivity (eq. 2): state {my.state_label(int(sy))} of M_y has an optimal pair but no preimage under phi",
+                )
+            )
+    for ay in np.flatnonzero(oy.any(axis=0)):
+        if int(ay) not in hit_a:
+            found.append(
+                Violation(
+                    "surjectivity",
+                    None,
+                    None,
+                    None,
+                    int(ay),
+                    f"surjectivity (eq. 2): action {my.action_label(int(ay))} of M_y is optimal somewhere but has no preimage under psi",
+                )
+            )
+    return ReductionCheck(Reduction(phi, psi), tuple(found), my.n_states, my.n_actions)
+
+
+# -- the search ----------------------------------------------------------------------------------
+
+
+class _Problem:
+    """The constraints of one or more MDP pairs on shared maps ``(phi, psi)`` (Γ of a set of pairs)."""
+
+    def __init__(self, pairs: Sequence[tuple[FiniteMDP, FiniteMDP]], bijective: bool) -> None:
+        if len(pairs) == 0:
+            raise ValueError("pairs: is empty; give at least one (M_x, M_y) pair")
+        mx0, my0 = pairs[0]
+        self.nx, self.ax, self.ny, self.ay = mx0.n_states, mx0.n_actions, my0.n_states, my0.n_actions
+        for i, (mx, my) in enumerate(pairs):
+            if (mx.n_states, mx.n_actions, my.n_states, my.n_actions) != (self.nx, self.ax, self.ny, self.ay):
+                raise ValueError(
+                    f"pairs[{i}]: sizes {mx.n_states}x{mx.n_actions} -> {my.n_states}x{my.n_actions} differ from "
+                    f"pairs[0] ({self.nx}x{self.ax} -> {self.ny}x{self.ay}); joint reductions share one state "
+                    "and one action space per side"
+                )
+        self.bijective = bijective
+        self.ox = [optimality(mx) for mx, _ in pairs]
+        self.oy = [optimality(my) for _, my in pairs]
+        self.px = [mx.transitions for mx, _ in pairs]
+        self.py = [my.transitions for _, my in pairs]
+        self.oxl = [o.tolist() for o in self.ox]
+        self.oyl = [o.tolist() for o in self.oy]
+        self.req_states = np.zeros(self.ny, dtype=bool)
+        self.req_actions = np.zeros(self.ay, dtype=bool)
+        for o in self.oy:
+            self.req_states |= o.any(axis=1)
+            self.req_actions |= o.any(axis=0)
+        self.is_req = self.req_states.tolist()
+        self.n_req = int(self.req_states.sum())
+        # For bijections with |O_x| = |O_y| in a pair, eq. 1 is an equality: O_y(phi s, psi a) = O_x(s, a).
+        self.equal = [bijective and int(a.sum()) == int(b.sum()) for a, b in zip(self.ox, self.oy)]
+        self.feasible = not bijective or (self.nx == self.ny and self.ax == self.ay)
+        # optimal out-edges of M_x, per state: (pair, action, successor)
+        self.out_x = [
+            [(k, a, self.px[k][s][a]) for k in range(len(pairs)) for a in range(self.ax) if self.oxl[k][s][a]]
+            for s in range(self.nx)
+        ]
+        self.order = self._static_order()
+
+    def _static_order(self) -> list[int]:
+        """States in BFS order over optimal edges (either direction), so most have an assigned neighbour."""
+        adj: list[set[int]] = [set() for _ in range(self.nx)]
+        for s, edges in enumerate(self.out_x):
+            for _, _, t in edges:
+                if t != s:
+                    adj[s].add(t)
+                    adj[t].add(s)
+        seen = [False] * self.nx
+        order: list[int] = []
+        for root in sorted(range(self.nx), key=lambda s: -len(self.out_x[s])):
+            if seen[root]:
+                continue
+            seen[root] = True
+            queue = [root]
+            for s in queue:
+                order.append(s)
+                for t in sorted(adj[s]):
+                    if not seen[t]:
+                        seen[t] = True
+                        queue.append(t)
+        return order
+
+    # -- psi ---------------------------------------------------------------------------------
+    def psi_maps(self) -> Iterator[tuple[tuple[int, ...], np.ndarray]]:
+        """Every ``psi`` meeting eq. 2 on actions with each state keeping a candidate, with its ``C``."""
+        if not self.feasible:
+            return
+        psi = [0] * self.ax
+        req_a = self.req_actions.tolist()
+        counts_x = [o.sum(axis=0) for o in self.ox]
+        counts_y = [o.sum(axis=0) for o in self.oy]
+
+        def extend(a: int, compat: np.ndarray, covered: frozenset[int]) -> Iterator[tuple[tuple[int, ...], np.ndarray]]:
+            missing = sum(req_a) - len(covered)
+            if missing > self.ax - a:
+                return
+            if a == self.ax:
+                yield tuple(psi), compat
+                return
+            for ay in range(self.ay):
+                if self.bijective and ay in psi[:a]:
+                    continue
+                if any(eq and counts_x[k][a] != counts_y[k][ay] for k, eq in enumerate(self.equal)):
+                    continue
+                c = compat.copy()
+                for k, eq in enumerate(self.equal):
+                    col_y, col_x = self.oy[k][:, ay][None, :], self.ox[k][:, a][:, None]
+                    c &= (col_y == col_x) if eq else ~(col_y & ~col_x)
+                if not c.any(axis=1).all() or not c[:, self.req_states].any(axis=0).all():
+                    continue
+                if self.bijective and not c.any(axis=0).all():
+                    continue
+                psi[a] = ay
+                yield from extend(a + 1, c, covered | {ay} if req_a[ay] else covered)
+
+        yield from extend(0, np.ones((self.nx, self.ny), dtype=bool), frozenset())
+
+    # -- phi ---------------------------------------------------------------------------------
+    def _forced(self, psi: tuple[int, ...]) -> list[list[tuple[int, int, int]]]:
+        """``forced[t]``: the (pair, action_x, successor_y) with ``O_y(t, psi(a)) = 1`` (eq. 3 applies)."""
+        return [
+            [
+                (k, a, self.py[k][t][psi[a]])
+                for k in range(len(self.py))
+                for a in range(self.ax)
+                if self.oyl[k][t][psi[a]]
+            ]
+            for t in range(self.ny)
+        ]
+
+    def phi_maps(
+        self, psi: tuple[int, ...], compat: np.ndarray, free: frozenset[int] = frozenset()
+    ) -> Iterator[list[int]]:
+        """Every ``phi`` completing ``psi`` (eq. 1-3, injective if bijective); ``free`` states stay -1
+        and the surjectivity check is left to the caller when ``free`` is non-empty."""
+        nx = self.nx
+        crow = [set(np.flatnonzero(row).tolist()) for row in compat]
+        cands0 = [sorted(r) for r in crow]
+        # forced[t]: the (pair, action_x, successor_y) with O_y(t, psi(a)) = 1
+        forced = self._forced(psi)
+        # preds[k][(t', a_x)]: y-states t with O_y(t, psi a) and P_y(t, psi a) = t'
+        preds: list[dict[tuple[int, int], list[int]]] = [defaultdict(list) for _ in self.py]
+        for t in range(self.ny):
+            for k, a, nxt in forced[t]:
+                preds[k][(nxt, a)].append(t)
+        phi = [-1] * nx
+        used = [0] * self.ny
+        trail: list[int] = []
+        state = {"covered": 0}
+        is_req, bij, px = self.is_req, self.bijective, self.px
+
+        def assign(s0: int, t0: int) -> bool:
+            stack = [(s0, t0)]
+            while stack:
+                s, t = stack.pop()
+                cur = phi[s]
+                if cur >= 0:
+                    if cur != t:
+                        return False
+                    continue
+                if t not in crow[s] or (bij and used[t]):
+                    return False
+                phi[s] = t
+                if used[t] == 0 and is_req[t]:
+                    state["covered"] += 1
+                used[t] += 1
+                trail.append(s)
+                for k, a, nxt in forced[t]:
+                    stack.append((px[k][s][a], nxt))
+            return True
+
+        def undo(mark: int) -> None:
+            while len(trail) > mark:
+                s = trail.pop()
+                t = phi[s]
+                phi[s] = -1
+                used[t] -= 1
+                if used[t] == 0 and is_req[t]:
+                    state["covered"] -= 1
+
+        def candidates(s: int) -> list[int]:
+            base = None
+            checks = []
+            for k, a, nxt in self.out_x[s]:
+                target = phi[nxt]
+                if target < 0:
+                    continue
+                if self.equal[k]:
+                    base = [t for t in preds[k].get((target, a), ()) if t in crow[s]]
+                checks.append((k, psi[a], target))
+            pool = cands0[s] if base is None else base
+            oyl, py = self.oyl, self.py
+            return [
+                t
+                for t in pool
+                if not (bij and used[t]) and all(not oyl[k][t][ay] or py[k][t][ay] == tg for k, ay, tg in checks)
+            ]
+
+        order = [s for s in self.order if s not in free]
+        n_core = len(order)
+        check_cover = not free
+
+        def ok_cover() -> bool:
+            return self.n_req - state["covered"] <= nx - len(trail)
+
+        # iterative DFS: frames of (index in order, candidate list, next position, trail mark)
+        frames: list[list] = []
+        pos = 0
+
+        def next_unassigned(i: int) -> int:
+            while i < n_core and phi[order[i]] >= 0:
+                i += 1
+            return i
+
+        i = next_unassigned(pos)
+        if i == n_core:
+            if not check_cover or state["covered"] == self.n_req:
+                yield list(phi)
+            return
+        frames.append([i, candidates(order[i]), 0, len(trail)])
+        while frames:
+            frame = frames[-1]
+            i, cands, j, mark = frame
+            undo(mark)
+            if j >= len(cands):
+                frames.pop()
+                continue
+            frame[2] = j + 1
+            if not assign(order[i], cands[j]) or not ok_cover():
+                continue
+            nxt = next_unassigned(i + 1)
+            if nxt == n_core:
+                if not check_cover or state["covered"] == self.n_req:
+                    yield list(phi)
+                continue
+            frames.append([nxt, candidates(order[nxt]), 0, len(trail)])
+        undo(0)
+
+    def solutions(self) -> Iterator[Reduction]:
+        for psi, compat in self.psi_maps():
+            for phi in self.phi_maps(psi, compat):
+                yield Reduction(tuple(phi), psi)
+
+    # -- counting ----------------------------------------------------------------------------
+    def twin_classes(self) -> list[list[int]]:
+        """Groups (size >= 2) of states with equal optimal rows and no optimal in-edge from another state."""
+        has_in = [False] * self.nx
+        for s, edges in enumerate(self.out_x):
+            for _, _, t in edges:
+                if t != s:
+                    has_in[t] = True
+        groups: dict[tuple, list[int]] = defaultdict(list)
+        for s in range(self.nx):
+            if has_in[s]:
+                continue
+            key = tuple(
+                tuple(
+                    ("self" if self.px[k][s][a] == s else self.px[k][s][a]) if self.oxl[k][s][a] else None
+                    for a in range(self.ax)
+                )
+                for k in range(len(self.px))
+            )
+            groups[key].append(s)
+        return [g for g in groups.values() if len(g) >= 2]
+
+    def count(self, max_states: int = 200_000) -> int:
+        classes = self.twin_classes()
+        free = frozenset(s for c in classes for s in c)
+        total = 0
+        for psi, compat in self.psi_maps():
+            forced = self._forced(psi)
+            for phi in self.phi_maps(psi, compat, free):
+                ways = self._count_classes(phi, classes, compat, forced, max_states)
+                if ways is None:  # too many value groups to count in closed form: enumerate instead
+                    return sum(1 for _ in self.solutions())
+                total += ways
+        return total
+
+    def _count_classes(self, phi, classes, compat, forced, max_states) -> int | None:
+        used = set(t for t in phi if t >= 0)
+        domains = []
+        for c in classes:
+            rep = c[0]
+            dom = []
+            for t in np.flatnonzero(compat[rep]).tolist():
+                if self.bijective and t in used:
+                    continue
+                if all(nxt == (t if self.px[k][rep][a] == rep else phi[self.px[k][rep][a]]) for k, a, nxt in forced[t]):
+                    dom.append(t)
+            if not dom:
+                return 0
+            domains.append(set(dom))
+        if self.bijective:
+            required = set(range(self.ny)) - used
+        else:
+            required = {t for t in range(self.ny) if self.is_req[t]} - used
+        # group the values by (which class domains hold them, required?)
+        groups: dict[tuple, int] = defaultdict(int)
+        for t in set().union(*domains) | required:
+            sig = tuple(t in d for d in domains)
+            if not any(sig):
+                return 0  # a required value nobody can reach
+            groups[(sig, t in required)] += 1
+        keys = list(groups)
+        sizes = [groups[g] for g in keys]
+
+        def load_weight(g: int, m: int) -> int:
+            n, req = sizes[g], keys[g][1]
+            if self.bijective:
+                if req:
+                    return math.factorial(n) if m == n else 0
+                return math.perm(n, m)
+            if req:
+                return sum((-1) ** j * math.comb(n, j) * (n - j) ** m for j in range(n + 1))
+            return n**m
+
+        # DP over classes: state = members placed in each group; weight = prod_c k_c! / prod_g x_cg!
+        layer: dict[tuple[int, ...], Fraction] = {tuple(0 for _ in keys): Fraction(1)}
+        for ci, c in enumerate(classes):
+            k = len(c)
+            allowed = [g for g, key in enumerate(keys) if key[0][ci]]
+            if math.comb(k + len(allowed) - 1, len(allowed) - 1) * len(layer) > max_states:
+                return None
+            nxt: dict[tuple[int, ...], Fraction] = defaultdict(Fraction)
+            for load, w in layer.items():
+                for split in _compositions(k, len(allowed)):
+                    new = list(load)
+                    coef = Fraction(math.factorial(k))
+                    for g, x in zip(allowed, split):
+                        new[g] += x
+                        coef /= math.factorial(x)
+                    nxt[tuple(new)] += w * coef
+            layer = nxt
+        total = Fraction(0)
+        for load, w in layer.items():
+            prod = 1
+            for g, m in enumerate(load):
+                prod *= load_weight(g, m)
+                if prod == 0:
+                    break
+            total += w * prod
+        assert total.denominator == 1
+        return int(total)
+
+
+def _compositions(total: int, parts: int) -> Iterator[tuple[int, ...]]:
+    """All tuples of ``parts`` non-negative ints summing to ``total``."""
+    if parts == 0:
+        if total == 0:
+            yield ()
+        return
+    if parts == 1:
+        yield (total,)
+        return
+    for first in range(total + 1):
+        for rest in _compositions(total - first, parts - 1):
+            yield (first, *rest)
+
+
+# -- public API ----------------------------------------------------------------------------------
+
+
+def reductions(mx: FiniteMDP, my: FiniteMDP) -> Iterator[Reduction]:
+    """Every reduction from ``mx`` to ``my`` (Γ(M_x, M_y)), each exactly once, lazily."""
+    return _Problem([(mx, my)], bijective=False).solutions()
+
+
+def permutations(mx: FiniteMDP, my: FiniteMDP) -> Iterator[Reduction]:
+    """Every MDP permutation (bijective reduction) from ``mx`` to ``my``, each exactly once, lazily."""
+    return _Problem([(mx, my)], bijective=True).solutions()
+
+
+def count_reductions(mx: FiniteMDP, my: FiniteMDP) -> int:
+    """``|Γ(M_x, M_y)|``, counting interchangeable (twin) states in closed form instead of listing."""
+    return _Problem([(mx, my)], bijective=False).count()
+
+
+def count_permutations(mx: FiniteMDP, my: FiniteMDP) -> int:
+    """The number of MDP permutations from ``mx`` to ``my`` (see :func:`count_reductions`)."""
+    return _Problem([(mx, my)], bijective=True).count()
+
+
+def joint_reductions(pairs: Sequence[tuple[FiniteMDP, FiniteMDP]]) -> Iterator[Reduction]:
+    """Γ of a set of pairs (paper, section 3): the maps that are reductions for every pair at once,
+    found by one search under all pairs' constraints (not by intersecting lists)."""
+    return _Problem(list(pairs), bijective=False).solutions()
+
+
+def count_joint_reductions(pairs: Sequence[tuple[FiniteMDP, FiniteMDP]]) -> int:
+    """``|Γ({(M_x^i, M_y^i)})|``."""
+    return _Problem(list(pairs), bijective=False).count()
+
+
+def reduces_to(mx: FiniteMDP, my: FiniteMDP) -> Reduction | None:
+    """A witness of ``M_x >= M_y`` or None."""
+    return next(reductions(mx, my), None)
+
+
+def alignable(mx: FiniteMDP, my: FiniteMDP) -> tuple[str, Reduction] | None:
+    """Definition 2: ``("x>=y", r)`` or ``("y>=x", r)`` with a witness ``r``, or None."""
+    r = reduces_to(mx, my)
+    if r is not None:
+        return "x>=y", r
+    r = reduces_to(my, mx)
+    if r is not None:
+        return "y>=x", r
+    return None
+
+
+def action_section(reduction: Reduction, n_actions_y: int) -> tuple[int, ...]:
+    """An inverse action map ``g: A_y -> A_x`` with ``psi(g(a_y)) = a_y`` wherever ``psi`` hits
+    ``a_y`` (the smallest preimage; ``0`` for an action without one), as Theorem 1 asks."""
+    g = [0] * n_actions_y
+    for ay in range(n_actions_y):
+        pre = [a for a, b in enumerate(reduction.psi) if b == ay]
+        if pre:
+            g[ay] = pre[0]
+    return tuple(g)
+
+
+def adapt_policy(
+    reduction: Reduction,
+    g: Sequence[int],
+    pi_y: Sequence[Sequence[Fraction]] | Sequence[int],
+    n_states_x: int | None = None,
+    n_actions_x: int | None = None,
+) -> tuple[tuple[Fraction, ...], ...]:
+    """The composite policy ``g . pi_y . phi`` of Theorem 1, as a stochastic policy of ``M_x``:
+    ``pi_x(a_x | s_x) = sum of pi_y(a_y | phi(s_x)) over a_y with g(a_y) = a_x``.
+
+    ``pi_y`` is stochastic (S_y x A_y rows of Fractions) or deterministic (S_y action indices).
+    """
+    phi, psi = reduction
+    n_states_x = len(phi) if n_states_x is None else n_states_x
+    n_actions_x = len(psi) if n_actions_x is None else n_actions_x
+    if len(phi) != n_states_x:
+        raise InvalidReduction(f"reduction.phi: has {len(phi)} entries but n_states_x = {n_states_x}")
+    if len(psi) != n_actions_x:
+        raise InvalidReduction(f"reduction.psi: has {len(psi)} entries but n_actions_x = {n_actions_x}")
+    n_actions_y = len(g)
+    if len(pi_y) == 0:
+        raise InvalidReduction("pi_y: is empty; give one row (or action) per state of M_y")
+    if isinstance(pi_y[0], (int, np.integer)):
+        rows = []
+        for s, a in enumerate(pi_y):
+            if not 0 <= int(a) < n_actions_y:
+                raise InvalidReduction(f"pi_y[{s}]: action {a} is out of range; M_y has actions 0..{n_actions_y - 1}")
+            rows.append(tuple(Fraction(int(b == a)) for b in range(n_actions_y)))
+        pi_y = rows
+    for s, row in enumerate(pi_y):
+        if len(row) != n_actions_y:
+            raise InvalidReduction(f"pi_y[{s}]: has {len(row)} entries but g maps {n_actions_y} actions of M_y")
+        if sum(row) != 1 or any(p < 0 for p in row):
+            raise InvalidReduction(f"pi_y[{s}]: is not a probability distribution (exact sum {sum(row)})")
+    for ay, ax in enumerate(g):
+        if not 0 <= int(ax) < n_actions_x:
+            raise InvalidReduction(f"g[{ay}]: {ax} is out of range; M_x has actions 0..{n_actions_x - 1}")
+    for s, sy in enumerate(phi):
+        if not 0 <= sy < len(pi_y):
+            raise InvalidReduction(f"reduction.phi[{s}]: {sy} is out of range for pi_y's {len(pi_y)} states")
+    out = []
+    for s in range(n_states_x):
+        row = [Fraction(0)] * n_actions_x
+        for ay, p in enumerate(pi_y[phi[s]]):
+            row[int(g[ay])] += Fraction(p)
+        out.append(tuple(row))
+    return tuple(out)
