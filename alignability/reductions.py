@@ -30,7 +30,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .mdp import FiniteMDP
-from .solve import optimality
+from .solve import optimality as _solve_optimality
 
 __all__ = [
     "Reduction",
@@ -49,6 +49,16 @@ __all__ = [
     "action_section",
     "adapt_policy",
 ]
+
+
+def optimality(m: FiniteMDP) -> np.ndarray:
+    """``O_M`` (:func:`alignability.solve.optimality`), read-only and cached on the (immutable) MDP."""
+    cached = m.__dict__.get("_alignability_optimality")
+    if cached is None:
+        cached = _solve_optimality(m)
+        cached.setflags(write=False)
+        m.__dict__["_alignability_optimality"] = cached
+    return cached
 
 
 class Reduction(NamedTuple):
@@ -187,6 +197,49 @@ def check_reduction(mx: FiniteMDP, my: FiniteMDP, phi: Sequence[int], psi: Seque
 # -- the search ----------------------------------------------------------------------------------
 
 
+class _Compat:
+    """Which ``s_y`` each ``s_x`` may map to, from exact state signatures: the signatures (ids of
+    isomorphism invariants, where eq. 1 is an equality) must agree, and the optimal pairs of ``s_y``
+    (through ``psi``, as a bit mask) must be optimal at ``s_x`` (eq. 1)."""
+
+    def __init__(self, x_sig: list[int], x_mask: list[int], y_sig: list[int], y_mask: list[int]) -> None:
+        self.x_sig, self.x_mask, self.y_sig, self.y_mask = x_sig, x_mask, y_sig, y_mask
+        self.groups: dict[int, dict[int, list[int]]] = defaultdict(lambda: defaultdict(list))
+        for t, (g, m) in enumerate(zip(y_sig, y_mask)):
+            self.groups[g][m].append(t)
+        self._pools: dict[tuple[int, int], list[int]] = {}
+
+    def ok(self, s: int, t: int) -> bool:
+        return self.x_sig[s] == self.y_sig[t] and not self.y_mask[t] & ~self.x_mask[s]
+
+    def pool(self, s: int) -> list[int]:
+        key = (self.x_sig[s], self.x_mask[s])
+        found = self._pools.get(key)
+        if found is None:
+            masks = self.groups.get(key[0], {})
+            found = self._pools[key] = sorted(t for m, ts in masks.items() if not m & ~key[1] for t in ts)
+        return found
+
+    def feasible(self, is_req: list[bool], bijective: bool) -> bool:
+        """Every ``s_x`` keeps a candidate; every required ``s_y`` (every one, for bijections) keeps a
+        possible preimage; for bijections, signature classes have equal sizes on both sides."""
+        x_keys: dict[int, dict[int, int]] = defaultdict(lambda: defaultdict(int))
+        for g, m in zip(self.x_sig, self.x_mask):
+            x_keys[g][m] += 1
+        for g, masks in x_keys.items():
+            ys = self.groups.get(g)
+            if ys is None or any(all(ym & ~xm for ym in ys) for xm in masks):
+                return False
+        for g, ys in self.groups.items():
+            xs = x_keys.get(g, {})
+            for ym, ts in ys.items():
+                if (bijective or any(is_req[t] for t in ts)) and all(ym & ~xm for xm in xs):
+                    return False
+            if bijective and len(ys) == 1 and len(xs) == 1 and sum(map(len, ys.values())) != sum(xs.values()):
+                return False
+        return True
+
+
 class _Problem:
     """The constraints of one or more MDP pairs on shared maps ``(phi, psi)`` (Γ of a set of pairs)."""
 
@@ -250,39 +303,54 @@ class _Problem:
         return order
 
     # -- psi ---------------------------------------------------------------------------------
-    def psi_maps(self) -> Iterator[tuple[tuple[int, ...], np.ndarray]]:
-        """Every ``psi`` meeting eq. 2 on actions with each state keeping a candidate, with its ``C``."""
+    def psi_maps(self) -> Iterator[tuple[tuple[int, ...], _Compat]]:
+        """Every ``psi`` meeting eq. 2 on actions with each state keeping a candidate, with its
+        compatibility (eq. 1 as state signatures)."""
         if not self.feasible:
             return
         psi = [0] * self.ax
         req_a = self.req_actions.tolist()
-        counts_x = [o.sum(axis=0) for o in self.ox]
-        counts_y = [o.sum(axis=0) for o in self.oy]
+        eq_pairs = [k for k, eq in enumerate(self.equal) if eq]
+        ne_pairs = [k for k, eq in enumerate(self.equal) if not eq]
+        # isomorphism invariants, used where eq. 1 is an equality: per action, the in-degree and
+        # self-loop of every state along optimal edges, and the sorted in-degrees (a profile)
+        inv_x = {k: _edge_invariants(self.ox[k], np.asarray(self.px[k])) for k in eq_pairs}
+        inv_y = {k: _edge_invariants(self.oy[k], np.asarray(self.py[k])) for k in eq_pairs}
 
-        def extend(a: int, compat: np.ndarray, covered: frozenset[int]) -> Iterator[tuple[tuple[int, ...], np.ndarray]]:
-            missing = sum(req_a) - len(covered)
-            if missing > self.ax - a:
+        def components(o, inv, side_n, b):
+            return [
+                tuple((o[k][t][b], int(inv[k][0][t, b]), bool(inv[k][1][t, b])) for k in eq_pairs)
+                for t in range(side_n)
+            ]
+
+        comp_x = [components(self.oxl, inv_x, self.nx, a) for a in range(self.ax)]
+        comp_y = [components(self.oyl, inv_y, self.ny, b) for b in range(self.ay)]
+        ids: dict[tuple, int] = {}
+
+        def extend(a, x_sig, x_mask, y_sig, y_mask, covered):
+            if sum(req_a) - len(covered) > self.ax - a:
                 return
             if a == self.ax:
-                yield tuple(psi), compat
+                yield tuple(psi), _Compat(x_sig, x_mask, y_sig, y_mask)
                 return
+            bits = [1 << (k * self.ax + a) for k in ne_pairs]
+            nx_mask = [m | sum(b for b, k in zip(bits, ne_pairs) if self.oxl[k][s][a]) for s, m in enumerate(x_mask)]
+            nx_sig = [ids.setdefault((g, c), len(ids)) for g, c in zip(x_sig, comp_x[a])]
             for ay in range(self.ay):
                 if self.bijective and ay in psi[:a]:
                     continue
-                if any(eq and counts_x[k][a] != counts_y[k][ay] for k, eq in enumerate(self.equal)):
+                if any(inv_x[k][2][a] != inv_y[k][2][ay] for k in eq_pairs):
                     continue
-                c = compat.copy()
-                for k, eq in enumerate(self.equal):
-                    col_y, col_x = self.oy[k][:, ay][None, :], self.ox[k][:, a][:, None]
-                    c &= (col_y == col_x) if eq else ~(col_y & ~col_x)
-                if not c.any(axis=1).all() or not c[:, self.req_states].any(axis=0).all():
-                    continue
-                if self.bijective and not c.any(axis=0).all():
+                ny_mask = [
+                    m | sum(b for b, k in zip(bits, ne_pairs) if self.oyl[k][t][ay]) for t, m in enumerate(y_mask)
+                ]
+                ny_sig = [ids.setdefault((g, c), len(ids)) for g, c in zip(y_sig, comp_y[ay])]
+                if not _Compat(nx_sig, nx_mask, ny_sig, ny_mask).feasible(self.is_req, self.bijective):
                     continue
                 psi[a] = ay
-                yield from extend(a + 1, c, covered | {ay} if req_a[ay] else covered)
+                yield from extend(a + 1, nx_sig, nx_mask, ny_sig, ny_mask, covered | {ay} if req_a[ay] else covered)
 
-        yield from extend(0, np.ones((self.nx, self.ny), dtype=bool), frozenset())
+        yield from extend(0, [0] * self.nx, [0] * self.nx, [0] * self.ny, [0] * self.ny, frozenset())
 
     # -- phi ---------------------------------------------------------------------------------
     def _forced(self, psi: tuple[int, ...]) -> list[list[tuple[int, int, int]]]:
@@ -298,14 +366,12 @@ class _Problem:
         ]
 
     def phi_maps(
-        self, psi: tuple[int, ...], compat: np.ndarray, free: frozenset[int] = frozenset()
+        self, psi: tuple[int, ...], compat: _Compat, free: frozenset[int] = frozenset()
     ) -> Iterator[list[int]]:
         """Every ``phi`` completing ``psi`` (eq. 1-3, injective if bijective); ``free`` states stay -1
         and the surjectivity check is left to the caller when ``free`` is non-empty."""
         nx = self.nx
-        crow = [set(np.flatnonzero(row).tolist()) for row in compat]
-        cands0 = [sorted(r) for r in crow]
-        # forced[t]: the (pair, action_x, successor_y) with O_y(t, psi(a)) = 1
+        ok, pool = compat.ok, compat.pool
         forced = self._forced(psi)
         # preds[k][(t', a_x)]: y-states t with O_y(t, psi a) and P_y(t, psi a) = t'
         preds: list[dict[tuple[int, int], list[int]]] = [defaultdict(list) for _ in self.py]
@@ -327,7 +393,7 @@ class _Problem:
                     if cur != t:
                         return False
                     continue
-                if t not in crow[s] or (bij and used[t]):
+                if not ok(s, t) or (bij and used[t]):
                     return False
                 phi[s] = t
                 if used[t] == 0 and is_req[t]:
@@ -335,7 +401,12 @@ class _Problem:
                 used[t] += 1
                 trail.append(s)
                 for k, a, nxt in forced[t]:
-                    stack.append((px[k][s][a], nxt))
+                    succ = px[k][s][a]
+                    cur = phi[succ]
+                    if cur < 0:
+                        stack.append((succ, nxt))
+                    elif cur != nxt:
+                        return False
             return True
 
         def undo(mark: int) -> None:
@@ -355,13 +426,13 @@ class _Problem:
                 if target < 0:
                     continue
                 if self.equal[k]:
-                    base = [t for t in preds[k].get((target, a), ()) if t in crow[s]]
+                    base = [t for t in preds[k].get((target, a), ()) if ok(s, t)]
                 checks.append((k, psi[a], target))
-            pool = cands0[s] if base is None else base
+            ts = pool(s) if base is None else base
             oyl, py = self.oyl, self.py
             return [
                 t
-                for t in pool
+                for t in ts
                 if not (bij and used[t]) and all(not oyl[k][t][ay] or py[k][t][ay] == tg for k, ay, tg in checks)
             ]
 
@@ -451,7 +522,7 @@ class _Problem:
         for c in classes:
             rep = c[0]
             dom = []
-            for t in np.flatnonzero(compat[rep]).tolist():
+            for t in compat.pool(rep):
                 if self.bijective and t in used:
                     continue
                 if all(nxt == (t if self.px[k][rep][a] == rep else phi[self.px[k][rep][a]]) for k, a, nxt in forced[t]):
@@ -510,6 +581,17 @@ class _Problem:
             total += w * prod
         assert total.denominator == 1
         return int(total)
+
+
+def _edge_invariants(o: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[tuple[int, ...]]]:
+    """Per (state, action): in-degree along optimal edges of that action, optimal self-loop; per
+    action: the sorted in-degrees. All are preserved by a permutation where ``O_y o r = O_x``."""
+    n, na = o.shape
+    indeg = np.zeros((n, na), dtype=np.int64)
+    for a in range(na):
+        np.add.at(indeg[:, a], p[o[:, a], a], 1)
+    loop = o & (p == np.arange(n)[:, None])
+    return indeg, loop, [tuple(sorted(indeg[:, a].tolist())) for a in range(na)]
 
 
 def _compositions(total: int, parts: int) -> Iterator[tuple[int, ...]]:

@@ -1,0 +1,308 @@
+"""The ``alignability`` command line: solve MDPs exactly, check, list and count MDP reductions.
+
+MDP files are JSON in the format of ``FiniteMDP.to_dict`` (see ``alignability/data/`` for examples).
+Every command prints a readable table, or JSON with ``--json``. Bad input prints one line and exits
+with status 2; ``check`` exits with 1 when the maps are not a reduction. Extra sub-commands come from
+the modules in ``COMMAND_MODULES`` (each defines ``register(subparsers)``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import itertools
+import json
+import sys
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+from .examples import figure2, joint_example
+from .mdp import FiniteMDP, InvalidMDP, load
+from .rationals import fraction_to_json
+from .reductions import (
+    InvalidReduction,
+    Reduction,
+    alignable,
+    check_reduction,
+    count_joint_reductions,
+    count_permutations,
+    count_reductions,
+    joint_reductions,
+    optimality,
+    permutations,
+    reductions,
+)
+from .solve import optimal_actions, optimal_values
+
+# Modules that contribute further sub-commands, in the order `alignability --help` lists them.
+COMMAND_MODULES: tuple[str, ...] = ()
+
+
+class CliError(ValueError):
+    """A user error the command line reports in one line."""
+
+
+# -- formatting ----------------------------------------------------------------------------------
+
+
+def _table(header: Sequence[str], rows: Iterable[Sequence[Any]]) -> str:
+    rows = [[str(c) for c in r] for r in rows]
+    widths = [max(len(h), *(len(r[i]) for r in rows)) if rows else len(h) for i, h in enumerate(header)]
+    lines = ["  ".join(h.ljust(w) for h, w in zip(header, widths)).rstrip()]
+    lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip() for r in rows]
+    return "\n".join(lines)
+
+
+def _describe(m: FiniteMDP, name: str) -> str:
+    return f"{name} ({m.n_states} states, {m.n_actions} actions)"
+
+
+def _reduction_rows(mx: FiniteMDP, my: FiniteMDP, found: Iterable[Reduction]) -> tuple[list[str], list[list[str]]]:
+    header = [
+        "#",
+        f"phi ({' '.join(mx.state_label(s) for s in range(mx.n_states))})",
+        f"psi ({' '.join(mx.action_label(a) for a in range(mx.n_actions))})",
+    ]
+    rows = [
+        [str(i), " ".join(my.state_label(t) for t in r.phi), " ".join(my.action_label(b) for b in r.psi)]
+        for i, r in enumerate(found, 1)
+    ]
+    return header, rows
+
+
+def _as_json(r: Reduction) -> dict[str, list[int]]:
+    return {"phi": list(r.phi), "psi": list(r.psi)}
+
+
+def _emit(args: argparse.Namespace, data: Any, text: str) -> None:
+    print(json.dumps(data, indent=1) if args.json else text)
+
+
+# -- input ---------------------------------------------------------------------------------------
+
+
+def _load(path: str) -> FiniteMDP:
+    return load(path)
+
+
+def _parse_map(text: str, labels: Sequence[str], size: int, field: str, what: str) -> list[int]:
+    """``"0,0,1,2"`` or ``"a,a,b,c"`` (labels of M_y), one entry per state/action of M_x."""
+    tokens = [t.strip() for t in text.replace(" ", ",").split(",") if t.strip()]
+    if len(tokens) != size:
+        raise CliError(f"{field}: has {len(tokens)} entries but M_x has {size} {what}s; give one per {what}")
+    out = []
+    for i, tok in enumerate(tokens):
+        if tok in labels:
+            out.append(labels.index(tok))
+        elif tok.lstrip("-").isdigit():
+            out.append(int(tok))
+        else:
+            raise CliError(f"{field}[{i}]: {tok!r} is neither an index nor a {what} name of M_y ({', '.join(labels)})")
+    return out
+
+
+# -- commands ------------------------------------------------------------------------------------
+
+
+def cmd_solve(args: argparse.Namespace) -> int:
+    m = _load(args.file)
+    v, opt, o = optimal_values(m), optimal_actions(m), optimality(m)
+    rows = [
+        [
+            m.state_label(s),
+            str(v[s]),
+            f"{float(v[s]):.6g}",
+            " ".join(m.action_label(a) for a in range(m.n_actions) if opt[s, a]),
+            " ".join(m.action_label(a) for a in range(m.n_actions) if o[s, a]) or "-",
+        ]
+        for s in range(m.n_states)
+    ]
+    text = f"{_describe(m, args.file)}, gamma = {m.gamma}\n" + _table(
+        ["state", "V*", "(float)", "optimal actions", "O_M = 1 for"], rows
+    )
+    data = {
+        "values": [fraction_to_json(x) for x in v],
+        "optimal_actions": opt.tolist(),
+        "optimality": o.tolist(),
+    }
+    _emit(args, data, text)
+    return 0
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    mx, my = _load(args.x), _load(args.y)
+    state_labels = [my.state_label(t) for t in range(my.n_states)]
+    action_labels = [my.action_label(b) for b in range(my.n_actions)]
+    phi = _parse_map(args.phi, state_labels, mx.n_states, "--phi", "state")
+    psi = _parse_map(args.psi, action_labels, mx.n_actions, "--psi", "action")
+    result = check_reduction(mx, my, phi, psi)
+    if result:
+        text = f"yes: {result} from {args.x} to {args.y}"
+    else:
+        text = f"no: {len(result.violations)} violation(s) of Definition 1\n" + _table(
+            ["condition", "x pair", "y pair", "detail"],
+            [
+                [
+                    v.condition,
+                    "-" if v.state_x is None else f"({mx.state_label(v.state_x)}, {mx.action_label(v.action_x)})",
+                    f"({'-' if v.state_y is None else my.state_label(v.state_y)}, "
+                    f"{'-' if v.action_y is None else my.action_label(v.action_y)})",
+                    v.detail.split(": ", 1)[-1],
+                ]
+                for v in result.violations
+            ],
+        )
+    data = {
+        "reduction": bool(result),
+        "permutation": result.is_permutation,
+        "violations": [
+            {k: getattr(v, k) for k in ("condition", "state_x", "action_x", "state_y", "action_y", "detail")}
+            for v in result.violations
+        ],
+    }
+    _emit(args, data, text)
+    return 0 if result else 1
+
+
+def _listing(args, mx, my, found, count_fn, what: str, source: str) -> int:
+    if args.count:
+        n = count_fn()
+        _emit(args, {"count": n}, f"{n:,} {what} {source}")
+        return 0
+    listed = list(itertools.islice(found, args.limit)) if args.limit is not None else list(found)
+    header, rows = _reduction_rows(mx, my, listed)
+    more = " (limit reached)" if args.limit is not None and len(listed) == args.limit else ""
+    text = f"{len(listed)} {what} {source}{more}" + (("\n" + _table(header, rows)) if rows else "")
+    _emit(args, {"reductions": [_as_json(r) for r in listed], "limit_reached": bool(more)}, text)
+    return 0
+
+
+def cmd_reductions(args: argparse.Namespace) -> int:
+    mx, my = _load(args.x), _load(args.y)
+    source = f"from {_describe(mx, args.x)} to {_describe(my, args.y)}"
+    if args.permutations:
+        return _listing(args, mx, my, permutations(mx, my), lambda: count_permutations(mx, my), "permutations", source)
+    return _listing(args, mx, my, reductions(mx, my), lambda: count_reductions(mx, my), "reductions", source)
+
+
+def cmd_joint(args: argparse.Namespace) -> int:
+    if len(args.files) < 2 or len(args.files) % 2:
+        raise CliError(f"joint: expected pairs of files X1 Y1 X2 Y2 ..., got {len(args.files)} file(s)")
+    pairs = [(_load(x), _load(y)) for x, y in zip(args.files[::2], args.files[1::2])]
+    source = f"shared by {len(pairs)} pairs"
+    mx, my = pairs[0]
+    return _listing(args, mx, my, joint_reductions(pairs), lambda: count_joint_reductions(pairs), "reductions", source)
+
+
+def cmd_alignable(args: argparse.Namespace) -> int:
+    mx, my = _load(args.x), _load(args.y)
+    found = alignable(mx, my)
+    if found is None:
+        _emit(args, {"alignable": False}, f"no: neither {args.x} >= {args.y} nor {args.y} >= {args.x}")
+        return 0
+    direction, r = found
+    src, dst = (mx, my) if direction == "x>=y" else (my, mx)
+    header, rows = _reduction_rows(src, dst, [r])
+    names = (args.x, args.y) if direction == "x>=y" else (args.y, args.x)
+    text = f"yes: {names[0]} >= {names[1]}, witness:\n" + _table(header[1:], [row[1:] for row in rows])
+    _emit(args, {"alignable": True, "direction": direction, "witness": _as_json(r)}, text)
+    return 0
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    mx, my, fig = figure2()
+    found = list(reductions(mx, my))
+    header, rows = _reduction_rows(mx, my, found)
+    marked = [[*row, "<- Figure 2" if r == fig else ""] for row, r in zip(rows, found)]
+    pairs = joint_example()
+    counts = [count_reductions(x, y) for x, y in pairs]
+    shared = list(joint_reductions(pairs))
+    jheader, jrows = _reduction_rows(mx, my, shared)
+    text = "\n".join(
+        [
+            "The paper's Figure 2: M_x (states 1-4; blue, red, grey) reduces to M_y (states a, b, c; green, grey).",
+            "Blue and red are both optimal in M_x; the reduction merges states 1, 2 into a and blue, red into green.",
+            f"All {len(found)} reductions (Definition 1):",
+            _table([*header, ""], marked),
+            "",
+            "Joint alignment (paper, section 3): a second task on the same domains (wait in place: only grey pays)",
+            f"has {counts[1]} reductions of its own; task 1 has {counts[0]}. Reductions shared by both tasks:",
+            _table(jheader, jrows),
+        ]
+    )
+    data = {
+        "figure2": {"reductions": [_as_json(r) for r in found], "paper": _as_json(fig)},
+        "joint": {"counts": counts, "shared": [_as_json(r) for r in shared]},
+    }
+    _emit(args, data, text)
+    return 0
+
+
+# -- parser --------------------------------------------------------------------------------------
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="alignability",
+        description="Exact MDP alignability (Kim et al., ICML 2020, section 'Alignable MDPs'): optimal values, "
+        "the optimality function O_M, and MDP reductions (phi, psi) between finite deterministic MDPs "
+        "given as JSON files. Try: alignability demo",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    def command(name: str, func, help_text: str) -> argparse.ArgumentParser:
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+        p.set_defaults(func=func)
+        return p
+
+    p = command("solve", cmd_solve, "exact optimal values V*, optimal actions and O_M of one MDP")
+    p.add_argument("file", help="MDP JSON file")
+    p = command("check", cmd_check, "is (phi, psi) a reduction from X to Y? lists every failed condition (exit 1)")
+    p.add_argument("x", help="MDP JSON file of M_x")
+    p.add_argument("y", help="MDP JSON file of M_y")
+    p.add_argument("--phi", required=True, help="state map, one entry per state of M_x: indices or names, e.g. a,a,b,c")
+    p.add_argument("--psi", required=True, help="action map, one entry per action of M_x, e.g. green,green,grey")
+    for name, func, help_text in (
+        ("reductions", cmd_reductions, "list (or count) every reduction from X to Y"),
+        ("joint", cmd_joint, "reductions shared by several pairs X1 Y1 X2 Y2 ... (one search)"),
+    ):
+        p = command(name, func, help_text)
+        if name == "reductions":
+            p.add_argument("x", help="MDP JSON file of M_x")
+            p.add_argument("y", help="MDP JSON file of M_y")
+            p.add_argument("--permutations", action="store_true", help="only bijective reductions")
+        else:
+            p.add_argument("files", nargs="+", metavar="FILE", help="MDP JSON files, in pairs X Y")
+        p.add_argument("--count", action="store_true", help="print the number only (counts without listing)")
+        p.add_argument("--limit", type=int, metavar="N", help="list at most N")
+    p = command("alignable", cmd_alignable, "are X and Y alignable (X >= Y or Y >= X)? prints a witness")
+    p.add_argument("x", help="MDP JSON file")
+    p.add_argument("y", help="MDP JSON file")
+    command("demo", cmd_demo, "the reductions of the paper's Figure 2 and a joint-alignment example")
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    if getattr(args, "limit", None) is not None and args.limit < 0:
+        print("alignability: error: --limit: must be >= 0", file=sys.stderr)
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except (InvalidMDP, InvalidReduction, CliError) as err:
+        print(f"alignability: error: {err}", file=sys.stderr)
+        return 2
+    except ValueError as err:  # size mismatches between pairs and similar user errors
+        print(f"alignability: error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
