@@ -335,7 +335,8 @@ class _Problem:
                 return
             bits = [1 << (k * self.ax + a) for k in ne_pairs]
             nx_mask = [m | sum(b for b, k in zip(bits, ne_pairs) if self.oxl[k][s][a]) for s, m in enumerate(x_mask)]
-            nx_sig = [ids.setdefault((g, c), len(ids)) for g, c in zip(x_sig, comp_x[a])]
+            x_words = _word_codes(self.ox, self.px, eq_pairs, list(range(a + 1)))
+            nx_sig = [ids.setdefault((g, c, w), len(ids)) for g, c, w in zip(x_sig, comp_x[a], x_words)]
             for ay in range(self.ay):
                 if self.bijective and ay in psi[:a]:
                     continue
@@ -344,7 +345,8 @@ class _Problem:
                 ny_mask = [
                     m | sum(b for b, k in zip(bits, ne_pairs) if self.oyl[k][t][ay]) for t, m in enumerate(y_mask)
                 ]
-                ny_sig = [ids.setdefault((g, c), len(ids)) for g, c in zip(y_sig, comp_y[ay])]
+                y_words = _word_codes(self.oy, self.py, eq_pairs, [*psi[:a], ay])
+                ny_sig = [ids.setdefault((g, c, w), len(ids)) for g, c, w in zip(y_sig, comp_y[ay], y_words)]
                 if not _Compat(nx_sig, nx_mask, ny_sig, ny_mask).feasible(self.is_req, self.bijective):
                     continue
                 psi[a] = ay
@@ -592,6 +594,35 @@ def _edge_invariants(o: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarr
         np.add.at(indeg[:, a], p[o[:, a], a], 1)
     loop = o & (p == np.arange(n)[:, None])
     return indeg, loop, [tuple(sorted(indeg[:, a].tolist())) for a in range(na)]
+
+
+def _word(ok: np.ndarray, nxt: np.ndarray, first: int, second: int) -> tuple[np.ndarray, np.ndarray]:
+    """Where ``first`` then ``second`` runs along optimal edges, and where it ends."""
+    mid = nxt[:, first]
+    return ok[:, first] & ok[mid, second], nxt[mid, second]
+
+
+def _word_codes(o: list[np.ndarray], p: Sequence, pairs: list[int], actions: list[int]) -> list[tuple[int, ...]]:
+    """Per state, invariants of two-step words through the last action ``b = actions[-1]`` and each
+    earlier ``c``: does ``c b`` (``b c``) lead back along optimal edges, do ``b c`` and ``c b`` meet.
+    Preserved by a permutation where ``O_y o r = O_x`` (``actions`` given in the images' order)."""
+    if not pairs:
+        return [()] * o[0].shape[0]
+    b = actions[-1]
+    codes = []
+    for k in pairs:
+        ok, nxt = o[k], np.asarray(p[k])
+        here = np.arange(ok.shape[0])
+
+        code = np.zeros(ok.shape[0], dtype=np.int64)
+        for i, c in enumerate(actions):
+            ok_cb, end_cb = _word(ok, nxt, c, b)
+            ok_bc, end_bc = _word(ok, nxt, b, c)
+            code |= (ok_cb & (end_cb == here)).astype(np.int64) << (3 * i)
+            code |= (ok_bc & (end_bc == here)).astype(np.int64) << (3 * i + 1)
+            code |= (ok_cb & ok_bc & (end_cb == end_bc)).astype(np.int64) << (3 * i + 2)
+        codes.append(code.tolist())
+    return list(zip(*codes))
 
 
 def _compositions(total: int, parts: int) -> Iterator[tuple[int, ...]]:
