@@ -21,10 +21,11 @@ common domain, and the number of ways that also meet eq. 2 (or injectivity) is a
 from __future__ import annotations
 
 import math
-from collections import defaultdict
+from collections import Counter, defaultdict
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
+from functools import cached_property
 from typing import NamedTuple
 
 import numpy as np
@@ -204,10 +205,15 @@ class _Compat:
 
     def __init__(self, x_sig: list[int], x_mask: list[int], y_sig: list[int], y_mask: list[int]) -> None:
         self.x_sig, self.x_mask, self.y_sig, self.y_mask = x_sig, x_mask, y_sig, y_mask
-        self.groups: dict[int, dict[int, list[int]]] = defaultdict(lambda: defaultdict(list))
-        for t, (g, m) in enumerate(zip(y_sig, y_mask)):
-            self.groups[g][m].append(t)
         self._pools: dict[tuple[int, int], list[int]] = {}
+
+    @cached_property
+    def groups(self) -> dict[int, dict[int, list[int]]]:
+        """``groups[signature][mask]``: the states of ``M_y`` with that signature and mask."""
+        groups: dict[int, dict[int, list[int]]] = defaultdict(lambda: defaultdict(list))
+        for t, (g, m) in enumerate(zip(self.y_sig, self.y_mask)):
+            groups[g][m].append(t)
+        return groups
 
     def ok(self, s: int, t: int) -> bool:
         return self.x_sig[s] == self.y_sig[t] and not self.y_mask[t] & ~self.x_mask[s]
@@ -223,6 +229,11 @@ class _Compat:
     def feasible(self, is_req: list[bool], bijective: bool) -> bool:
         """Every ``s_x`` keeps a candidate; every required ``s_y`` (every one, for bijections) keeps a
         possible preimage; for bijections, signature classes have equal sizes on both sides."""
+        if not any(self.x_mask) and not any(self.y_mask):  # signatures alone decide
+            xs, ys = Counter(self.x_sig), Counter(self.y_sig)
+            if bijective:
+                return xs == ys
+            return all(g in ys for g in xs) and all(self.y_sig[t] in xs for t in range(len(is_req)) if is_req[t])
         x_keys: dict[int, dict[int, int]] = defaultdict(lambda: defaultdict(int))
         for g, m in zip(self.x_sig, self.x_mask):
             x_keys[g][m] += 1
@@ -260,6 +271,8 @@ class _Problem:
         self.oy = [optimality(my) for _, my in pairs]
         self.px = [mx.transitions for mx, _ in pairs]
         self.py = [my.transitions for _, my in pairs]
+        self.px_arr = [mx.next_state for mx, _ in pairs]
+        self.py_arr = [my.next_state for _, my in pairs]
         self.oxl = [o.tolist() for o in self.ox]
         self.oyl = [o.tolist() for o in self.oy]
         self.req_states = np.zeros(self.ny, dtype=bool)
@@ -314,17 +327,15 @@ class _Problem:
         ne_pairs = [k for k, eq in enumerate(self.equal) if not eq]
         # isomorphism invariants, used where eq. 1 is an equality: per action, the in-degree and
         # self-loop of every state along optimal edges, and the sorted in-degrees (a profile)
-        inv_x = {k: _edge_invariants(self.ox[k], np.asarray(self.px[k])) for k in eq_pairs}
-        inv_y = {k: _edge_invariants(self.oy[k], np.asarray(self.py[k])) for k in eq_pairs}
+        inv_x = {k: _edge_invariants(self.ox[k], self.px_arr[k]) for k in eq_pairs}
+        inv_y = {k: _edge_invariants(self.oy[k], self.py_arr[k]) for k in eq_pairs}
 
-        def components(o, inv, side_n, b):
-            return [
-                tuple((o[k][t][b], int(inv[k][0][t, b]), bool(inv[k][1][t, b])) for k in eq_pairs)
-                for t in range(side_n)
-            ]
+        def components(o, inv, side_n, b):  # per state: O, self-loop and in-degree along b, one int per pair
+            codes = [(o[k][:, b] + 2 * inv[k][1][:, b] + 4 * inv[k][0][:, b]).tolist() for k in eq_pairs]
+            return list(zip(*codes)) if codes else [()] * side_n
 
-        comp_x = [components(self.oxl, inv_x, self.nx, a) for a in range(self.ax)]
-        comp_y = [components(self.oyl, inv_y, self.ny, b) for b in range(self.ay)]
+        comp_x = [components(self.ox, inv_x, self.nx, a) for a in range(self.ax)]
+        comp_y = [components(self.oy, inv_y, self.ny, b) for b in range(self.ay)]
         ids: dict[tuple, int] = {}
 
         def extend(a, x_sig, x_mask, y_sig, y_mask, covered):
@@ -334,18 +345,24 @@ class _Problem:
                 yield tuple(psi), _Compat(x_sig, x_mask, y_sig, y_mask)
                 return
             bits = [1 << (k * self.ax + a) for k in ne_pairs]
-            nx_mask = [m | sum(b for b, k in zip(bits, ne_pairs) if self.oxl[k][s][a]) for s, m in enumerate(x_mask)]
-            x_words = _word_codes(self.ox, self.px, eq_pairs, list(range(a + 1)))
+            nx_mask = (
+                [m | sum(b for b, k in zip(bits, ne_pairs) if self.oxl[k][s][a]) for s, m in enumerate(x_mask)]
+                if ne_pairs
+                else x_mask
+            )
+            x_words = _word_codes(self.ox, self.px_arr, eq_pairs, list(range(a + 1)))
             nx_sig = [ids.setdefault((g, c, w), len(ids)) for g, c, w in zip(x_sig, comp_x[a], x_words)]
             for ay in range(self.ay):
                 if self.bijective and ay in psi[:a]:
                     continue
                 if any(inv_x[k][2][a] != inv_y[k][2][ay] for k in eq_pairs):
                     continue
-                ny_mask = [
-                    m | sum(b for b, k in zip(bits, ne_pairs) if self.oyl[k][t][ay]) for t, m in enumerate(y_mask)
-                ]
-                y_words = _word_codes(self.oy, self.py, eq_pairs, [*psi[:a], ay])
+                ny_mask = (
+                    [m | sum(b for b, k in zip(bits, ne_pairs) if self.oyl[k][t][ay]) for t, m in enumerate(y_mask)]
+                    if ne_pairs
+                    else y_mask
+                )
+                y_words = _word_codes(self.oy, self.py_arr, eq_pairs, [*psi[:a], ay])
                 ny_sig = [ids.setdefault((g, c, w), len(ids)) for g, c, w in zip(y_sig, comp_y[ay], y_words)]
                 if not _Compat(nx_sig, nx_mask, ny_sig, ny_mask).feasible(self.is_req, self.bijective):
                     continue
@@ -611,7 +628,7 @@ def _word_codes(o: list[np.ndarray], p: Sequence, pairs: list[int], actions: lis
     b = actions[-1]
     codes = []
     for k in pairs:
-        ok, nxt = o[k], np.asarray(p[k])
+        ok, nxt = o[k], p[k]
         here = np.arange(ok.shape[0])
 
         code = np.zeros(ok.shape[0], dtype=np.int64)
