@@ -235,7 +235,7 @@ def main() -> None:
     parser.add_argument("--only", help="run only cases whose name contains this text")
     args = parser.parse_args()
     names = [name for name, _, _ in METHODS]
-    header = f"| case | kind | count | {' | '.join(names)} | best baseline / ours |"
+    header = f"| case | kind | count | {' | '.join(names)} | igraph VF2 / ours | fastest other / ours |"
     print(header)
     print("|" + "---|" * (header.count("|") - 1))
     for title, kind, make in CASES:
@@ -260,8 +260,9 @@ def main() -> None:
         count = counts.pop() if counts else "?"
         ours = times.get("ours: count")
         others = [t for n, t in times.items() if not n.startswith("ours")]
-        ratio = f"{min(others) / ours:.2f}x" if ours and others else "-"
-        print(f"| {title} | {kind} | {count:,} | {' | '.join(cells)} | {ratio} |", flush=True)
+        vf2 = f"{times['igraph VF2'] / ours:.2f}" if ours and "igraph VF2" in times else "-"
+        best = f"{min(others) / ours:.2f}" if ours and others else "-"
+        print(f"| {title} | {kind} | {count:,} | {' | '.join(cells)} | {vf2} | {best} |", flush=True)
     print(f"\ncount of the 10-leaf star: 10! * 4! = {math.factorial(10) * math.factorial(4):,}")
 
 

@@ -94,3 +94,11 @@ def test_invalid_mdp_file(tmp_path, capsys):
     bad.write_text(json.dumps({"transitions": [[5]], "rewards": [[0]], "initial": [1], "gamma": "1/2"}))
     code, _, err = run(capsys, "solve", str(bad))
     assert code == 2 and "transitions[0][0]" in err
+
+
+def test_python_dash_m_runs_the_cli():
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-m", "alignability", "--help"], capture_output=True, text=True, check=False)
+    assert done.returncode == 0 and "reductions" in done.stdout
