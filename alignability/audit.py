@@ -1,0 +1,506 @@
+"""``alignability audit``: an exhaustive sweep of Theorems 1-2 over every small MDP pair.
+
+For each theorem and each variant in :data:`alignability.theorems.STATEMENTS` the sweep counts the
+cases (every combination of MDP pair and maps/policies of the theorem), how many met the variant's
+hypotheses, how many of those met its conclusions, and keeps the counterexamples. For every
+hypothesis of a weakened statement it also runs the *drop-one* variant (all other hypotheses, this one
+false): counterexamples there show the hypothesis is needed. Stored minimal counterexamples
+(``alignability/data/counterexamples/*.json``) are re-checked, and the literal Assumption 1 is tested
+for satisfiability over all transition structures up to a size.
+
+The MDPs swept: every deterministic MDP with at most ``max_states`` states and ``max_actions``
+actions, rewards in ``rewards``, ``gamma = 1/2`` and a point-mass initial state, one per
+isomorphism class (states and actions relabelled).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from fractions import Fraction
+from importlib import resources
+from itertools import permutations, product
+from typing import Any
+
+from tqdm import tqdm
+
+from .chains import stochastic_policy
+from .mdp import FiniteMDP
+from .predicates import covering_policy
+from .solve import optimal_actions
+from .theorems import (
+    STATEMENTS,
+    Variant,
+    _Case,
+    alignment_from_reduction,
+    check_theorem1,
+    check_theorem2_converse,
+    check_theorem2_forward,
+    optimally_reachable,
+    satisfies_assumption1,
+    theorem1_case,
+    theorem2_converse_case,
+    theorem2_forward_case,
+)
+
+__all__ = ["small_mdps", "drop_one_variants", "run_audit", "assumption1_census", "load_counterexamples", "register", "main"]
+
+HALF = Fraction(1, 2)
+
+# -- the MDPs swept --------------------------------------------------------------------------------
+
+
+def _canonical(transitions: Sequence[Sequence[int]], labels: Sequence[Sequence[int]], start: int) -> tuple:
+    """The smallest encoding of (transitions, a label per state-action, start) over all relabellings."""
+    n, k = len(transitions), len(transitions[0])
+    best = None
+    for sp in permutations(range(n)):
+        inv = sorted(range(n), key=sp.__getitem__)
+        for ap in permutations(range(k)):
+            inv_a = sorted(range(k), key=ap.__getitem__)
+            key = (
+                tuple(tuple(sp[transitions[inv[s]][inv_a[a]]] for a in range(k)) for s in range(n)),
+                tuple(tuple(labels[inv[s]][inv_a[a]] for a in range(k)) for s in range(n)),
+                sp[start],
+            )
+            if best is None or key < best:
+                best = key
+    return best
+
+
+def small_mdps(max_states: int = 2, max_actions: int = 2, rewards: Sequence[int] = (0, 1)) -> list[FiniteMDP]:
+    """Every deterministic MDP up to the sizes (rewards from ``rewards``, ``gamma = 1/2``, a point-mass
+    initial state), one per class of equal *optimality structure*: same transitions, initial state and
+    table of optimal actions (``Q* = V*``) up to relabelling states and actions. Every hypothesis and
+    conclusion of Theorems 1-2 depends on an MDP only through that structure, so one representative
+    (the first in enumeration order) stands for its class. Smallest first."""
+    out = []
+    for n in range(1, max_states + 1):
+        for k in range(1, max_actions + 1):
+            seen = set()
+            for flat_t in product(range(n), repeat=n * k):
+                t = [flat_t[s * k : (s + 1) * k] for s in range(n)]
+                for flat_r in product(rewards, repeat=n * k):
+                    r = [flat_r[s * k : (s + 1) * k] for s in range(n)]
+                    for start in range(n):
+                        m = FiniteMDP(t, r, [int(s == start) for s in range(n)], HALF)
+                        key = _canonical(t, optimal_actions(m).astype(int).tolist(), start)
+                        if key not in seen:
+                            seen.add(key)
+                            out.append(m)
+    return out
+
+
+def _policies(m: FiniteMDP) -> list[tuple]:
+    """Expert policies swept: every deterministic policy, the uniform one and the covering one."""
+    k = m.n_actions
+    out = {stochastic_policy(m, list(d)) for d in product(range(k), repeat=m.n_states)}
+    out.add(tuple(tuple(Fraction(1, k) for _ in range(k)) for _ in range(m.n_states)))
+    out.add(stochastic_policy(m, covering_policy(m)))
+    return sorted(out)
+
+
+def _covering_policies(m: FiniteMDP) -> list[tuple]:
+    """Covering policies swept: on R_M uniform over the optimal actions or weighted 1 : 2 : ..., on every
+    other state each deterministic choice or the uniform row."""
+    reach = optimally_reachable(m)
+    base = stochastic_policy(m, covering_policy(m))
+    k = m.n_actions
+    rows: list[list[tuple]] = []
+    for s in range(m.n_states):
+        if s in reach:
+            options = [base[s]]
+            support = [a for a, p in enumerate(base[s]) if p]
+            if len(support) > 1:  # unequal weights 1 : 2 : ... on the optimal actions
+                total = len(support) * (len(support) + 1) // 2
+                weights = dict(zip(support, range(1, len(support) + 1)))
+                options.append(tuple(Fraction(weights.get(a, 0), total) for a in range(k)))
+        else:
+            options = [tuple(Fraction(int(a == b)) for b in range(k)) for a in range(k)]
+            options.append(tuple(Fraction(1, k) for _ in range(k)))
+        rows.append(sorted(set(options)))
+    return [tuple(choice) for choice in product(*rows)]
+
+
+# -- the sweep -------------------------------------------------------------------------------------
+#: At which loop depth each hypothesis becomes computable (0: the MDP pair alone).
+LEVELS: dict[str, dict[str, int]] = {
+    "theorem1": {
+        "assumption1": 0,
+        "reduction": 1,
+        "eq1_optimality": 1,
+        "eq3_dynamics": 1,
+        "initial_into_R_y": 1,
+        "g_inverts_psi": 2,
+        "pi_y_optimal": 3,
+        "pi_y_optimal_on_R_y": 3,
+    },
+    "theorem2-forward": {
+        "assumption1": 0,
+        "reduction": 2,
+        "eq1_optimality": 2,
+        "eq3_dynamics": 2,
+        "psi_onto_optimal_actions": 2,
+        "initial_into_R_y": 2,
+        "pi_y_covering": 1,
+        "single_optimal_class": 1,
+    },
+    "theorem2-converse": {
+        "assumption1": 0,
+        "g_injective": 1,
+        "dummy_action_if_needed": 1,
+        "pi_y_covering": 2,
+        "pi_y_covers_O_y": 2,
+        "R_y_recurrent": 2,
+        "objective1": 3,
+        "objective2": 3,
+        "dummy_state_if_needed": 3,
+    },
+}
+
+#: Theorem 1 without "pi_y optimal on R_y": the paper's own hypothesis (pi_y optimal) in its place.
+EXTRA_DROPS = {"theorem1": {"pi_y_optimal_on_R_y": ("pi_y_optimal",)}}
+
+#: Hypotheses not dropped: the construction's own choice (Theorem 2 => picks a covering pi_y), and
+#: injectivity of g (no psi has psi(g(a)) = a for all a when g is not injective, nor is g^-1 defined).
+NOT_DROPPED = {"theorem2-forward": {"pi_y_covering"}, "theorem2-converse": {"g_injective"}}
+
+
+def drop_one_variants(theorem: str) -> dict[str, Variant]:
+    """For each hypothesis ``h`` of the weakened statement: all other hypotheses, ``h`` false."""
+    weak = STATEMENTS[theorem]["weakened"]
+    out = {}
+    for h in weak.hypotheses:
+        if h in NOT_DROPPED.get(theorem, ()):
+            continue
+        kept = tuple(x for x in weak.hypotheses if x != h) + EXTRA_DROPS.get(theorem, {}).get(h, ())
+        out[f"without {h}"] = Variant(f"the weakened statement without: {h}", kept + (f"not {h}",), weak.conclusions)
+    return out
+
+
+@dataclass
+class Tally:
+    """Counts for one variant: cases swept, cases meeting the hypotheses, conclusions held, examples."""
+
+    variant: Variant
+    cases: int = 0
+    met: int = 0
+    held: int = 0
+    nontrivial: int = 0
+    counterexamples: list[dict[str, Any]] = field(default_factory=list)
+
+
+def _is_nontrivial(case: _Case) -> bool:
+    """The state map merges states (the MDPs are not just relabelled copies)."""
+    state_map = getattr(case, "phi", None) or case.f
+    return len(set(state_map)) < len(state_map)
+
+
+def _walk(case: _Case, loops: list[tuple[str, list]], depth: int, alive: list[tuple[Tally, list]], keep: int):
+    """Depth-first over the loops; a variant leaves ``alive`` at the first hypothesis that fails.
+    ``alive`` pairs each tally with its hypotheses grouped by the depth they become computable."""
+    still = []
+    for tally, by_depth in alive:
+        if all(case.value(h) for h in by_depth[depth]):
+            still.append((tally, by_depth))
+        else:
+            tally.cases += math.prod(len(values) for _, values in loops[depth:])
+    if depth == len(loops):
+        for tally, _ in still:
+            tally.cases += 1
+            tally.met += 1
+            tally.nontrivial += _is_nontrivial(case)
+            if all(case.value(c) for c in tally.variant.conclusions):
+                tally.held += 1
+            elif len(tally.counterexamples) < keep:
+                tally.counterexamples.append(case)
+        return
+    if not still:
+        return
+    fields, values = loops[depth]
+    for value in values:
+        _walk(case.but(**dict(zip(fields.split(","), value))), loops, depth + 1, still, keep)
+
+
+def _loops(theorem: str, mx: FiniteMDP, my: FiniteMDP) -> tuple[_Case, list[tuple[str, list]]]:
+    """The case skeleton for a pair and the loops over the theorem's maps and policies."""
+    state_maps = list(product(range(my.n_states), repeat=mx.n_states))
+    action_maps = list(product(range(my.n_actions), repeat=mx.n_actions))
+    sections = list(product(range(mx.n_actions), repeat=my.n_actions))
+    if theorem == "theorem1":
+        skeleton = theorem1_case(mx, my, ([0] * mx.n_states, [0] * mx.n_actions), [0] * my.n_actions, _policies(my)[0])
+        maps = [(phi, psi) for phi in state_maps for psi in action_maps]
+        return skeleton, [("phi,psi", maps), ("g", [(g,) for g in sections]), ("pi_y", [(p,) for p in _policies(my)])]
+    if theorem == "theorem2-forward":
+        skeleton = theorem2_forward_case(mx, my, ([0] * mx.n_states, [0] * mx.n_actions))
+        maps = [(phi, psi, alignment_from_reduction(mx, my, (phi, psi))[1]) for phi in state_maps for psi in action_maps]
+        return skeleton, [("pi_y", [(p,) for p in _covering_policies(my)]), ("phi,psi,g", maps)]
+    skeleton = theorem2_converse_case(mx, my, [0] * mx.n_states, [0] * my.n_actions, _policies(my)[0])
+    return skeleton, [
+        ("g", [(g,) for g in sections]),
+        ("pi_y", [(p,) for p in sorted(set(_policies(my)) | set(_covering_policies(my)))]),
+        ("f", [(f,) for f in state_maps]),
+    ]
+
+
+CHECKERS = {
+    "theorem1": lambda c: check_theorem1(c.mx, c.my, (c.phi, c.psi), c.g, c.pi_y),
+    "theorem2-forward": lambda c: check_theorem2_forward(c.mx, c.my, (c.phi, c.psi), c.pi_y),
+    "theorem2-converse": lambda c: check_theorem2_converse(c.mx, c.my, c.f, c.g, c.pi_y),
+}
+
+
+def sweep(
+    theorem: str,
+    pairs: Sequence[tuple[FiniteMDP, FiniteMDP]],
+    keep: int = 2,
+    drop_one: bool = True,
+    progress: bool = False,
+) -> dict[str, Tally]:
+    """Tally every variant (and, with ``drop_one``, every drop-one variant) of ``theorem`` over ``pairs``."""
+    variants = {**STATEMENTS[theorem], **(drop_one_variants(theorem) if drop_one else {})}
+    tallies = {name: Tally(v) for name, v in variants.items()}
+    levels = LEVELS[theorem]
+    depth = 1 + max(levels.values())
+    plan = [
+        (t, [[h for h in t.variant.hypotheses if levels[h.removeprefix("not ")] == d] for d in range(depth)])
+        for t in tallies.values()
+    ]
+    for mx, my in tqdm(pairs, desc=theorem, disable=not progress, leave=False):
+        skeleton, loops = _loops(theorem, mx, my)
+        _walk(skeleton, loops, 0, plan, keep)
+    for tally in tallies.values():
+        tally.counterexamples = [CHECKERS[theorem](c) for c in tally.counterexamples]
+    return tallies
+
+
+# -- Assumption 1 ----------------------------------------------------------------------------------
+def _all_policies_irreducible(transitions: Sequence[Sequence[int]]) -> bool:
+    """Every deterministic policy's chain is irreducible: its successor map is one cycle through all states."""
+    n = len(transitions)
+    for policy in product(range(len(transitions[0])), repeat=n):
+        s, seen = 0, set()
+        while s not in seen:
+            seen.add(s)
+            s = transitions[s][policy[s]]
+        if s != 0 or len(seen) != n:
+            return False
+    return True
+
+
+def assumption1_census(max_states: int = 3, max_actions: int = 2, rewards: Sequence[int] = (0, 1)) -> dict[str, Any]:
+    """Exhaustive test of the literal Assumption 1.
+
+    Every transition structure up to the sizes is tested for "every policy is irreducible" (stochastic
+    policies are irreducible when every deterministic one is, since each contains a deterministic one).
+    The survivors are completed with every reward table over ``rewards``, ``gamma = 1/2`` and every
+    point-mass initial state, and tested for the full Assumption 1 (:func:`satisfies_assumption1`).
+    """
+    sizes, structures, irreducible, single_successor, mdps, satisfying = [], 0, 0, 0, 0, []
+    for n in range(1, max_states + 1):
+        for k in range(1, max_actions + 1):
+            sizes.append([n, k])
+            for flat in product(range(n), repeat=n * k):
+                t = [flat[s * k : (s + 1) * k] for s in range(n)]
+                structures += 1
+                if not _all_policies_irreducible(t):
+                    continue
+                irreducible += 1
+                single_successor += all(len(set(row)) == 1 for row in t)
+                for flat_r in product(rewards, repeat=n * k):
+                    r = [flat_r[s * k : (s + 1) * k] for s in range(n)]
+                    for start in range(n):
+                        m = FiniteMDP(t, r, [int(s == start) for s in range(n)], HALF)
+                        mdps += 1
+                        if satisfies_assumption1(m):
+                            satisfying.append(m.to_dict())
+    return {
+        "sizes": sizes,
+        "transition_structures": structures,
+        "every_policy_irreducible": irreducible,
+        "of_which_single_successor_cycle": single_successor,
+        "mdps_tested": mdps,
+        "satisfying": satisfying,
+    }
+
+
+# -- stored counterexamples -------------------------------------------------------------------------
+def load_counterexamples() -> list[dict[str, Any]]:
+    """The stored minimal counterexamples (``alignability/data/counterexamples/*.json``), sorted by name."""
+    folder = resources.files("alignability") / "data" / "counterexamples"
+    out = []
+    for entry in sorted(folder.iterdir(), key=lambda p: p.name):
+        if entry.name.endswith(".json"):
+            data = json.loads(entry.read_text())
+            data["name"] = entry.name.removesuffix(".json")
+            out.append(data)
+    return out
+
+
+def recheck(fixture: dict[str, Any]) -> dict[str, Any]:
+    """Re-run a stored counterexample's checker; it must still refute its variant."""
+    w = fixture["witness"]
+    mx, my = FiniteMDP.from_dict(w["mx"]), FiniteMDP.from_dict(w["my"])
+    theorem = fixture["theorem"]
+    if theorem == "theorem1":
+        check = check_theorem1(mx, my, w["reduction"], w["g"], w["pi_y"])
+    elif theorem == "theorem2-forward":
+        check = check_theorem2_forward(mx, my, w["reduction"], w["pi_y"])
+    else:
+        check = check_theorem2_converse(mx, my, w["f"], w["g"], w["pi_y"])
+    variant = {**STATEMENTS[theorem], **drop_one_variants(theorem)}[fixture["variant"]]
+    hyps = {h: check.hypotheses[h.removeprefix("not ")] ^ h.startswith("not ") for h in variant.hypotheses}
+    concl = {c: check.conclusions[c] for c in variant.conclusions}
+    return {"hypotheses": hyps, "conclusions": concl, "refutes": all(hyps.values()) and not all(concl.values())}
+
+
+# -- the audit ---------------------------------------------------------------------------------------
+def run_audit(
+    max_states: int = 2,
+    max_actions: int = 2,
+    rewards: Sequence[int] = (0, 1),
+    census_states: int = 3,
+    census_actions: int = 2,
+    keep: int = 1,
+    drop_one: bool = False,
+    progress: bool = False,
+) -> dict[str, Any]:
+    """Run the whole audit and return it as JSON-ready data (see the module docstring). ``drop_one``
+    adds the drop-one variants (about three times slower)."""
+    mdps = small_mdps(max_states, max_actions, rewards)
+    pairs = [(mx, my) for mx in mdps for my in mdps]
+    theorems = []
+    for theorem in STATEMENTS:
+        for name, tally in sweep(theorem, pairs, keep=keep, drop_one=drop_one, progress=progress).items():
+            theorems.append(
+                {
+                    "theorem": theorem,
+                    "variant": name,
+                    "statement": tally.variant.statement,
+                    "hypotheses": list(tally.variant.hypotheses),
+                    "conclusions": list(tally.variant.conclusions),
+                    "cases": tally.cases,
+                    "met": tally.met,
+                    "held": tally.held,
+                    "nontrivial": tally.nontrivial,
+                    "counterexamples": [c.report("weakened") | {"variant": name} for c in tally.counterexamples],
+                }
+            )
+    fixtures = [
+        {"name": f["name"], "theorem": f["theorem"], "variant": f["variant"], **recheck(f)}
+        for f in load_counterexamples()
+    ]
+    return {
+        "sizes": {"max_states": max_states, "max_actions": max_actions, "rewards": list(rewards), "gamma": "1/2"},
+        "mdps": len(mdps),
+        "pairs": len(pairs),
+        "assumption1": assumption1_census(census_states, census_actions, rewards),
+        "theorems": theorems,
+        "fixtures": fixtures,
+    }
+
+
+def _print(data: dict[str, Any], out: Any) -> None:
+    census = data["assumption1"]
+    sizes = data["sizes"]
+    print(
+        f"Sweep: {data['mdps']} MDPs (<= {sizes['max_states']} states, <= {sizes['max_actions']} actions, "
+        f"rewards {sizes['rewards']}, gamma {sizes['gamma']}, point-mass start, up to relabelling), "
+        f"{data['pairs']} ordered pairs.\n",
+        file=out,
+    )
+    print("Assumption 1 (literal): ", file=out, end="")
+    print(
+        f"{census['transition_structures']} transition structures up to sizes {census['sizes'][-1]}: "
+        f"{census['every_policy_irreducible']} have every policy irreducible "
+        f"({census['of_which_single_successor_cycle']} of them a single cycle with one successor per state); "
+        f"{census['mdps_tested']} MDPs built on them, {len(census['satisfying'])} satisfy Assumption 1.\n",
+        file=out,
+    )
+    current = None
+    for row in data["theorems"]:
+        if row["theorem"] != current:
+            current = row["theorem"]
+            print(f"== {current}", file=out)
+        drop = row["variant"].startswith("without ")
+        print(f"  [{row['variant']}] {'' if drop else row['statement']}", file=out)
+        if not drop:
+            print(f"    hypotheses: {', '.join(row['hypotheses'])}", file=out)
+        print(
+            f"    cases {row['cases']}, met hypotheses {row['met']} (state map merging states: {row['nontrivial']}), "
+            f"conclusions held {row['held']}, counterexamples {row['met'] - row['held']}",
+            file=out,
+        )
+        for ce in row["counterexamples"]:
+            failed = [c for c, ok in ce["conclusions"].items() if not ok]
+            objects = {k: v for k, v in ce["witness"].items() if k not in ("mx", "my")}
+            print(f"      e.g. fails {failed}: Mx={ce['witness']['mx']} My={ce['witness']['my']} {objects}", file=out)
+    print("\nStored minimal counterexamples (re-checked):", file=out)
+    for f in data["fixtures"]:
+        status = "still refutes" if f["refutes"] else "NO LONGER REFUTES"
+        print(f"  {f['name']}: {f['theorem']} [{f['variant']}] {status}", file=out)
+
+
+def register(subparsers: Any) -> argparse.ArgumentParser:
+    """Add the ``audit`` sub-command to an argparse ``subparsers`` object."""
+    p = subparsers.add_parser(
+        "audit",
+        help="check Theorems 1-2 exhaustively on all small MDP pairs",
+        description=(
+            "Sweep every deterministic MDP pair up to the given sizes (one per isomorphism class, rewards in "
+            "{0, 1}, gamma 1/2, point-mass start) through Theorems 1 and 2: per statement (the paper's, the "
+            "weakened one, and the weakened one with one hypothesis dropped) print how many cases met the "
+            "hypotheses, how many conclusions held, and counterexamples; test whether the paper's Assumption 1 "
+            "admits any MDP; re-check the stored minimal counterexamples. Exact arithmetic throughout."
+        ),
+    )
+    p.add_argument("--max-states", type=int, default=2, help="largest number of states swept (default 2)")
+    p.add_argument("--max-actions", type=int, default=2, help="largest number of actions swept (default 2)")
+    p.add_argument("--census-states", type=int, default=3, help="largest state count for the Assumption 1 test")
+    p.add_argument("--census-actions", type=int, default=2, help="largest action count for the Assumption 1 test")
+    p.add_argument("--keep", type=int, default=1, help="counterexamples kept per statement (default 1)")
+    p.add_argument(
+        "--drop-one",
+        action="store_true",
+        help="also sweep each weakened statement with one hypothesis false (shows which are needed; ~3x slower)",
+    )
+    p.add_argument("--json", action="store_true", help="print the results as JSON instead of text")
+    p.set_defaults(func=_command)
+    return p
+
+
+def _command(args: argparse.Namespace) -> int:
+    for name in ("max_states", "max_actions", "census_states", "census_actions"):
+        if getattr(args, name) < 1:
+            raise SystemExit(f"--{name.replace('_', '-')}: must be at least 1")
+    data = run_audit(
+        args.max_states,
+        args.max_actions,
+        census_states=args.census_states,
+        census_actions=args.census_actions,
+        keep=args.keep,
+        drop_one=args.drop_one,
+        progress=not args.json and sys.stderr.isatty(),
+    )
+    if args.json:
+        json.dump(data, sys.stdout, indent=1)
+        print()
+    else:
+        _print(data, sys.stdout)
+    return 0
+
+
+def main(argv: Iterable[str] | None = None) -> int:
+    """Run ``audit`` on its own (``python -m alignability.audit``)."""
+    parser = argparse.ArgumentParser(prog="alignability")
+    register(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(["audit", *(argv if argv is not None else sys.argv[1:])])
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
