@@ -18,12 +18,14 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
 from importlib import resources
 from itertools import permutations, product
+from pathlib import Path
 from typing import Any
 
 from tqdm import tqdm
@@ -34,6 +36,7 @@ from .predicates import covering_policy
 from .solve import optimal_actions
 from .theorems import (
     STATEMENTS,
+    TheoremCheck,
     Variant,
     _Case,
     alignment_from_reduction,
@@ -45,9 +48,10 @@ from .theorems import (
     theorem1_case,
     theorem2_converse_case,
     theorem2_forward_case,
+    variants,
 )
 
-__all__ = ["small_mdps", "drop_one_variants", "run_audit", "assumption1_census", "load_counterexamples", "register", "main"]
+__all__ = ["small_mdps", "sweep", "run_audit", "assumption1_census", "load_counterexamples", "register", "main"]
 
 HALF = Fraction(1, 2)
 
@@ -72,27 +76,30 @@ def _canonical(transitions: Sequence[Sequence[int]], labels: Sequence[Sequence[i
     return best
 
 
-def small_mdps(max_states: int = 2, max_actions: int = 2, rewards: Sequence[int] = (0, 1)) -> list[FiniteMDP]:
-    """Every deterministic MDP up to the sizes (rewards from ``rewards``, ``gamma = 1/2``, a point-mass
-    initial state), one per class of equal *optimality structure*: same transitions, initial state and
-    table of optimal actions (``Q* = V*``) up to relabelling states and actions. Every hypothesis and
-    conclusion of Theorems 1-2 depends on an MDP only through that structure, so one representative
-    (the first in enumeration order) stands for its class. Smallest first."""
-    out = []
-    for n in range(1, max_states + 1):
-        for k in range(1, max_actions + 1):
-            seen = set()
-            for flat_t in product(range(n), repeat=n * k):
-                t = [flat_t[s * k : (s + 1) * k] for s in range(n)]
-                for flat_r in product(rewards, repeat=n * k):
-                    r = [flat_r[s * k : (s + 1) * k] for s in range(n)]
-                    for start in range(n):
-                        m = FiniteMDP(t, r, [int(s == start) for s in range(n)], HALF)
-                        key = _canonical(t, optimal_actions(m).astype(int).tolist(), start)
-                        if key not in seen:
-                            seen.add(key)
-                            out.append(m)
+def mdps_of_size(n_states: int, n_actions: int, rewards: Sequence[int] = (0, 1)) -> list[FiniteMDP]:
+    """Every deterministic MDP with exactly these sizes (rewards from ``rewards``, ``gamma = 1/2``, a
+    point-mass initial state), one per class of equal *optimality structure*: same transitions, initial
+    state and table of optimal actions (``Q* = V*``) up to relabelling states and actions. Every
+    hypothesis and conclusion of Theorems 1-2 depends on an MDP only through that structure, so one
+    representative (the first in enumeration order) stands for its class."""
+    n, k = n_states, n_actions
+    out, seen = [], set()
+    for flat_t in product(range(n), repeat=n * k):
+        t = [flat_t[s * k : (s + 1) * k] for s in range(n)]
+        for flat_r in product(rewards, repeat=n * k):
+            r = [flat_r[s * k : (s + 1) * k] for s in range(n)]
+            for start in range(n):
+                m = FiniteMDP(t, r, [int(s == start) for s in range(n)], HALF)
+                key = _canonical(t, optimal_actions(m).astype(int).tolist(), start)
+                if key not in seen:
+                    seen.add(key)
+                    out.append(m)
     return out
+
+
+def small_mdps(max_states: int = 2, max_actions: int = 2, rewards: Sequence[int] = (0, 1)) -> list[FiniteMDP]:
+    """:func:`mdps_of_size` for every size up to the bounds, smallest first."""
+    return [m for n in range(1, max_states + 1) for k in range(1, max_actions + 1) for m in mdps_of_size(n, k, rewards)]
 
 
 def _policies(m: FiniteMDP) -> list[tuple]:
@@ -133,7 +140,10 @@ LEVELS: dict[str, dict[str, int]] = {
         "assumption1": 0,
         "reduction": 1,
         "eq1_optimality": 1,
+        "eq2_surjectivity": 1,
         "eq3_dynamics": 1,
+        "phi_onto_optimal_states": 1,
+        "psi_onto_optimal_actions": 1,
         "initial_into_R_y": 1,
         "g_inverts_psi": 2,
         "pi_y_optimal": 3,
@@ -143,7 +153,9 @@ LEVELS: dict[str, dict[str, int]] = {
         "assumption1": 0,
         "reduction": 2,
         "eq1_optimality": 2,
+        "eq2_surjectivity": 2,
         "eq3_dynamics": 2,
+        "phi_onto_optimal_states": 2,
         "psi_onto_optimal_actions": 2,
         "initial_into_R_y": 2,
         "pi_y_covering": 1,
@@ -155,31 +167,13 @@ LEVELS: dict[str, dict[str, int]] = {
         "dummy_action_if_needed": 1,
         "pi_y_covering": 2,
         "pi_y_covers_O_y": 2,
+        "pi_y_optimal": 2,
         "R_y_recurrent": 2,
         "objective1": 3,
         "objective2": 3,
         "dummy_state_if_needed": 3,
     },
 }
-
-#: Theorem 1 without "pi_y optimal on R_y": the paper's own hypothesis (pi_y optimal) in its place.
-EXTRA_DROPS = {"theorem1": {"pi_y_optimal_on_R_y": ("pi_y_optimal",)}}
-
-#: Hypotheses not dropped: the construction's own choice (Theorem 2 => picks a covering pi_y), and
-#: injectivity of g (no psi has psi(g(a)) = a for all a when g is not injective, nor is g^-1 defined).
-NOT_DROPPED = {"theorem2-forward": {"pi_y_covering"}, "theorem2-converse": {"g_injective"}}
-
-
-def drop_one_variants(theorem: str) -> dict[str, Variant]:
-    """For each hypothesis ``h`` of the weakened statement: all other hypotheses, ``h`` false."""
-    weak = STATEMENTS[theorem]["weakened"]
-    out = {}
-    for h in weak.hypotheses:
-        if h in NOT_DROPPED.get(theorem, ()):
-            continue
-        kept = tuple(x for x in weak.hypotheses if x != h) + EXTRA_DROPS.get(theorem, {}).get(h, ())
-        out[f"without {h}"] = Variant(f"the weakened statement without: {h}", kept + (f"not {h}",), weak.conclusions)
-    return out
 
 
 @dataclass
@@ -237,7 +231,9 @@ def _loops(theorem: str, mx: FiniteMDP, my: FiniteMDP) -> tuple[_Case, list[tupl
         return skeleton, [("phi,psi", maps), ("g", [(g,) for g in sections]), ("pi_y", [(p,) for p in _policies(my)])]
     if theorem == "theorem2-forward":
         skeleton = theorem2_forward_case(mx, my, ([0] * mx.n_states, [0] * mx.n_actions))
-        maps = [(phi, psi, alignment_from_reduction(mx, my, (phi, psi))[1]) for phi in state_maps for psi in action_maps]
+        maps = [
+            (phi, psi, alignment_from_reduction(mx, my, (phi, psi))[1]) for phi in state_maps for psi in action_maps
+        ]
         return skeleton, [("pi_y", [(p,) for p in _covering_policies(my)]), ("phi,psi,g", maps)]
     skeleton = theorem2_converse_case(mx, my, [0] * mx.n_states, [0] * my.n_actions, _policies(my)[0])
     return skeleton, [
@@ -260,10 +256,12 @@ def sweep(
     keep: int = 2,
     drop_one: bool = True,
     progress: bool = False,
+    only: Sequence[str] | None = None,
 ) -> dict[str, Tally]:
-    """Tally every variant (and, with ``drop_one``, every drop-one variant) of ``theorem`` over ``pairs``."""
-    variants = {**STATEMENTS[theorem], **(drop_one_variants(theorem) if drop_one else {})}
-    tallies = {name: Tally(v) for name, v in variants.items()}
+    """Tally every variant (and, with ``drop_one``, every drop-one variant; or the variants named in
+    ``only``) of ``theorem`` over all cases of ``pairs``."""
+    chosen = variants(theorem, drop_one or only is not None)
+    tallies = {name: Tally(v) for name, v in chosen.items() if only is None or name in only}
     levels = LEVELS[theorem]
     depth = 1 + max(levels.values())
     plan = [
@@ -276,6 +274,57 @@ def sweep(
     for tally in tallies.values():
         tally.counterexamples = [CHECKERS[theorem](c) for c in tally.counterexamples]
     return tallies
+
+
+# -- minimal counterexamples ------------------------------------------------------------------------
+#: Sizes (states, actions) the counterexample search draws each MDP from, smallest first.
+SEARCH_SIZES = ((1, 1), (1, 2), (2, 1), (1, 3), (2, 2), (3, 1), (3, 2))
+
+
+def search_counterexample(
+    theorem: str, variant: str, sizes: Sequence[tuple[int, int]] = SEARCH_SIZES, progress: bool = False
+) -> TheoremCheck | None:
+    """The first counterexample to ``variant`` over MDP pairs drawn from ``sizes``, trying pairs in order
+    of total states, then total actions: minimal in that order (every smaller pair was swept)."""
+    order = sorted(product(sizes, sizes), key=lambda p: (p[0][0] + p[1][0], p[0][1] + p[1][1], p))
+    cache: dict[tuple[int, int], list[FiniteMDP]] = {}
+    for x_size, y_size in tqdm(order, desc=f"{theorem} [{variant}]", disable=not progress, leave=False):
+        for size in (x_size, y_size):
+            if size not in cache:
+                cache[size] = mdps_of_size(*size)
+        for pair in product(cache[x_size], cache[y_size]):
+            found = sweep(theorem, [pair], keep=1, only=[variant])[variant].counterexamples
+            if found:
+                return found[0]
+    return None
+
+
+def write_counterexamples(
+    folder: str | os.PathLike[str], sizes: Sequence[tuple[int, int]] = SEARCH_SIZES, progress: bool = True
+) -> list[str]:
+    """Search a minimal counterexample for every drop-one variant and every "paper-*" variant of the
+    converse, and write each as ``<theorem>--<variant>.json`` (atomically); returns the names written."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    written = []
+    for theorem in STATEMENTS:
+        for name in variants(theorem):
+            if name in ("paper", "weakened"):
+                continue
+            path = folder / f"{theorem}--{name.replace(' ', '-')}.json"
+            if path.exists():  # resume: keep what an earlier run found
+                written.append(path.name)
+                continue
+            found = search_counterexample(theorem, name, sizes, progress=progress)
+            if found is None:
+                print(f"{theorem} [{name}]: no counterexample with MDP sizes {list(sizes)}", file=sys.stderr)
+                continue
+            tmp = path.with_name(f".{path.name}.tmp")
+            tmp.write_text(json.dumps(found.report(name), indent=1) + "\n")
+            os.replace(tmp, path)
+            written.append(path.name)
+            print(f"{theorem} [{name}]: wrote {path.name}", file=sys.stderr)
+    return written
 
 
 # -- Assumption 1 ----------------------------------------------------------------------------------
@@ -352,10 +401,12 @@ def recheck(fixture: dict[str, Any]) -> dict[str, Any]:
         check = check_theorem2_forward(mx, my, w["reduction"], w["pi_y"])
     else:
         check = check_theorem2_converse(mx, my, w["f"], w["g"], w["pi_y"])
-    variant = {**STATEMENTS[theorem], **drop_one_variants(theorem)}[fixture["variant"]]
-    hyps = {h: check.hypotheses[h.removeprefix("not ")] ^ h.startswith("not ") for h in variant.hypotheses}
-    concl = {c: check.conclusions[c] for c in variant.conclusions}
-    return {"hypotheses": hyps, "conclusions": concl, "refutes": all(hyps.values()) and not all(concl.values())}
+    report = check.report(fixture["variant"])
+    return {
+        "hypotheses": report["hypotheses"],
+        "conclusions": report["conclusions"],
+        "refutes": report["verdict"] == "counterexample",
+    }
 
 
 # -- the audit ---------------------------------------------------------------------------------------
@@ -387,7 +438,7 @@ def run_audit(
                     "met": tally.met,
                     "held": tally.held,
                     "nontrivial": tally.nontrivial,
-                    "counterexamples": [c.report("weakened") | {"variant": name} for c in tally.counterexamples],
+                    "counterexamples": [c.report(name) for c in tally.counterexamples],
                 }
             )
     fixtures = [

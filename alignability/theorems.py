@@ -39,9 +39,10 @@ from .predicates import (
     is_covering,
     is_optimal_policy,
     is_paper_unichain,
+    is_standard_unichain,
 )
 from .rationals import fraction_to_json
-from .reductions import Reduction
+from .reductions import Reduction, action_section
 from .solve import optimal_actions, optimal_reachable_states, optimality
 
 __all__ = [
@@ -61,6 +62,7 @@ __all__ = [
     "satisfies_assumption1",
     "check_theorem1",
     "evaluate",
+    "variants",
     "theorem1_case",
     "theorem2_forward_case",
     "theorem2_converse_case",
@@ -78,7 +80,9 @@ def _map(values: Sequence[int], length: int, size: int, field_name: str, meaning
     try:
         out = tuple(int(v) for v in values)
     except (TypeError, ValueError):
-        raise ValueError(f"{field_name}: expected a sequence of {length} integers ({meaning}), got {values!r}") from None
+        raise ValueError(
+            f"{field_name}: expected a sequence of {length} integers ({meaning}), got {values!r}"
+        ) from None
     if len(out) != length:
         raise ValueError(f"{field_name}: has {len(out)} entries but must have {length} ({meaning})")
     for i, v in enumerate(out):
@@ -104,7 +108,9 @@ def _reduction(mx: FiniteMDP, my: FiniteMDP, reduction: Sequence[Sequence[int]])
 
 
 # -- the objects -----------------------------------------------------------------------------------
-def composite_policy(f: Sequence[int], g: Sequence[int], pi_y: Sequence[Sequence[Fraction]], n_actions_x: int) -> Policy:
+def composite_policy(
+    f: Sequence[int], g: Sequence[int], pi_y: Sequence[Sequence[Fraction]], n_actions_x: int
+) -> Policy:
     """``pi_x(a_x | s_x) = sum over a_y with g(a_y) = a_x of pi_y(a_y | f(s_x))``: the policy ``g . pi_y . f``."""
     rows = []
     for s_y in f:
@@ -154,7 +160,9 @@ def expert_distribution(my: FiniteMDP, pi_y: Sequence[Any]) -> Triple:
     return dict(_sigma_yy(my, stochastic_policy(my, pi_y)))
 
 
-def codomain_distribution(mx: FiniteMDP, my: FiniteMDP, f: Sequence[int], g: Sequence[int], pi_y: Sequence[Any]) -> Triple:
+def codomain_distribution(
+    mx: FiniteMDP, my: FiniteMDP, f: Sequence[int], g: Sequence[int], pi_y: Sequence[Any]
+) -> Triple:
     """``sigma_xy``: the Cesàro distribution of ``(f(s_t), a_y_t, f(s_{t+1}))`` of the co-domain process.
 
     The process (paper, Definition 4) runs ``g . pi_y . f`` in ``M_x`` and records the *sampled expert
@@ -203,9 +211,12 @@ def alignment_from_reduction(
 ) -> tuple[tuple[int, ...], tuple[int, ...], Policy]:
     """Theorem 2 (=>), the proof's construction: ``f = phi``, ``g(a_y)`` the smallest action in
     ``psi^-1(a_y)`` (action 0 when empty), and ``pi_y`` a covering policy (default: :func:`covering_policy`)."""
-    phi, psi = _reduction(mx, my, reduction)
-    g = tuple(next((a for a, b in enumerate(psi) if b == a_y), 0) for a_y in range(my.n_actions))
-    return phi, g, stochastic_policy(my, covering_policy(my) if pi_y is None else pi_y)
+    red = _reduction(mx, my, reduction)
+    return (
+        red.phi,
+        action_section(red, my.n_actions),
+        stochastic_policy(my, covering_policy(my) if pi_y is None else pi_y),
+    )
 
 
 def reduction_from_alignment(
@@ -289,7 +300,9 @@ def _plays_optimally(m: FiniteMDP, support: Sequence[Sequence[int]]) -> bool:
     return True
 
 
-def _reduction_equations(mx: FiniteMDP, my: FiniteMDP, phi: Sequence[int], psi: Sequence[int]) -> tuple[bool, bool, bool]:
+def _reduction_equations(
+    mx: FiniteMDP, my: FiniteMDP, phi: Sequence[int], psi: Sequence[int]
+) -> tuple[bool, bool, bool]:
     """Whether ``(phi, psi)`` meets Eq. 1 (optimality), Eq. 2 (surjectivity) and Eq. 3 (dynamics), on
     cached tables, for the sweeps (the tests check agreement with :func:`check_reduction`)."""
     ox, oy = _optimality(mx), _optimality(my)
@@ -345,6 +358,12 @@ class _Case:
     def assumption1(self) -> bool:
         return satisfies_assumption1(self.mx) and satisfies_assumption1(self.my)
 
+    @cached_property
+    def standard_unichain(self) -> bool:
+        """Both MDPs unichain in the standard sense (every deterministic policy: one recurrent class).
+        Reported with every check, in no statement: it says whether a counterexample survives it."""
+        return all(_memo(m, "unichain", None, lambda m=m: is_standard_unichain(m)) for m in (self.mx, self.my))
+
 
 class _ReductionCase(_Case):
     """A reduction ``(phi, psi)``, an action map ``g`` and an expert policy ``pi_y``."""
@@ -373,6 +392,11 @@ class _ReductionCase(_Case):
     @cached_property
     def eq3_dynamics(self) -> bool:
         return self.equations[2]
+
+    @cached_property
+    def phi_onto_optimal_states(self) -> bool:
+        """The state half of Eq. 2: every optimally reachable expert state has a preimage."""
+        return optimally_reachable(self.my) <= set(self.phi)
 
     @cached_property
     def psi_onto_optimal_actions(self) -> bool:
@@ -456,6 +480,10 @@ class _AlignmentCase(_Case):
     @cached_property
     def pi_y_covers_O_y(self) -> bool:
         return _covers_optimal(self.my, self.pi_y)
+
+    @cached_property
+    def pi_y_optimal(self) -> bool:
+        return _plays_optimally(self.my, _support(self.pi_y))
 
     @cached_property
     def objectives(self) -> Objectives:
@@ -649,9 +677,59 @@ STATEMENTS: dict[str, dict[str, Variant]] = {
 }
 
 
+#: Hypotheses made of smaller ones (a reduction is Eq. 1 + Eq. 2 + Eq. 3, ...).
+PARTS = {
+    "reduction": ("eq1_optimality", "eq2_surjectivity", "eq3_dynamics"),
+    "eq2_surjectivity": ("psi_onto_optimal_actions", "phi_onto_optimal_states"),
+    "pi_y_covering": ("pi_y_optimal", "pi_y_covers_O_y"),
+}
+
+
+def _without(names: Iterable[str], dropped: str) -> list[str]:
+    """``names`` with every hypothesis that contains ``dropped`` replaced by its other parts."""
+    out: list[str] = []
+    for n in names:
+        if n == dropped:
+            continue
+        if n in PARTS and dropped in _closure(n):
+            out += _without(PARTS[n], dropped)
+        else:
+            out.append(n)
+    return out
+
+
+def _closure(name: str) -> set[str]:
+    return {name}.union(*(_closure(p) for p in PARTS.get(name, ())))
+
+
+#: Hypotheses not dropped: the construction's own choice (Theorem 2 => picks a covering pi_y), and
+#: injectivity of g (no psi has psi(g(a)) = a for all a when g is not injective, nor is g^-1 defined).
+NOT_DROPPED = {"theorem2-forward": {"pi_y_covering"}, "theorem2-converse": {"g_injective"}}
+
+
+def variants(theorem: str, drop_one: bool = True) -> dict[str, Variant]:
+    """The theorem's statements (:data:`STATEMENTS`) and, with ``drop_one``, for each hypothesis ``h`` of
+    the weakened statement the variant ``"without h"``: all other hypotheses hold and ``h`` fails (a
+    counterexample to it shows ``h`` is needed)."""
+    out = dict(STATEMENTS[theorem])
+    weak, paper = out["weakened"], out["paper"]
+    for h in weak.hypotheses if drop_one else ():
+        if h in NOT_DROPPED.get(theorem, ()):
+            continue
+        kept = [x for x in weak.hypotheses if x != h]
+        # the paper's own hypotheses too (all but Assumption 1 and what would contain h)
+        kept += [x for x in _without(paper.hypotheses, h) if x != "assumption1" and x not in kept]
+        out[f"without {h}"] = Variant(
+            f"the weakened statement and the paper's hypotheses but Assumption 1, without: {h}",
+            (*kept, f"not {h}"),
+            weak.conclusions,
+        )
+    return out
+
+
 def evaluate(case: _Case, theorem: str, variant: str) -> str:
     """The verdict of one variant, evaluating only what it needs (hypotheses first, lazily)."""
-    v = STATEMENTS[theorem][variant]
+    v = variants(theorem)[variant]
     if not all(case.value(h) for h in v.hypotheses):
         return "vacuous"
     return "certificate" if all(case.value(c) for c in v.conclusions) else "counterexample"
@@ -679,20 +757,24 @@ class TheoremCheck:
     values: dict[str, Any] = field(default_factory=dict)
     witness: dict[str, Any] = field(default_factory=dict)
 
+    def _hypothesis(self, name: str) -> bool:
+        return not self.hypotheses[name[4:]] if name.startswith("not ") else self.hypotheses[name]
+
     def verdict(self, variant: str = "weakened") -> str:
-        v = STATEMENTS[self.theorem][variant]
-        if not all(self.hypotheses[h] for h in v.hypotheses):
+        """``"certificate"``, ``"counterexample"`` or ``"vacuous"`` for a variant of :func:`variants`."""
+        v = variants(self.theorem)[variant]
+        if not all(self._hypothesis(h) for h in v.hypotheses):
             return "vacuous"
         return "certificate" if all(self.conclusions[c] for c in v.conclusions) else "counterexample"
 
     def report(self, variant: str = "weakened") -> dict[str, Any]:
-        v = STATEMENTS[self.theorem][variant]
+        v = variants(self.theorem)[variant]
         return {
             "theorem": self.theorem,
             "variant": variant,
             "statement": v.statement,
             "verdict": self.verdict(variant),
-            "hypotheses": {h: self.hypotheses[h] for h in v.hypotheses},
+            "hypotheses": {h: self._hypothesis(h) for h in v.hypotheses},
             "conclusions": {c: self.conclusions[c] for c in v.conclusions},
             "values": self.values,
             "witness": self.witness,
@@ -705,6 +787,8 @@ class TheoremCheck:
 
 def _check(case: _Case, theorem: str, values: Callable[[], dict[str, Any]], witness: dict[str, Any]) -> TheoremCheck:
     names = {n for v in STATEMENTS[theorem].values() for n in v.hypotheses}
+    names |= {n for v in variants(theorem).values() for n in v.hypotheses if not n.startswith("not ")}
+    names.add("standard_unichain")
     outs = {n for v in STATEMENTS[theorem].values() for n in v.conclusions}
     return TheoremCheck(
         theorem,
