@@ -49,6 +49,20 @@ from .solve import (
     policy_values,
     q_values,
 )
+from .theorems import (
+    STATEMENTS,
+    TheoremCheck,
+    alignment_from_reduction,
+    check_theorem1,
+    check_theorem2_converse,
+    check_theorem2_forward,
+    codomain_distribution,
+    composite_policy,
+    expert_distribution,
+    objectives,
+    reduction_from_alignment,
+    satisfies_assumption1,
+)
 
 __all__ = [
     "FiniteMDP",
@@ -95,4 +109,16 @@ __all__ = [
     "count_joint_reductions",
     "action_section",
     "adapt_policy",
+    "TheoremCheck",
+    "STATEMENTS",
+    "composite_policy",
+    "codomain_distribution",
+    "expert_distribution",
+    "objectives",
+    "alignment_from_reduction",
+    "reduction_from_alignment",
+    "satisfies_assumption1",
+    "check_theorem1",
+    "check_theorem2_forward",
+    "check_theorem2_converse",
 ]
