@@ -477,10 +477,8 @@ def _print(data: dict[str, Any], out: Any) -> None:
         if row["theorem"] != current:
             current = row["theorem"]
             print(f"== {current}", file=out)
-        drop = row["variant"].startswith("without ")
-        print(f"  [{row['variant']}] {'' if drop else row['statement']}", file=out)
-        if not drop:
-            print(f"    hypotheses: {', '.join(row['hypotheses'])}", file=out)
+        print(f"  [{row['variant']}] {row['statement']}", file=out)
+        print(f"    hypotheses: {', '.join(row['hypotheses'])}", file=out)
         print(
             f"    cases {row['cases']}, met hypotheses {row['met']} (state map merging states: {row['nontrivial']}), "
             f"conclusions held {row['held']}, counterexamples {row['met'] - row['held']}",

@@ -37,13 +37,12 @@ from .predicates import (
     dummy_states,
     has_dummy_state_and_action,
     is_covering,
-    is_optimal_policy,
     is_paper_unichain,
     is_standard_unichain,
 )
 from .rationals import fraction_to_json
 from .reductions import Reduction, action_section
-from .solve import optimal_actions, optimal_reachable_states, optimality
+from .solve import is_optimal_policy, optimal_actions, optimal_reachable_states, optimality
 
 __all__ = [
     "Policy",
