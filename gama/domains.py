@@ -33,7 +33,7 @@ __all__ = [
 ]
 
 # Modules whose import registers domains and pairs (each calls register_domain / register_pair).
-ENV_MODULES: tuple[str, ...] = ()
+ENV_MODULES: tuple[str, ...] = ("gama.envs.mujoco",)
 
 
 class Policy(Protocol):
