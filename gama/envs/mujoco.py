@@ -16,12 +16,14 @@ import numpy as np
 from gama.domains import Domain, GroundTruth, Pair, register_domain, register_pair
 from gama.envs.reacher import ARMS, corner_goals, third_person_matrix, wall_goals
 from gama.experts.reacher import reacher_expert
+from gama.experts.snake import snake_expert
 
-__all__ = ["REACHER_HORIZON", "TASK_HORIZON", "DYNAMICS_NOISE", "reacher_tasks"]
+__all__ = ["REACHER_HORIZON", "TASK_HORIZON", "SNAKE_HORIZON", "DYNAMICS_NOISE", "reacher_tasks"]
 
 REACHER_HORIZON = 60
 TASK_HORIZON = 500  # push and write
 DYNAMICS_NOISE = 0.5  # rad/s per step on the expert's joint velocities (reach2-noisy)
+SNAKE_HORIZON = 1000
 
 
 def reacher_tasks() -> tuple[dict[str, dict[str, Any]], dict[str, dict[str, Any]]]:
@@ -171,5 +173,56 @@ register_pair(
         "reach3",
         None,
         "embodiment (E-R2R, E-R2P): reach2 <- reach3; weakly alignable, no ground truth",
+    )
+)
+
+
+def _register_snake(n_pods: int) -> None:
+    name, env_id = f"snake{n_pods}", f"dail/Snake{n_pods}-v0"
+    gym.register(
+        env_id, entry_point="gama.envs.snake:SnakeEnv", max_episode_steps=SNAKE_HORIZON, kwargs={"n_pods": n_pods}
+    )
+    alignment = {"forward": {"direction": 1}}
+    target = {"backward": {"direction": -1}}
+    tasks = {**alignment, **target}
+
+    def expert(task: str):
+        if task not in tasks:
+            raise KeyError(f"domain {name!r} has no task {task!r}; choose one of: {', '.join(tasks)}")
+        return snake_expert(tasks[task], n_pods)
+
+    n = 2 * n_pods + 2
+    register_domain(
+        Domain(
+            name=name,
+            env_id=env_id,
+            agent_dims=tuple(range(n)),
+            goal_dims=(),
+            alignment_tasks=alignment,
+            target_tasks=target,
+            expert=expert,
+            description=f"{n_pods}-pod snake (swimmer) in a viscous fluid, rewarded for x-velocity",
+            observation_labels=(
+                "head_angle",
+                *(f"joint{i}" for i in range(1, n_pods)),
+                "head_vx",
+                "head_vy",
+                "head_angular_velocity",
+                *(f"joint{i}_velocity" for i in range(1, n_pods)),
+            ),
+            action_labels=tuple(f"torque{i}" for i in range(1, n_pods)),
+        )
+    )
+
+
+_register_snake(3)
+_register_snake(4)
+register_pair(
+    Pair(
+        "snake4-snake3",
+        "snake4",
+        "snake3",
+        None,
+        "embodiment: snake4 <- snake3; weakly alignable, no ground truth",
     )
 )
