@@ -34,6 +34,7 @@ class Gains:
     kv: float = 0.15
     damping: float = 0.03
     null_gain: float = 2.0
+    distal_weight: float = 2.0
 
 
 def joint_angles(coordinates: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -76,7 +77,10 @@ class _FingertipController:
         g = self.gains
         relative, absolute = joint_angles(coordinates)
         jac = jacobian(self.arm, absolute)
-        pinv = jac.T @ np.linalg.inv(jac @ jac.T + g.damping**2 * np.eye(2))
+        # weighted DLS: joints beyond the shoulder cost distal_weight times more (the shoulder turns, the arm folds less)
+        inverse_weights = np.array([1.0] + [1.0 / g.distal_weight] * (self.arm.n_links - 1))
+        weighted = inverse_weights[:, None] * jac.T
+        pinv = weighted @ np.linalg.inv(jac @ weighted + g.damping**2 * np.eye(2))
         qdot_target = pinv @ velocity
         if self.arm.n_links > 2:  # redundant: pull limited joints towards the middle of their range
             centre = np.array([0.0 if limit is None else -relative[i] for i, limit in enumerate(self.arm.limits)])
@@ -139,7 +143,8 @@ class PushExpert(_FingertipController):
         if self.pushing:
             # a carrot on the push line just ahead of the fingertip keeps it on the line
             along = float(np.dot(tip - self.staging, self.direction))
-            carrot = self.staging + min(along + 0.03, np.linalg.norm(self.finish - self.staging)) * self.direction
+            lead = self.push_speed / self.gains.kp
+            carrot = self.staging + min(along + lead, np.linalg.norm(self.finish - self.staging)) * self.direction
             velocity = self._towards(tip, carrot, self.push_speed)
         else:
             velocity = self._towards(tip, self.staging)
