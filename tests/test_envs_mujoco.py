@@ -1,6 +1,7 @@
 """MuJoCo domains: observation layouts, task tables, ground-truth maps, dynamics noise, determinism."""
 
 import math
+import os
 
 import gymnasium as gym
 import mujoco
@@ -179,7 +180,7 @@ def test_push_and_write_rewards():
     env.set_state(qpos, qvel)
     _, reward, terminated, _, info = env.step(np.zeros(2))
     d = np.linalg.norm(env.box - np.array([-0.2, 0.0]))
-    assert d < 0.05 and reward == pytest.approx(0.25 * (100 - d)) and terminated and info["success"]
+    assert d < 0.05 and reward == pytest.approx(0.25 * (100 - d)) and terminated and info["is_success"]
 
     env = ReacherEnv(task="write", waypoints=[(0.3, 0.0), (0.0, 0.3)])
     obs, _ = env.reset(seed=0)  # the arm starts stretched along +x: the fingertip is near (0.31, 0)
@@ -262,3 +263,21 @@ def test_linear_observation_inverts_and_bounds():
     np.testing.assert_allclose(env.invert(obs), inner, rtol=1e-6)
     np.testing.assert_allclose(env.observation_space.low, [-16.0, -1.0, -1.0])
     np.testing.assert_allclose(env.observation_space.high, [16.0, 1.0, 1.0])
+
+
+def test_snake3_is_gymnasiums_swimmer():
+    """snake3's generated model steps exactly like gymnasium's Swimmer asset, so Swimmer results compare."""
+    path = os.path.join(os.path.dirname(gym.__file__), "envs", "mujoco", "assets", "swimmer.xml")
+    if not os.path.exists(path):
+        pytest.skip("gymnasium's Swimmer asset is not installed")
+    swimmer = mujoco.MjModel.from_xml_path(path)
+    env = SnakeEnv(3)
+    env.reset(seed=0)
+    data = mujoco.MjData(swimmer)
+    data.qpos[:], data.qvel[:] = env.data.qpos, env.data.qvel
+    for action in random_actions(env, 200, seed=4):
+        env.step(action)
+        data.ctrl[:] = action
+        mujoco.mj_step(swimmer, data, nstep=4)
+    np.testing.assert_array_equal(env.data.qpos, data.qpos)
+    assert abs(env.data.qpos[0]) > 0.05  # it swam somewhere

@@ -37,7 +37,7 @@ class RandomPolicy:
 @pytest.mark.parametrize("name", ["reach2", "reach3", "reach2-tp1", "reach2-tp2", "reach2-noisy"])
 def test_reach_experts_end_on_the_goal_and_beat_random(name):
     results = [episode(name, task, seed) for task in REACH_TASKS for seed in (0, 1)]
-    success = np.mean([info["success"] for *_, info in results])
+    success = np.mean([info["is_success"] for *_, info in results])
     assert success >= (0.9 if name == "reach3" else 1.0)
     space = get_domain(name).make(REACH_TASKS[0]).action_space
     random = [episode(name, task, 0, RandomPolicy(space))[0] for task in REACH_TASKS]
@@ -48,20 +48,20 @@ def test_reach_experts_end_on_the_goal_and_beat_random(name):
 def test_push_expert_brings_the_block_home(name):
     for seed in (0, 1):
         total, steps, info = episode(name, "push", seed)
-        assert info["success"] and steps < 300 and total > 10.0
+        assert info["is_success"] and steps < 300 and total > 10.0
 
 
 @pytest.mark.parametrize("name", ["reach2", "reach2-tp2", "reach3"])
 def test_write_expert_reaches_every_vertex_quickly(name):
     total, steps, info = episode(name, "write", 0)
-    assert info["waypoints_reached"] == 7 and info["success"] and steps < 100
+    assert info["waypoints_reached"] == 7 and info["is_success"] and steps < 100
     assert total == 7 * 100 - (steps - 7)  # +100 per vertex, -1 per other step
 
 
 @pytest.mark.parametrize("name, task", [("snake3", "forward"), ("snake4", "forward"), ("snake3", "backward")])
 def test_snake_cpg_swims(name, task):
     total, steps, info = episode(name, task, 0)
-    assert steps == 1000 and info["forward_distance"] > 6.0 and total > 150.0
+    assert steps == 1000 and info["forward_distance"] > 10.0 and total > 250.0
     space = get_domain(name).make(task).action_space
     _, _, random_info = episode(name, task, 0, RandomPolicy(space))
     assert abs(random_info["forward_distance"]) < 1.0

@@ -11,7 +11,7 @@ where ``c_i`` is the (x, y) position of the distal end of link i: the next joint
 fingertip for i = k (joint 1 sits at the origin and carries no information). The fingertip-to-goal
 vector of gym's Reacher is left out on purpose. Tasks:
 
-* ``reach``: reward ``-||fingertip - goal|| - ||a||^2``; success when the fingertip ends within 0.05.
+* ``reach``: reward ``-||fingertip - goal|| - ||a||^2``; success (``info['is_success']``) when the fingertip ends within 0.05.
 * ``push``: a block (a square on two slides, a face turned towards the destination) starts at
   ``box_start``; reward ``0.25 * (-d + 100 * [d < 0.05])`` with ``d`` the block's distance to the
   destination; the episode ends (success) when ``d < 0.05``. The block is not observed.
@@ -333,12 +333,12 @@ class ReacherEnv(MjcfEnv):
     def _info(self) -> dict[str, Any]:
         if self.task == "push":
             d = float(np.linalg.norm(self.box - self.destination))
-            return {"distance": d, "box": self.box, "success": d < PUSH_TOLERANCE}
+            return {"distance": d, "box": self.box, "is_success": d < PUSH_TOLERANCE}
         if self.task == "write":
             reached = self._waypoint
-            return {"waypoints_reached": reached, "success": reached == len(self.waypoints)}
+            return {"waypoints_reached": reached, "is_success": reached == len(self.waypoints)}
         d = float(np.linalg.norm(self.fingertip - self.goal))
-        return {"distance": d, "success": d < REACH_TOLERANCE}
+        return {"distance": d, "is_success": d < REACH_TOLERANCE}
 
 
 VIEWS = ("tp1", "tp2")

@@ -102,7 +102,7 @@ class SnakeEnv(MjcfEnv):
 
     def _info(self) -> dict[str, Any]:
         travelled = float(self.direction * (self.data.qpos[0] - self._start_x))
-        return {"x_position": float(self.data.qpos[0]), "forward_distance": travelled, "success": travelled > 1.0}
+        return {"x_position": float(self.data.qpos[0]), "forward_distance": travelled, "is_success": travelled > 1.0}
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)

@@ -1,19 +1,23 @@
-"""Central-pattern-generator experts for the snakes: a travelling wave of joint torques.
+"""Central-pattern-generator experts for the snakes: a travelling wave of joint angles, tracked by PD.
 
-Joint i (1-based, head to tail) is driven by ``a_i(t) = amplitude * sin(2 pi f t - i * phase_lag)``: a
-wave running from head to tail pushes the fluid backwards and the snake forwards; reversing the lag
-swims backwards. ``t`` counts environment steps of ``dt`` seconds (the policy keeps its own clock, the
-observation holds no time). The frequency and lag per snake were tuned for forward speed by
-:func:`tune_cpg` (grid search; the command and the measured speeds are in docs/environments-mujoco.md).
+Joint i (1-based, head to tail) follows ``q_i*(t) = amplitude * sin(2 pi f t - direction * i * phase_lag)``
+through the servo ``a_i = clip(kp (q_i* - q_i) - kd qdot_i, +-1)`` on the observed joint angles and
+velocities: a wave running from head to tail pushes the fluid backwards and the snake forwards;
+``direction = -1`` reverses the wave and the snake swims backwards. ``t`` counts environment steps of
+``dt`` seconds (the policy keeps its own clock; the observation holds no time). The wave per snake was
+tuned for forward speed by :func:`tune_cpg` (grid search; command and speeds in
+docs/environments-mujoco.md).
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from tqdm import tqdm
 
 from gama.envs.snake import FRAME_SKIP, TIMESTEP, SnakeEnv
 
@@ -24,19 +28,22 @@ DT = TIMESTEP * FRAME_SKIP
 
 @dataclass(frozen=True)
 class CPG:
-    """A travelling torque wave: frequency (Hz), phase lag between neighbouring joints (rad), amplitude."""
+    """A travelling joint-angle wave and its servo: amplitude (rad), frequency (Hz), lag between
+    neighbouring joints (rad), PD gains (per rad, per rad/s)."""
 
+    amplitude: float
     frequency: float
     phase_lag: float
-    amplitude: float = 1.0
+    kp: float = 4.0
+    kd: float = 0.0
 
 
 # tune_cpg(3) and tune_cpg(4) with their default grids (seed 0, 1000 steps)
-TUNED: dict[int, CPG] = {3: CPG(0.5, 0.6), 4: CPG(0.4, 0.8)}
+TUNED: dict[int, CPG] = {3: CPG(0.8, 0.6, 0.6, 4.0), 4: CPG(1.2, 0.7, 0.8, 4.0)}
 
 
 class SnakeExpert:
-    """A :class:`CPG` open-loop controller for a snake of ``n_pods`` pods; ``direction=-1`` swims backwards."""
+    """A :class:`CPG` controller for a snake of ``n_pods`` pods; ``direction=-1`` swims backwards."""
 
     def __init__(self, n_pods: int, cpg: CPG | None = None, direction: int = 1):
         if cpg is None and n_pods not in TUNED:
@@ -50,12 +57,13 @@ class SnakeExpert:
         self._step = 0
 
     def act(self, observation: np.ndarray) -> np.ndarray:
-        c = self.cpg
+        c, n = self.cpg, self.n_pods
         t = self._step * DT
         self._step += 1
-        joints = np.arange(1, self.n_pods)
-        phase = 2 * math.pi * c.frequency * t - self.direction * joints * c.phase_lag
-        return (c.amplitude * np.sin(phase)).astype(np.float32)
+        joints = np.arange(1, n)
+        target = c.amplitude * np.sin(2 * math.pi * c.frequency * t - self.direction * joints * c.phase_lag)
+        angles, velocities = observation[1:n], observation[n + 3 :]  # qpos[3:], qvel[3:]
+        return np.clip(c.kp * (target - angles) - c.kd * velocities, -1.0, 1.0).astype(np.float32)
 
 
 def snake_expert(task_kwargs: dict, n_pods: int) -> SnakeExpert:
@@ -81,11 +89,18 @@ def cpg_return(n_pods: int, cpg: CPG, seeds: Sequence[int] = (0,), steps: int = 
 
 def tune_cpg(
     n_pods: int,
-    frequencies: Sequence[float] = (0.3, 0.4, 0.5, 0.6, 0.7),
-    phase_lags: Sequence[float] = (0.2, 0.4, 0.6, 0.8, 1.0, 1.2, 1.4),
+    amplitudes: Sequence[float] = (0.8, 1.0, 1.2, 1.5),
+    frequencies: Sequence[float] = (0.4, 0.5, 0.6, 0.7),
+    phase_lags: Sequence[float] = (0.6, 0.8, 1.0),
+    kps: Sequence[float] = (2.0, 4.0, 8.0),
     steps: int = 1000,
+    progress: bool = True,
 ) -> tuple[CPG, float]:
-    """Grid-search frequency and lag for the fastest forward swim over ``steps`` steps; (best, its return)."""
-    scored = [(cpg_return(n_pods, CPG(f, lag), steps=steps)[0], CPG(f, lag)) for f in frequencies for lag in phase_lags]
+    """Grid-search the wave for the fastest forward swim over ``steps`` steps (seed 0); (best, its return)."""
+    grid = [CPG(*p) for p in itertools.product(amplitudes, frequencies, phase_lags, kps)]
+    scored = [
+        (cpg_return(n_pods, cpg, steps=steps)[0], cpg)
+        for cpg in tqdm(grid, desc=f"snake{n_pods}", disable=not progress)
+    ]
     best_return, best = max(scored, key=lambda pair: pair[0])
     return best, best_return
