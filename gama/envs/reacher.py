@@ -365,7 +365,7 @@ def third_person_matrix(view: str, n_links: int = 2, tilt_degrees: float = 30.0)
     matrix = np.zeros((3 * k, 3 * k))
     matrix[: 2 * k, : 2 * k] = np.kron(np.eye(k), coordinate)
     matrix[2 * k :, 2 * k :] = np.eye(k)
-    return matrix
+    return matrix + 0.0  # no negative zeros in printed matrices
 
 
 def make_third_person_reacher(view: str = "tp1", tilt_degrees: float = 30.0, **kwargs: Any) -> LinearObservation:

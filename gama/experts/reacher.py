@@ -1,7 +1,7 @@
 """Operational-space experts for the k-link reachers: reach, push and write, from the observation alone.
 
 Every expert is a resolved-rate controller on the fingertip: a saturated P law gives the fingertip
-velocity ``v = clip(kp (p* - p), v_max)``, damped least squares turns it into joint velocities
+velocity ``v = clip(kp (p* - p), v_max)`` (for reach: the same law in polar coordinates), damped least squares turns it into joint velocities
 ``qdot* = J^T (J J^T + lambda^2 I)^-1 v`` (plus, for redundant arms, a null-space pull of the joints
 towards their middle), and a velocity servo ``a = kv (qdot* - qdot)`` drives the motors. The joint
 angles come from the observed joint coordinates, so the experts see exactly what a learner sees; a
@@ -30,8 +30,8 @@ class Gains:
     """Controller gains: fingertip P gain (1/s), speed cap (m/s), velocity-servo gain, DLS damping (m)."""
 
     kp: float = 6.0
-    v_max: float = 1.0
-    kv: float = 0.15
+    v_max: float = 3.0
+    kv: float = 0.1
     damping: float = 0.03
     null_gain: float = 2.0
     distal_weight: float = 2.0
@@ -87,28 +87,50 @@ class _FingertipController:
             qdot_target += (np.eye(self.arm.n_links) - pinv @ jac) @ (g.null_gain * centre)
         return np.clip(g.kv * (qdot_target - qdot), -CTRL_LIMIT, CTRL_LIMIT).astype(np.float32)
 
-    def _towards(self, tip: np.ndarray, point: np.ndarray, v_max: float | None = None) -> np.ndarray:
-        velocity = self.gains.kp * (point - tip)
-        cap = self.gains.v_max if v_max is None else v_max
-        speed = np.linalg.norm(velocity)
-        return velocity if speed <= cap else velocity * (cap / speed)
+    def _towards(self, tip: np.ndarray, point: np.ndarray, v_max: float) -> np.ndarray:
+        return _capped(self.gains.kp * (point - tip), v_max)
+
+
+def _capped(velocity: np.ndarray, cap: float) -> np.ndarray:
+    speed = np.linalg.norm(velocity)
+    return velocity if speed <= cap else velocity * (cap / speed)
 
 
 class ReachExpert(_FingertipController):
-    """Drive the fingertip to the goal shown in the observation."""
+    """Drive the fingertip to the goal shown in the observation, along an arc about the base.
+
+    The P law acts in polar coordinates, ``v = kp ((r* - r) e_r + r wrap(phi* - phi) e_phi)``: the
+    fingertip swings around the shoulder instead of cutting through the middle, which would fold the
+    arm (measured: about 2 return units better per episode than the straight-line law on both arms).
+    """
 
     def act(self, observation: np.ndarray) -> np.ndarray:
         coordinates, qdot, goal, tip = self._read(observation)
-        return self._servo(coordinates, qdot, self._towards(tip, goal))
+        radius, angle = np.linalg.norm(tip), math.atan2(tip[1], tip[0])
+        turn = (math.atan2(goal[1], goal[0]) - angle + math.pi) % (2 * math.pi) - math.pi
+        radial = tip / max(radius, 1e-9)
+        tangential = np.array([-radial[1], radial[0]])
+        velocity = self.gains.kp * ((np.linalg.norm(goal) - radius) * radial + radius * turn * tangential)
+        return self._servo(coordinates, qdot, _capped(velocity, self.gains.v_max))
 
 
 class WriteExpert(_FingertipController):
-    """Head for the waypoint shown in the goal slot at full speed (it advances within 0.075)."""
+    """Head for the waypoint shown in the goal slot at constant ``speed`` (it advances within 0.075)."""
+
+    def __init__(
+        self,
+        n_links: int = 2,
+        observation_matrix: np.ndarray | None = None,
+        gains: Gains = Gains(),
+        speed: float = 1.5,
+    ):
+        super().__init__(n_links, observation_matrix, gains)
+        self.speed = speed
 
     def act(self, observation: np.ndarray) -> np.ndarray:
         coordinates, qdot, waypoint, tip = self._read(observation)
         direction = waypoint - tip
-        velocity = self.gains.v_max * direction / max(np.linalg.norm(direction), 1e-9)
+        velocity = self.speed * direction / max(np.linalg.norm(direction), 1e-9)
         return self._servo(coordinates, qdot, velocity)
 
 
@@ -122,7 +144,8 @@ class PushExpert(_FingertipController):
         gains: Gains = Gains(),
         box_start: tuple[float, float] = (0.0, 0.2),
         destination: tuple[float, float] = (-0.2, 0.0),
-        push_speed: float = 0.25,
+        approach_speed: float = 1.5,
+        push_speed: float = 0.8,
     ):
         super().__init__(n_links, observation_matrix, gains)
         start, end = np.asarray(box_start, dtype=float), np.asarray(destination, dtype=float)
@@ -130,6 +153,7 @@ class PushExpert(_FingertipController):
         contact = BOX_HALF + FINGERTIP_RADIUS
         self.staging = start - (contact + 0.03) * self.direction
         self.finish = end - (contact - 0.01) * self.direction
+        self.approach_speed = approach_speed
         self.push_speed = push_speed
         self.pushing = False
 
@@ -147,7 +171,7 @@ class PushExpert(_FingertipController):
             carrot = self.staging + min(along + lead, np.linalg.norm(self.finish - self.staging)) * self.direction
             velocity = self._towards(tip, carrot, self.push_speed)
         else:
-            velocity = self._towards(tip, self.staging)
+            velocity = self._towards(tip, self.staging, self.approach_speed)
         return self._servo(coordinates, qdot, velocity)
 
 
