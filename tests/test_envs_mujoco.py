@@ -249,6 +249,12 @@ def test_bad_arguments_are_named():
         ReacherEnv(dynamics_noise=-1.0)
     with pytest.raises(ValueError, match="n_pods"):
         SnakeEnv(n_pods=1)
+    env = ReacherEnv()
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(3))
+    with pytest.raises(ValueError, match="finite"):
+        env.step(np.array([np.nan, 0.0]))
     with pytest.raises(ValueError, match="matrix"):
         LinearObservation(ReacherEnv(), np.zeros((6, 6)), dims=range(6))
 

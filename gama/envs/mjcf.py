@@ -49,6 +49,15 @@ class MjcfEnv(gym.Env):
         self._camera = camera
         self._renderer: mujoco.Renderer | None = None
 
+    def validated_action(self, action) -> np.ndarray:
+        """``action`` as a float64 array clipped to the action space; a wrong shape or a NaN is an error."""
+        action = np.asarray(action, dtype=np.float64)
+        if action.shape != self.action_space.shape:
+            raise ValueError(f"action must have shape {self.action_space.shape}, got {action.shape}")
+        if not np.all(np.isfinite(action)):
+            raise ValueError(f"action must be finite, got {action}")
+        return np.clip(action, self.action_space.low, self.action_space.high)
+
     def simulate(self, ctrl: np.ndarray) -> None:
         """Apply ``ctrl`` and advance the physics by one environment step (``frame_skip`` substeps)."""
         self.data.ctrl[:] = ctrl

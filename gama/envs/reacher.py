@@ -309,7 +309,7 @@ class ReacherEnv(MjcfEnv):
         return self._observation(), self._info()
 
     def step(self, action):
-        action = np.clip(np.asarray(action, dtype=np.float64), -CTRL_LIMIT, CTRL_LIMIT)
+        action = self.validated_action(action)
         self.simulate(np.clip(self.action_gain * action, -CTRL_LIMIT, CTRL_LIMIT))
         if self.dynamics_noise > 0.0:
             k = self.arm.n_links

@@ -113,7 +113,7 @@ class SnakeEnv(MjcfEnv):
         return self._observation(), self._info()
 
     def step(self, action):
-        action = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        action = self.validated_action(action)
         x_before = float(self.data.qpos[0])
         self.simulate(action)
         velocity = (float(self.data.qpos[0]) - x_before) / self.dt
