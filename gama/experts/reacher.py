@@ -1,16 +1,17 @@
 """Operational-space experts for the k-link reachers: reach, push and write, from the observation alone.
 
-Every expert is a resolved-rate controller on the fingertip: a saturated P law gives the fingertip
-velocity ``v = clip(kp (p* - p), v_max)`` (for reach: the same law in polar coordinates), damped least squares turns it into joint velocities
-``qdot* = J^T (J J^T + lambda^2 I)^-1 v`` (plus, for redundant arms, a null-space pull of the joints
-towards their middle), and a velocity servo ``a = kv (qdot* - qdot)`` drives the motors. The joint
-angles come from the observed joint coordinates, so the experts see exactly what a learner sees; a
-third-person expert first undoes its view's (known, linear) observation map.
+Every expert is a resolved-rate controller on the fingertip: a saturated P law gives a fingertip
+velocity ``v``; weighted damped least squares turns it into joint velocities
+``qdot* = W^-1 J^T (J W^-1 J^T + lambda^2 I)^-1 v`` (distal joints weighted more, and for redundant
+arms a null-space pull of the limited joints towards 0); a velocity servo ``a = kv (qdot* - qdot)``
+drives the motors. The joint angles come from the observed joint coordinates, so the experts see
+exactly what a learner sees; a third-person expert first undoes its view's (known, linear) map.
 
-* reach: ``p*`` is the goal slot.
-* push: the block is not observed, but it starts at a known place and moves only when pushed: go
-  around to behind it (opposite the destination), then push along the line to the destination.
-* write: head for the waypoint in the goal slot at full speed, without slowing down at vertices.
+* reach: ``v = kp ((r* - r) e_r + r wrap(phi* - phi) e_phi)``, a P law in polar coordinates about the
+  base towards the goal slot, capped at ``v_max``.
+* push: the block is not observed, but it starts at a known place and moves only when pushed: go to
+  a staging point behind it (opposite the destination), then push along the line to the destination.
+* write: head for the waypoint in the goal slot at constant speed, without slowing down at vertices.
 """
 
 from __future__ import annotations
@@ -77,7 +78,7 @@ class _FingertipController:
         g = self.gains
         relative, absolute = joint_angles(coordinates)
         jac = jacobian(self.arm, absolute)
-        # weighted DLS: joints beyond the shoulder cost distal_weight times more (the shoulder turns, the arm folds less)
+        # joints beyond the shoulder cost distal_weight times more: the shoulder turns, the arm folds less
         inverse_weights = np.array([1.0] + [1.0 / g.distal_weight] * (self.arm.n_links - 1))
         weighted = inverse_weights[:, None] * jac.T
         pinv = weighted @ np.linalg.inv(jac @ weighted + g.damping**2 * np.eye(2))
