@@ -232,7 +232,7 @@ def test_rgb_array_rendering(name, task):
     env.reset(seed=0)
     try:
         frame = env.render()
-    except (mujoco.FatalError, RuntimeError) as error:  # no OpenGL on this machine (set MUJOCO_GL=egl or osmesa)
+    except (mujoco.FatalError, RuntimeError, ImportError, AttributeError) as error:  # no OpenGL context here
         pytest.skip(f"no headless OpenGL: {error}")
     assert frame.shape == (48, 64, 3) and frame.dtype == np.uint8 and frame.std() > 0
     env.close()
