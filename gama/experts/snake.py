@@ -39,7 +39,7 @@ class CPG:
 
 
 # tune_cpg(3) and tune_cpg(4) with their default grids (seed 0, 1000 steps)
-TUNED: dict[int, CPG] = {3: CPG(0.8, 0.6, 0.6, 4.0), 4: CPG(1.2, 0.7, 0.8, 4.0)}
+TUNED: dict[int, CPG] = {3: CPG(0.8, 0.6, 0.6, 4.0), 4: CPG(1.2, 0.7, 0.8, 2.0)}
 
 
 class SnakeExpert:
