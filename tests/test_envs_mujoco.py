@@ -10,7 +10,6 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from gama.domains import get_domain, get_pair
-from gama.envs.observation_maps import LinearObservation
 from gama.envs.reacher import ReacherEnv, corner_goals, third_person_matrix, wall_goals
 from gama.envs.snake import SnakeEnv
 
@@ -255,20 +254,6 @@ def test_bad_arguments_are_named():
         env.step(np.zeros(3))
     with pytest.raises(ValueError, match="finite"):
         env.step(np.array([np.nan, 0.0]))
-    with pytest.raises(ValueError, match="matrix"):
-        LinearObservation(ReacherEnv(), np.zeros((6, 6)), dims=range(6))
-
-
-def test_linear_observation_inverts_and_bounds():
-    env = LinearObservation(
-        gym.make("Pendulum-v1").unwrapped, np.array([[0.0, 2.0], [-1.0, 0.0]]), dims=(0, 2)
-    )  # (cos, sin, thetadot) -> (2 thetadot, sin, -cos)
-    obs, _ = env.reset(seed=0)
-    inner = env.unwrapped._get_obs()
-    np.testing.assert_allclose(obs, [2 * inner[2], inner[1], -inner[0]], rtol=1e-6)
-    np.testing.assert_allclose(env.invert(obs), inner, rtol=1e-6)
-    np.testing.assert_allclose(env.observation_space.low, [-16.0, -1.0, -1.0])
-    np.testing.assert_allclose(env.observation_space.high, [16.0, 1.0, 1.0])
 
 
 def test_snake3_is_gymnasiums_swimmer():

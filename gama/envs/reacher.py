@@ -38,7 +38,7 @@ import numpy as np
 from gymnasium import spaces
 
 from gama.envs.mjcf import MjcfEnv
-from gama.envs.observation_maps import LinearObservation
+from gama.envs.wrappers import LinearObservation
 
 __all__ = [
     "Arm",
@@ -369,7 +369,10 @@ def third_person_matrix(view: str, n_links: int = 2, tilt_degrees: float = 30.0)
 
 
 def make_third_person_reacher(view: str = "tp1", tilt_degrees: float = 30.0, **kwargs: Any) -> LinearObservation:
-    """A :class:`ReacherEnv` (``kwargs``) observed through :func:`third_person_matrix` on its agent dims."""
+    """A :class:`ReacherEnv` (``kwargs``) observed through :func:`third_person_matrix` on its agent dims;
+    the goal slot is passed through."""
     env = ReacherEnv(**kwargs)
     k = env.arm.n_links
-    return LinearObservation(env, third_person_matrix(view, k, tilt_degrees), dims=range(3 * k))
+    full = np.eye(3 * k + 2)
+    full[: 3 * k, : 3 * k] = third_person_matrix(view, k, tilt_degrees)
+    return LinearObservation(env, full)
