@@ -1,0 +1,673 @@
+"""Expert demonstrations for alignment task sets, stored as Minari datasets.
+
+The alignment task set ``D_{x,y}`` of the paper (section 2) holds, for each of N tasks, expert
+demonstrations in the self domain ``x`` and in the expert domain ``y``. They are *unpaired and
+unaligned* (section 6): the two sides start from independent states, their lengths differ up to 2x,
+and the demonstrator's execution rate (how often it takes a new decision) varies from episode to
+episode. Every stored ``(s, a, s')`` is one true environment step, so a dynamics model fitted to
+the data learns the domain's real dynamics. docs/datasets.md explains each choice.
+
+On disk a task set is one Minari namespace ``dail/<pair>`` under the datasets root, with one
+Minari dataset per (task, side) with id ``dail/<pair>/<task>-<self|expert>-v<FORMAT_VERSION>``; the
+namespace's ``namespace_metadata.json`` is the task set's manifest (counts and checksums), which
+:func:`load_task_set` checks before trusting a file.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import re
+import shutil
+import zlib
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import asdict, dataclass, field
+from datetime import datetime, timezone
+from importlib import metadata as importlib_metadata
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from tqdm.auto import tqdm
+
+from gama.domains import Domain, Pair, get_domain, get_pair, pairs
+
+__all__ = [
+    "FORMAT_VERSION",
+    "DEFAULT_EPISODES",
+    "FULL_TRANSITIONS",
+    "DatasetError",
+    "Episode",
+    "TaskSet",
+    "Variation",
+    "ALIGNMENT_VARIATION",
+    "TARGET_VARIATION",
+    "transitions",
+    "rollout",
+    "dataset_id",
+    "datasets_root",
+    "task_set_dir",
+    "episodes_for_transitions",
+    "make_task_set",
+    "load_task_set",
+    "local_task_sets",
+    "read_manifest",
+    "summary",
+]
+
+FORMAT_VERSION = 0  # the generator's version: the "-v" suffix of every dataset id; bump when output changes
+DEFAULT_EPISODES = 10  # per task and side: a quick task set (a few thousand transitions for pendulum)
+FULL_TRANSITIONS = 100_000  # per domain in the alignment set, as in the released code
+NAMESPACE = "dail"
+MANIFEST = "namespace_metadata.json"  # Minari's namespace metadata file doubles as the task-set manifest
+SIDES = ("self", "expert")
+SPLITS = ("alignment", "target")
+
+
+class DatasetError(Exception):
+    """A task set that is missing, damaged or not the one asked for; the message names the file and the fix."""
+
+    def __init__(self, path: os.PathLike | str, problem: str, remedy: str) -> None:
+        self.path = Path(path)
+        super().__init__(f"{self.path}: {problem}. {remedy}")
+
+
+@dataclass(frozen=True, eq=False)
+class Episode:
+    """One demonstration: ``T`` environment steps.
+
+    ``observations[t + 1]`` is the environment's answer to ``actions[t]`` in ``observations[t]``
+    (shape (T+1, obs_dim)); ``actions`` (T, act_dim), ``rewards`` (T,), all float32.
+    ``terminated`` says whether the last observation is terminal; ``info`` holds how the episode
+    was generated (reset seed, decision period ``hold``, ``warmup`` steps, ``horizon``).
+    """
+
+    observations: np.ndarray
+    actions: np.ndarray
+    rewards: np.ndarray
+    terminated: bool = False
+    info: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        obs = np.asarray(self.observations, dtype=np.float32)
+        act = np.asarray(self.actions, dtype=np.float32)
+        rew = np.asarray(self.rewards, dtype=np.float32).reshape(-1)
+        if act.ndim == 1:
+            act = act[:, None]
+        if obs.ndim != 2 or act.ndim != 2 or len(obs) != len(act) + 1 or len(rew) != len(act):
+            raise ValueError(
+                "Episode needs observations (T+1, obs_dim), actions (T, act_dim) and rewards (T,); got "
+                f"{obs.shape}, {act.shape} and {rew.shape}"
+            )
+        object.__setattr__(self, "observations", obs)
+        object.__setattr__(self, "actions", act)
+        object.__setattr__(self, "rewards", rew)
+
+    def __len__(self) -> int:
+        return len(self.actions)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Episode):
+            return NotImplemented
+        return (
+            np.array_equal(self.observations, other.observations)
+            and np.array_equal(self.actions, other.actions)
+            and np.array_equal(self.rewards, other.rewards)
+            and self.terminated == other.terminated
+        )
+
+    @property
+    def ret(self) -> float:
+        """Undiscounted return."""
+        return float(self.rewards.sum(dtype=np.float64))
+
+
+Demos = tuple[list[Episode], list[Episode]]  # (self-domain episodes, expert-domain episodes)
+
+
+@dataclass(frozen=True)
+class TaskSet:
+    """An alignment task set ``D_{x,y}`` (paper, section 2) and the target-task demonstrations.
+
+    ``alignment[task]`` and ``target[task]`` are ``(self episodes, expert episodes)``; ``metadata`` is
+    the manifest (pair, domains, seed, variation, counts).
+    """
+
+    pair: str
+    alignment: dict[str, Demos]
+    target: dict[str, Demos]
+    metadata: dict[str, Any]
+
+    @property
+    def tasks(self) -> list[str]:
+        """The alignment tasks, in order."""
+        return list(self.alignment)
+
+
+def transitions(episodes: Iterable[Episode]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Stack episodes into ``(obs, act, next_obs)`` float32 arrays: the ``(s, a, s')`` tuples GAMA matches."""
+    episodes = list(episodes)
+    if not episodes:
+        raise ValueError("transitions() needs at least one episode")
+    obs = np.concatenate([e.observations[:-1] for e in episodes])
+    act = np.concatenate([e.actions for e in episodes])
+    next_obs = np.concatenate([e.observations[1:] for e in episodes])
+    return obs, act, next_obs
+
+
+@dataclass(frozen=True)
+class Variation:
+    """How a demonstrator's episodes differ from one another (the "unpaired, unaligned" knobs).
+
+    Attributes:
+        noise_std: std of the Gaussian added to each expert decision, in the action's own units
+            (the released code's N(0, 0.05)); the result is clipped to the action bounds.
+        holds: decision periods to draw from per episode: with period k the demonstrator decides on
+            every k-th step and repeats its (noisy) decision in between, so it runs at 1/k of the
+            control rate; every stored step is still a true environment step.
+        min_length: shortest episode as a fraction of the environment's horizon H: each episode's
+            length is drawn uniformly from [ceil(min_length * H), H] (0.5: lengths differ up to 2x).
+        warmup: up to this fraction of H uniformly random actions, taken after the reset and not
+            recorded, widen the start distribution beyond the environment's own reset distribution.
+    """
+
+    noise_std: float = 0.05
+    holds: tuple[int, ...] = (1, 2, 3)
+    min_length: float = 0.5
+    warmup: float = 0.1
+
+    def __post_init__(self) -> None:
+        if not self.noise_std >= 0:
+            raise ValueError(f"Variation.noise_std must be >= 0, got {self.noise_std}")
+        if not self.holds or any(int(k) != k or k < 1 for k in self.holds):
+            raise ValueError(f"Variation.holds must be positive integers, got {self.holds}")
+        if not 0 < self.min_length <= 1:
+            raise ValueError(f"Variation.min_length must be in (0, 1], got {self.min_length}")
+        if not 0 <= self.warmup < 1:
+            raise ValueError(f"Variation.warmup must be in [0, 1), got {self.warmup}")
+
+
+ALIGNMENT_VARIATION = Variation()
+# Target-task demonstrations feed behavioural cloning (an expert policy to adapt, or the Self-Demo
+# bound): plain noisy expert rollouts of the full horizon from the environment's reset distribution.
+TARGET_VARIATION = Variation(holds=(1,), min_length=1.0, warmup=0.0)
+
+
+def _box(space: gym.Space, what: str, env_id: str) -> gym.spaces.Box:
+    if not isinstance(space, gym.spaces.Box):
+        raise TypeError(f"{env_id}: demonstrations need a Box {what} space, got {space}")
+    return space
+
+
+def rollout(
+    env: gym.Env,
+    policy: Any,
+    rng: np.random.Generator,
+    horizon: int,
+    variation: Variation = ALIGNMENT_VARIATION,
+) -> Episode:
+    """One demonstration of ``policy`` in ``env`` with the variation's noise, length, tempo and start.
+
+    ``env`` must allow ``horizon`` plus the warm-up steps before its time limit; ``horizon`` is the
+    domain's standard episode length H. All randomness comes from ``rng``.
+    """
+    space = _box(env.action_space, "action", str(env.spec.id if env.spec else env))
+    low, high = space.low.astype(np.float64), space.high.astype(np.float64)
+    length = int(rng.integers(math.ceil(variation.min_length * horizon), horizon + 1))
+    hold = int(rng.choice(variation.holds))
+    n_warmup = int(rng.integers(0, int(variation.warmup * horizon) + 1))
+    for _attempt in range(100):  # a warm-up that ends the episode (cartpole off the track) is redrawn
+        reset_seed = int(rng.integers(2**31 - 1))
+        obs, _ = env.reset(seed=reset_seed)
+        done = False
+        for _ in range(n_warmup):
+            obs, _, terminated, truncated, _ = env.step(rng.uniform(low, high).astype(space.dtype))
+            if terminated or truncated:
+                done = True
+                break
+        if not done:
+            break
+    else:
+        raise RuntimeError(f"{env.spec.id if env.spec else env}: 100 random warm-ups in a row ended the episode")
+    policy.reset(seed=reset_seed)
+    observations, actions, rewards = [np.asarray(obs, dtype=np.float32)], [], []
+    terminated = False
+    for t in range(length):
+        if t % hold == 0:
+            decision = np.asarray(policy.act(obs), dtype=np.float64).reshape(low.shape)
+            action = np.clip(decision + rng.normal(0.0, variation.noise_std, low.shape), low, high).astype(space.dtype)
+        obs, reward, terminated, truncated, _ = env.step(action)
+        observations.append(np.asarray(obs, dtype=np.float32))
+        actions.append(action.astype(np.float32))
+        rewards.append(reward)
+        if terminated or truncated:
+            break
+    info = {"seed": reset_seed, "hold": hold, "warmup": n_warmup, "horizon": length}
+    return Episode(np.stack(observations), np.stack(actions), np.asarray(rewards), bool(terminated), info)
+
+
+def _slug(name: str) -> str:
+    return re.sub(r"[^-\w]", "_", name)
+
+
+def dataset_id(pair: str, task: str, side: str) -> str:
+    """The Minari dataset id of one side of one task, e.g. ``"dail/pen-pen/swingup-self-v0"``."""
+    if side not in SIDES:
+        raise ValueError(f"side must be one of {SIDES}, got {side!r}")
+    return f"{NAMESPACE}/{_slug(pair)}/{_slug(task)}-{side}-v{FORMAT_VERSION}"
+
+
+def datasets_root(root: os.PathLike | str | None = None) -> Path:
+    """``root`` if given, else ``$MINARI_DATASETS_PATH`` if set, else ``./datasets``."""
+    if root is not None:
+        return Path(root)
+    return Path(os.environ.get("MINARI_DATASETS_PATH") or "datasets")
+
+
+def task_set_dir(pair: str, root: os.PathLike | str | None = None) -> Path:
+    """Where the task set of ``pair`` lives: the Minari namespace directory ``<root>/dail/<pair>``."""
+    return datasets_root(root) / NAMESPACE / _slug(pair)
+
+
+def _pair_tasks(pair: Pair) -> tuple[Domain, Domain, list[str], list[str]]:
+    x, y = get_domain(pair.self_domain), get_domain(pair.expert_domain)
+    alignment = [t for t in x.alignment_tasks if t in y.alignment_tasks]
+    target = [t for t in x.target_tasks if t in y.target_tasks]
+    if not alignment:
+        raise ValueError(
+            f"pair {pair.name!r}: domains {x.name!r} and {y.name!r} share no alignment task name "
+            f"({list(x.alignment_tasks)} vs {list(y.alignment_tasks)})"
+        )
+    slugs = [_slug(t) for t in alignment + target]
+    if len(set(slugs)) != len(slugs):
+        raise ValueError(f"pair {pair.name!r}: task names {alignment + target} collide once made file-safe")
+    return x, y, alignment, target
+
+
+def _horizon(env: gym.Env, domain: Domain) -> int:
+    horizon = env.spec.max_episode_steps if env.spec else None
+    if not horizon:
+        raise ValueError(f"domain {domain.name!r}: {domain.env_id} has no max_episode_steps; register it with one")
+    return int(horizon)
+
+
+def episodes_for_transitions(pair: str, n_tasks: int | None = None, transitions: int = FULL_TRANSITIONS) -> int:
+    """Episodes per task and side so each domain's alignment set has about ``transitions`` steps.
+
+    Uses the expected length under :data:`ALIGNMENT_VARIATION` of the self domain's horizon (episodes
+    that terminate early make the set a little smaller).
+    """
+    p = get_pair(pair)
+    x, _, tasks, _ = _pair_tasks(p)
+    tasks = _select(p, tasks, n_tasks)
+    env = x.make(tasks[0])
+    try:
+        horizon = _horizon(env, x)
+    finally:
+        env.close()
+    mean_length = (math.ceil(ALIGNMENT_VARIATION.min_length * horizon) + horizon) / 2
+    return max(1, math.ceil(transitions / (len(tasks) * mean_length)))
+
+
+def _select(pair: Pair, tasks: list[str], n_tasks: int | None) -> list[str]:
+    if n_tasks is None:
+        return tasks
+    if not 1 <= n_tasks <= len(tasks):
+        raise ValueError(f"pair {pair.name!r} has {len(tasks)} alignment tasks; n_tasks must be in 1..{len(tasks)}")
+    return tasks[:n_tasks]
+
+
+def _expert_name(policy: Any) -> str:
+    return getattr(policy, "name", None) or f"{type(policy).__module__}.{type(policy).__qualname__}"
+
+
+def _toolkit_version() -> str:
+    try:
+        return importlib_metadata.version("dail-toolkit")
+    except importlib_metadata.PackageNotFoundError:
+        return "unknown"
+
+
+def _collect(
+    domain: Domain,
+    task: str,
+    side: str,
+    n_episodes: int,
+    seed: int,
+    variation: Variation,
+    bar: tqdm,
+) -> tuple[list[Episode], gym.Env, str]:
+    """``n_episodes`` demonstrations of ``domain``'s expert on ``task``; episode i depends only on
+    (seed, domain, task, side, i), so a larger set extends a smaller one."""
+    probe = domain.make(task)
+    horizon = _horizon(probe, domain)
+    env = domain.make(task, max_episode_steps=horizon + int(variation.warmup * horizon) + 1)
+    policy = domain.expert(task)
+    root_seq = np.random.SeedSequence(
+        seed, spawn_key=(zlib.crc32(domain.name.encode()), zlib.crc32(task.encode()), SIDES.index(side))
+    )
+    episodes = []
+    try:
+        for child in root_seq.spawn(n_episodes):
+            episodes.append(rollout(env, policy, np.random.default_rng(child), horizon, variation))
+            bar.update(1)
+    finally:
+        env.close()
+    return episodes, probe, _expert_name(policy)
+
+
+def _write_dataset(path: Path, ds_id: str, env: gym.Env, episodes: Sequence[Episode], meta: dict[str, Any]) -> None:
+    import minari
+    from minari.data_collector import EpisodeBuffer
+    from minari.dataset.minari_storage import MinariStorage
+
+    (path / "data").mkdir(parents=True)
+    storage = MinariStorage.new(
+        path / "data", observation_space=env.observation_space, action_space=env.action_space, env_spec=env.spec
+    )
+    storage.update_metadata(
+        {
+            "dataset_id": ds_id,
+            "algorithm_name": f"expert:{meta['expert']}",
+            "description": f"{meta['side']}-domain ({meta['domain']}) expert demonstrations of task "
+            f"{meta['task']!r} ({meta['split']}) for pair {meta['pair']}",
+            "code_permalink": "gama.demos",
+            "minari_version": minari.__version__,
+            "dail": meta,
+        }
+    )
+    storage.update_episodes(
+        EpisodeBuffer(
+            id=i,
+            seed=e.info.get("seed"),
+            observations=e.observations,
+            actions=e.actions,
+            rewards=list(e.rewards),
+            terminations=[False] * (len(e) - 1) + [e.terminated],
+            truncations=[False] * (len(e) - 1) + [not e.terminated],
+        )
+        for i, e in enumerate(episodes)
+    )
+
+
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _write_json(path: Path, obj: Any) -> None:
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    tmp.write_text(json.dumps(obj, indent=2, default=str))
+    os.replace(tmp, path)
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _remove_stale_partials(parent: Path, slug: str) -> None:
+    for path in parent.glob(f".{slug}.partial-*"):
+        pid = path.name.rsplit("-", 1)[-1]
+        if pid.isdigit() and not _pid_alive(int(pid)):
+            shutil.rmtree(path, ignore_errors=True)
+
+
+def make_task_set(
+    pair: str,
+    n_tasks: int | None = None,
+    episodes: int = DEFAULT_EPISODES,
+    seed: int = 0,
+    root: os.PathLike | str | None = None,
+    progress: bool = True,
+    overwrite: bool = False,
+    target_episodes: int | None = None,
+    variation: Variation = ALIGNMENT_VARIATION,
+    target_variation: Variation = TARGET_VARIATION,
+) -> TaskSet:
+    """Generate and store the alignment task set of ``pair`` (first ``n_tasks`` alignment tasks, all if
+    None) and its target-task demonstrations; return it as :func:`load_task_set` would.
+
+    ``episodes`` (and ``target_episodes``, default ``episodes``) are per task and side. The set is
+    built in a hidden directory beside its destination and renamed into place only when complete,
+    so an interrupted call (Ctrl-C included) leaves no dataset behind. An existing set is replaced
+    only with ``overwrite=True``.
+    """
+    p = get_pair(pair)
+    if episodes < 1 or (target_episodes is not None and target_episodes < 0):
+        raise ValueError(f"episodes must be >= 1 and target_episodes >= 0, got {episodes} and {target_episodes}")
+    target_episodes = episodes if target_episodes is None else target_episodes
+    x, y, alignment_tasks, target_tasks = _pair_tasks(p)
+    alignment_tasks = _select(p, alignment_tasks, n_tasks)
+    if target_episodes == 0:
+        target_tasks = []
+    final = task_set_dir(p.name, root)
+    if final.exists() and not overwrite:
+        raise FileExistsError(
+            f"{final}: a task set for pair {p.name!r} already exists; pass overwrite=True (gama data make --force) "
+            "to replace it"
+        )
+    final.parent.mkdir(parents=True, exist_ok=True)
+    if not (final.parent / MANIFEST).exists():  # Minari's marker for the "dail" namespace
+        _write_json(final.parent / MANIFEST, {"description": "Domain adaptive imitation learning task sets"})
+    _remove_stale_partials(final.parent, final.name)
+    partial = final.parent / f".{final.name}.partial-{os.getpid()}"
+    shutil.rmtree(partial, ignore_errors=True)
+    plan = [
+        (split, task, side, domain, n)
+        for split, tasks, n in (("alignment", alignment_tasks, episodes), ("target", target_tasks, target_episodes))
+        for task in tasks
+        for side, domain in zip(SIDES, (x, y))
+    ]
+    manifest: dict[str, Any] = {
+        "description": f"alignment task set of pair {p.name}: {x.name} (self) <- {y.name} (expert)",
+        "pair": p.name,
+        "self_domain": x.name,
+        "expert_domain": y.name,
+        "format_version": FORMAT_VERSION,
+        "toolkit_version": _toolkit_version(),
+        "seed": seed,
+        "episodes": episodes,
+        "target_episodes": target_episodes,
+        "alignment_tasks": alignment_tasks,
+        "target_tasks": target_tasks,
+        "variation": asdict(variation),
+        "target_variation": asdict(target_variation),
+        "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "datasets": {},
+    }
+    try:
+        partial.mkdir()
+        with tqdm(total=sum(n for *_, n in plan), desc=f"demos {p.name}", unit="ep", disable=not progress) as bar:
+            for split, task, side, domain, n in plan:
+                bar.set_postfix_str(f"{task}/{side}")
+                var = variation if split == "alignment" else target_variation
+                eps, env, expert = _collect(domain, task, side, n, seed, var, bar)
+                ds_id = dataset_id(p.name, task, side)
+                meta = {
+                    "pair": p.name,
+                    "split": split,
+                    "task": task,
+                    "side": side,
+                    "domain": domain.name,
+                    "env_id": domain.env_id,
+                    "env_kwargs": dict(domain.tasks[task]),
+                    "expert": expert,
+                    "seed": seed,
+                    "format_version": FORMAT_VERSION,
+                    "toolkit_version": manifest["toolkit_version"],
+                    "variation": asdict(var),
+                    "episodes": [dict(e.info) for e in eps],
+                }
+                path = partial / ds_id.rsplit("/", 1)[1]
+                _write_dataset(path, ds_id, env, eps, meta)
+                env.close()
+                manifest["datasets"][ds_id] = {
+                    "split": split,
+                    "task": task,
+                    "side": side,
+                    "domain": domain.name,
+                    "episodes": len(eps),
+                    "steps": sum(len(e) for e in eps),
+                    "sha256": _sha256(path / "data" / "main_data.hdf5"),
+                }
+        _write_json(partial / MANIFEST, manifest)
+        old = final.parent / f".{final.name}.old-{os.getpid()}"
+        if final.exists():
+            os.replace(final, old)
+        os.replace(partial, final)
+        shutil.rmtree(old, ignore_errors=True)
+    finally:
+        shutil.rmtree(partial, ignore_errors=True)
+    return load_task_set(p.name, root)
+
+
+def _remake(pair: str) -> str:
+    return f"Rebuild it with `gama data make {pair} --force` (or make_task_set({pair!r}, overwrite=True))"
+
+
+def read_manifest(directory: Path, pair: str) -> dict[str, Any]:
+    path = directory / MANIFEST
+    if not path.exists():
+        if directory.exists():
+            problem = "is not a complete task set (no manifest)"
+        else:
+            problem = f"no task set for pair {pair!r} here"
+        raise DatasetError(path if directory.exists() else directory, problem, _remake(pair).replace(" --force", ""))
+    try:
+        manifest = json.loads(path.read_text())
+    except (OSError, ValueError) as err:
+        raise DatasetError(path, f"unreadable manifest ({err})", _remake(pair)) from err
+    if not isinstance(manifest, dict) or "datasets" not in manifest or "pair" not in manifest:
+        raise DatasetError(path, "not a task-set manifest (no 'pair' / 'datasets')", _remake(pair))
+    return manifest
+
+
+def _check_manifest(manifest: dict[str, Any], path: Path, pair: str) -> None:
+    if manifest["pair"] != pair:
+        raise DatasetError(path, f"holds the task set of pair {manifest['pair']!r}, not {pair!r}", _remake(pair))
+    if manifest.get("format_version") != FORMAT_VERSION:
+        raise DatasetError(
+            path,
+            f"made by generator version {manifest.get('format_version')}, this code reads version {FORMAT_VERSION}",
+            _remake(pair),
+        )
+    registered = pairs().get(pair)
+    if registered is not None:
+        expected = (registered.self_domain, registered.expert_domain)
+        found = (manifest.get("self_domain"), manifest.get("expert_domain"))
+        if found != expected:
+            raise DatasetError(
+                path, f"domains {found} do not match the registered pair's (self, expert) = {expected}", _remake(pair)
+            )
+
+
+def _load_dataset(directory: Path, ds_id: str, entry: dict[str, Any], pair: str) -> list[Episode]:
+    from minari.dataset.minari_dataset import MinariDataset
+
+    data = directory / ds_id.rsplit("/", 1)[1] / "data"
+    h5 = data / "main_data.hdf5"
+    if not h5.exists():
+        raise DatasetError(h5, f"dataset {ds_id} listed in the manifest is missing", _remake(pair))
+    try:
+        dataset = MinariDataset(data)
+        raw = list(dataset.iterate_episodes())
+    except Exception as err:  # h5py/json errors of a file cut short or corrupted
+        raise DatasetError(
+            h5, f"dataset {ds_id} is unreadable, probably truncated ({type(err).__name__}: {err})", _remake(pair)
+        ) from err
+    meta = dataset.storage.metadata.get("dail")
+    if not isinstance(meta, dict):
+        raise DatasetError(data / "metadata.json", f"dataset {ds_id} has no 'dail' metadata", _remake(pair))
+    for key in ("pair", "split", "task", "side", "domain"):
+        if meta.get(key) != (pair if key == "pair" else entry[key]):
+            raise DatasetError(
+                data / "metadata.json",
+                f"dataset {ds_id} metadata says {key}={meta.get(key)!r}, the manifest says "
+                f"{pair if key == 'pair' else entry[key]!r}",
+                _remake(pair),
+            )
+    steps = sum(len(e.actions) for e in raw)
+    if (len(raw), steps) != (entry["episodes"], entry["steps"]) or len(meta.get("episodes", ())) != len(raw):
+        raise DatasetError(
+            h5,
+            f"dataset {ds_id} holds {len(raw)} episodes / {steps} steps, the manifest says "
+            f"{entry['episodes']} / {entry['steps']} (episodes removed or file cut short)",
+            _remake(pair),
+        )
+    if _sha256(h5) != entry["sha256"]:
+        raise DatasetError(h5, f"dataset {ds_id} was modified after it was made (checksum differs)", _remake(pair))
+    return [
+        Episode(e.observations, e.actions, e.rewards, bool(e.terminations[-1]), info)
+        for e, info in zip(raw, meta["episodes"])
+    ]
+
+
+def load_task_set(pair: str, root: os.PathLike | str | None = None) -> TaskSet:
+    """Load the task set of ``pair`` made by :func:`make_task_set`, checking it against its manifest.
+
+    ``pair`` is a pair name (looked up under ``root``, see :func:`datasets_root`) or the path of a
+    task-set directory. Raises :class:`DatasetError` naming the file and the remedy when the set is
+    missing, truncated, changed, or not the pair asked for.
+    """
+    if root is None and (Path(pair) / MANIFEST).is_file():
+        directory = Path(pair)
+        pair = read_manifest(directory, pair)["pair"]
+    else:
+        directory = task_set_dir(pair, root)
+    manifest = read_manifest(directory, pair)
+    _check_manifest(manifest, directory / MANIFEST, pair)
+    splits: dict[str, dict[str, Demos]] = {split: {} for split in SPLITS}
+    for split, key in zip(SPLITS, ("alignment_tasks", "target_tasks")):
+        for task in manifest[key]:
+            sides = []
+            for side in SIDES:
+                ds_id = dataset_id(pair, task, side)
+                if ds_id not in manifest["datasets"]:
+                    raise DatasetError(
+                        directory / MANIFEST, f"manifest lists task {task!r} without {ds_id}", _remake(pair)
+                    )
+                sides.append(_load_dataset(directory, ds_id, manifest["datasets"][ds_id], pair))
+            splits[split][task] = (sides[0], sides[1])
+    return TaskSet(pair, splits["alignment"], splits["target"], manifest)
+
+
+def local_task_sets(root: os.PathLike | str | None = None) -> list[Path]:
+    """The task-set directories (complete ones: with a manifest) under ``root``."""
+    base = datasets_root(root) / NAMESPACE
+    if not base.is_dir():
+        return []
+    return sorted(d for d in base.iterdir() if not d.name.startswith(".") and (d / MANIFEST).is_file())
+
+
+def summary(task_set: TaskSet) -> list[dict[str, Any]]:
+    """One row per (split, task, side): episodes, transitions, lengths, decision periods, mean return."""
+    rows = []
+    for split, demos in (("alignment", task_set.alignment), ("target", task_set.target)):
+        for task, sides in demos.items():
+            for side, eps in zip(SIDES, sides):
+                lengths = [len(e) for e in eps]
+                rows.append(
+                    {
+                        "split": split,
+                        "task": task,
+                        "side": side,
+                        "episodes": len(eps),
+                        "transitions": sum(lengths),
+                        "length": f"{min(lengths)}-{max(lengths)}" if eps else "-",
+                        "holds": ",".join(str(k) for k in sorted({e.info.get("hold", 1) for e in eps})),
+                        "mean_return": float(np.mean([e.ret for e in eps])) if eps else float("nan"),
+                    }
+                )
+    return rows

@@ -1,0 +1,319 @@
+"""Demonstration task sets: round trip through Minari, the unpaired/unaligned properties, determinism,
+and the errors for missing, damaged or mismatched datasets.
+
+The tests use a private pair of gymnasium's Pendulum-v1 (self: standard masses, expert: a heavier
+pole) with an energy-pumping expert defined here, so they do not depend on the project's own
+environments and stay pendulum-sized.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import h5py
+import numpy as np
+import pytest
+
+from gama import demos
+from gama.demos import DatasetError, Episode, TaskSet, Variation, load_task_set, make_task_set, transitions
+from gama.domains import Domain, Pair, register_domain, register_pair
+
+
+class EnergyPendulumExpert:
+    """Swing-up by energy pumping, then PD balance (gymnasium's pendulum: theta = 0 upright)."""
+
+    def __init__(self, g: float = 10.0) -> None:
+        self.w2 = 1.5 * g
+
+    def reset(self, seed: int | None = None) -> None:
+        pass
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        cos, sin, vel = obs
+        theta = np.arctan2(sin, cos)
+        if cos > 0.85:
+            return np.clip([-(12.0 * theta + 2.5 * vel)], -2.0, 2.0)
+        energy = 0.5 * vel**2 + self.w2 * (cos - 1.0)
+        return np.clip([-3.0 * energy * np.sign(vel) / self.w2 if vel != 0 else 1.0], -2.0, 2.0)
+
+
+def _domain(name: str, g_shift: float) -> Domain:
+    gravity = {"g9": 9.0 + g_shift, "g10": 10.0 + g_shift, "g11": 11.0 + g_shift}
+    return Domain(
+        name=name,
+        env_id="Pendulum-v1",
+        agent_dims=(0, 1, 2),
+        goal_dims=(),
+        alignment_tasks={"g9": {"g": gravity["g9"]}, "g10": {"g": gravity["g10"]}},
+        target_tasks={"g11": {"g": gravity["g11"]}},
+        expert=lambda task: EnergyPendulumExpert(g=gravity[task]),
+        description="test pendulum",
+    )
+
+
+register_domain(_domain("test-pen", 0.0))
+register_domain(_domain("test-pen-heavy", 0.5))  # the expert's pendulum has a stronger gravity
+PAIR = register_pair(Pair("test-pen-heavy-pair", "test-pen", "test-pen-heavy", description="test pair")).name
+OTHER_PAIR = register_pair(Pair("test-pen-other-pair", "test-pen", "test-pen-heavy")).name
+
+EPISODES = 6
+
+
+@pytest.fixture(scope="module")
+def made(tmp_path_factory) -> tuple[TaskSet, object]:
+    root = tmp_path_factory.mktemp("datasets")
+    return make_task_set(PAIR, episodes=EPISODES, target_episodes=2, seed=3, root=root, progress=False), root
+
+
+@pytest.fixture
+def copy_root(made, tmp_path):
+    """A private copy of the made task set, for tests that damage it."""
+    _, root = made
+    shutil.copytree(root, tmp_path / "root")
+    return tmp_path / "root"
+
+
+def _episodes(task_set: TaskSet) -> list[Episode]:
+    return [e for sides in (*task_set.alignment.values(), *task_set.target.values()) for eps in sides for e in eps]
+
+
+def test_round_trip(made):
+    task_set, root = made
+    loaded = load_task_set(PAIR, root=root)
+    assert loaded.tasks == ["g9", "g10"] and list(loaded.target) == ["g11"]
+    assert loaded.metadata["self_domain"] == "test-pen" and loaded.metadata["seed"] == 3
+    assert _episodes(loaded) == _episodes(task_set)
+    assert [e.info for e in _episodes(loaded)] == [e.info for e in _episodes(task_set)]
+    for task in loaded.tasks:
+        assert [len(eps) for eps in loaded.alignment[task]] == [EPISODES, EPISODES]
+    assert [len(eps) for eps in loaded.target["g11"]] == [2, 2]
+    # the directory path loads the same set; the datasets are plain Minari datasets with our metadata
+    assert _episodes(load_task_set(str(demos.task_set_dir(PAIR, root)))) == _episodes(task_set)
+    from minari.dataset.minari_dataset import MinariDataset
+
+    ds_id = demos.dataset_id(PAIR, "g9", "expert")
+    data = MinariDataset(root / ds_id / "data")
+    meta = data.storage.metadata["dail"]
+    assert (meta["domain"], meta["task"], meta["side"], meta["seed"]) == ("test-pen-heavy", "g9", "expert", 3)
+    assert meta["expert"].endswith("EnergyPendulumExpert") and meta["format_version"] == demos.FORMAT_VERSION
+    assert data.total_episodes == EPISODES and data.spec.env_spec.kwargs == {"g": 9.5}
+
+
+def test_transitions_stack_true_environment_steps(made):
+    """Every stored (s, a, s') is one step of the real dynamics (no frame skipping)."""
+    import gymnasium as gym
+
+    task_set, _ = made
+    obs, act, next_obs = transitions(task_set.alignment["g10"][1])
+    assert obs.shape == next_obs.shape == (sum(len(e) for e in task_set.alignment["g10"][1]), 3)
+    assert act.shape == (len(obs), 1) and obs.dtype == act.dtype == np.float32
+    env = gym.make("Pendulum-v1", g=10.5).unwrapped
+    env.reset(seed=0)
+    picks = np.random.default_rng(0).choice(len(obs), 200, replace=False)
+    for i in picks:
+        env.state = np.array([np.arctan2(obs[i, 1], obs[i, 0]), obs[i, 2]], dtype=np.float64)
+        stepped, *_ = env.step(act[i])
+        np.testing.assert_allclose(stepped, next_obs[i], atol=2e-5)
+    with pytest.raises(ValueError, match="at least one episode"):
+        transitions([])
+
+
+def test_unpaired_unaligned_properties(made):
+    task_set, _ = made
+    alignment = [e for sides in task_set.alignment.values() for eps in sides for e in eps]
+    # diverse starts, and the two sides do not start from the same states
+    starts = np.stack([e.observations[0] for e in alignment])
+    assert np.ptp(np.arctan2(starts[:, 1], starts[:, 0])) > 2.0
+    self_starts = np.stack([e.observations[0] for e in task_set.alignment["g9"][0]])
+    expert_starts = np.stack([e.observations[0] for e in task_set.alignment["g9"][1]])
+    assert np.abs(self_starts - expert_starts).max() > 0.1
+    assert len({e.info["warmup"] for e in alignment}) > 1
+    # lengths in [H/2, H]: they differ, by at most 2x
+    lengths = np.array([len(e) for e in alignment])
+    assert lengths.min() >= 100 and lengths.max() <= 200 and lengths.max() / lengths.min() > 1.2
+    # execution rates vary, and each episode's actions are held for its decision period
+    holds = {e.info["hold"] for e in alignment}
+    assert len(holds) > 1
+    for e in alignment:
+        k = e.info["hold"]
+        blocks = e.actions[: len(e) // k * k].reshape(-1, k, 1)
+        assert (blocks == blocks[:, :1]).all()
+        if k == 1:
+            assert len(np.unique(e.actions)) > len(e) // 2
+    # the noisy experts still solve the task: most episodes end near upright
+    upright = np.mean([e.observations[-1][0] > 0.9 for e in alignment])
+    assert upright > 0.7
+    # target demonstrations: plain noisy rollouts of the full horizon
+    target = [e for eps in task_set.target["g11"] for e in eps]
+    assert all(len(e) == 200 and e.info["hold"] == 1 and e.info["warmup"] == 0 for e in target)
+
+
+def test_execution_rate_changes_the_time_to_solve():
+    """A longer decision period makes the swing-up slower (the "rate" knob is not cosmetic)."""
+    import gymnasium as gym
+
+    env = gym.make("Pendulum-v1", max_episode_steps=400)
+    times = {}
+    for k in (1, 3):
+        var = Variation(holds=(k,), min_length=1.0, warmup=0.0)
+        ts = []
+        for seed in range(8):
+            e = demos.rollout(env, EnergyPendulumExpert(), np.random.default_rng(seed), 200, var)
+            upright = np.flatnonzero(e.observations[:, 0] > 0.95)
+            ts.append(upright[0] if len(upright) else 200)
+        times[k] = np.mean(ts)
+    assert times[3] > times[1]
+
+
+def test_deterministic_under_seed(made, tmp_path):
+    task_set, _ = made
+    again = make_task_set(PAIR, episodes=EPISODES, target_episodes=2, seed=3, root=tmp_path / "a", progress=False)
+    assert _episodes(again) == _episodes(task_set)
+    fewer = make_task_set(PAIR, n_tasks=1, episodes=2, target_episodes=0, seed=3, root=tmp_path / "b", progress=False)
+    assert fewer.tasks == ["g9"] and fewer.target == {}
+    assert fewer.alignment["g9"][0] == task_set.alignment["g9"][0][:2]  # episode i depends on i, not on the count
+    other = make_task_set(PAIR, n_tasks=1, episodes=2, target_episodes=0, seed=4, root=tmp_path / "c", progress=False)
+    assert other.alignment["g9"][0][0] != task_set.alignment["g9"][0][0]
+
+
+def test_missing_task_set(tmp_path):
+    with pytest.raises(DatasetError, match=r"no task set for pair .*gama data make test-pen-heavy-pair") as err:
+        load_task_set(PAIR, root=tmp_path)
+    assert err.value.path == tmp_path / "dail" / PAIR
+
+
+def test_truncated_file(copy_root):
+    h5 = copy_root / demos.dataset_id(PAIR, "g10", "self") / "data" / "main_data.hdf5"
+    h5.write_bytes(h5.read_bytes()[: h5.stat().st_size // 2])
+    with pytest.raises(DatasetError, match="unreadable, probably truncated") as err:
+        load_task_set(PAIR, root=copy_root)
+    assert err.value.path == h5 and "--force" in str(err.value)
+
+
+def test_episode_removed(copy_root):
+    data = copy_root / demos.dataset_id(PAIR, "g9", "expert") / "data"
+    with h5py.File(data / "main_data.hdf5", "a") as f:
+        del f[f"episode_{EPISODES - 1}"]
+    meta = json.loads((data / "metadata.json").read_text())  # a consistent Minari edit: counts updated too
+    meta["total_episodes"] -= 1
+    (data / "metadata.json").write_text(json.dumps(meta))
+    with pytest.raises(DatasetError, match=rf"holds {EPISODES - 1} episodes .* manifest says {EPISODES}") as err:
+        load_task_set(PAIR, root=copy_root)
+    assert err.value.path == data / "main_data.hdf5"
+
+
+def test_dataset_deleted(copy_root):
+    shutil.rmtree(copy_root / demos.dataset_id(PAIR, "g11", "expert"))
+    with pytest.raises(DatasetError, match="listed in the manifest is missing"):
+        load_task_set(PAIR, root=copy_root)
+
+
+def test_modified_file(copy_root):
+    h5 = copy_root / demos.dataset_id(PAIR, "g9", "self") / "data" / "main_data.hdf5"
+    with h5py.File(h5, "a") as f:
+        f["episode_0/rewards"][0] += 1.0
+    with pytest.raises(DatasetError, match="modified after it was made"):
+        load_task_set(PAIR, root=copy_root)
+
+
+def test_mismatched_pair_and_metadata(copy_root):
+    shutil.copytree(copy_root / "dail" / PAIR, copy_root / "dail" / OTHER_PAIR)
+    with pytest.raises(DatasetError, match=f"holds the task set of pair '{PAIR}', not '{OTHER_PAIR}'"):
+        load_task_set(OTHER_PAIR, root=copy_root)
+    meta_path = copy_root / demos.dataset_id(PAIR, "g10", "expert") / "data" / "metadata.json"
+    meta = json.loads(meta_path.read_text())
+    meta["dail"]["domain"] = "test-pen"
+    meta_path.write_text(json.dumps(meta))
+    with pytest.raises(DatasetError, match="metadata says domain='test-pen', the manifest says 'test-pen-heavy'") as e:
+        load_task_set(PAIR, root=copy_root)
+    assert e.value.path == meta_path
+    manifest_path = copy_root / "dail" / PAIR / demos.MANIFEST
+    manifest = json.loads(manifest_path.read_text())
+    manifest["format_version"] = demos.FORMAT_VERSION + 1
+    manifest_path.write_text(json.dumps(manifest))
+    with pytest.raises(DatasetError, match="generator version"):
+        load_task_set(PAIR, root=copy_root)
+    manifest.update(format_version=demos.FORMAT_VERSION, expert_domain="test-pen")
+    manifest_path.write_text(json.dumps(manifest))
+    with pytest.raises(DatasetError, match="do not match the registered pair"):
+        load_task_set(PAIR, root=copy_root)
+
+
+def test_interrupted_make_leaves_nothing(made, copy_root, monkeypatch):
+    before = _episodes(load_task_set(PAIR, root=copy_root))
+    calls = {"n": 0}
+    original = demos.rollout
+
+    def interrupted(*args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 8:
+            raise KeyboardInterrupt
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(demos, "rollout", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        make_task_set(PAIR, episodes=3, seed=9, root=copy_root, progress=False, overwrite=True)
+    assert calls["n"] == 8
+    assert sorted(p.name for p in (copy_root / "dail").iterdir()) == sorted([PAIR, demos.MANIFEST])
+    assert _episodes(load_task_set(PAIR, root=copy_root)) == before  # the old set is untouched
+    fresh = copy_root / "fresh"
+    calls["n"] = 0
+    with pytest.raises(KeyboardInterrupt):
+        make_task_set(PAIR, episodes=3, root=fresh, progress=False)
+    assert [p.name for p in (fresh / "dail").iterdir()] == [demos.MANIFEST]
+    with pytest.raises(FileExistsError, match="--force"):
+        make_task_set(PAIR, episodes=1, root=copy_root, progress=False)
+
+
+def test_bad_arguments(tmp_path):
+    with pytest.raises(ValueError, match="n_tasks must be in 1..2"):
+        make_task_set(PAIR, n_tasks=3, root=tmp_path, progress=False)
+    with pytest.raises(KeyError, match="unknown pair"):
+        make_task_set("no-such-pair", root=tmp_path, progress=False)
+    with pytest.raises(ValueError, match="holds"):
+        Variation(holds=(0,))
+    with pytest.raises(ValueError, match="min_length"):
+        Variation(min_length=0.0)
+    with pytest.raises(ValueError, match="observations"):
+        Episode(np.zeros((3, 2)), np.zeros((3, 1)), np.zeros(3))
+    assert not (tmp_path / "dail" / PAIR).exists()
+
+
+def test_episodes_for_transitions():
+    # 2 tasks, mean length (100 + 200) / 2 = 150: 1e5 transitions need 334 episodes per task and side
+    assert demos.episodes_for_transitions(PAIR) == 334
+    assert demos.episodes_for_transitions(PAIR, n_tasks=1, transitions=1500) == 10
+
+
+def test_cli_make_info_list(tmp_path, capsys):
+    from gama import cli
+
+    root = str(tmp_path)
+    assert (
+        cli.main(
+            [
+                "data",
+                "make",
+                PAIR,
+                "--tasks",
+                "1",
+                "--episodes",
+                "2",
+                "--target-episodes",
+                "0",
+                "--root",
+                root,
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
+    out = capsys.readouterr().out
+    assert "g9" in out and "expert" in out and "transitions" in out
+    assert cli.main(["data", "info", PAIR, "--root", root]) == 0
+    assert "test-pen-heavy" in capsys.readouterr().out
+    assert cli.main(["data", "list", "--root", root]) == 0
+    assert PAIR in capsys.readouterr().out
+    assert cli.main(["data", "info", "test-pen-other-pair", "--root", root]) == 1
+    assert "gama data make test-pen-other-pair" in capsys.readouterr().err
