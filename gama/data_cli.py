@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
+from pathlib import Path
 
 from gama import demos
 from gama.domains import pairs
@@ -22,9 +24,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "make",
         help="generate the alignment task set and target-task demonstrations of a pair",
         description="Generate unpaired, unaligned expert demonstrations of the pair's alignment tasks in both "
-        "domains (independent diverse starts, lengths drawn from [H/2, H], a decision period drawn per "
-        "episode, N(0, 0.05) action noise) and plain noisy demonstrations of its target tasks. The set is "
-        "written to <root>/dail/<PAIR>/ only once complete.",
+        "domains (independent diverse starts, lengths drawn from [H/2, H], an effort gain in [0.5, 1] and a "
+        "decision period in {1, 2} drawn per episode, N(0, 0.05) action noise) and plain noisy demonstrations "
+        "of its target tasks. The set is written to <root>/dail/<PAIR>/ only once complete, so an interrupted "
+        "run leaves nothing behind.",
     )
     make.add_argument("pair", metavar="PAIR", help="a registered pair (see `gama data list --pairs`)")
     make.add_argument("--tasks", type=int, default=None, metavar="N", help="use the first N alignment tasks (all)")
@@ -53,7 +56,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     make.set_defaults(func=_make)
 
     info = sub.add_parser("info", help="summarise a task set", description="Check and summarise a task set.")
-    info.add_argument("task_set", metavar="DATASET_DIR_OR_PAIR", help="a pair name or a task-set directory")
+    info.add_argument(
+        "task_set", metavar="DATASET_DIR_OR_PAIR", help="a pair name, a task-set directory or one dataset's directory"
+    )
     info.add_argument("--root", default=None, help="datasets root directory (for a pair name)")
     info.set_defaults(func=_info)
 
@@ -63,18 +68,24 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     listing.set_defaults(func=_list)
 
 
-def _print_summary(task_set: demos.TaskSet) -> None:
+def _print_summary(task_set: demos.TaskSet, only: str | None = None) -> None:
     meta = task_set.metadata
     print(
         f"pair {task_set.pair}: {meta['self_domain']} (self) <- {meta['expert_domain']} (expert); seed "
         f"{meta['seed']}, generator v{meta['format_version']}, made {meta.get('created', '?')}"
     )
-    rows = demos.summary(task_set)
-    header = ("split", "task", "side", "episodes", "transitions", "length", "holds", "mean_return")
+    rows = [
+        r
+        for r in demos.summary(task_set)
+        if only is None or demos.dataset_id(task_set.pair, r["task"], r["side"]) == only
+    ]
+    header = ("split", "task", "side", "episodes", "transitions", "length", "effort", "holds", "mean_return")
     table = [header] + [tuple(f"{r[h]:.2f}" if isinstance(r[h], float) else str(r[h]) for h in header) for r in rows]
     widths = [max(len(row[i]) for row in table) for i in range(len(header))]
     for row in table:
         print("  ".join(cell.ljust(w) for cell, w in zip(row, widths)))
+    if only is not None:
+        return
     for side_index, side in enumerate(demos.SIDES):
         total = sum(len(e) for sides in task_set.alignment.values() for e in sides[side_index])
         print(f"alignment transitions ({side}): {total}")
@@ -111,12 +122,16 @@ def _make(args: argparse.Namespace) -> int:
 
 
 def _info(args: argparse.Namespace) -> int:
+    target, only = args.task_set, None
+    if (Path(target) / "data" / "metadata.json").is_file():  # one dataset: check its whole task set
+        only = json.loads((Path(target) / "data" / "metadata.json").read_text()).get("dataset_id")
+        target = str(Path(target).parent)
     try:
-        task_set = demos.load_task_set(args.task_set, root=args.root)
+        task_set = demos.load_task_set(target, root=args.root)
     except demos.DatasetError as err:
         print(f"gama data info: {err}", file=sys.stderr)
         return 1
-    _print_summary(task_set)
+    _print_summary(task_set, only)
     return 0
 
 

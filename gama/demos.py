@@ -3,8 +3,8 @@
 The alignment task set ``D_{x,y}`` of the paper (section 2) holds, for each of N tasks, expert
 demonstrations in the self domain ``x`` and in the expert domain ``y``. They are *unpaired and
 unaligned* (section 6): the two sides start from independent states, their lengths differ up to 2x,
-and the demonstrator's execution rate (how often it takes a new decision) varies from episode to
-episode. Every stored ``(s, a, s')`` is one true environment step, so a dynamics model fitted to
+and the demonstrator's execution rate varies from episode to episode (a per-episode effort gain
+and decision period). Every stored ``(s, a, s')`` is one true environment step, so a dynamics model fitted to
 the data learns the domain's real dynamics. docs/datasets.md explains each choice.
 
 On disk a task set is one Minari namespace ``dail/<pair>`` under the datasets root, with one
@@ -82,7 +82,7 @@ class Episode:
     ``observations[t + 1]`` is the environment's answer to ``actions[t]`` in ``observations[t]``
     (shape (T+1, obs_dim)); ``actions`` (T, act_dim), ``rewards`` (T,), all float32.
     ``terminated`` says whether the last observation is terminal; ``info`` holds how the episode
-    was generated (reset seed, decision period ``hold``, ``warmup`` steps, ``horizon``).
+    was generated (reset seed, ``effort`` gain, decision period ``hold``, ``warmup`` steps, ``horizon``).
     """
 
     observations: np.ndarray
@@ -165,9 +165,13 @@ class Variation:
     Attributes:
         noise_std: std of the Gaussian added to each expert decision, in the action's own units
             (the released code's N(0, 0.05)); the result is clipped to the action bounds.
+        effort: range of the per-episode gain c applied to the expert's decision (c * pi(s)): a
+            weaker demonstrator executes the task more slowly (the paper's child that cannot reach
+            an adult's running speed); c >= 0.5 stays inside the gain margin a continuous-time
+            linear-quadratic regulator guarantees, so stabilising experts keep stabilising.
         holds: decision periods to draw from per episode: with period k the demonstrator decides on
             every k-th step and repeats its (noisy) decision in between, so it runs at 1/k of the
-            control rate; every stored step is still a true environment step.
+            control rate.
         min_length: shortest episode as a fraction of the environment's horizon H: each episode's
             length is drawn uniformly from [ceil(min_length * H), H] (0.5: lengths differ up to 2x).
         warmup: up to this fraction of H uniformly random actions, taken after the reset and not
@@ -175,13 +179,16 @@ class Variation:
     """
 
     noise_std: float = 0.05
-    holds: tuple[int, ...] = (1, 2, 3)
+    effort: tuple[float, float] = (0.5, 1.0)
+    holds: tuple[int, ...] = (1, 2)
     min_length: float = 0.5
     warmup: float = 0.1
 
     def __post_init__(self) -> None:
         if not self.noise_std >= 0:
             raise ValueError(f"Variation.noise_std must be >= 0, got {self.noise_std}")
+        if len(self.effort) != 2 or not 0 < self.effort[0] <= self.effort[1]:
+            raise ValueError(f"Variation.effort must be a range (low, high) with 0 < low <= high, got {self.effort}")
         if not self.holds or any(int(k) != k or k < 1 for k in self.holds):
             raise ValueError(f"Variation.holds must be positive integers, got {self.holds}")
         if not 0 < self.min_length <= 1:
@@ -193,7 +200,7 @@ class Variation:
 ALIGNMENT_VARIATION = Variation()
 # Target-task demonstrations feed behavioural cloning (an expert policy to adapt, or the Self-Demo
 # bound): plain noisy expert rollouts of the full horizon from the environment's reset distribution.
-TARGET_VARIATION = Variation(holds=(1,), min_length=1.0, warmup=0.0)
+TARGET_VARIATION = Variation(effort=(1.0, 1.0), holds=(1,), min_length=1.0, warmup=0.0)
 
 
 def _box(space: gym.Space, what: str, env_id: str) -> gym.spaces.Box:
@@ -209,7 +216,7 @@ def rollout(
     horizon: int,
     variation: Variation = ALIGNMENT_VARIATION,
 ) -> Episode:
-    """One demonstration of ``policy`` in ``env`` with the variation's noise, length, tempo and start.
+    """One demonstration of ``policy`` in ``env`` with the variation's noise, length, rate and start.
 
     ``env`` must allow ``horizon`` plus the warm-up steps before its time limit; ``horizon`` is the
     domain's standard episode length H. All randomness comes from ``rng``.
@@ -218,6 +225,7 @@ def rollout(
     low, high = space.low.astype(np.float64), space.high.astype(np.float64)
     length = int(rng.integers(math.ceil(variation.min_length * horizon), horizon + 1))
     hold = int(rng.choice(variation.holds))
+    effort = float(rng.uniform(*variation.effort))
     n_warmup = int(rng.integers(0, int(variation.warmup * horizon) + 1))
     for _attempt in range(100):  # a warm-up that ends the episode (cartpole off the track) is redrawn
         reset_seed = int(rng.integers(2**31 - 1))
@@ -237,7 +245,7 @@ def rollout(
     terminated = False
     for t in range(length):
         if t % hold == 0:
-            decision = np.asarray(policy.act(obs), dtype=np.float64).reshape(low.shape)
+            decision = effort * np.asarray(policy.act(obs), dtype=np.float64).reshape(low.shape)
             action = np.clip(decision + rng.normal(0.0, variation.noise_std, low.shape), low, high).astype(space.dtype)
         obs, reward, terminated, truncated, _ = env.step(action)
         observations.append(np.asarray(obs, dtype=np.float32))
@@ -245,7 +253,7 @@ def rollout(
         rewards.append(reward)
         if terminated or truncated:
             break
-    info = {"seed": reset_seed, "hold": hold, "warmup": n_warmup, "horizon": length}
+    info = {"seed": reset_seed, "effort": effort, "hold": hold, "warmup": n_warmup, "horizon": length}
     return Episode(np.stack(observations), np.stack(actions), np.asarray(rewards), bool(terminated), info)
 
 
@@ -364,9 +372,13 @@ def _write_dataset(path: Path, ds_id: str, env: gym.Env, episodes: Sequence[Epis
     from minari.data_collector import EpisodeBuffer
     from minari.dataset.minari_storage import MinariStorage
 
+    try:  # Minari records the spec to recreate the environment; an unserialisable one is left out
+        env_spec = env.spec if env.spec is not None and env.spec.to_json() else None
+    except (ValueError, TypeError, gym.error.Error):
+        env_spec = None
     (path / "data").mkdir(parents=True)
     storage = MinariStorage.new(
-        path / "data", observation_space=env.observation_space, action_space=env.action_space, env_spec=env.spec
+        path / "data", observation_space=env.observation_space, action_space=env.action_space, env_spec=env_spec
     )
     storage.update_metadata(
         {
@@ -652,7 +664,7 @@ def local_task_sets(root: os.PathLike | str | None = None) -> list[Path]:
 
 
 def summary(task_set: TaskSet) -> list[dict[str, Any]]:
-    """One row per (split, task, side): episodes, transitions, lengths, decision periods, mean return."""
+    """One row per (split, task, side): episodes, transitions, lengths, efforts, decision periods, mean return."""
     rows = []
     for split, demos in (("alignment", task_set.alignment), ("target", task_set.target)):
         for task, sides in demos.items():
@@ -666,6 +678,10 @@ def summary(task_set: TaskSet) -> list[dict[str, Any]]:
                         "episodes": len(eps),
                         "transitions": sum(lengths),
                         "length": f"{min(lengths)}-{max(lengths)}" if eps else "-",
+                        "effort": f"{min(e.info.get('effort', 1.0) for e in eps):.2f}-"
+                        f"{max(e.info.get('effort', 1.0) for e in eps):.2f}"
+                        if eps
+                        else "-",
                         "holds": ",".join(str(k) for k in sorted({e.info.get("hold", 1) for e in eps})),
                         "mean_return": float(np.mean([e.ret for e in eps])) if eps else float("nan"),
                     }

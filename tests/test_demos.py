@@ -33,7 +33,7 @@ class EnergyPendulumExpert:
         cos, sin, vel = obs
         theta = np.arctan2(sin, cos)
         if cos > 0.85:
-            return np.clip([-(12.0 * theta + 2.5 * vel)], -2.0, 2.0)
+            return np.clip([-(20.0 * theta + 4.0 * vel)], -2.0, 2.0)
         energy = 0.5 * vel**2 + self.w2 * (cos - 1.0)
         return np.clip([-3.0 * energy * np.sign(vel) / self.w2 if vel != 0 else 1.0], -2.0, 2.0)
 
@@ -132,9 +132,10 @@ def test_unpaired_unaligned_properties(made):
     # lengths in [H/2, H]: they differ, by at most 2x
     lengths = np.array([len(e) for e in alignment])
     assert lengths.min() >= 100 and lengths.max() <= 200 and lengths.max() / lengths.min() > 1.2
-    # execution rates vary, and each episode's actions are held for its decision period
-    holds = {e.info["hold"] for e in alignment}
-    assert len(holds) > 1
+    # execution rates vary: effort gains in [0.5, 1] and decision periods; actions are held for the period
+    efforts = np.array([e.info["effort"] for e in alignment])
+    assert efforts.min() >= 0.5 and efforts.max() <= 1.0 and np.ptp(efforts) > 0.25
+    assert {e.info["hold"] for e in alignment} == {1, 2}
     for e in alignment:
         k = e.info["hold"]
         blocks = e.actions[: len(e) // k * k].reshape(-1, k, 1)
@@ -146,24 +147,27 @@ def test_unpaired_unaligned_properties(made):
     assert upright > 0.7
     # target demonstrations: plain noisy rollouts of the full horizon
     target = [e for eps in task_set.target["g11"] for e in eps]
-    assert all(len(e) == 200 and e.info["hold"] == 1 and e.info["warmup"] == 0 for e in target)
+    assert all(len(e) == 200 and (e.info["hold"], e.info["effort"], e.info["warmup"]) == (1, 1.0, 0) for e in target)
 
 
 def test_execution_rate_changes_the_time_to_solve():
-    """A longer decision period makes the swing-up slower (the "rate" knob is not cosmetic)."""
+    """A weaker effort or a longer decision period makes the swing-up slower (the rate knobs are not cosmetic)."""
     import gymnasium as gym
 
     env = gym.make("Pendulum-v1", max_episode_steps=400)
-    times = {}
-    for k in (1, 3):
-        var = Variation(holds=(k,), min_length=1.0, warmup=0.0)
-        ts = []
-        for seed in range(8):
+
+    def mean_time_to_upright(effort: float, hold: int) -> float:
+        var = Variation(effort=(effort, effort), holds=(hold,), min_length=1.0, warmup=0.0)
+        times = []
+        for seed in range(10):
             e = demos.rollout(env, EnergyPendulumExpert(), np.random.default_rng(seed), 200, var)
             upright = np.flatnonzero(e.observations[:, 0] > 0.95)
-            ts.append(upright[0] if len(upright) else 200)
-        times[k] = np.mean(ts)
-    assert times[3] > times[1]
+            times.append(upright[0] if len(upright) else 200)
+        return float(np.mean(times))
+
+    fast = mean_time_to_upright(1.0, 1)
+    assert mean_time_to_upright(0.5, 1) > 1.2 * fast
+    assert mean_time_to_upright(1.0, 3) > fast
 
 
 def test_deterministic_under_seed(made, tmp_path):
@@ -273,6 +277,8 @@ def test_bad_arguments(tmp_path):
         make_task_set("no-such-pair", root=tmp_path, progress=False)
     with pytest.raises(ValueError, match="holds"):
         Variation(holds=(0,))
+    with pytest.raises(ValueError, match="effort"):
+        Variation(effort=(0.0, 1.0))
     with pytest.raises(ValueError, match="min_length"):
         Variation(min_length=0.0)
     with pytest.raises(ValueError, match="observations"):
@@ -313,6 +319,10 @@ def test_cli_make_info_list(tmp_path, capsys):
     assert "g9" in out and "expert" in out and "transitions" in out
     assert cli.main(["data", "info", PAIR, "--root", root]) == 0
     assert "test-pen-heavy" in capsys.readouterr().out
+    one = tmp_path / demos.dataset_id(PAIR, "g9", "expert")
+    assert cli.main(["data", "info", str(one)]) == 0
+    out = capsys.readouterr().out
+    assert "expert" in out and " self " not in out
     assert cli.main(["data", "list", "--root", root]) == 0
     assert PAIR in capsys.readouterr().out
     assert cli.main(["data", "info", "test-pen-other-pair", "--root", root]) == 1
