@@ -79,7 +79,18 @@ def _print_summary(task_set: demos.TaskSet, only: str | None = None) -> None:
         for r in demos.summary(task_set)
         if only is None or demos.dataset_id(task_set.pair, r["task"], r["side"]) == only
     ]
-    header = ("split", "task", "side", "episodes", "transitions", "length", "effort", "holds", "mean_return")
+    header = (
+        "split",
+        "task",
+        "side",
+        "episodes",
+        "transitions",
+        "length",
+        "effort",
+        "holds",
+        "ended_early",
+        "mean_return",
+    )
     table = [header] + [tuple(f"{r[h]:.2f}" if isinstance(r[h], float) else str(r[h]) for h in header) for r in rows]
     widths = [max(len(row[i]) for row in table) for i in range(len(header))]
     for row in table:

@@ -23,7 +23,7 @@ import re
 import shutil
 import zlib
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from datetime import datetime, timezone
 from importlib import metadata as importlib_metadata
 from pathlib import Path
@@ -45,6 +45,8 @@ __all__ = [
     "Variation",
     "ALIGNMENT_VARIATION",
     "TARGET_VARIATION",
+    "EFFORT_FLOORS",
+    "variation_for",
     "transitions",
     "rollout",
     "dataset_id",
@@ -201,6 +203,18 @@ ALIGNMENT_VARIATION = Variation()
 # Target-task demonstrations feed behavioural cloning (an expert policy to adapt, or the Self-Demo
 # bound): plain noisy expert rollouts of the full horizon from the environment's reset distribution.
 TARGET_VARIATION = Variation(effort=(1.0, 1.0), holds=(1,), min_length=1.0, warmup=0.0)
+
+
+# Lowest effort gain per domain where the default floor makes the expert fail: at effort 0.7 the
+# cart-pole expert drives the cart off the track in 30% of episodes, at 0.8 in 3% (docs/datasets.md).
+EFFORT_FLOORS: dict[str, float] = {"cart": 0.8}
+
+
+def variation_for(domain: str, variation: Variation) -> Variation:
+    """``variation`` with its effort range raised to the domain's floor in :data:`EFFORT_FLOORS`."""
+    floor = EFFORT_FLOORS.get(domain, 0.0)
+    low, high = variation.effort
+    return replace(variation, effort=(max(low, floor), max(high, floor)))
 
 
 def _box(space: gym.Space, what: str, env_id: str) -> gym.spaces.Box:
@@ -504,7 +518,7 @@ def make_task_set(
         with tqdm(total=sum(n for *_, n in plan), desc=f"demos {p.name}", unit="ep", disable=not progress) as bar:
             for split, task, side, domain, n in plan:
                 bar.set_postfix_str(f"{task}/{side}")
-                var = variation if split == "alignment" else target_variation
+                var = variation_for(domain.name, variation if split == "alignment" else target_variation)
                 eps, env, expert = _collect(domain, task, side, n, seed, var, bar)
                 ds_id = dataset_id(p.name, task, side)
                 meta = {
@@ -664,7 +678,8 @@ def local_task_sets(root: os.PathLike | str | None = None) -> list[Path]:
 
 
 def summary(task_set: TaskSet) -> list[dict[str, Any]]:
-    """One row per (split, task, side): episodes, transitions, lengths, efforts, decision periods, mean return."""
+    """One row per (split, task, side): episodes, transitions, lengths, efforts, decision periods, episodes
+    that terminated before their horizon, mean return."""
     rows = []
     for split, demos in (("alignment", task_set.alignment), ("target", task_set.target)):
         for task, sides in demos.items():
@@ -683,6 +698,7 @@ def summary(task_set: TaskSet) -> list[dict[str, Any]]:
                         if eps
                         else "-",
                         "holds": ",".join(str(k) for k in sorted({e.info.get("hold", 1) for e in eps})),
+                        "ended_early": sum(e.terminated for e in eps),
                         "mean_return": float(np.mean([e.ret for e in eps])) if eps else float("nan"),
                     }
                 )

@@ -286,6 +286,23 @@ def test_bad_arguments(tmp_path):
     assert not (tmp_path / "dail" / PAIR).exists()
 
 
+def test_effort_floors_raise_the_range():
+    assert demos.variation_for("cart", Variation(effort=(0.5, 1.0))).effort == (demos.EFFORT_FLOORS["cart"], 1.0)
+    assert demos.variation_for("test-pen", Variation(effort=(0.5, 0.7))).effort == (0.5, 0.7)
+
+
+def test_project_pendulum_pair(tmp_path):
+    """The real pen-pen pair (classic control, fast): one task, one episode a side, checked on load."""
+    from gama.domains import pairs
+
+    if "pen-pen" not in pairs():
+        pytest.skip("the pendulum environments are not registered in this checkout")
+    task_set = make_task_set("pen-pen", n_tasks=1, episodes=1, target_episodes=0, root=tmp_path, progress=False)
+    (self_eps, expert_eps) = task_set.alignment[task_set.tasks[0]]
+    assert self_eps[0].observations.shape[1] == expert_eps[0].observations.shape[1] == 3
+    assert task_set.metadata["self_domain"] == "pen" and task_set.metadata["expert_domain"] == "pen-perm"
+
+
 def test_episodes_for_transitions():
     # 2 tasks, mean length (100 + 200) / 2 = 150: 1e5 transitions need 334 episodes per task and side
     assert demos.episodes_for_transitions(PAIR) == 334
