@@ -205,9 +205,10 @@ ALIGNMENT_VARIATION = Variation()
 TARGET_VARIATION = Variation(effort=(1.0, 1.0), holds=(1,), min_length=1.0, warmup=0.0)
 
 
-# Lowest effort gain per domain where the default floor makes the expert fail: at effort 0.7 the
-# cart-pole expert drives the cart off the track in 30% of episodes, at 0.8 in 3% (docs/datasets.md).
-EFFORT_FLOORS: dict[str, float] = {"cart": 0.8}
+# Lowest effort gain for the domains whose expert fails at the default floor (measured, docs/datasets.md):
+# at effort 0.7 the cart-pole expert drives the cart off the track in 30% of episodes, at 0.8 in 3%;
+# the snakes' open-loop wave swims at 77% of full speed at 0.9, at 7% (snake4) at 0.75, backwards at 0.5.
+EFFORT_FLOORS: dict[str, float] = {"cart": 0.8, "snake3": 0.9, "snake4": 0.9}
 
 
 def variation_for(domain: str, variation: Variation) -> Variation:
