@@ -85,6 +85,7 @@ class Episode:
     (shape (T+1, obs_dim)); ``actions`` (T, act_dim), ``rewards`` (T,), all float32.
     ``terminated`` says whether the last observation is terminal; ``info`` holds how the episode
     was generated (reset seed, ``effort`` gain, decision period ``hold``, ``warmup`` steps, ``horizon``).
+    Equality compares the data (arrays and ``terminated``), not ``info``.
     """
 
     observations: np.ndarray
@@ -365,7 +366,7 @@ def _collect(
 ) -> tuple[list[Episode], gym.Env, str]:
     """``n_episodes`` demonstrations of ``domain``'s expert on ``task``; episode i depends only on
     (seed, domain, task, side, i), so a larger set extends a smaller one."""
-    probe = domain.make(task)
+    probe = domain.make(task)  # the task's own spec (time limit H), recorded in the dataset
     horizon = _horizon(probe, domain)
     env = domain.make(task, max_episode_steps=horizon + int(variation.warmup * horizon) + 1)
     policy = domain.expert(task)
@@ -377,6 +378,9 @@ def _collect(
         for child in root_seq.spawn(n_episodes):
             episodes.append(rollout(env, policy, np.random.default_rng(child), horizon, variation))
             bar.update(1)
+    except BaseException:
+        probe.close()
+        raise
     finally:
         env.close()
     return episodes, probe, _expert_name(policy)
@@ -444,8 +448,9 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
-def _remove_stale_partials(parent: Path, slug: str) -> None:
-    for path in parent.glob(f".{slug}.partial-*"):
+def _remove_stale(parent: Path, slug: str) -> None:
+    """Remove the hidden work directories of makes of this pair that were killed (their process is gone)."""
+    for path in (*parent.glob(f".{slug}.partial-*"), *parent.glob(f".{slug}.old-*")):
         pid = path.name.rsplit("-", 1)[-1]
         if pid.isdigit() and not _pid_alive(int(pid)):
             shutil.rmtree(path, ignore_errors=True)
@@ -488,7 +493,7 @@ def make_task_set(
     final.parent.mkdir(parents=True, exist_ok=True)
     if not (final.parent / MANIFEST).exists():  # Minari's marker for the "dail" namespace
         _write_json(final.parent / MANIFEST, {"description": "Domain adaptive imitation learning task sets"})
-    _remove_stale_partials(final.parent, final.name)
+    _remove_stale(final.parent, final.name)
     partial = final.parent / f".{final.name}.partial-{os.getpid()}"
     shutil.rmtree(partial, ignore_errors=True)
     plan = [
@@ -553,7 +558,12 @@ def make_task_set(
         old = final.parent / f".{final.name}.old-{os.getpid()}"
         if final.exists():
             os.replace(final, old)
-        os.replace(partial, final)
+        try:
+            os.replace(partial, final)
+        except BaseException:
+            if old.exists() and not final.exists():
+                os.replace(old, final)  # put the previous set back
+            raise
         shutil.rmtree(old, ignore_errors=True)
     finally:
         shutil.rmtree(partial, ignore_errors=True)
@@ -648,9 +658,9 @@ def load_task_set(pair: str, root: os.PathLike | str | None = None) -> TaskSet:
     task-set directory. Raises :class:`DatasetError` naming the file and the remedy when the set is
     missing, truncated, changed, or not the pair asked for.
     """
-    if root is None and (Path(pair) / MANIFEST).is_file():
+    if root is None and (os.sep in pair or Path(pair).is_dir()):  # a directory (pair names have no "/")
         directory = Path(pair)
-        pair = read_manifest(directory, pair)["pair"]
+        pair = read_manifest(directory, directory.name)["pair"]
     else:
         directory = task_set_dir(pair, root)
     manifest = read_manifest(directory, pair)
@@ -679,13 +689,14 @@ def local_task_sets(root: os.PathLike | str | None = None) -> list[Path]:
 
 
 def summary(task_set: TaskSet) -> list[dict[str, Any]]:
-    """One row per (split, task, side): episodes, transitions, lengths, efforts, decision periods, episodes
-    that terminated before their horizon, mean return."""
+    """One row per (split, task, side): episodes, transitions, length and effort ranges, decision periods,
+    episodes that terminated before their length, mean return."""
     rows = []
     for split, demos in (("alignment", task_set.alignment), ("target", task_set.target)):
         for task, sides in demos.items():
             for side, eps in zip(SIDES, sides):
                 lengths = [len(e) for e in eps]
+                efforts = [e.info.get("effort", 1.0) for e in eps]
                 rows.append(
                     {
                         "split": split,
@@ -693,14 +704,11 @@ def summary(task_set: TaskSet) -> list[dict[str, Any]]:
                         "side": side,
                         "episodes": len(eps),
                         "transitions": sum(lengths),
-                        "length": f"{min(lengths)}-{max(lengths)}" if eps else "-",
-                        "effort": f"{min(e.info.get('effort', 1.0) for e in eps):.2f}-"
-                        f"{max(e.info.get('effort', 1.0) for e in eps):.2f}"
-                        if eps
-                        else "-",
+                        "length": f"{min(lengths)}-{max(lengths)}",
+                        "effort": f"{min(efforts):.2f}-{max(efforts):.2f}",
                         "holds": ",".join(str(k) for k in sorted({e.info.get("hold", 1) for e in eps})),
                         "ended_early": sum(e.terminated for e in eps),
-                        "mean_return": float(np.mean([e.ret for e in eps])) if eps else float("nan"),
+                        "mean_return": float(np.mean([e.ret for e in eps])),
                     }
                 )
     return rows

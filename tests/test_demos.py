@@ -270,6 +270,26 @@ def test_interrupted_make_leaves_nothing(made, copy_root, monkeypatch):
         make_task_set(PAIR, episodes=1, root=copy_root, progress=False)
 
 
+def test_killed_make_leftovers_are_ignored_then_removed(copy_root):
+    """A make killed with SIGKILL leaves a hidden work directory: never read, removed by the next make."""
+    import subprocess
+
+    dead = subprocess.Popen(["true"])
+    dead.wait()
+    leftover = copy_root / "dail" / f".{PAIR}.partial-{dead.pid}"
+    shutil.copytree(copy_root / "dail" / PAIR, leftover)
+    assert [p.name for p in demos.local_task_sets(copy_root)] == [PAIR]
+    make_task_set(PAIR, n_tasks=1, episodes=1, target_episodes=0, root=copy_root, progress=False, overwrite=True)
+    assert not leftover.exists()
+
+
+def test_directory_without_manifest(tmp_path):
+    (tmp_path / "half").mkdir()
+    with pytest.raises(DatasetError, match="not a complete task set") as err:
+        load_task_set(str(tmp_path / "half"))
+    assert err.value.path == tmp_path / "half" / demos.MANIFEST
+
+
 def test_bad_arguments(tmp_path):
     with pytest.raises(ValueError, match="n_tasks must be in 1..2"):
         make_task_set(PAIR, n_tasks=3, root=tmp_path, progress=False)
