@@ -24,8 +24,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "make",
         help="generate the alignment task set and target-task demonstrations of a pair",
         description="Generate unpaired, unaligned expert demonstrations of the pair's alignment tasks in both "
-        "domains (independent diverse starts, lengths drawn from [H/2, H], an effort gain in [0.5, 1] and a "
-        "decision period in {1, 2} drawn per episode, N(0, 0.05) action noise) and plain noisy demonstrations "
+        "domains (independent diverse starts, lengths drawn from [H/2, H], an effort gain in [0.5, 1] (higher floors "
+        "for the cart-pole and the snakes) and a decision period in {1, 2} drawn per episode, N(0, 0.05) action noise) and plain noisy demonstrations "
         "of its target tasks. The set is written to <root>/dail/<PAIR>/ only once complete, so an interrupted "
         "run leaves nothing behind.",
     )
@@ -48,9 +48,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "a full run, as in the paper's code)",
     )
     count.add_argument("--full", action="store_true", help=f"same as --transitions {demos.FULL_TRANSITIONS}")
-    make.add_argument("--target-episodes", type=int, default=None, metavar="K", help="per target task and domain (K)")
+    make.add_argument(
+        "--target-episodes", type=int, default=None, metavar="K", help="per target task and domain (default: K)"
+    )
     make.add_argument("--seed", type=int, default=0, help="generator seed (default 0)")
-    make.add_argument("--root", default=None, help="datasets root directory")
+    make.add_argument("--root", default=None, help="datasets root (default: $MINARI_DATASETS_PATH, else ./datasets)")
     make.add_argument("--force", action="store_true", help="replace an existing task set of this pair")
     make.add_argument("--no-progress", action="store_true", help="no progress bar")
     make.set_defaults(func=_make)
@@ -63,7 +65,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     info.set_defaults(func=_info)
 
     listing = sub.add_parser("list", help="list the task sets on disk", description="List task sets and pairs.")
-    listing.add_argument("--root", default=None, help="datasets root directory")
+    listing.add_argument("--root", default=None, help="datasets root (default: $MINARI_DATASETS_PATH, else ./datasets)")
     listing.add_argument("--pairs", action="store_true", help="also list the registered pairs that can be made")
     listing.set_defaults(func=_list)
 

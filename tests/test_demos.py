@@ -11,9 +11,12 @@ from __future__ import annotations
 import json
 import shutil
 
+import gymnasium as gym
 import h5py
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from gama import demos
 from gama.demos import DatasetError, Episode, TaskSet, Variation, load_task_set, make_task_set, transitions
@@ -58,6 +61,7 @@ PAIR = register_pair(Pair("test-pen-heavy-pair", "test-pen", "test-pen-heavy", d
 OTHER_PAIR = register_pair(Pair("test-pen-other-pair", "test-pen", "test-pen-heavy")).name
 
 EPISODES = 6
+_SHORT_ENV = gym.make("Pendulum-v1", max_episode_steps=40)
 
 
 @pytest.fixture(scope="module")
@@ -102,8 +106,6 @@ def test_round_trip(made):
 
 def test_transitions_stack_true_environment_steps(made):
     """Every stored (s, a, s') is one step of the real dynamics (no frame skipping)."""
-    import gymnasium as gym
-
     task_set, _ = made
     obs, act, next_obs = transitions(task_set.alignment["g10"][1])
     assert obs.shape == next_obs.shape == (sum(len(e) for e in task_set.alignment["g10"][1]), 3)
@@ -150,10 +152,42 @@ def test_unpaired_unaligned_properties(made):
     assert all(len(e) == 200 and (e.info["hold"], e.info["effort"], e.info["warmup"]) == (1, 1.0, 0) for e in target)
 
 
+def test_rollout_respects_its_variation():
+    """Property: for any Variation, an episode's length, effort, period, warm-up and actions stay within it.
+
+    The cases that make the property interesting are counted, and must all occur (not vacuous)."""
+    horizon, cases = 20, dict.fromkeys(("hold>1", "warmup>0", "shorter than H", "clipped"), 0)
+
+    @settings(max_examples=40)
+    @given(
+        noise=st.floats(0.0, 3.0),
+        effort=st.tuples(st.floats(0.1, 1.0), st.floats(0.0, 1.0)).map(lambda t: (t[0], t[0] + t[1])),
+        holds=st.lists(st.integers(1, 4), min_size=1, max_size=3).map(tuple),
+        min_length=st.floats(0.05, 1.0),
+        warmup=st.floats(0.0, 0.9),
+        seed=st.integers(0, 2**32 - 1),
+    )
+    def check(noise, effort, holds, min_length, warmup, seed):
+        var = Variation(noise_std=noise, effort=effort, holds=holds, min_length=min_length, warmup=warmup)
+        e = demos.rollout(_SHORT_ENV, EnergyPendulumExpert(), np.random.default_rng(seed), horizon, var)
+        assert np.ceil(min_length * horizon) <= len(e) == e.info["horizon"] <= horizon  # the pendulum never ends
+        assert effort[0] <= e.info["effort"] <= effort[1] and e.info["hold"] in holds
+        assert 0 <= e.info["warmup"] <= int(warmup * horizon)
+        assert np.all(np.abs(e.actions) <= 2.0)
+        k = e.info["hold"]
+        blocks = e.actions[: len(e) // k * k].reshape(-1, k, 1)
+        assert (blocks == blocks[:, :1]).all()
+        cases["hold>1"] += k > 1 and len(e) >= 2 * k
+        cases["warmup>0"] += e.info["warmup"] > 0
+        cases["shorter than H"] += len(e) < horizon
+        cases["clipped"] += bool(np.any(np.abs(e.actions) == 2.0))
+
+    check()
+    assert min(cases.values()) >= 3, cases
+
+
 def test_execution_rate_changes_the_time_to_solve():
     """A weaker effort or a longer decision period makes the swing-up slower (the rate knobs are not cosmetic)."""
-    import gymnasium as gym
-
     env = gym.make("Pendulum-v1", max_episode_steps=400)
 
     def mean_time_to_upright(effort: float, hold: int) -> float:
