@@ -33,7 +33,7 @@ import gymnasium as gym
 import numpy as np
 from tqdm.auto import tqdm
 
-from gama.domains import Domain, Pair, get_domain, get_pair, pairs
+from gama.domains import Domain, Pair, domains, get_domain, get_pair, pairs
 
 __all__ = [
     "FORMAT_VERSION",
@@ -610,7 +610,20 @@ def _check_manifest(manifest: dict[str, Any], path: Path, pair: str) -> None:
             )
 
 
-def _load_dataset(directory: Path, ds_id: str, entry: dict[str, Any], pair: str) -> list[Episode]:
+def _registered_shapes(domain: str, task: str, cache: dict[str, tuple[tuple[int, ...], ...]]) -> tuple | None:
+    """(observation shape, action shape) of the registered domain now, or None if it is not registered."""
+    if domain not in cache:
+        if domain not in domains():
+            return None
+        env = get_domain(domain).make(task)
+        cache[domain] = (env.observation_space.shape, env.action_space.shape)
+        env.close()
+    return cache[domain]
+
+
+def _load_dataset(
+    directory: Path, ds_id: str, entry: dict[str, Any], pair: str, shapes: dict[str, tuple]
+) -> list[Episode]:
     from minari.dataset.minari_dataset import MinariDataset
 
     data = directory / ds_id.rsplit("/", 1)[1] / "data"
@@ -635,6 +648,15 @@ def _load_dataset(directory: Path, ds_id: str, entry: dict[str, Any], pair: str)
                 f"{pair if key == 'pair' else entry[key]!r}",
                 _remake(pair),
             )
+    stored = (dataset.observation_space.shape, dataset.action_space.shape)
+    registered = _registered_shapes(entry["domain"], entry["task"], shapes)
+    if registered is not None and tuple(map(tuple, registered)) != tuple(map(tuple, stored)):
+        raise DatasetError(
+            data / "metadata.json",
+            f"dataset {ds_id} has observation/action shapes {stored}, the registered domain {entry['domain']!r} "
+            f"now has {registered}: its environment changed since the data was made",
+            _remake(pair),
+        )
     steps = sum(len(e.actions) for e in raw)
     if (len(raw), steps) != (entry["episodes"], entry["steps"]) or len(meta.get("episodes", ())) != len(raw):
         raise DatasetError(
@@ -666,6 +688,7 @@ def load_task_set(pair: str, root: os.PathLike | str | None = None) -> TaskSet:
     manifest = read_manifest(directory, pair)
     _check_manifest(manifest, directory / MANIFEST, pair)
     splits: dict[str, dict[str, Demos]] = {split: {} for split in SPLITS}
+    shapes: dict[str, tuple] = {}
     for split, key in zip(SPLITS, ("alignment_tasks", "target_tasks")):
         for task in manifest[key]:
             sides = []
@@ -675,7 +698,7 @@ def load_task_set(pair: str, root: os.PathLike | str | None = None) -> TaskSet:
                     raise DatasetError(
                         directory / MANIFEST, f"manifest lists task {task!r} without {ds_id}", _remake(pair)
                     )
-                sides.append(_load_dataset(directory, ds_id, manifest["datasets"][ds_id], pair))
+                sides.append(_load_dataset(directory, ds_id, manifest["datasets"][ds_id], pair, shapes))
             splits[split][task] = (sides[0], sides[1])
     return TaskSet(pair, splits["alignment"], splits["target"], manifest)
 

@@ -278,6 +278,27 @@ def test_mismatched_pair_and_metadata(copy_root):
         load_task_set(PAIR, root=copy_root)
 
 
+def test_environment_changed_since_make(copy_root, monkeypatch):
+    import dataclasses
+
+    from gama import domains as registry
+
+    wider = dataclasses.replace(registry.get_domain("test-pen-heavy"), env_id="Pendulum-with-4-obs-v0")
+    gym.register("Pendulum-with-4-obs-v0", entry_point=lambda **kw: _FourObs(gym.make("Pendulum-v1", **kw)))
+    monkeypatch.setitem(registry._DOMAINS, "test-pen-heavy", wider)
+    with pytest.raises(DatasetError, match=r"shapes \(\(3,\), \(1,\)\).* now has \(\(4,\), \(1,\)\)"):
+        load_task_set(PAIR, root=copy_root)
+
+
+class _FourObs(gym.ObservationWrapper):
+    def __init__(self, env):
+        super().__init__(env)
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (4,), np.float32)
+
+    def observation(self, obs):
+        return np.append(obs, 0.0).astype(np.float32)
+
+
 def test_interrupted_make_leaves_nothing(made, copy_root, monkeypatch):
     before = _episodes(load_task_set(PAIR, root=copy_root))
     calls = {"n": 0}
