@@ -8,7 +8,7 @@ import importlib
 import sys
 
 # Modules that contribute sub-commands, in the order `gama --help` lists them.
-COMMAND_MODULES: tuple[str, ...] = ()
+COMMAND_MODULES: tuple[str, ...] = ("gama.train_cli",)
 
 
 def build_parser() -> argparse.ArgumentParser:

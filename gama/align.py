@@ -1,0 +1,658 @@
+"""Generative Adversarial MDP Alignment (GAMA, paper Algorithm 1) in torch, resumable and reproducible.
+
+Given an alignment task set of unpaired self (x) and expert (y) demonstrations, :func:`align` learns
+
+- ``pi_y,Ti``: an expert policy per alignment task, by behavioural cloning on the expert demonstrations;
+- ``P_x``: a model of the self-domain dynamics, by regression on the self transitions;
+- ``f: S_x -> S_y`` and ``g: A_y -> A_x`` so that the composite ``g . pi_y,Ti . f`` imitates the self
+  demonstrations (the BC term standing for the paper's KL term, eq. 6) while per-task discriminators
+  ``D_i`` cannot tell expert tuples ``(s_y, a_y, s'_y)`` from the fake tuples
+  ``(f(s), pi_y(f(s)), f(P_x(s, g(pi_y(f(s))))))`` (distribution matching, ``sigma_xy = sigma_yy``);
+- ``f^-1: S_y -> S_x`` afterwards, as the inverse of the selected ``f`` (for GAMA-DA).
+
+Training runs through four stages on one global step counter (``models``, ``pretrain``, ``align``,
+``inverse``); a run directory holds ``checkpoint.pt`` (everything needed to resume exactly, written
+atomically), ``log.csv`` and, when done, the :class:`Alignment` (``alignment.json``, ``alignment.pt``).
+The alignment kept is the one with the lowest GAMA loss (BC + weighted generator loss on a fixed
+evaluation batch), as in the released code. See docs/gama.md for defaults and departures.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import hashlib
+import json
+import math
+import os
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+from tqdm.auto import tqdm
+
+from gama.adapt import BCPolicy
+from gama.domains import get_domain, get_pair
+from gama.networks import Affine, mlp
+
+__all__ = ["GamaConfig", "Alignment", "CheckpointError", "align"]
+
+ALIGNMENT_FORMAT = "gama-alignment/1"
+CHECKPOINT_FORMAT = "gama-checkpoint/1"
+LOG_COLUMNS = ("step", "stage", "policy", "dynamics", "bc", "discriminator", "generator", "gama", "inverse",
+               "truth_error", "seconds")  # fmt: skip
+
+
+class CheckpointError(ValueError):
+    """A run directory or saved alignment that cannot be used: corrupt, truncated, or from another run."""
+
+
+@dataclass(frozen=True)
+class GamaConfig:
+    """GAMA's hyperparameters; defaults follow the paper's appendix except where docs/gama.md says why not.
+
+    Steps count minibatch updates; each alignment step updates every task's discriminator once and
+    the maps once (1:1, as in the released code).
+    """
+
+    map_hidden: tuple[int, ...] = (200, 200)  # f, g, f^-1 (appendix)
+    dynamics_hidden: tuple[int, ...] = (200, 200)  # P_x (appendix)
+    discriminator_hidden: tuple[int, ...] = (200, 200)  # D_i (appendix; the released code had (64, 64))
+    policy_hidden: tuple[int, ...] = (300, 200)  # pi_y,Ti (appendix)
+    batch_size: int = 256
+    map_lr: float = 1e-4  # appendix
+    discriminator_lr: float = 1e-5  # appendix ("all other components")
+    model_lr: float = 1e-3  # pi_y,Ti and P_x (the released code's dynamics rate; departure, see docs)
+    adversarial_weight: float = 1e-3  # lambda: generator loss = lambda * BCE + BC (released code)
+    grad_penalty: float = 0.0  # R1 penalty weight on the discriminators (0: none, as in the paper)
+    match_action_noise: bool = True  # fake actions get the expert data's BC residual noise
+    model_steps: int = 3000
+    pretrain_steps: int = 1000
+    align_steps: int = 8000
+    inverse_steps: int = 2000
+    eval_every: int = 100
+    eval_size: int = 1024
+    checkpoint_every: int = 500
+    log_every: int = 50
+
+    def __post_init__(self) -> None:
+        for field in dataclasses.fields(self):
+            value = getattr(self, field.name)
+            if field.name.endswith("_hidden"):
+                if not value or any(int(h) < 1 for h in value):
+                    raise ValueError(
+                        f"GamaConfig.{field.name} must be a non-empty tuple of positive sizes, got {value!r}"
+                    )
+                object.__setattr__(self, field.name, tuple(int(h) for h in value))
+            elif isinstance(value, bool):
+                continue
+            elif field.name.endswith("_steps"):
+                if int(value) < 0:
+                    raise ValueError(f"GamaConfig.{field.name} must be >= 0, got {value}")
+            elif isinstance(value, int) and value < 1:
+                raise ValueError(f"GamaConfig.{field.name} must be >= 1, got {value}")
+            elif isinstance(value, float) and (not math.isfinite(value) or value < 0):
+                raise ValueError(f"GamaConfig.{field.name} must be a finite number >= 0, got {value}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> GamaConfig:
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"unknown GamaConfig fields {unknown}; known fields: {sorted(known)}")
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
+
+    @property
+    def stage_steps(self) -> dict[str, int]:
+        return {"models": self.model_steps, "pretrain": self.pretrain_steps, "align": self.align_steps,
+                "inverse": self.inverse_steps}  # fmt: skip
+
+
+# ----------------------------------------------------------------------------------------------- networks
+
+
+class StateMap(nn.Module):
+    """Normalised observations of one domain -> normalised observations of another.
+
+    A perceptron maps the agent entries; the goal entries are copied (in raw units), as the paper's
+    reacher state maps do ("the statemap acts only on the non-goal dimensions").
+    """
+
+    def __init__(self, src: dict, dst: dict, src_norm: Affine, dst_norm: Affine, hidden: Sequence[int]):
+        super().__init__()
+        self.net = mlp(len(src["agent_dims"]), len(dst["agent_dims"]), hidden)
+        src_goal, dst_goal = list(src["goal_dims"]), list(dst["goal_dims"])
+        self.register_buffer("src_agent", torch.tensor(src["agent_dims"], dtype=torch.long))
+        self.register_buffer("src_goal", torch.tensor(src_goal, dtype=torch.long))
+        self.register_buffer("goal_scale", src_norm.scale[src_goal] / dst_norm.scale[dst_goal])
+        self.register_buffer(
+            "goal_shift", (src_norm.shift[src_goal] - dst_norm.shift[dst_goal]) / dst_norm.scale[dst_goal]
+        )
+        order = np.argsort(list(dst["agent_dims"]) + dst_goal)
+        self.register_buffer("order", torch.as_tensor(order, dtype=torch.long))
+
+    def forward(self, z: torch.Tensor) -> torch.Tensor:
+        goal = z[:, self.src_goal] * self.goal_scale + self.goal_shift
+        return torch.cat([self.net(z[:, self.src_agent]), goal], dim=1)[:, self.order]
+
+
+class Dynamics(nn.Module):
+    """``P_x(s, a) = s + net(s, a)`` in normalised coordinates (a residual model of the self dynamics)."""
+
+    def __init__(self, obs_dim: int, act_dim: int, hidden: Sequence[int]):
+        super().__init__()
+        self.net = mlp(obs_dim + act_dim, obs_dim, hidden)
+
+    def forward(self, z: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        return z + self.net(torch.cat([z, u], dim=1))
+
+
+def _alignment_modules(spec: dict, norms: dict[str, Affine] | None = None) -> nn.ModuleDict:
+    """The modules an :class:`Alignment` holds; with ``norms=None``, placeholders for ``load_state_dict``."""
+    x, y, config = spec["self"], spec["expert"], GamaConfig.from_dict(spec["config"])
+    if norms is None:
+        norms = {"x_obs": Affine.identity(x["obs_dim"]), "y_obs": Affine.identity(y["obs_dim"]),
+                 "x_act": Affine.identity(x["act_dim"]), "y_act": Affine.identity(y["act_dim"])}  # fmt: skip
+    return nn.ModuleDict(
+        {
+            **norms,
+            "f": StateMap(x, y, norms["x_obs"], norms["y_obs"], config.map_hidden),
+            "g": mlp(y["act_dim"], x["act_dim"], config.map_hidden, squash=True),
+            "f_inv": StateMap(y, x, norms["y_obs"], norms["x_obs"], config.map_hidden),
+        }
+    )
+
+
+# ---------------------------------------------------------------------------------------------- Alignment
+
+
+class Alignment:
+    """A learned MDP alignment ``(f, g)`` with ``f^-1``, mapping raw numpy observations and actions.
+
+    ``map_states``: self observations (N, dim_x) -> expert observations (N, dim_y) (agent entries by
+    ``f``, goal entries copied); ``map_actions``: expert actions -> self actions (``g``);
+    ``inverse_map_states``: expert observations -> self observations (``f^-1``). One observation
+    (a 1-D array) is accepted too. ``info`` holds the run's record (seed, best step, GAMA loss).
+    """
+
+    def __init__(self, spec: dict, modules: nn.ModuleDict):
+        self.spec, self.modules = spec, modules.eval()
+
+    @property
+    def pair(self) -> str:
+        return self.spec["pair"]
+
+    @property
+    def info(self) -> dict[str, Any]:
+        return self.spec["info"]
+
+    def _apply(self, array: np.ndarray, dim: int, what: str, fn) -> np.ndarray:
+        array = np.asarray(array, dtype=np.float32)
+        single = array.ndim == 1
+        batch = array[None] if single else array
+        if batch.ndim != 2 or batch.shape[1] != dim:
+            raise ValueError(f"{what} must have shape (N, {dim}) or ({dim},), got {array.shape}")
+        with torch.no_grad():
+            out = fn(torch.as_tensor(batch)).numpy()
+        return out[0] if single else out
+
+    def map_states(self, obs_x: np.ndarray) -> np.ndarray:
+        m = self.modules
+        return self._apply(obs_x, self.spec["self"]["obs_dim"], "self observations",
+                           lambda t: m["y_obs"].denormalize(m["f"](m["x_obs"].normalize(t))))  # fmt: skip
+
+    def map_actions(self, act_y: np.ndarray) -> np.ndarray:
+        m = self.modules
+        return self._apply(act_y, self.spec["expert"]["act_dim"], "expert actions",
+                           lambda t: m["x_act"].denormalize(m["g"](m["y_act"].normalize(t))))  # fmt: skip
+
+    def inverse_map_states(self, obs_y: np.ndarray) -> np.ndarray:
+        m = self.modules
+        return self._apply(obs_y, self.spec["expert"]["obs_dim"], "expert observations",
+                           lambda t: m["x_obs"].denormalize(m["f_inv"](m["y_obs"].normalize(t))))  # fmt: skip
+
+    def save(self, directory: str | os.PathLike) -> None:
+        """Write ``alignment.json`` (layout, config, record) and ``alignment.pt`` (weights), each atomically."""
+        directory = Path(directory)
+        directory.mkdir(parents=True, exist_ok=True)
+        _atomic_write(directory / "alignment.pt", lambda p: torch.save(self.modules.state_dict(), p))
+        _atomic_write(directory / "alignment.json", lambda p: Path(p).write_text(json.dumps(self.spec, indent=2)))
+
+    @classmethod
+    def load(cls, directory: str | os.PathLike) -> Alignment:
+        """Read an alignment written by :meth:`save` (or by a finished :func:`align` run directory)."""
+        directory = Path(directory)
+        spec_path, weights_path = directory / "alignment.json", directory / "alignment.pt"
+        for path in (spec_path, weights_path):
+            if not path.is_file():
+                raise CheckpointError(f"{path} is missing: {directory} holds no saved alignment (did the run finish?)")
+        try:
+            spec = json.loads(spec_path.read_text())
+            modules = _alignment_modules(spec)
+            modules.load_state_dict(torch.load(weights_path, weights_only=True))
+        except (json.JSONDecodeError, KeyError, TypeError, RuntimeError, ValueError, EOFError) as exc:
+            raise CheckpointError(f"cannot load the alignment in {directory}: {type(exc).__name__}: {exc}") from exc
+        if spec.get("format") != ALIGNMENT_FORMAT:
+            raise CheckpointError(f"{spec_path} has format {spec.get('format')!r}, expected {ALIGNMENT_FORMAT!r}")
+        return cls(spec, modules)
+
+
+def _atomic_write(path: Path, write) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    write(tmp)
+    os.replace(tmp, path)
+
+
+# ------------------------------------------------------------------------------------------------- data
+
+
+def _stack(episodes: Sequence, where: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(s, a, s')`` rows of a list of episodes, with a clear error for empty or malformed input."""
+    if not episodes:
+        raise ValueError(f"{where} has no episodes; every alignment task needs self and expert demonstrations")
+    obs, act, nxt = [], [], []
+    for k, ep in enumerate(episodes):
+        o, a = np.asarray(ep.observations, np.float32), np.asarray(ep.actions, np.float32)
+        if o.ndim != 2 or a.ndim != 2 or len(o) != len(a) + 1 or len(a) == 0:
+            raise ValueError(
+                f"{where}, episode {k}: observations must be (T+1, obs_dim) and actions (T, act_dim) with T >= 1, "
+                f"got {o.shape} and {a.shape}"
+            )
+        obs.append(o[:-1]), act.append(a), nxt.append(o[1:])
+    try:
+        return np.concatenate(obs), np.concatenate(act), np.concatenate(nxt)
+    except ValueError as exc:
+        raise ValueError(f"{where}: episodes disagree on observation or action size ({exc})") from None
+
+
+def _domain_layout(name: str, obs_dim: int, act_dim: int) -> dict:
+    domain = get_domain(name)
+    dims = sorted(domain.agent_dims + domain.goal_dims)
+    if dims != list(range(obs_dim)):
+        raise ValueError(
+            f"domain {name!r}: agent_dims {domain.agent_dims} and goal_dims {domain.goal_dims} must partition "
+            f"the {obs_dim} observation entries of its demonstrations"
+        )
+    return {"name": name, "agent_dims": list(domain.agent_dims), "goal_dims": list(domain.goal_dims),
+            "obs_dim": obs_dim, "act_dim": act_dim}  # fmt: skip
+
+
+def _fingerprint(arrays: Sequence[np.ndarray]) -> str:
+    digest = hashlib.sha256()
+    for a in arrays:
+        digest.update(str(a.shape).encode())
+        digest.update(np.ascontiguousarray(a).tobytes())
+    return digest.hexdigest()
+
+
+# -------------------------------------------------------------------------------------------------- run
+
+
+class _Run:
+    """All state of one GAMA run: data, networks, optimisers, random generators, the best alignment so far."""
+
+    def __init__(self, task_set, seed: int, config: GamaConfig):
+        self.seed, self.config = int(seed), config
+        pair = get_pair(task_set.pair)
+        self.tasks = list(task_set.alignment)
+        if not self.tasks:
+            raise ValueError(f"task set for {task_set.pair!r} has no alignment tasks")
+        raw = {t: (_stack(task_set.alignment[t][0], f"alignment task {t!r} (self)"),
+                   _stack(task_set.alignment[t][1], f"alignment task {t!r} (expert)")) for t in self.tasks}  # fmt: skip
+        x_all = [np.concatenate([raw[t][0][k] for t in self.tasks]) for k in range(3)]
+        y_all = [np.concatenate([raw[t][1][k] for t in self.tasks]) for k in range(3)]
+        x = _domain_layout(pair.self_domain, x_all[0].shape[1], x_all[1].shape[1])
+        y = _domain_layout(pair.expert_domain, y_all[0].shape[1], y_all[1].shape[1])
+        if len(x["goal_dims"]) != len(y["goal_dims"]):
+            raise ValueError(f"pair {pair.name!r}: self and expert goals differ in size, so goals cannot be copied")
+        self.pair, self.truth = pair, pair.ground_truth
+        self.fingerprint = {"pair": pair.name, "seed": self.seed, "config": config.to_dict(),
+                            "data": _fingerprint([a for t in self.tasks for side in raw[t] for a in side])}  # fmt: skip
+        norms = {"x_obs": Affine.standardize(x_all[0]), "y_obs": Affine.standardize(y_all[0]),
+                 "x_act": Affine.unit_box(x_all[1]), "y_act": Affine.unit_box(y_all[1])}  # fmt: skip
+        self.spec = {"format": ALIGNMENT_FORMAT, "pair": pair.name, "self": x, "expert": y,
+                     "config": config.to_dict(), "info": {"seed": self.seed, "tasks": self.tasks}}  # fmt: skip
+
+        def normalised(side, obs_norm, act_norm):
+            s, a, s2 = (torch.as_tensor(v) for v in side)
+            return obs_norm.normalize(s), act_norm.normalize(a), obs_norm.normalize(s2)
+
+        self.x_data = [normalised(raw[t][0], norms["x_obs"], norms["x_act"]) for t in self.tasks]
+        self.y_data = [normalised(raw[t][1], norms["y_obs"], norms["y_act"]) for t in self.tasks]
+        self.x_raw_obs = [torch.as_tensor(raw[t][0][0]) for t in self.tasks]
+        self.x_pooled = [torch.cat([d[k] for d in self.x_data]) for k in range(3)]
+
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(self.seed)
+            self.maps = _alignment_modules(self.spec, norms)
+            self.policies = nn.ModuleList(
+                BCPolicy(norms["y_obs"], norms["y_act"], config.policy_hidden) for _ in self.tasks
+            )
+            self.dynamics = Dynamics(x["obs_dim"], x["act_dim"], config.dynamics_hidden)
+            d_in = 2 * y["obs_dim"] + y["act_dim"]
+            self.discriminators = nn.ModuleList(mlp(d_in, 1, config.discriminator_hidden) for _ in self.tasks)
+        f, g, f_inv = self.maps["f"], self.maps["g"], self.maps["f_inv"]
+        self.optimizers = {
+            "models": torch.optim.Adam([*self.policies.parameters(), *self.dynamics.parameters()], lr=config.model_lr),
+            "maps": torch.optim.Adam([*f.parameters(), *g.parameters()], lr=config.map_lr),
+            "discriminators": torch.optim.Adam(self.discriminators.parameters(), lr=config.discriminator_lr),
+            "inverse": torch.optim.Adam(f_inv.parameters(), lr=config.map_lr),
+        }
+        self.rng = np.random.default_rng([self.seed, 0])  # minibatches
+        self.noise = torch.Generator().manual_seed(self.seed)  # fake-action noise
+        eval_rng = np.random.default_rng([self.seed, 1])  # the fixed evaluation batch for the GAMA loss
+        self.eval_idx = [torch.as_tensor(eval_rng.integers(len(d[0]), size=config.eval_size)) for d in self.x_data]
+        self.step = 0
+        self.best: dict[str, Any] = {"loss": math.inf, "step": -1, "f": None, "g": None}
+
+    # ------------------------------------------------------------------ schedule
+
+    @property
+    def total_steps(self) -> int:
+        return sum(self.config.stage_steps.values())
+
+    def stage_at(self, step: int) -> tuple[str, int]:
+        """The stage of global ``step`` and the step's index inside that stage."""
+        start = 0
+        for stage, n in self.config.stage_steps.items():
+            if step < start + n:
+                return stage, step - start
+            start += n
+        raise IndexError(step)
+
+    def _batch(self, data: Sequence[torch.Tensor]) -> list[torch.Tensor]:
+        idx = torch.as_tensor(self.rng.integers(len(data[0]), size=self.config.batch_size))
+        return [d[idx] for d in data]
+
+    # ------------------------------------------------------------------ losses
+
+    def _fake(self, i: int, zx: torch.Tensor, noise_std: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor]:
+        """The fake tuple ``(f(s), pi(f(s)), f(P_x(s, g(pi(f(s))))))`` and the composite's actions ``g(pi(f(s)))``.
+
+        With ``noise_std``, the fake action gets Gaussian noise of that size, as the expert's
+        demonstrations carry execution noise that a deterministic ``pi`` lacks.
+        """
+        f, g = self.maps["f"], self.maps["g"]
+        zy = f(zx)
+        uy = self.policies[i](zy)
+        ux = g(uy)
+        uy_fake, ux_fake = uy, ux
+        if noise_std is not None:
+            uy_fake = (uy + torch.randn(uy.shape, generator=self.noise) * noise_std).clamp(-1, 1)
+            ux_fake = g(uy_fake)
+        return torch.cat([zy, uy_fake, f(self.dynamics(zx, ux_fake))], dim=1), ux
+
+    def _set_trainable(self, stage: str) -> None:
+        for module, on in ((self.policies, stage == "models"), (self.dynamics, stage == "models"),
+                           (self.maps["f"], stage in ("pretrain", "align")), (self.maps["g"], stage in ("pretrain", "align")),
+                           (self.discriminators, stage == "align"), (self.maps["f_inv"], stage == "inverse")):  # fmt: skip
+            module.requires_grad_(on)
+
+    def train_step(self) -> tuple[str, int, dict[str, float]]:
+        """One update; returns the stage, how many of its steps are now done, and the losses."""
+        stage, k = self.stage_at(self.step)
+        self._set_trainable(stage)
+        losses = getattr(self, f"_{stage}_step")(k)
+        self.step += 1
+        return stage, k + 1, losses
+
+    def _models_step(self, k: int) -> dict[str, float]:
+        policy_loss = sum(p.loss(*self._batch(d[:2])) for p, d in zip(self.policies, self.y_data)) / len(self.tasks)
+        zx, ux, zx2 = self._batch(self.x_pooled)
+        dynamics_loss = F.mse_loss(self.dynamics(zx, ux), zx2)
+        opt = self.optimizers["models"]
+        opt.zero_grad()
+        (policy_loss + dynamics_loss).backward()
+        opt.step()
+        return {"policy": policy_loss.item(), "dynamics": dynamics_loss.item()}
+
+    def _pretrain_step(self, k: int) -> dict[str, float]:
+        f, g = self.maps["f"], self.maps["g"]
+        bc = 0.0
+        for i, d in enumerate(self.x_data):
+            zx, ux = self._batch(d[:2])
+            bc = bc + F.mse_loss(g(self.policies[i](f(zx))), ux)
+        bc = bc / len(self.tasks)
+        opt = self.optimizers["maps"]
+        opt.zero_grad()
+        bc.backward()
+        opt.step()
+        return {"bc": bc.item()}
+
+    def _align_step(self, k: int) -> dict[str, float]:
+        c = self.config
+        fakes, bcs, d_loss = [], [], 0.0
+        for i in range(len(self.tasks)):
+            zx, ux = self._batch(self.x_data[i][:2])
+            zy, uy, zy2 = self._batch(self.y_data[i])
+            noise_std = None
+            if c.match_action_noise:
+                with torch.no_grad():
+                    noise_std = (uy - self.policies[i](zy)).std(dim=0)
+            fake, ux_hat = self._fake(i, zx, noise_std)
+            fakes.append(fake)
+            bcs.append(F.mse_loss(ux_hat, ux))
+            real = torch.cat([zy, uy, zy2], dim=1).requires_grad_(c.grad_penalty > 0)
+            D = self.discriminators[i]
+            real_logits = D(real)
+            loss = F.binary_cross_entropy_with_logits(real_logits, torch.ones_like(real_logits))
+            fake_logits = D(fake.detach())
+            loss = loss + F.binary_cross_entropy_with_logits(fake_logits, torch.zeros_like(fake_logits))
+            if c.grad_penalty > 0:
+                (grad,) = torch.autograd.grad(real_logits.sum(), real, create_graph=True)
+                loss = loss + c.grad_penalty / 2 * grad.pow(2).sum(dim=1).mean()
+            d_loss = d_loss + loss
+        d_loss = d_loss / len(self.tasks)
+        opt = self.optimizers["discriminators"]
+        opt.zero_grad()
+        d_loss.backward()
+        opt.step()
+
+        self.discriminators.requires_grad_(False)
+        gen = sum(self._generator_loss(i, fake) for i, fake in enumerate(fakes)) / len(self.tasks)
+        bc = sum(bcs) / len(self.tasks)
+        opt = self.optimizers["maps"]
+        opt.zero_grad()
+        (c.adversarial_weight * gen + bc).backward()
+        opt.step()
+        return {"bc": bc.item(), "discriminator": d_loss.item(), "generator": gen.item()}
+
+    def _generator_loss(self, i: int, fake: torch.Tensor) -> torch.Tensor:
+        logits = self.discriminators[i](fake)
+        return F.binary_cross_entropy_with_logits(logits, torch.ones_like(logits))
+
+    def _inverse_step(self, k: int) -> dict[str, float]:
+        if k == 0 and self.best["f"] is not None:  # f^-1 inverts the selected alignment
+            self.maps["f"].load_state_dict(self.best["f"])
+            self.maps["g"].load_state_dict(self.best["g"])
+        f, f_inv = self.maps["f"], self.maps["f_inv"]
+        zx = self._batch(self.x_pooled[:1])[0]
+        zy = torch.cat([self._batch(d[:1])[0] for d in self.y_data])
+        with torch.no_grad():
+            zy_hat = f(zx)
+        loss = F.mse_loss(f_inv(zy_hat), zx) + F.mse_loss(f(f_inv(zy)), zy)
+        opt = self.optimizers["inverse"]
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        return {"inverse": loss.item()}
+
+    @torch.no_grad()
+    def gama_loss(self) -> float:
+        """BC + lambda * generator loss, summed over tasks, on the fixed evaluation batch (model selection)."""
+        total = 0.0
+        for i, d in enumerate(self.x_data):
+            zx, ux = d[0][self.eval_idx[i]], d[1][self.eval_idx[i]]
+            fake, ux_hat = self._fake(i, zx, None)
+            total += (
+                F.mse_loss(ux_hat, ux).item() + self.config.adversarial_weight * self._generator_loss(i, fake).item()
+            )
+        return total / len(self.tasks)
+
+    @torch.no_grad()
+    def truth_error(self) -> float | None:
+        """Table 1's metric of the current ``f`` on the evaluation states (logged only; never used to select)."""
+        if self.truth is None:
+            return None
+        from gama.metrics import state_map_error
+
+        obs = torch.cat([o[i] for o, i in zip(self.x_raw_obs, self.eval_idx)]).numpy()
+        return state_map_error(Alignment(self.spec, self.maps).map_states, self.pair, obs)
+
+    def consider_best(self) -> float:
+        loss = self.gama_loss()
+        if loss < self.best["loss"]:
+            self.best = {
+                "loss": loss,
+                "step": self.step,
+                "f": _copy_state(self.maps["f"]),
+                "g": _copy_state(self.maps["g"]),
+            }
+        return loss
+
+    def alignment(self, complete: bool) -> Alignment:
+        spec = json.loads(json.dumps(self.spec))
+        spec["info"].update(step=self.step, complete=complete, best_step=self.best["step"],
+                            gama_loss=self.best["loss"] if self.best["f"] is not None else None)  # fmt: skip
+        modules = _alignment_modules(spec)
+        modules.load_state_dict(self.maps.state_dict())
+        if self.best["f"] is not None:
+            modules["f"].load_state_dict(self.best["f"])
+            modules["g"].load_state_dict(self.best["g"])
+        return Alignment(spec, modules)
+
+    # ------------------------------------------------------------------ checkpoints
+
+    def state(self) -> dict[str, Any]:
+        return {
+            "format": CHECKPOINT_FORMAT,
+            "fingerprint": self.fingerprint,
+            "step": self.step,
+            "modules": {
+                name: getattr(self, name).state_dict() for name in ("maps", "policies", "dynamics", "discriminators")
+            },
+            "optimizers": {name: opt.state_dict() for name, opt in self.optimizers.items()},
+            "rng": {"numpy": json.dumps(self.rng.bit_generator.state), "torch": self.noise.get_state()},
+            "best": self.best,
+        }
+
+    def restore(self, path: Path) -> None:
+        try:
+            state = torch.load(path, weights_only=True)
+            if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
+                raise CheckpointError(f"{path} is not a GAMA checkpoint (format {CHECKPOINT_FORMAT!r} expected)")
+        except CheckpointError:
+            raise
+        except Exception as exc:  # torch.load raises many types on a damaged file
+            raise CheckpointError(
+                f"{path} is corrupt or truncated ({type(exc).__name__}: {exc}); delete it to start over"
+            ) from exc
+        for key, value in self.fingerprint.items():
+            saved = state["fingerprint"].get(key)
+            if saved != value:
+                detail = "the demonstrations differ" if key == "data" else f"saved {saved!r}, now {value!r}"
+                raise CheckpointError(
+                    f"{path} belongs to another run: its {key} does not match ({detail}); use a new output "
+                    f"directory or the original settings to resume"
+                )
+        for name, module_state in state["modules"].items():
+            getattr(self, name).load_state_dict(module_state)
+        for name, opt_state in state["optimizers"].items():
+            self.optimizers[name].load_state_dict(opt_state)
+        self.rng.bit_generator.state = json.loads(state["rng"]["numpy"])
+        self.noise.set_state(state["rng"]["torch"])
+        self.step, self.best = int(state["step"]), state["best"]
+
+
+def _copy_state(module: nn.Module) -> dict[str, torch.Tensor]:
+    return {k: v.detach().clone() for k, v in module.state_dict().items()}
+
+
+class _Log:
+    """``log.csv`` rows (one per ``log_every`` steps); on resume, rows past the checkpoint are dropped."""
+
+    def __init__(self, path: Path | None, resume_step: int):
+        self.path = path
+        if path is None:
+            return
+        rows = []
+        if resume_step > 0 and path.is_file():
+            with path.open(newline="") as fh:
+                rows = [r for r in csv.DictReader(fh) if r.get("step", "").isdigit() and int(r["step"]) <= resume_step]
+        with path.open("w", newline="") as fh:
+            writer = csv.DictWriter(fh, LOG_COLUMNS)
+            writer.writeheader()
+            writer.writerows(rows)
+
+    def write(self, row: dict[str, Any]) -> None:
+        if self.path is not None:
+            with self.path.open("a", newline="") as fh:
+                csv.DictWriter(fh, LOG_COLUMNS, extrasaction="ignore").writerow(row)
+
+
+def align(
+    task_set,
+    seed: int = 0,
+    config: GamaConfig = GamaConfig(),  # noqa: B008 (frozen, immutable)
+    out: str | os.PathLike | None = None,
+    progress: bool = True,
+    max_steps: int | None = None,
+) -> Alignment:
+    """Learn an alignment from ``task_set``'s alignment tasks by GAMA (Algorithm 1).
+
+    Args:
+        task_set: a :class:`gama.demos.TaskSet` (its ``pair`` must be registered).
+        seed: fixes initialisation, minibatches and noise: the same seed and data give the same result,
+            resumed or not.
+        config: hyperparameters (:class:`GamaConfig`).
+        out: run directory: checkpoints, ``log.csv`` and the final alignment go there; if it holds a
+            checkpoint of the same run, training resumes from it (another run's gives :class:`CheckpointError`).
+        progress: show a progress bar with the current losses.
+        max_steps: stop (checkpointed) after this many global steps, e.g. to split a run; calling again
+            with the same ``out`` resumes. The alignment returned by a stopped run is marked incomplete.
+    """
+    torch_threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        return _align(task_set, seed, config, Path(out) if out is not None else None, progress, max_steps)
+    finally:
+        torch.set_num_threads(torch_threads)
+
+
+def _align(task_set, seed, config, out, progress, max_steps) -> Alignment:
+    run = _Run(task_set, seed, config)
+    checkpoint = out / "checkpoint.pt" if out is not None else None
+    if checkpoint is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        if checkpoint.exists():
+            run.restore(checkpoint)
+    log = _Log(out / "log.csv" if out is not None else None, run.step)
+    stop = run.total_steps if max_steps is None else min(run.total_steps, max_steps)
+    started = time.perf_counter()
+    with tqdm(total=run.total_steps, initial=run.step, desc="GAMA", disable=not progress, dynamic_ncols=True) as bar:
+        while run.step < stop:
+            stage, done, row = run.train_step()
+            if stage == "align" and (done % config.eval_every == 0 or done == config.align_steps):
+                row["gama"] = run.consider_best()
+                row["truth_error"] = run.truth_error()
+            if run.step % config.log_every == 0 or run.step == stop:
+                log.write({"step": run.step, "stage": stage, "seconds": round(time.perf_counter() - started, 2), **row})
+            if checkpoint is not None and (run.step % config.checkpoint_every == 0 or run.step == stop):
+                _atomic_write(checkpoint, lambda p: torch.save(run.state(), p))
+            bar.set_description(f"GAMA [{stage}]")
+            bar.set_postfix({k: f"{v:.4g}" for k, v in row.items() if isinstance(v, float)}, refresh=False)
+            bar.update(1)
+    complete = run.step >= run.total_steps
+    alignment = run.alignment(complete)
+    if out is not None and complete:
+        alignment.save(out)
+    return alignment

@@ -1,0 +1,47 @@
+"""The paper's Table 1 metric: how far a learned state map is from the ground-truth reduction.
+
+Section 6.1: "we record the average l2 loss between the learned statemap prediction and the ground
+truth permutation. As for pen<->cart, we do the same on the dimensions for the pole's angle and
+angular velocity." Here: the mean, over held-out self-domain states ``s``, of
+``|| map_states(s)[state_dims] - ground_truth.state_map(s) ||_2``, where ``state_dims`` (the expert
+observation entries the ground truth covers) come from the pair's :class:`~gama.domains.GroundTruth`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from gama.domains import Pair, get_pair
+
+__all__ = ["state_map_error"]
+
+
+def state_map_error(map_states: Callable[[np.ndarray], np.ndarray], pair: str | Pair, self_obs: np.ndarray) -> float:
+    """Table 1's mean l2 distance between ``map_states(self_obs)`` and the ground-truth state map.
+
+    Args:
+        map_states: self observations (N, dim_x) -> expert observations (N, dim_y), e.g.
+            :meth:`gama.align.Alignment.map_states` or a baseline's ``map_states``.
+        pair: a registered pair name (or the :class:`Pair`) that has a ground truth.
+        self_obs: held-out self-domain observations, (N, dim_x), N >= 1.
+    """
+    pair = get_pair(pair) if isinstance(pair, str) else pair
+    truth = pair.ground_truth
+    if truth is None:
+        raise ValueError(f"pair {pair.name!r} has no ground-truth state map, so Table 1's metric is undefined for it")
+    self_obs = np.asarray(self_obs, dtype=np.float64)
+    if self_obs.ndim != 2 or len(self_obs) == 0:
+        raise ValueError(
+            f"self_obs must be a non-empty (N, dim_x) array of self observations, got shape {self_obs.shape}"
+        )
+    predicted = np.asarray(map_states(self_obs), dtype=np.float64)
+    target = np.asarray(truth.state_map(self_obs), dtype=np.float64)
+    dims = list(truth.state_dims)
+    if predicted.ndim != 2 or len(predicted) != len(self_obs) or predicted.shape[1] <= max(dims):
+        raise ValueError(
+            f"map_states returned shape {predicted.shape} for {len(self_obs)} observations; it must return full "
+            f"expert observations (N, dim_y) covering the ground truth's state_dims {tuple(dims)}"
+        )
+    return float(np.linalg.norm(predicted[:, dims] - target, axis=1).mean())

@@ -1,0 +1,61 @@
+"""Table 1's metric (gama.metrics.state_map_error) on maps whose error is known in closed form."""
+
+import numpy as np
+import pytest
+
+from gama.domains import GroundTruth, Pair
+from gama.metrics import state_map_error
+
+PERM = np.array([[0, 0, 1], [1, 0, 0], [0, 1, 0]], dtype=float)
+
+# pen<->pen style: a permutation covering every expert entry.
+PERMUTED = Pair("t-x", "t-x", "t-y", GroundTruth(state_map=lambda s: s @ PERM.T, state_dims=(0, 1, 2)))
+# pen<->cart style: a 3-dim self state scored on expert entries 2..4 of a 5-dim expert observation.
+PARTIAL = Pair("t-x2", "t-x", "t-y2", GroundTruth(state_map=lambda s: s, state_dims=(2, 3, 4)))
+
+
+def _states(n=500, seed=0):
+    return np.random.default_rng(seed).normal(size=(n, 3))
+
+
+def test_ground_truth_scores_zero():
+    assert state_map_error(lambda s: s @ PERM.T, PERMUTED, _states()) == 0.0
+
+
+def test_constant_offset_scores_its_length():
+    offset = np.array([0.3, -0.4, 0.0])  # |offset| = 0.5
+    assert state_map_error(lambda s: s @ PERM.T + offset, PERMUTED, _states()) == pytest.approx(0.5)
+
+
+def test_error_is_a_mean_of_per_state_l2_norms():
+    states = _states(200, seed=1)
+    noise = np.random.default_rng(2).normal(size=states.shape)
+    expected = np.mean([np.sqrt(np.sum(n**2)) for n in noise])
+    assert state_map_error(lambda s: s @ PERM.T + noise, PERMUTED, states) == pytest.approx(expected)
+
+
+def test_only_the_ground_truths_dims_count():
+    states = _states()
+
+    def cart_like(s, junk):
+        return np.concatenate([junk * np.ones((len(s), 2)), s + 0.1], axis=1)  # cart dims are junk
+
+    assert state_map_error(lambda s: cart_like(s, 0.0), PARTIAL, states) == pytest.approx(0.1 * np.sqrt(3))
+    assert state_map_error(lambda s: cart_like(s, 1e6), PARTIAL, states) == pytest.approx(0.1 * np.sqrt(3))
+
+
+def test_mirror_solution_is_penalised():
+    """The pendulum's mirror image (sin and velocity negated) is a valid reduction but not the ground truth."""
+    states = _states()
+    mirror = np.diag([1.0, -1.0, -1.0])
+    error = state_map_error(lambda s: (s @ mirror) @ PERM.T, PERMUTED, states)
+    assert error == pytest.approx(np.linalg.norm(2 * states[:, 1:], axis=1).mean())
+
+
+def test_bad_inputs_have_clear_errors():
+    with pytest.raises(ValueError, match="no ground-truth"):
+        state_map_error(lambda s: s, Pair("t-none", "t-x", "t-y"), _states())
+    with pytest.raises(ValueError, match="non-empty"):
+        state_map_error(lambda s: s, PERMUTED, np.zeros((0, 3)))
+    with pytest.raises(ValueError, match="full expert observations"):
+        state_map_error(lambda s: s[:, :2], PERMUTED, _states())
