@@ -38,6 +38,7 @@ from torch import nn
 from tqdm.auto import tqdm
 
 from gama.adapt import BCPolicy
+from gama.demos import transitions
 from gama.domains import get_domain, get_pair
 from gama.networks import Affine, mlp
 
@@ -57,8 +58,10 @@ class CheckpointError(ValueError):
 class GamaConfig:
     """GAMA's hyperparameters; defaults follow the paper's appendix except where docs/gama.md says why not.
 
-    Steps count minibatch updates; each alignment step updates every task's discriminator once and
-    the maps once (1:1, as in the released code).
+    Steps count minibatch updates. Like Algorithm 1's loop over tasks (with M = 1), step ``k`` of a
+    stage uses alignment task ``k mod N``: one BC update of ``pi_y,Ti`` (with one of ``P_x``) in
+    ``models``, and one discriminator update then one map update (1:1, as in the released code) in
+    ``align``.
     """
 
     map_hidden: tuple[int, ...] = (200, 200)  # f, g, f^-1 (appendix)
@@ -239,7 +242,7 @@ class Alignment:
             spec = json.loads(spec_path.read_text())
             modules = _alignment_modules(spec)
             modules.load_state_dict(torch.load(weights_path, weights_only=True))
-        except (json.JSONDecodeError, KeyError, TypeError, RuntimeError, ValueError, EOFError) as exc:
+        except Exception as exc:  # json, torch.load and load_state_dict raise many types on a damaged file
             raise CheckpointError(f"cannot load the alignment in {directory}: {type(exc).__name__}: {exc}") from exc
         if spec.get("format") != ALIGNMENT_FORMAT:
             raise CheckpointError(f"{spec_path} has format {spec.get('format')!r}, expected {ALIGNMENT_FORMAT!r}")
@@ -255,23 +258,12 @@ def _atomic_write(path: Path, write) -> None:
 # ------------------------------------------------------------------------------------------------- data
 
 
-def _stack(episodes: Sequence, where: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(s, a, s')`` rows of a list of episodes, with a clear error for empty or malformed input."""
-    if not episodes:
-        raise ValueError(f"{where} has no episodes; every alignment task needs self and expert demonstrations")
-    obs, act, nxt = [], [], []
-    for k, ep in enumerate(episodes):
-        o, a = np.asarray(ep.observations, np.float32), np.asarray(ep.actions, np.float32)
-        if o.ndim != 2 or a.ndim != 2 or len(o) != len(a) + 1 or len(a) == 0:
-            raise ValueError(
-                f"{where}, episode {k}: observations must be (T+1, obs_dim) and actions (T, act_dim) with T >= 1, "
-                f"got {o.shape} and {a.shape}"
-            )
-        obs.append(o[:-1]), act.append(a), nxt.append(o[1:])
+def _transitions(episodes: Sequence, where: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`gama.demos.transitions` with the task named in its error."""
     try:
-        return np.concatenate(obs), np.concatenate(act), np.concatenate(nxt)
+        return transitions(episodes)
     except ValueError as exc:
-        raise ValueError(f"{where}: episodes disagree on observation or action size ({exc})") from None
+        raise ValueError(f"{where}: {exc}; every alignment task needs self and expert demonstrations") from None
 
 
 def _domain_layout(name: str, obs_dim: int, act_dim: int) -> dict:
@@ -306,8 +298,8 @@ class _Run:
         self.tasks = list(task_set.alignment)
         if not self.tasks:
             raise ValueError(f"task set for {task_set.pair!r} has no alignment tasks")
-        raw = {t: (_stack(task_set.alignment[t][0], f"alignment task {t!r} (self)"),
-                   _stack(task_set.alignment[t][1], f"alignment task {t!r} (expert)")) for t in self.tasks}  # fmt: skip
+        raw = {t: (_transitions(task_set.alignment[t][0], f"alignment task {t!r} (self)"),
+                   _transitions(task_set.alignment[t][1], f"alignment task {t!r} (expert)")) for t in self.tasks}  # fmt: skip
         x_all = [np.concatenate([raw[t][0][k] for t in self.tasks]) for k in range(3)]
         y_all = [np.concatenate([raw[t][1][k] for t in self.tasks]) for k in range(3)]
         x = _domain_layout(pair.self_domain, x_all[0].shape[1], x_all[1].shape[1])
@@ -394,7 +386,7 @@ class _Run:
     def _set_trainable(self, stage: str) -> None:
         for module, on in ((self.policies, stage == "models"), (self.dynamics, stage == "models"),
                            (self.maps["f"], stage in ("pretrain", "align")), (self.maps["g"], stage in ("pretrain", "align")),
-                           (self.discriminators, stage == "align"), (self.maps["f_inv"], stage == "inverse")):  # fmt: skip
+                           (self.discriminators, False), (self.maps["f_inv"], stage == "inverse")):  # fmt: skip
             module.requires_grad_(on)
 
     def train_step(self) -> tuple[str, int, dict[str, float]]:
@@ -406,7 +398,8 @@ class _Run:
         return stage, k + 1, losses
 
     def _models_step(self, k: int) -> dict[str, float]:
-        policy_loss = sum(p.loss(*self._batch(d[:2])) for p, d in zip(self.policies, self.y_data)) / len(self.tasks)
+        i = k % len(self.tasks)
+        policy_loss = self.policies[i].loss(*self._batch(self.y_data[i][:2]))
         zx, ux, zx2 = self._batch(self.x_pooled)
         dynamics_loss = F.mse_loss(self.dynamics(zx, ux), zx2)
         opt = self.optimizers["models"]
@@ -416,12 +409,9 @@ class _Run:
         return {"policy": policy_loss.item(), "dynamics": dynamics_loss.item()}
 
     def _pretrain_step(self, k: int) -> dict[str, float]:
-        f, g = self.maps["f"], self.maps["g"]
-        bc = 0.0
-        for i, d in enumerate(self.x_data):
-            zx, ux = self._batch(d[:2])
-            bc = bc + F.mse_loss(g(self.policies[i](f(zx))), ux)
-        bc = bc / len(self.tasks)
+        i = k % len(self.tasks)
+        zx, ux = self._batch(self.x_data[i][:2])
+        bc = F.mse_loss(self.maps["g"](self.policies[i](self.maps["f"](zx))), ux)
         opt = self.optimizers["maps"]
         opt.zero_grad()
         bc.backward()
@@ -429,37 +419,32 @@ class _Run:
         return {"bc": bc.item()}
 
     def _align_step(self, k: int) -> dict[str, float]:
-        c = self.config
-        fakes, bcs, d_loss = [], [], 0.0
-        for i in range(len(self.tasks)):
-            zx, ux = self._batch(self.x_data[i][:2])
-            zy, uy, zy2 = self._batch(self.y_data[i])
-            noise_std = None
-            if c.match_action_noise:
-                with torch.no_grad():
-                    noise_std = (uy - self.policies[i](zy)).std(dim=0)
-            fake, ux_hat = self._fake(i, zx, noise_std)
-            fakes.append(fake)
-            bcs.append(F.mse_loss(ux_hat, ux))
-            real = torch.cat([zy, uy, zy2], dim=1).requires_grad_(c.grad_penalty > 0)
-            D = self.discriminators[i]
-            real_logits = D(real)
-            loss = F.binary_cross_entropy_with_logits(real_logits, torch.ones_like(real_logits))
-            fake_logits = D(fake.detach())
-            loss = loss + F.binary_cross_entropy_with_logits(fake_logits, torch.zeros_like(fake_logits))
-            if c.grad_penalty > 0:
-                (grad,) = torch.autograd.grad(real_logits.sum(), real, create_graph=True)
-                loss = loss + c.grad_penalty / 2 * grad.pow(2).sum(dim=1).mean()
-            d_loss = d_loss + loss
-        d_loss = d_loss / len(self.tasks)
+        """Algorithm 1's inner step for task ``i = k mod N``: one discriminator update, then one map update."""
+        c, i = self.config, k % len(self.tasks)
+        zx, ux = self._batch(self.x_data[i][:2])
+        zy, uy, zy2 = self._batch(self.y_data[i])
+        noise_std = None
+        if c.match_action_noise:
+            with torch.no_grad():
+                noise_std = (uy - self.policies[i](zy)).std(dim=0)
+        fake, ux_hat = self._fake(i, zx, noise_std)
+        real = torch.cat([zy, uy, zy2], dim=1).requires_grad_(c.grad_penalty > 0)
+        D = self.discriminators[i]
+        D.requires_grad_(True)
+        real_logits, fake_logits = D(real), D(fake.detach())
+        d_loss = F.binary_cross_entropy_with_logits(real_logits, torch.ones_like(real_logits))
+        d_loss = d_loss + F.binary_cross_entropy_with_logits(fake_logits, torch.zeros_like(fake_logits))
+        if c.grad_penalty > 0:  # R1: penalise the discriminator's gradient on real tuples
+            (grad,) = torch.autograd.grad(real_logits.sum(), real, create_graph=True)
+            d_loss = d_loss + c.grad_penalty / 2 * grad.pow(2).sum(dim=1).mean()
         opt = self.optimizers["discriminators"]
         opt.zero_grad()
         d_loss.backward()
         opt.step()
 
-        self.discriminators.requires_grad_(False)
-        gen = sum(self._generator_loss(i, fake) for i, fake in enumerate(fakes)) / len(self.tasks)
-        bc = sum(bcs) / len(self.tasks)
+        D.requires_grad_(False)
+        gen = self._generator_loss(i, fake)
+        bc = F.mse_loss(ux_hat, ux)
         opt = self.optimizers["maps"]
         opt.zero_grad()
         (c.adversarial_weight * gen + bc).backward()
@@ -476,10 +461,9 @@ class _Run:
             self.maps["g"].load_state_dict(self.best["g"])
         f, f_inv = self.maps["f"], self.maps["f_inv"]
         zx = self._batch(self.x_pooled[:1])[0]
-        zy = torch.cat([self._batch(d[:1])[0] for d in self.y_data])
         with torch.no_grad():
             zy_hat = f(zx)
-        loss = F.mse_loss(f_inv(zy_hat), zx) + F.mse_loss(f(f_inv(zy)), zy)
+        loss = F.mse_loss(f_inv(zy_hat), zx)  # f^-1 . f = identity on the self states
         opt = self.optimizers["inverse"]
         opt.zero_grad()
         loss.backward()
@@ -644,7 +628,7 @@ def _align(task_set, seed, config, out, progress, max_steps) -> Alignment:
             if stage == "align" and (done % config.eval_every == 0 or done == config.align_steps):
                 row["gama"] = run.consider_best()
                 row["truth_error"] = run.truth_error()
-            if run.step % config.log_every == 0 or run.step == stop:
+            if run.step % config.log_every == 0:
                 log.write({"step": run.step, "stage": stage, "seconds": round(time.perf_counter() - started, 2), **row})
             if checkpoint is not None and (run.step % config.checkpoint_every == 0 or run.step == stop):
                 _atomic_write(checkpoint, lambda p: torch.save(run.state(), p))

@@ -1,0 +1,243 @@
+"""GAMA (gama.align, gama.adapt, gama.train_cli): API and shapes, learning, checkpoints and resume, errors."""
+
+import csv
+import dataclasses
+import shutil
+
+import numpy as np
+import pytest
+import torch
+
+from gama.adapt import adapt_demonstrations, adapt_policy, behavioral_cloning, mean_return, rollout
+from gama.align import Alignment, CheckpointError, GamaConfig, align
+from gama.cli import main
+from gama.demos import load_task_set, make_task_set, transitions
+from gama.domains import get_domain
+
+SMALL = dict(map_hidden=(32, 32), dynamics_hidden=(32, 32), discriminator_hidden=(32, 32), policy_hidden=(32, 32))
+TINY = GamaConfig(**SMALL, batch_size=64, model_steps=40, pretrain_steps=20, align_steps=40, inverse_steps=20,
+                  eval_every=10, eval_size=128, checkpoint_every=30, log_every=10)  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def data_root(tmp_path_factory):
+    root = tmp_path_factory.mktemp("datasets")
+    make_task_set("pen-pen", n_tasks=2, episodes=3, target_episodes=2, root=root, progress=False)
+    return root
+
+
+@pytest.fixture(scope="module")
+def task_set(data_root):
+    return load_task_set("pen-pen", root=data_root)
+
+
+def _params(alignment: Alignment) -> dict[str, torch.Tensor]:
+    return alignment.modules.state_dict()
+
+
+def _same(a: Alignment, b: Alignment) -> bool:
+    pa, pb = _params(a), _params(b)
+    return pa.keys() == pb.keys() and all(torch.equal(pa[k], pb[k]) for k in pa)
+
+
+def _log(path):
+    with open(path, newline="") as fh:
+        return [{k: v for k, v in row.items() if k != "seconds"} for row in csv.DictReader(fh)]
+
+
+@pytest.fixture(scope="module")
+def tiny_run(task_set, tmp_path_factory):
+    out = tmp_path_factory.mktemp("tiny")
+    return align(task_set, seed=3, config=TINY, out=out, progress=False), out
+
+
+def test_maps_have_the_domains_shapes(tiny_run, task_set):
+    alignment, _ = tiny_run
+    obs_x, act_x, _ = transitions(task_set.alignment["swingup"][0])
+    obs_y, act_y, _ = transitions(task_set.alignment["swingup"][1])
+    assert alignment.map_states(obs_x).shape == (len(obs_x), obs_y.shape[1])
+    assert alignment.map_actions(act_y).shape == (len(act_y), act_x.shape[1])
+    assert alignment.inverse_map_states(obs_y).shape == (len(obs_y), obs_x.shape[1])
+    assert alignment.map_states(obs_x[0]).shape == (3,)
+    np.testing.assert_allclose(alignment.map_states(obs_x[:1])[0], alignment.map_states(obs_x[0]), rtol=1e-6)
+    assert alignment.pair == "pen-pen" and alignment.info["complete"] and alignment.info["seed"] == 3
+    with pytest.raises(ValueError, match=r"self observations must have shape \(N, 3\)"):
+        alignment.map_states(np.zeros((4, 5)))
+
+
+def test_run_directory_holds_log_checkpoint_and_alignment(tiny_run):
+    alignment, out = tiny_run
+    assert {"checkpoint.pt", "log.csv", "alignment.json", "alignment.pt"} <= {p.name for p in out.iterdir()}
+    rows = _log(out / "log.csv")
+    assert [int(r["step"]) for r in rows] == list(range(10, 121, 10))
+    assert {r["stage"] for r in rows} == {"models", "pretrain", "align", "inverse"}
+    gama_losses = [float(r["gama"]) for r in rows if r["gama"]]
+    assert alignment.info["gama_loss"] == pytest.approx(min(gama_losses), rel=1e-6) or alignment.info[
+        "gama_loss"
+    ] <= min(gama_losses)
+
+
+def test_training_lowers_the_losses(task_set, tmp_path):
+    config = dataclasses.replace(
+        TINY, model_steps=300, pretrain_steps=200, align_steps=0, inverse_steps=200, log_every=1, map_lr=1e-3
+    )
+    align(task_set, seed=0, config=config, out=tmp_path, progress=False)
+    rows = _log(tmp_path / "log.csv")
+
+    def series(stage, key):
+        values = [float(r[key]) for r in rows if r["stage"] == stage]
+        return np.mean(values[:3]), np.mean(values[-20:])
+
+    for stage, key in (("models", "policy"), ("models", "dynamics"), ("pretrain", "bc"), ("inverse", "inverse")):
+        first, last = series(stage, key)
+        assert last < 0.85 * first, (stage, key, first, last)
+
+
+def test_adversarial_steps_train_the_discriminator(task_set, tmp_path):
+    config = dataclasses.replace(TINY, model_steps=100, pretrain_steps=0, align_steps=300, inverse_steps=0,
+                                 discriminator_lr=1e-3, log_every=10)  # fmt: skip
+    align(task_set, seed=0, config=config, out=tmp_path, progress=False)
+    d = [float(r["discriminator"]) for r in _log(tmp_path / "log.csv") if r["stage"] == "align"]
+    assert np.mean(d[-5:]) < np.mean(d[:3]) - 0.05  # starts near 2 log 2 (chance) and learns
+
+
+def test_same_seed_same_result_and_other_seed_differs(task_set, tiny_run):
+    alignment, _ = tiny_run
+    assert _same(alignment, align(task_set, seed=3, config=TINY, progress=False))
+    assert not _same(alignment, align(task_set, seed=4, config=TINY, progress=False))
+
+
+def test_interrupted_run_resumes_to_the_uninterrupted_result(task_set, tiny_run, tmp_path):
+    reference, reference_dir = tiny_run
+    partial = align(task_set, seed=3, config=TINY, out=tmp_path, progress=False, max_steps=75)  # mid "align"
+    assert not partial.info["complete"] and partial.info["step"] == 75
+    assert not (tmp_path / "alignment.json").exists()
+    resumed = align(task_set, seed=3, config=TINY, out=tmp_path, progress=False)
+    assert _same(resumed, reference)
+    assert _log(tmp_path / "log.csv") == _log(reference_dir / "log.csv")
+
+
+def test_crash_after_the_last_checkpoint_replays_the_lost_steps(task_set, tiny_run, tmp_path):
+    reference, reference_dir = tiny_run
+    align(task_set, seed=3, config=TINY, out=tmp_path, progress=False, max_steps=30)  # checkpoint at 30
+    saved = tmp_path / "saved.pt"
+    shutil.copy(tmp_path / "checkpoint.pt", saved)
+    align(task_set, seed=3, config=TINY, out=tmp_path, progress=False, max_steps=55)  # log rows up to 50
+    shutil.copy(saved, tmp_path / "checkpoint.pt")  # as if the process died at step 55
+    resumed = align(task_set, seed=3, config=TINY, out=tmp_path, progress=False)
+    assert _same(resumed, reference)
+    assert _log(tmp_path / "log.csv") == _log(reference_dir / "log.csv")
+
+
+def test_saved_alignment_round_trips(tiny_run, tmp_path, task_set):
+    alignment, _ = tiny_run
+    alignment.save(tmp_path / "a")
+    loaded = Alignment.load(tmp_path / "a")
+    assert _same(alignment, loaded) and loaded.spec == alignment.spec
+    obs_y, act_y, _ = transitions(task_set.alignment["swingup"][1])
+    np.testing.assert_array_equal(loaded.map_actions(act_y), alignment.map_actions(act_y))
+    np.testing.assert_array_equal(loaded.inverse_map_states(obs_y), alignment.inverse_map_states(obs_y))
+
+
+def test_corrupt_or_truncated_checkpoint_is_a_clear_error(task_set, tiny_run, tmp_path):
+    _, out = tiny_run
+    (tmp_path / "checkpoint.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(CheckpointError, match="corrupt or truncated"):
+        align(task_set, seed=3, config=TINY, out=tmp_path, progress=False)
+    data = (out / "checkpoint.pt").read_bytes()
+    (tmp_path / "checkpoint.pt").write_bytes(data[: len(data) // 2])
+    with pytest.raises(CheckpointError, match="corrupt or truncated"):
+        align(task_set, seed=3, config=TINY, out=tmp_path, progress=False)
+    torch.save({"format": "something else"}, tmp_path / "checkpoint.pt")
+    with pytest.raises(CheckpointError, match="not a GAMA checkpoint"):
+        align(task_set, seed=3, config=TINY, out=tmp_path, progress=False)
+
+
+def test_checkpoint_of_another_run_is_refused(task_set, data_root, tiny_run, tmp_path):
+    _, out = tiny_run
+    shutil.copy(out / "checkpoint.pt", tmp_path / "checkpoint.pt")
+    with pytest.raises(CheckpointError, match="its seed does not match"):
+        align(task_set, seed=4, config=TINY, out=tmp_path, progress=False)
+    with pytest.raises(CheckpointError, match="its config does not match"):
+        align(task_set, seed=3, config=dataclasses.replace(TINY, map_lr=3e-4), out=tmp_path, progress=False)
+    other = dataclasses.replace(task_set, alignment={"swingup": task_set.alignment["swingup"]})
+    with pytest.raises(CheckpointError, match="its data does not match"):
+        align(other, seed=3, config=TINY, out=tmp_path, progress=False)
+
+
+def test_damaged_saved_alignment_is_a_clear_error(tiny_run, tmp_path):
+    with pytest.raises(CheckpointError, match="is missing"):
+        Alignment.load(tmp_path)
+    alignment, _ = tiny_run
+    alignment.save(tmp_path)
+    (tmp_path / "alignment.pt").write_bytes(b"garbage")
+    with pytest.raises(CheckpointError, match="cannot load the alignment"):
+        Alignment.load(tmp_path)
+
+
+def test_config_and_task_set_errors(task_set):
+    with pytest.raises(ValueError, match="map_lr"):
+        GamaConfig(map_lr=-1.0)
+    with pytest.raises(ValueError, match="align_steps"):
+        GamaConfig(align_steps=-5)
+    with pytest.raises(ValueError, match="map_hidden"):
+        GamaConfig(map_hidden=())
+    with pytest.raises(ValueError, match="unknown GamaConfig fields"):
+        GamaConfig.from_dict({"learning_rate": 1.0})
+    assert GamaConfig.from_dict(TINY.to_dict()) == TINY
+    empty = dataclasses.replace(task_set, alignment={"swingup": ([], task_set.alignment["swingup"][1])})
+    with pytest.raises(ValueError, match="alignment task 'swingup' \\(self\\)"):
+        align(empty, config=TINY, progress=False)
+
+
+def test_policy_and_demonstration_adaptation(tiny_run, task_set):
+    alignment, _ = tiny_run
+    pen = get_domain("pen")
+    obs_y, act_y, _ = transitions(task_set.target["swingup+0.3"][1])
+    expert_policy = behavioral_cloning(obs_y, act_y, steps=50, hidden=(32, 32))
+    env = pen.make("swingup+0.3")
+    episode = rollout(env, adapt_policy(alignment, expert_policy), seed=1)
+    assert episode["observations"].shape == (201, 3) and episode["actions"].shape == (200, 1)
+    assert np.all(np.abs(episode["actions"]) <= 2.0 + 1e-5)  # g is squashed into the self action range
+    assert np.isfinite(mean_return(env, pen.expert("swingup+0.3"), seeds=[1, 2]))
+    obs_x, act_x = adapt_demonstrations(alignment, obs_y, act_y)
+    assert obs_x.shape == obs_y.shape and act_x.shape == act_y.shape
+
+
+def test_behavioral_cloning_fits_a_known_policy():
+    rng = np.random.default_rng(0)
+    obs = rng.normal(size=(2000, 3)).astype(np.float32)
+    act = np.tanh(obs @ np.array([[0.5], [-1.0], [0.3]], dtype=np.float32))
+    policy = behavioral_cloning(obs, act, steps=600, hidden=(64, 64))
+    error = np.mean([(policy.act(o) - a) ** 2 for o, a in zip(obs[:200], act[:200])])
+    assert error < 0.01 * act.var()
+    with pytest.raises(ValueError, match="matching non-empty"):
+        behavioral_cloning(obs, act[:10])
+
+
+def test_cli_align_then_evaluate(data_root, tmp_path, capsys):
+    flags = ["--map-hidden", "32,32", "--dynamics-hidden", "32,32", "--discriminator-hidden", "32,32",
+             "--policy-hidden", "32,32", "--batch-size", "64", "--model-steps", "30", "--pretrain-steps", "10",
+             "--align-steps", "20", "--inverse-steps", "10", "--eval-every", "10", "--eval-size", "64"]  # fmt: skip
+    out = tmp_path / "run"
+    assert (
+        main(["align", "pen-pen", "--seed", "1", "--out", str(out), "--data", str(data_root), "--no-progress", *flags])
+        == 0
+    )
+    assert "pen-pen seed 1: finished" in capsys.readouterr().out
+    args = [
+        "evaluate",
+        str(out),
+        "--data",
+        str(data_root),
+        "--rollouts",
+        "1",
+        "--state-episodes",
+        "1",
+        "--bc-steps",
+        "20",
+    ]
+    assert main(args) == 0
+    printed = capsys.readouterr().out
+    assert "Table 1 state-map error" in printed and "swingup+0.3" in printed and "swingup-0.3" in printed
+    assert (out / "evaluation.json").is_file()
