@@ -75,6 +75,7 @@ class GamaConfig:
     adversarial_weight: float = 1e-3  # lambda: generator loss = lambda * BCE + BC (released code)
     grad_penalty: float = 0.0  # R1 penalty weight on the discriminators (0: none, as in the paper)
     match_action_noise: bool = True  # fake actions get the expert data's BC residual noise
+    transition_features: bool = True  # D sees (s, a, (s' - s) / its scale) instead of (s, a, s')
     model_steps: int = 3000
     pretrain_steps: int = 1000
     align_steps: int = 8000
@@ -322,6 +323,8 @@ class _Run:
         self.y_data = [normalised(raw[t][1], norms["y_obs"], norms["y_act"]) for t in self.tasks]
         self.x_raw_obs = [torch.as_tensor(raw[t][0][0]) for t in self.tasks]
         self.x_pooled = [torch.cat([d[k] for d in self.x_data]) for k in range(3)]
+        y_steps = torch.cat([d[2] - d[0] for d in self.y_data])
+        self.step_scale = y_steps.std(dim=0).clamp_min(1e-3) if config.transition_features else None
 
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(self.seed)
@@ -381,7 +384,16 @@ class _Run:
         if noise_std is not None:
             uy_fake = (uy + torch.randn(uy.shape, generator=self.noise) * noise_std).clamp(-1, 1)
             ux_fake = g(uy_fake)
-        return torch.cat([zy, uy_fake, f(self.dynamics(zx, ux_fake))], dim=1), ux
+        return self._tuple(zy, uy_fake, f(self.dynamics(zx, ux_fake))), ux
+
+    def _tuple(self, z: torch.Tensor, u: torch.Tensor, z_next: torch.Tensor) -> torch.Tensor:
+        """A discriminator's input. With ``transition_features``, ``s'`` enters as the step ``s' - s``
+        divided by the expert steps' spread: the same information (an invertible linear change of
+        variables), but a transition's dynamics show on the scale of the state instead of as a small
+        difference between two large inputs."""
+        if self.step_scale is None:
+            return torch.cat([z, u, z_next], dim=1)
+        return torch.cat([z, u, (z_next - z) / self.step_scale], dim=1)
 
     def _set_trainable(self, stage: str) -> None:
         for module, on in ((self.policies, stage == "models"), (self.dynamics, stage == "models"),
@@ -428,7 +440,7 @@ class _Run:
             with torch.no_grad():
                 noise_std = (uy - self.policies[i](zy)).std(dim=0)
         fake, ux_hat = self._fake(i, zx, noise_std)
-        real = torch.cat([zy, uy, zy2], dim=1).requires_grad_(c.grad_penalty > 0)
+        real = self._tuple(zy, uy, zy2).requires_grad_(c.grad_penalty > 0)
         D = self.discriminators[i]
         D.requires_grad_(True)
         real_logits, fake_logits = D(real), D(fake.detach())
