@@ -74,8 +74,8 @@ class GamaConfig:
     model_lr: float = 1e-3  # pi_y,Ti and P_x (the released code's dynamics rate; departure, see docs)
     adversarial_weight: float = 1e-3  # lambda: generator loss = lambda * BCE + BC (released code)
     grad_penalty: float = 0.0  # R1 penalty weight on the discriminators (0: none, as in the paper)
-    match_action_noise: bool = True  # fake actions get the expert data's BC residual noise
-    transition_features: bool = True  # D sees (s, a, (s' - s) / its scale) instead of (s, a, s')
+    match_action_noise: bool = False  # option: fake actions get the expert data's BC residual noise
+    transition_features: bool = False  # option: D sees (s, a, (s' - s) / its scale) instead of (s, a, s')
     model_steps: int = 3000
     pretrain_steps: int = 1000
     align_steps: int = 8000

@@ -93,9 +93,12 @@ def test_training_lowers_the_losses(task_set, tmp_path):
         assert last < 0.85 * first, (stage, key, first, last)
 
 
-def test_adversarial_steps_train_the_discriminator(task_set, tmp_path):
+@pytest.mark.parametrize(
+    "options", [{}, {"grad_penalty": 1.0, "match_action_noise": True, "transition_features": True}]
+)
+def test_adversarial_steps_train_the_discriminator(task_set, tmp_path, options):
     config = dataclasses.replace(TINY, model_steps=100, pretrain_steps=0, align_steps=300, inverse_steps=0,
-                                 discriminator_lr=1e-3, log_every=10)  # fmt: skip
+                                 discriminator_lr=1e-3, log_every=10, **options)  # fmt: skip
     align(task_set, seed=0, config=config, out=tmp_path, progress=False)
     d = [float(r["discriminator"]) for r in _log(tmp_path / "log.csv") if r["stage"] == "align"]
     assert np.mean(d[-5:]) < np.mean(d[:3]) - 0.05  # starts near 2 log 2 (chance) and learns
