@@ -1,0 +1,115 @@
+"""What every baseline shares: the agent-dim trajectories of an alignment task set, and the StateMap
+they return (self observation -> expert observation on the expert's agent dims)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from gama.domains import get_domain, get_pair
+
+__all__ = ["StateMap", "AlignmentData", "alignment_data", "FunctionStateMap", "Standardizer"]
+
+
+class StateMap(Protocol):
+    """A learned state correspondence, like ``gama.align.Alignment``: numpy in, numpy out."""
+
+    def map_states(self, obs_x: np.ndarray) -> np.ndarray: ...
+
+
+@dataclass(frozen=True)
+class AlignmentData:
+    """The agent-dim observation trajectories of an alignment task set.
+
+    ``tasks[name] = (self_trajectories, expert_trajectories)``, each a list of float64 arrays
+    (T + 1, n_agent_dims); the self and expert lists of a task are unpaired and unaligned.
+    """
+
+    pair: str
+    self_obs_dim: int
+    self_agent_dims: tuple[int, ...]
+    expert_agent_dims: tuple[int, ...]
+    tasks: Mapping[str, tuple[list[np.ndarray], list[np.ndarray]]]
+
+    @property
+    def self_states(self) -> np.ndarray:
+        """All self agent-dim observations, stacked (n, dim_x)."""
+        return np.concatenate([t for xs, _ in self.tasks.values() for t in xs])
+
+    @property
+    def expert_states(self) -> np.ndarray:
+        """All expert agent-dim observations, stacked (n, dim_y)."""
+        return np.concatenate([t for _, ys in self.tasks.values() for t in ys])
+
+
+def alignment_data(task_set: Any) -> AlignmentData:
+    """Agent-dim trajectories of ``task_set.alignment`` (a ``gama.demos.TaskSet``), with the dims its pair's
+    domains declare. Raises ``ValueError`` naming the task when a task has no demonstrations on a side."""
+    pair = get_pair(task_set.pair)
+    dom_x, dom_y = get_domain(pair.self_domain), get_domain(pair.expert_domain)
+    tasks: dict[str, tuple[list[np.ndarray], list[np.ndarray]]] = {}
+    obs_dim = None
+    for name, (self_eps, expert_eps) in task_set.alignment.items():
+        if not self_eps or not expert_eps:
+            raise ValueError(
+                f"task set {task_set.pair!r}, alignment task {name!r}: needs at least one self and one expert "
+                f"episode (has {len(self_eps)} and {len(expert_eps)}); regenerate it with gama.demos.make_task_set"
+            )
+        obs_dim = self_eps[0].observations.shape[1]
+        tasks[name] = (
+            [np.asarray(e.observations, dtype=np.float64)[:, list(dom_x.agent_dims)] for e in self_eps],
+            [np.asarray(e.observations, dtype=np.float64)[:, list(dom_y.agent_dims)] for e in expert_eps],
+        )
+    if not tasks:
+        raise ValueError(f"task set {task_set.pair!r} has no alignment tasks; a baseline needs at least one")
+    return AlignmentData(task_set.pair, int(obs_dim), tuple(dom_x.agent_dims), tuple(dom_y.agent_dims), tasks)
+
+
+@dataclass(frozen=True)
+class Standardizer:
+    """Per-dimension z-scoring (constant dims keep scale 1), fitted on a sample of states."""
+
+    mean: np.ndarray
+    scale: np.ndarray
+
+    @classmethod
+    def fit(cls, states: np.ndarray) -> Standardizer:
+        std = states.std(axis=0)
+        return cls(states.mean(axis=0), np.where(std > 1e-8, std, 1.0))
+
+    def __call__(self, states: np.ndarray) -> np.ndarray:
+        return (states - self.mean) / self.scale
+
+    def inverse(self, z: np.ndarray) -> np.ndarray:
+        return z * self.scale + self.mean
+
+
+class FunctionStateMap:
+    """A StateMap from a function on self agent dims to expert agent dims.
+
+    ``map_states`` accepts full self observations (batch, obs_dim_x) or their agent dims alone
+    (batch, len(agent_dims_x)), and returns (batch, len(agent_dims_y)) float32.
+    """
+
+    def __init__(self, data: AlignmentData, function: Callable[[np.ndarray], np.ndarray], name: str):
+        self.pair = data.pair
+        self.name = name
+        self._obs_dim = data.self_obs_dim
+        self._agent_dims = list(data.self_agent_dims)
+        self._out_dim = len(data.expert_agent_dims)
+        self._function = function
+
+    def map_states(self, obs_x: np.ndarray) -> np.ndarray:
+        obs = np.asarray(obs_x, dtype=np.float64)
+        if obs.ndim != 2 or obs.shape[1] not in (self._obs_dim, len(self._agent_dims)):
+            raise ValueError(
+                f"{self.name} state map for {self.pair!r}: obs_x must be (batch, {self._obs_dim}) self observations "
+                f"or (batch, {len(self._agent_dims)}) agent dims, got shape {obs.shape}"
+            )
+        if obs.shape[1] == self._obs_dim:
+            obs = obs[:, self._agent_dims]
+        out = np.asarray(self._function(obs), dtype=np.float32)
+        return out.reshape(len(obs), self._out_dim)

@@ -1,0 +1,57 @@
+"""Small torch pieces the neural baselines share: an MLP and a minibatch Adam loop."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+import torch
+from torch import nn
+
+__all__ = ["mlp", "seed_torch", "train", "predict"]
+
+
+def mlp(n_in: int, n_out: int, hidden: Sequence[int]) -> nn.Sequential:
+    """Fully connected net with leaky-ReLU hidden layers (the paper's maps use (200, 200))."""
+    layers: list[nn.Module] = []
+    for width in hidden:
+        layers += [nn.Linear(n_in, width), nn.LeakyReLU()]
+        n_in = width
+    layers.append(nn.Linear(n_in, n_out))
+    return nn.Sequential(*layers)
+
+
+def seed_torch(rng: np.random.Generator) -> torch.Generator:
+    """Seed torch's global generator (used by layer initialisation) from ``rng``; return a generator for batches."""
+    seed = int(rng.integers(2**31 - 1))
+    torch.manual_seed(seed)
+    return torch.Generator().manual_seed(seed)
+
+
+def train(
+    params: Sequence[torch.Tensor],
+    loss: Callable[[torch.Tensor], torch.Tensor],
+    n: int,
+    *,
+    steps: int,
+    batch_size: int,
+    lr: float,
+    generator: torch.Generator,
+) -> float:
+    """Minimise ``loss(batch_indices)`` over ``params`` with Adam for ``steps`` minibatches drawn from range(n);
+    returns the last minibatch loss."""
+    optimiser = torch.optim.Adam(params, lr=lr)
+    value = float("nan")
+    for _ in range(steps):
+        index = torch.randint(n, (min(batch_size, n),), generator=generator)
+        optimiser.zero_grad()
+        objective = loss(index)
+        objective.backward()
+        optimiser.step()
+        value = float(objective)
+    return value
+
+
+@torch.no_grad()
+def predict(net: nn.Module, x: np.ndarray) -> np.ndarray:
+    return net(torch.as_tensor(x, dtype=torch.float32)).numpy().astype(np.float64)
