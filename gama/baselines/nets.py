@@ -48,7 +48,7 @@ def train(
         objective = loss(index)
         objective.backward()
         optimiser.step()
-        value = float(objective)
+        value = float(objective.detach())
     return value
 
 
