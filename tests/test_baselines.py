@@ -1,12 +1,10 @@
 """Known-answer tests for the Table 1 baselines on tiny synthetic domain pairs.
 
-Each pair is registered with domains of its own (no environment is built) and a TaskSet-shaped object
-holds the demonstrations; the correct state map is known by construction, so each test can fail.
+Each pair is registered with domains of its own (no environment is built) and a TaskSet holds the
+demonstrations; the correct state map is known by construction, so each test can fail.
 """
 
 from __future__ import annotations
-
-from dataclasses import dataclass, field
 
 import numpy as np
 import pytest
@@ -15,6 +13,8 @@ from scipy.stats import special_ortho_group
 from gama.baselines import BASELINES, fitter
 from gama.baselines.common import alignment_data
 from gama.baselines.gromov import coupling
+from gama.demos import Episode as _Episode
+from gama.demos import TaskSet as _TaskSet
 from gama.domains import Domain, Pair, register_domain, register_pair
 
 # Small hyper-parameters so the neural baselines train in seconds; TINY where only shapes are checked.
@@ -22,17 +22,13 @@ FAST = {"if": {"steps_per_round": 250}, "ifo": {"steps": 400}, "gw": {"n_points"
 TINY = {"if": {"rounds": 2, "steps_per_round": 20}, "ifo": {"steps": 20}, "gw": {"n_points": 40}}
 
 
-@dataclass(frozen=True)
-class Episode:
-    observations: np.ndarray
+def Episode(observations: np.ndarray) -> _Episode:
+    """A demonstration with these observations (the baselines read only observations)."""
+    return _Episode(observations, np.zeros((len(observations) - 1, 1)), np.zeros(len(observations) - 1))
 
 
-@dataclass
-class TaskSet:
-    pair: str
-    alignment: dict
-    target: dict = field(default_factory=dict)
-    metadata: dict = field(default_factory=dict)
+def TaskSet(pair: str, alignment: dict) -> _TaskSet:
+    return _TaskSet(pair, alignment, {}, {})
 
 
 def _no_expert(task):
@@ -188,21 +184,22 @@ def goal_task_set() -> TaskSet:
     rng = np.random.default_rng(5)
     tasks = {}
     for task in ("a", "b"):
-        xs = [np.concatenate([t, np.ones((len(t), 2))], axis=1) for t in trajectories(rng, 6, 30, 3)]
+        xs = [np.concatenate([t, rng.normal(size=(len(t), 2))], axis=1) for t in trajectories(rng, 6, 30, 3)]
         ys = [np.concatenate([t, np.ones((len(t), 2))], axis=1) for t in trajectories(rng, 5, 40, 4)]
         tasks[task] = ([Episode(x) for x in xs], [Episode(y) for y in ys])
     return TaskSet("syn-goal", tasks)
 
 
 @pytest.mark.parametrize("name", list(BASELINES))
-def test_every_baseline_maps_self_observations_to_expert_agent_dims(name, goal_task_set):
+def test_every_baseline_maps_self_observations_to_expert_observations(name, goal_task_set):
     state_map = fitter(name)(goal_task_set, np.random.default_rng(0), **TINY.get(name, {}))
     obs = np.concatenate([ep.observations for ep in goal_task_set.alignment["a"][0]])[:17]
     out = state_map.map_states(obs)
-    assert out.shape == (17, 4) and out.dtype == np.float32 and np.isfinite(out).all()
-    np.testing.assert_allclose(state_map.map_states(obs[:, :3]), out)  # agent dims alone give the same answer
-    with pytest.raises(ValueError, match="obs_x must be"):
-        state_map.map_states(obs[:, :4])
+    assert out.shape == (17, 6) and out.dtype == np.float32 and np.isfinite(out).all()
+    np.testing.assert_array_equal(out[:, 4:], obs[:, 3:])  # the goal is copied, not mapped
+    np.testing.assert_allclose(state_map.map_states(obs[0]), out[0], rtol=1e-5, atol=1e-6)  # one at a time
+    with pytest.raises(ValueError, match=r"obs_x must be self observations of shape \(N, 5\)"):
+        state_map.map_states(obs[:, :3])
 
 
 @pytest.mark.parametrize("name", list(BASELINES))

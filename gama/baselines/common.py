@@ -1,5 +1,6 @@
 """What every baseline shares: the agent-dim trajectories of an alignment task set, and the StateMap
-they return (self observation -> expert observation on the expert's agent dims)."""
+they return: self observations -> expert observations, like ``gama.align.Alignment.map_states`` (the
+map acts on the agent dims; goal entries are copied, as the paper's reacher maps do)."""
 
 from __future__ import annotations
 
@@ -31,7 +32,10 @@ class AlignmentData:
     pair: str
     self_obs_dim: int
     self_agent_dims: tuple[int, ...]
+    self_goal_dims: tuple[int, ...]
+    expert_obs_dim: int
     expert_agent_dims: tuple[int, ...]
+    expert_goal_dims: tuple[int, ...]
     tasks: Mapping[str, tuple[list[np.ndarray], list[np.ndarray]]]
 
     @property
@@ -50,22 +54,36 @@ def alignment_data(task_set: Any) -> AlignmentData:
     domains declare. Raises ``ValueError`` naming the task when a task has no demonstrations on a side."""
     pair = get_pair(task_set.pair)
     dom_x, dom_y = get_domain(pair.self_domain), get_domain(pair.expert_domain)
+    if len(dom_x.goal_dims) != len(dom_y.goal_dims):
+        raise ValueError(
+            f"pair {pair.name!r}: self goal dims {dom_x.goal_dims} and expert goal dims {dom_y.goal_dims} differ "
+            "in number, so a state map cannot copy the goal across"
+        )
     tasks: dict[str, tuple[list[np.ndarray], list[np.ndarray]]] = {}
-    obs_dim = None
+    obs_dims = None
     for name, (self_eps, expert_eps) in task_set.alignment.items():
         if not self_eps or not expert_eps:
             raise ValueError(
                 f"task set {task_set.pair!r}, alignment task {name!r}: needs at least one self and one expert "
                 f"episode (has {len(self_eps)} and {len(expert_eps)}); regenerate it with gama.demos.make_task_set"
             )
-        obs_dim = self_eps[0].observations.shape[1]
+        obs_dims = self_eps[0].observations.shape[1], expert_eps[0].observations.shape[1]
         tasks[name] = (
             [np.asarray(e.observations, dtype=np.float64)[:, list(dom_x.agent_dims)] for e in self_eps],
             [np.asarray(e.observations, dtype=np.float64)[:, list(dom_y.agent_dims)] for e in expert_eps],
         )
     if not tasks:
         raise ValueError(f"task set {task_set.pair!r} has no alignment tasks; a baseline needs at least one")
-    return AlignmentData(task_set.pair, int(obs_dim), tuple(dom_x.agent_dims), tuple(dom_y.agent_dims), tasks)
+    return AlignmentData(
+        task_set.pair,
+        int(obs_dims[0]),
+        tuple(dom_x.agent_dims),
+        tuple(dom_x.goal_dims),
+        int(obs_dims[1]),
+        tuple(dom_y.agent_dims),
+        tuple(dom_y.goal_dims),
+        tasks,
+    )
 
 
 @dataclass(frozen=True)
@@ -88,28 +106,30 @@ class Standardizer:
 
 
 class FunctionStateMap:
-    """A StateMap from a function on self agent dims to expert agent dims.
+    """A StateMap from a function on self agent dims (batch, n_agent_x) to expert agent dims (batch, n_agent_y).
 
-    ``map_states`` accepts full self observations (batch, obs_dim_x) or their agent dims alone
-    (batch, len(agent_dims_x)), and returns (batch, len(agent_dims_y)) float32.
+    ``map_states`` takes self observations (N, obs_dim_x) or one (obs_dim_x,) and returns expert
+    observations (N, obs_dim_y) float32: agent entries from the function, goal entries copied.
     """
 
     def __init__(self, data: AlignmentData, function: Callable[[np.ndarray], np.ndarray], name: str):
         self.pair = data.pair
         self.name = name
-        self._obs_dim = data.self_obs_dim
-        self._agent_dims = list(data.self_agent_dims)
-        self._out_dim = len(data.expert_agent_dims)
+        self._data = data
         self._function = function
 
     def map_states(self, obs_x: np.ndarray) -> np.ndarray:
+        d = self._data
         obs = np.asarray(obs_x, dtype=np.float64)
-        if obs.ndim != 2 or obs.shape[1] not in (self._obs_dim, len(self._agent_dims)):
+        batch = obs[None] if obs.ndim == 1 else obs
+        if batch.ndim != 2 or batch.shape[1] != d.self_obs_dim:
             raise ValueError(
-                f"{self.name} state map for {self.pair!r}: obs_x must be (batch, {self._obs_dim}) self observations "
-                f"or (batch, {len(self._agent_dims)}) agent dims, got shape {obs.shape}"
+                f"{self.name} state map for {self.pair!r}: obs_x must be self observations of shape "
+                f"(N, {d.self_obs_dim}) or ({d.self_obs_dim},), got {obs.shape}"
             )
-        if obs.shape[1] == self._obs_dim:
-            obs = obs[:, self._agent_dims]
-        out = np.asarray(self._function(obs), dtype=np.float32)
-        return out.reshape(len(obs), self._out_dim)
+        out = np.empty((len(batch), d.expert_obs_dim), dtype=np.float32)
+        out[:, list(d.expert_agent_dims)] = np.asarray(self._function(batch[:, list(d.self_agent_dims)])).reshape(
+            len(batch), len(d.expert_agent_dims)
+        )
+        out[:, list(d.expert_goal_dims)] = batch[:, list(d.self_goal_dims)]
+        return out[0] if obs.ndim == 1 else out
