@@ -1,0 +1,361 @@
+"""``gama table1``: the paper's Table 1 (MDP alignment performance) and its Figure 3-style state-map plots.
+
+For each pair and seed, the self episodes of every alignment task are split (a fifth held out, at
+least one), GAMA (:func:`gama.align.align`) and every baseline (:mod:`gama.baselines`) are fitted on the
+rest, and each learned state map is scored on the held-out self states by Table 1's metric
+(:func:`gama.metrics.state_map_error`: mean l2 distance to the ground truth on its covered dims).
+Results go to ``results.json`` in the output directory after every fit (written atomically), so an
+interrupted run picks up where it stopped; ``table1.csv``, ``table1.md`` and ``table1-maps.png`` are
+written from it at the end.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "PAPER",
+    "PAIRS",
+    "METHODS",
+    "Table1Config",
+    "quick_config",
+    "full_config",
+    "held_out_split",
+    "run",
+    "summarise",
+    "write_tables",
+    "plot_maps",
+    "register",
+]
+
+# The paper's Table 1 (mean +- std over 5 seeds; ">100" where it gives no number). Its reach2<->reach2-tp row
+# does not say which third-person variant it used; it is shown beside both.
+PAPER: dict[str, dict[str, str]] = {
+    "pen-pen": {"gama": "0.057 ± 0.017", "cca": "0.72 ± 0.25", "uma": ">100", "if": "2.50 ± 1.08",
+                "ifo": "2.24 ± 0.82", "random": ">100"},
+    "pen-cart": {"gama": "0.178 ± 0.051", "cca": "3.92 ± 3.77", "uma": ">100", "if": "1.62 ± 0.52",
+                 "ifo": "3.31 ± 1.2", "random": ">100"},
+    "reach2-reach2tp": {"gama": "0.092 ± 0.043", "cca": "10.14 ± 5.31", "uma": ">100", "if": "12.41 ± 3.12",
+                        "ifo": "5.12 ± 2.41", "random": ">100"},
+}  # fmt: skip
+PAPER_ROW = {"pen-pen": "pen-pen", "pen-cart": "pen-cart", "reach2-reach2tp1": "reach2-reach2tp",
+             "reach2-reach2tp2": "reach2-reach2tp"}  # fmt: skip
+
+# Table 1's pairs; reach2<->reach2-tp is the 180-degree variant (the one the released code had).
+PAIRS: tuple[str, ...] = ("pen-pen", "pen-cart", "reach2-reach2tp2")
+METHODS: dict[str, str] = {"gama": "GAMA", "cca": "CCA", "uma": "UMA", "if": "IF", "ifo": "IfO", "random": "Random",
+                           "gw": "GW (not in paper)"}  # fmt: skip
+FIGURE_METHODS: tuple[str, ...] = ("gama", "cca", "if")  # as the paper's Figure 3
+HELD_OUT = 0.2
+
+
+@dataclass(frozen=True)
+class Table1Config:
+    """What a Table 1 run fits: pairs, seeds, methods, GAMA's config and each baseline's hyper-parameters.
+
+    ``episodes`` is per task and side for a task set this run has to generate (an existing one is used as is).
+    """
+
+    pairs: tuple[str, ...] = PAIRS
+    seeds: int = 5
+    methods: tuple[str, ...] = tuple(METHODS)
+    gama: dict[str, Any] = field(default_factory=dict)  # GamaConfig overrides
+    hyper: dict[str, dict[str, Any]] = field(default_factory=dict)  # baseline name -> fit keyword arguments
+    episodes: int | None = None  # None: about 1e5 transitions per domain (gama.demos.episodes_for_transitions)
+
+    def __post_init__(self) -> None:
+        unknown = [m for m in self.methods if m not in METHODS]
+        if unknown:
+            raise ValueError(f"unknown methods {unknown}; choose from: {', '.join(METHODS)}")
+        if self.seeds < 1:
+            raise ValueError(f"seeds must be >= 1, got {self.seeds}")
+        if not self.pairs:
+            raise ValueError("pairs must name at least one pair")
+
+    def to_dict(self) -> dict[str, Any]:
+        return json.loads(json.dumps(dataclasses.asdict(self)))
+
+
+def full_config(**overrides: Any) -> Table1Config:
+    """The paper-scale run: GAMA's defaults except that f^-1 (not scored here) is not trained."""
+    return Table1Config(**{"gama": {"inverse_steps": 0}, **overrides})
+
+
+def quick_config(**overrides: Any) -> Table1Config:
+    """A few-minute run: 2 seeds, the quick task sets, short GAMA and neural-baseline training."""
+    quick = {
+        "seeds": 2,
+        "episodes": 10,
+        "gama": {"model_steps": 800, "pretrain_steps": 300, "align_steps": 1500, "inverse_steps": 0, "eval_every": 100},
+        "hyper": {"if": {"rounds": 2, "steps_per_round": 600}, "ifo": {"steps": 1500}, "gw": {"n_points": 300}},
+    }
+    return Table1Config(**{**quick, **overrides})
+
+
+def held_out_split(task_set: Any, rng: np.random.Generator, fraction: float = HELD_OUT) -> tuple[Any, np.ndarray]:
+    """(training task set, held-out self observations): per alignment task, ``fraction`` of the self episodes
+    (at least one, and at least one left to train on) are held out; expert episodes all stay."""
+    alignment, held = {}, []
+    for task, (self_eps, expert_eps) in task_set.alignment.items():
+        if len(self_eps) < 2:
+            raise ValueError(
+                f"pair {task_set.pair!r}, task {task!r}: Table 1 holds out self episodes, so it needs at least 2 "
+                f"per task (has {len(self_eps)}); regenerate the task set with more episodes (gama data make)"
+            )
+        order = rng.permutation(len(self_eps))
+        n_held = min(len(self_eps) - 1, max(1, round(fraction * len(self_eps))))
+        held += [self_eps[i].observations for i in order[:n_held]]
+        alignment[task] = ([self_eps[i] for i in sorted(order[n_held:])], expert_eps)
+    return dataclasses.replace(task_set, alignment=alignment), np.concatenate(held)
+
+
+def _fitter(method: str, config: Table1Config, run_dir: Path, progress: bool) -> Callable[[Any, int], Any]:
+    """``fit(task_set, seed) -> state map`` for a method of the table."""
+    if method == "gama":
+        from gama.align import GamaConfig, align
+
+        gama_config = GamaConfig(**config.gama)
+
+        def fit_gama(task_set: Any, seed: int) -> Any:
+            return align(task_set, seed=seed, config=gama_config, out=run_dir / "gama" / f"{task_set.pair}-seed{seed}",
+                         progress=progress)  # fmt: skip
+
+        return fit_gama
+    from gama.baselines import fitter
+
+    fit, hyper = fitter(method), config.hyper.get(method, {})
+    return lambda task_set, seed: fit(task_set, np.random.default_rng([seed, 1]), **hyper)
+
+
+def _task_set(pair: str, root: str | None, episodes: int | None, progress: bool) -> Any:
+    """The pair's task set under ``root``, generated first (``episodes`` per task and side) if there is none."""
+    from gama import demos
+
+    if not demos.task_set_dir(pair, root).exists():
+        n = episodes if episodes is not None else demos.episodes_for_transitions(pair)
+        print(f"table1: generating the {pair} task set ({n} episodes per task and side)")
+        return demos.make_task_set(pair, episodes=n, root=root, progress=progress)
+    return demos.load_task_set(pair, root)
+
+
+def _atomic_json(path: Path, obj: Any) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(obj, indent=1))
+    os.replace(tmp, path)
+
+
+def run(config: Table1Config, out: Path, root: str | None = None, progress: bool = True) -> dict[str, Any]:
+    """Fit and score every (pair, method, seed) of ``config`` not already in ``out/results.json``; return the
+    results: ``{"settings", "data": {pair: {...}}, "errors": {pair: {method: {seed: error}}}}``. Pairs, methods
+    and seeds may be added between runs into the same ``out``; the fitting settings may not.
+
+    Seed 0's held-out predictions of :data:`FIGURE_METHODS` are kept in ``out/maps/`` for :func:`plot_maps`.
+    """
+    from tqdm.auto import tqdm
+
+    from gama.metrics import state_map_error
+
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "maps").mkdir(exist_ok=True)
+    path = out / "results.json"
+    settings = {k: v for k, v in config.to_dict().items() if k in ("gama", "hyper", "episodes")}
+    results = json.loads(path.read_text()) if path.exists() else {"settings": settings, "data": {}, "errors": {}}
+    if results["settings"] != settings:
+        raise ValueError(
+            f"{path} holds results fitted with other settings ({results['settings']}, now {settings}); choose "
+            "another --out or delete it"
+        )
+    jobs = [(p, m, s) for p in config.pairs for m in config.methods for s in range(config.seeds)]
+    todo = [(p, m, s) for p, m, s in jobs if str(s) not in results["errors"].get(p, {}).get(m, {})]
+    task_sets: dict[str, Any] = {}
+    with tqdm(total=len(jobs), initial=len(jobs) - len(todo), desc="table1", disable=not progress) as bar:
+        for pair, method, seed in todo:
+            bar.set_postfix_str(f"{pair} {method} seed {seed}")
+            if pair not in task_sets:
+                task_sets[pair] = _task_set(pair, root, config.episodes, progress)
+                ts = task_sets[pair]
+                results["data"][pair] = {
+                    "tasks": len(ts.alignment),
+                    "self_episodes": sum(len(x) for x, _ in ts.alignment.values()),
+                    "expert_episodes": sum(len(y) for _, y in ts.alignment.values()),
+                    "self_transitions": sum(len(e) for x, _ in ts.alignment.values() for e in x),
+                }
+            train_set, held_out = held_out_split(task_sets[pair], np.random.default_rng([seed, 0]))
+            state_map = _fitter(method, config, out, progress)(train_set, seed)
+            error = state_map_error(state_map.map_states, pair, held_out)
+            results["errors"].setdefault(pair, {}).setdefault(method, {})[str(seed)] = error
+            if seed == 0 and method in FIGURE_METHODS:
+                np.savez(out / "maps" / f"{pair}-{method}.npz", obs=held_out, predicted=state_map.map_states(held_out))
+            _atomic_json(path, results)
+            bar.update(1)
+    return results
+
+
+def summarise(results: dict[str, Any], config: Table1Config) -> list[dict[str, Any]]:
+    """One row per (pair, method) of ``config`` with results: mean and sample std of the error over its seeds,
+    and the paper's entry."""
+    rows = []
+    for pair in config.pairs:
+        for method in config.methods:
+            by_seed = results["errors"].get(pair, {}).get(method, {})
+            errors = np.array([by_seed[str(s)] for s in range(config.seeds) if str(s) in by_seed])
+            if not len(errors):
+                continue
+            rows.append({
+                "pair": pair,
+                "method": method,
+                "mean": float(errors.mean()),
+                "std": float(errors.std(ddof=1)) if len(errors) > 1 else 0.0,
+                "seeds": len(errors),
+                "paper": PAPER.get(PAPER_ROW.get(pair, ""), {}).get(method, ""),
+            })  # fmt: skip
+    return rows
+
+
+def _cell(row: dict[str, Any]) -> str:
+    return f"{row['mean']:.3g} ± {row['std']:.2g}"
+
+
+def format_table(rows: Sequence[dict[str, Any]]) -> str:
+    """The table as Markdown: a row of measured mean ± std per pair, with the paper's numbers under it."""
+    methods = [m for m in METHODS if any(r["method"] == m for r in rows)]
+    pairs = list(dict.fromkeys(r["pair"] for r in rows))
+    cells = {(r["pair"], r["method"]): r for r in rows}
+    lines = ["| pair | | " + " | ".join(METHODS[m] for m in methods) + " |", "|---|---|" + "---|" * len(methods)]
+    for pair in pairs:
+        seeds = max(cells[pair, m]["seeds"] for m in methods if (pair, m) in cells)
+        measured = [_cell(cells[pair, m]) if (pair, m) in cells else "pending" for m in methods]
+        paper = [cells[pair, m]["paper"] if (pair, m) in cells else "" for m in methods]
+        lines.append(f"| {pair} | measured ({seeds} seeds) | " + " | ".join(measured) + " |")
+        lines.append("| | paper | " + " | ".join(p or "n/a" for p in paper) + " |")
+    return "\n".join(lines)
+
+
+def write_tables(results: dict[str, Any], config: Table1Config, out: Path) -> str:
+    """Write ``table1.csv`` and ``table1.md`` under ``out``; return the Markdown table."""
+    import csv
+
+    rows = summarise(results, config)
+    tmp = out / "table1.csv.tmp"
+    with tmp.open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=["pair", "method", "mean", "std", "seeds", "paper"])
+        writer.writeheader()
+        writer.writerows(rows)
+    os.replace(tmp, out / "table1.csv")
+    table = format_table(rows)
+    (out / "table1.md.tmp").write_text(table + "\n")
+    os.replace(out / "table1.md.tmp", out / "table1.md")
+    return table
+
+
+def plot_maps(out: Path, pairs: Sequence[str], path: Path, max_points: int = 1500) -> Path | None:
+    """Figure 3 style: per pair (row) and method (column), each covered dim's learned map against the ground
+    truth on held-out states (seed 0), both in units of that dim's ground-truth standard deviation so that
+    angles and velocities share the axes; predictions beyond 3 units past the truth's range are drawn on the
+    frame edge. Returns the figure path, or None when no saved predictions exist."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from gama.domains import get_domain, get_pair
+
+    def saved(pair: str, method: str) -> Path:
+        return out / "maps" / f"{pair}-{method}.npz"
+
+    pairs = [p for p in pairs if any(saved(p, m).exists() for m in FIGURE_METHODS)]
+    methods = [m for m in FIGURE_METHODS if any(saved(p, m).exists() for p in pairs)]
+    if not pairs:
+        return None
+    fig, axes = plt.subplots(len(pairs), len(methods), figsize=(3.2 * len(methods), 3.1 * len(pairs)), squeeze=False)
+    rng = np.random.default_rng(0)
+    for row, pair in enumerate(pairs):
+        truth = get_pair(pair).ground_truth
+        labels = get_domain(get_pair(pair).expert_domain).observation_labels
+        for col, method in enumerate(methods):
+            ax = axes[row, col]
+            if not saved(pair, method).exists():
+                ax.set_axis_off()
+                continue
+            maps = np.load(saved(pair, method))
+            keep = rng.permutation(len(maps["obs"]))[:max_points]
+            true = truth.state_map(maps["obs"][keep])
+            predicted = maps["predicted"][keep][:, list(truth.state_dims)]
+            mean, std = true.mean(axis=0), np.maximum(true.std(axis=0), 1e-8)
+            true, predicted = (true - mean) / std, (predicted - mean) / std
+            low, high = true.min() - 3.0, true.max() + 3.0
+            for k, dim in enumerate(truth.state_dims):
+                label = labels[dim] if dim < len(labels) else f"dim {dim}"
+                ax.scatter(true[:, k], np.clip(predicted[:, k], low, high), s=2, alpha=0.35, label=label)
+            ax.plot([low + 3, high - 3], [low + 3, high - 3], "k--", lw=0.8)
+            ax.set_ylim(low - 0.2, high + 0.2)
+            ax.set_title(f"{pair}: {METHODS[method]}", fontsize=9)
+            if col == 0:
+                ax.set_ylabel("learned map (truth std units)", fontsize=8)
+            if row == len(pairs) - 1:
+                ax.set_xlabel("ground truth (std units)", fontsize=8)
+        axes[row, 0].legend(fontsize=6, markerscale=3, loc="upper left")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.stem + ".tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    os.replace(tmp, path)
+    return path
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "table1",
+        help="the paper's Table 1: GAMA and the baselines' state-map error on pen-pen, pen-cart, reach2-tp",
+        description="Fit GAMA and every baseline (CCA, UMA, IF, IfO, Random, and a Gromov-Wasserstein coupling the "
+        "paper did not have) on each pair's alignment task set, score each learned state map on held-out self "
+        "states by Table 1's metric (mean l2 distance to the ground truth on its covered dims), and print mean ± "
+        "std over seeds beside the paper's numbers. Writes results.json (resumable: rerun the same command), "
+        "table1.csv, table1.md and table1-maps.png (learned maps against the ground truth) to --out. Missing task "
+        "sets are generated under --root. reach2-reach2tp2 (180 degrees) stands for the paper's reach2-tp row; "
+        "pass --pairs ... reach2-reach2tp1 for the 30-degree variant. See docs/table1.md.",
+    )
+    p.add_argument(
+        "--pairs", nargs="+", default=list(PAIRS), metavar="PAIR", help=f"pairs (default: {' '.join(PAIRS)})"
+    )
+    p.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS), metavar="METHOD",
+                   help=f"methods (default: all of {' '.join(METHODS)})")  # fmt: skip
+    p.add_argument("--seeds", type=int, default=None, help="seeds per method (default 5; 2 with --quick)")
+    p.add_argument("--quick", action="store_true", help="a few-minute run: 2 seeds, 10-episode task sets, short "
+                   "training (GAMA: 800 model, 300 pretrain, 1500 alignment steps)")  # fmt: skip
+    p.add_argument("--episodes", type=int, default=None, metavar="K",
+                   help="episodes per task and side when a task set must be generated (default: about 1e5 "
+                   "transitions per domain; 10 with --quick)")  # fmt: skip
+    p.add_argument("--root", default=None, help="datasets root (default: $MINARI_DATASETS_PATH, else ./datasets)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output directory (default results/table1, or results/table1-quick with --quick)")  # fmt: skip
+    p.add_argument("--no-progress", action="store_true", help="hide progress bars")
+    p.set_defaults(func=_main)
+
+
+def _main(args: argparse.Namespace) -> int:
+    overrides: dict[str, Any] = {"pairs": tuple(args.pairs), "methods": tuple(args.methods)}
+    if args.seeds is not None:
+        overrides["seeds"] = args.seeds
+    if args.episodes is not None:
+        overrides["episodes"] = args.episodes
+    config = (quick_config if args.quick else full_config)(**overrides)
+    out = args.out or Path("results/table1-quick" if args.quick else "results/table1")
+    results = run(config, out, args.root, progress=not args.no_progress)
+    print(write_tables(results, config, out))
+    for pair, info in results["data"].items():
+        print(f"{pair}: {info['tasks']} alignment tasks, {info['self_episodes']} self episodes "
+              f"({info['self_transitions']} transitions), {info['expert_episodes']} expert episodes")  # fmt: skip
+    figure = plot_maps(out, config.pairs, out / "table1-maps.png")
+    print(f"wrote {out / 'table1.csv'}, {out / 'table1.md'}" + (f", {figure}" if figure else ""))
+    return 0
