@@ -1,0 +1,110 @@
+"""The ``gama table1`` machinery on a tiny pen-pen task set: fitting, scoring, resuming, tables, figure, CLI.
+
+The run here is deliberately tiny (one task, a few episodes, a few GAMA steps): it checks the plumbing,
+not the numbers (docs/table1.md has the measured table).
+"""
+
+from __future__ import annotations
+
+import csv
+import inspect
+import json
+
+import numpy as np
+import pytest
+
+from gama import table1
+from gama.baselines import fitter
+from gama.cli import main
+from gama.demos import make_task_set
+
+TINY_GAMA = {"model_steps": 20, "pretrain_steps": 10, "align_steps": 20, "inverse_steps": 0, "eval_every": 10,
+             "eval_size": 64, "batch_size": 32}  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def root(tmp_path_factory):
+    root = tmp_path_factory.mktemp("datasets")
+    make_task_set("pen-pen", n_tasks=1, episodes=3, target_episodes=0, root=root, progress=False)
+    return root
+
+
+def tiny(**overrides) -> table1.Table1Config:
+    return table1.Table1Config(
+        **{"pairs": ("pen-pen",), "seeds": 2, "methods": ("gama", "cca", "random"), "gama": TINY_GAMA, **overrides}
+    )
+
+
+def test_held_out_split_keeps_the_held_out_self_episodes_out_of_training(root):
+    from gama.demos import load_task_set
+
+    task_set = load_task_set("pen-pen", root)
+    train, held = table1.held_out_split(task_set, np.random.default_rng(0))
+    (self_all, expert_all), (self_train, expert_train) = task_set.alignment["swingup"], train.alignment["swingup"]
+    assert len(self_train) == 2 and expert_train is expert_all
+    held_rows = {row.tobytes() for row in held}
+    assert not any(row.tobytes() in held_rows for ep in self_train for row in ep.observations)
+    assert len(held) == sum(len(ep.observations) for ep in self_all) - sum(len(ep.observations) for ep in self_train)
+    single = type(task_set)("pen-pen", {"swingup": (self_all[:1], expert_all)}, {}, {})
+    with pytest.raises(ValueError, match="at least 2 per task"):
+        table1.held_out_split(single, np.random.default_rng(0))
+
+
+def test_run_scores_every_method_and_seed_then_resumes_without_refitting(root, tmp_path, monkeypatch):
+    out = tmp_path / "out"
+    results = table1.run(tiny(), out, root=str(root), progress=False)
+    errors = results["errors"]["pen-pen"]
+    assert set(errors) == {"gama", "cca", "random"}
+    assert all(set(by_seed) == {"0", "1"} for by_seed in errors.values())
+    assert all(np.isfinite(e) and e > 0 for by_seed in errors.values() for e in by_seed.values())
+    assert json.loads((out / "results.json").read_text())["errors"] == results["errors"]
+    assert (out / "gama" / "pen-pen-seed0" / "alignment.json").is_file()  # GAMA's own run directory
+
+    fits = []
+    real = table1._fitter
+    monkeypatch.setattr(table1, "_fitter", lambda *a: fits.append(a[0]) or real(*a))
+    again = table1.run(tiny(), out, root=str(root), progress=False)
+    assert fits == [] and again["errors"] == results["errors"]
+    table1.run(tiny(seeds=3, methods=("cca",)), out, root=str(root), progress=False)
+    assert fits == ["cca"]  # only the new seed is fitted
+    with pytest.raises(ValueError, match="other settings"):
+        table1.run(tiny(hyper={"if": {"rounds": 1}}), out, root=str(root), progress=False)
+
+
+def test_tables_and_figure_are_written_from_the_results(root, tmp_path):
+    out = tmp_path / "out"
+    config = tiny()
+    results = table1.run(config, out, root=str(root), progress=False)
+    markdown = table1.write_tables(results, config, out)
+    assert "| pen-pen | measured (2 seeds) |" in markdown and "0.72 ± 0.25" in markdown  # the paper's CCA entry
+    rows = list(csv.DictReader((out / "table1.csv").open()))
+    assert [r["method"] for r in rows] == ["gama", "cca", "random"]
+    cca = results["errors"]["pen-pen"]["cca"]
+    assert float(rows[1]["mean"]) == pytest.approx(np.mean(list(cca.values())))
+    assert float(rows[1]["std"]) == pytest.approx(np.std(list(cca.values()), ddof=1))
+    figure = table1.plot_maps(out, config.pairs, out / "maps.png")
+    assert figure.is_file() and figure.stat().st_size > 10_000
+    assert sorted(p.name for p in (out / "maps").iterdir()) == ["pen-pen-cca.npz", "pen-pen-gama.npz"]
+
+
+def test_quick_presets_are_valid_settings():
+    from gama.align import GamaConfig
+
+    quick = table1.quick_config()
+    GamaConfig(**quick.gama)
+    for name, hyper in quick.hyper.items():
+        assert set(hyper) <= set(inspect.signature(fitter(name)).parameters), name
+    assert quick.seeds == 2 and table1.full_config().seeds == 5
+    assert set(table1.full_config().methods) == set(table1.METHODS)
+
+
+def test_cli_prints_the_table_and_writes_the_files(root, tmp_path, capsys):
+    out = tmp_path / "cli"
+    code = main(["table1", "--pairs", "pen-pen", "--methods", "cca", "uma", "--seeds", "1", "--root", str(root),
+                 "--out", str(out), "--no-progress"])  # fmt: skip
+    printed = capsys.readouterr().out
+    assert code == 0
+    assert "| pen-pen | measured (1 seeds) |" in printed and "pen-pen: 1 alignment tasks" in printed
+    assert {"results.json", "table1.csv", "table1.md", "table1-maps.png"} <= {p.name for p in out.iterdir()}
+    with pytest.raises(SystemExit):
+        main(["table1", "--methods", "tpil"])
