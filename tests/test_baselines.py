@@ -169,6 +169,21 @@ def test_gw_coupling_recovers_an_isometry_of_a_mirror_symmetric_cloud_only_up_to
     assert {"true", "mirror"} <= set(outcomes)
 
 
+def test_gw_task_labels_break_the_mirror_symmetry():
+    """The same mirror-symmetric clouds with the two halves labelled as two tasks: the fused term makes the
+    mirror matching (which swaps the tasks) costly, and the true matching is found every time."""
+    labels = np.repeat([0, 1], 20)
+    for seed in range(10):
+        rng = np.random.default_rng(seed)
+        half = rng.normal(size=(20, 3)) * [1.0, 2.0, 3.0]
+        half[:, 0] = np.abs(half[:, 0]) + 0.2
+        x = np.concatenate([half, half * [-1.0, 1.0, 1.0]])
+        order = rng.permutation(40)
+        y = (x @ special_ortho_group.rvs(3, random_state=seed).T)[order]
+        found = order[coupling(x, y, rng, restarts=4, labels=(labels, labels[order])).argmax(axis=1)]
+        np.testing.assert_array_equal(found, np.arange(40))
+
+
 def test_gw_state_map_recovers_a_permutation_of_a_sampled_cloud():
     """When the GW sample is every state (both domains hold the same 120 states), the barycentric map is exact."""
     rng = np.random.default_rng(3)
