@@ -37,19 +37,15 @@ def train(
     batch_size: int,
     lr: float,
     generator: torch.Generator,
-) -> float:
-    """Minimise ``loss(batch_indices)`` over ``params`` with Adam for ``steps`` minibatches drawn from range(n);
-    returns the last minibatch loss."""
+) -> None:
+    """Minimise ``loss(batch_indices)`` over ``params`` with Adam for ``steps`` minibatches drawn from range(n)."""
     optimiser = torch.optim.Adam(params, lr=lr)
-    value = float("nan")
     for _ in range(steps):
         index = torch.randint(n, (min(batch_size, n),), generator=generator)
         optimiser.zero_grad()
         objective = loss(index)
         objective.backward()
         optimiser.step()
-        value = float(objective.detach())
-    return value
 
 
 @torch.no_grad()
