@@ -5,6 +5,7 @@ import os
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+import pytest  # noqa: E402
 from hypothesis import HealthCheck, settings  # noqa: E402
 
 settings.register_profile("ci", deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -16,3 +17,19 @@ try:
     torch.set_num_threads(1)
 except ImportError:  # torch is a declared dependency; this only keeps alignability tests importable
     pass
+
+
+@pytest.fixture(scope="module")
+def registry():
+    """A private copy of gama's domain/pair registry: what a test registers in it is gone afterwards.
+
+    The registry is process-wide; without this, test domains would leak into the tests that check every
+    registered domain.
+    """
+    from gama import domains
+
+    domains.domains()  # load the package's own domains first
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(domains, "_DOMAINS", dict(domains._DOMAINS))
+        patch.setattr(domains, "_PAIRS", dict(domains._PAIRS))
+        yield

@@ -43,8 +43,10 @@ def _register(name: str, dim_x: int, dim_y: int, goal: int = 0) -> None:
     register_pair(Pair(name, f"{name}-x", f"{name}-y"))
 
 
-for _name, _dx, _dy, _goal in (("syn3", 3, 3, 0), ("syn-goal", 3, 4, 2)):
-    _register(_name, _dx, _dy, _goal)
+@pytest.fixture(scope="module", autouse=True)
+def _synthetic_pairs(registry):
+    for name, dim_x, dim_y, goal in (("syn3", 3, 3, 0), ("syn-goal", 3, 4, 2)):
+        _register(name, dim_x, dim_y, goal)
 
 
 def trajectories(rng: np.random.Generator, n: int, length: int, dim: int) -> list[np.ndarray]:

@@ -55,10 +55,15 @@ def _domain(name: str, g_shift: float) -> Domain:
     )
 
 
-register_domain(_domain("test-pen", 0.0))
-register_domain(_domain("test-pen-heavy", 0.5))  # the expert's pendulum has a stronger gravity
-PAIR = register_pair(Pair("test-pen-heavy-pair", "test-pen", "test-pen-heavy", description="test pair")).name
-OTHER_PAIR = register_pair(Pair("test-pen-other-pair", "test-pen", "test-pen-heavy")).name
+PAIR, OTHER_PAIR = "test-pen-heavy-pair", "test-pen-other-pair"
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _test_pendulums(registry):
+    register_domain(_domain("test-pen", 0.0))
+    register_domain(_domain("test-pen-heavy", 0.5))  # the expert's pendulum has a stronger gravity
+    register_pair(Pair(PAIR, "test-pen", "test-pen-heavy", description="test pair"))
+    register_pair(Pair(OTHER_PAIR, "test-pen", "test-pen-heavy"))
 
 EPISODES = 6
 _SHORT_ENV = gym.make("Pendulum-v1", max_episode_steps=40)

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from alignability import FiniteMDP, optimal_actions, optimal_values, optimality, policy_values
+from alignability import FiniteMDP, is_optimal_policy, optimal_actions, optimal_values, optimality, policy_values
 from alignability.examples import figure2, joint_example, lift, random_mdp, relabel, star, torus
 from alignability.reductions import (
     InvalidReduction,
@@ -386,13 +386,10 @@ def test_adapt_policy_mixes_stochastic_rows_and_validates():
 
 @pytest.mark.parametrize("seed", range(4))
 def test_adapted_stochastic_policy_is_optimal(seed):
-    solve = pytest.importorskip("alignability.solve")
-    if not hasattr(solve, "is_optimal_policy"):
-        pytest.skip("alignability.solve.is_optimal_policy is not available in this checkout")
     rng = np.random.default_rng(seed)
     base = random_mdp(4, 3, rng, reward_levels=2)
     lifted, projection = lift(base, rng, 2, 2)
     opt = optimal_actions(base)
     pi_y = tuple(tuple(Fraction(int(o), int(row.sum())) for o in row) for row in opt)  # uniform over optimal actions
     pi_x = adapt_policy(projection, action_section(projection, base.n_actions), pi_y)
-    assert solve.is_optimal_policy(base, pi_y) and solve.is_optimal_policy(lifted, pi_x)
+    assert is_optimal_policy(base, pi_y) and is_optimal_policy(lifted, pi_x)
