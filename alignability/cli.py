@@ -35,7 +35,7 @@ from .reductions import (
 from .solve import optimal_actions, optimal_values
 
 # Modules that contribute further sub-commands, in the order `alignability --help` lists them.
-COMMAND_MODULES: tuple[str, ...] = ()
+COMMAND_MODULES: tuple[str, ...] = ("alignability.audit",)
 
 
 class CliError(ValueError):

@@ -22,9 +22,14 @@ def test_help_lists_every_command(capsys):
     with pytest.raises(SystemExit):
         build_parser().parse_args(["--help"])
     out = capsys.readouterr().out
-    for name in ("solve", "check", "reductions", "joint", "alignable", "demo"):
+    for name in ("solve", "check", "reductions", "joint", "alignable", "demo", "audit"):
         assert name in out
-    assert isinstance(COMMAND_MODULES, tuple)
+    assert "alignability.audit" in COMMAND_MODULES
+
+
+def test_audit_runs_from_the_main_cli(capsys):
+    code, out, _ = run(capsys, "audit", "--max-states", "1", "--max-actions", "1", "--census-states", "1", "--json")
+    assert code == 0 and json.loads(out)["pairs"] == 1
 
 
 def test_solve_table_and_json(capsys):
