@@ -91,6 +91,9 @@ class GroundTruth:
     ``state_dims`` (batch, len(state_dims)); Table 1 scores a learned map on those dims only.
     ``action_map(act_y)`` maps expert actions to self actions, where one is known (else None).
     ``state_matrix``, when the state map is linear on the self agent dims, is that matrix.
+    ``symmetries`` are other state maps (same signature as ``state_map``) that the domains' symmetries make
+    equally exact correspondences for at least one task (e.g. a mirror); the paper's metric ignores them,
+    ``state_map_error(..., up_to_symmetry=True)`` scores against the nearest of all.
     """
 
     state_map: Callable[[np.ndarray], np.ndarray]
@@ -98,6 +101,7 @@ class GroundTruth:
     action_map: Callable[[np.ndarray], np.ndarray] | None = None
     state_matrix: np.ndarray | None = None
     note: str = ""
+    symmetries: tuple[Callable[[np.ndarray], np.ndarray], ...] = ()
 
 
 @dataclass(frozen=True)

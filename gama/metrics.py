@@ -5,6 +5,10 @@ truth permutation. As for pen<->cart, we do the same on the dimensions for the p
 angular velocity." Here: the mean, over held-out self-domain states ``s``, of
 ``|| map_states(s)[state_dims] - ground_truth.state_map(s) ||_2``, where ``state_dims`` (the expert
 observation entries the ground truth covers) come from the pair's :class:`~gama.domains.GroundTruth`.
+
+The pendulum and the cart-pole are symmetric under theta -> -theta, so a mirrored map is an equally exact
+reduction of some tasks (of pen<->cart's only task); ``up_to_symmetry=True`` scores a map against the
+nearest of the ground truth and its listed symmetries, next to the paper's number.
 """
 
 from __future__ import annotations
@@ -18,7 +22,9 @@ from gama.domains import Pair, get_pair
 __all__ = ["state_map_error"]
 
 
-def state_map_error(map_states: Callable[[np.ndarray], np.ndarray], pair: str | Pair, self_obs: np.ndarray) -> float:
+def state_map_error(
+    map_states: Callable[[np.ndarray], np.ndarray], pair: str | Pair, self_obs: np.ndarray, up_to_symmetry: bool = False
+) -> float:
     """Table 1's mean l2 distance between ``map_states(self_obs)`` and the ground-truth state map.
 
     Args:
@@ -26,6 +32,8 @@ def state_map_error(map_states: Callable[[np.ndarray], np.ndarray], pair: str | 
             :meth:`gama.align.Alignment.map_states` or a baseline's ``map_states``.
         pair: a registered pair name (or the :class:`Pair`) that has a ground truth.
         self_obs: held-out self-domain observations, (N, dim_x), N >= 1.
+        up_to_symmetry: the smallest error over the ground truth and its ``symmetries`` (one map for all
+            states, not a per-state choice).
     """
     pair = get_pair(pair) if isinstance(pair, str) else pair
     truth = pair.ground_truth
@@ -37,11 +45,14 @@ def state_map_error(map_states: Callable[[np.ndarray], np.ndarray], pair: str | 
             f"self_obs must be a non-empty (N, dim_x) array of self observations, got shape {self_obs.shape}"
         )
     predicted = np.asarray(map_states(self_obs), dtype=np.float64)
-    target = np.asarray(truth.state_map(self_obs), dtype=np.float64)
     dims = list(truth.state_dims)
     if predicted.ndim != 2 or len(predicted) != len(self_obs) or predicted.shape[1] <= max(dims):
         raise ValueError(
             f"map_states returned shape {predicted.shape} for {len(self_obs)} observations; it must return full "
             f"expert observations (N, dim_y) covering the ground truth's state_dims {tuple(dims)}"
         )
-    return float(np.linalg.norm(predicted[:, dims] - target, axis=1).mean())
+    truths = (truth.state_map, *truth.symmetries) if up_to_symmetry else (truth.state_map,)
+    return min(
+        float(np.linalg.norm(predicted[:, dims] - np.asarray(t(self_obs), dtype=np.float64), axis=1).mean())
+        for t in truths
+    )

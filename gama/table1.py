@@ -155,8 +155,10 @@ def _atomic_json(path: Path, obj: Any) -> None:
 
 def run(config: Table1Config, out: Path, root: str | None = None, progress: bool = True) -> dict[str, Any]:
     """Fit and score every (pair, method, seed) of ``config`` not already in ``out/results.json``; return the
-    results: ``{"settings", "data": {pair: {...}}, "errors": {pair: {method: {seed: error}}}}``. Pairs, methods
-    and seeds may be added between runs into the same ``out``; the fitting settings may not.
+    results: ``{"settings", "data": {pair: {...}}, "errors": {pair: {method: {seed: error}}},
+    "errors_up_to_symmetry": {...}}`` (the second scored against the nearest of the ground truth and its
+    symmetries). Pairs, methods and seeds may be added between runs into the same ``out``; the fitting
+    settings may not.
 
     Seed 0's held-out predictions of :data:`FIGURE_METHODS` are kept in ``out/maps/`` for :func:`plot_maps`.
     """
@@ -191,8 +193,9 @@ def run(config: Table1Config, out: Path, root: str | None = None, progress: bool
                 }
             train_set, held_out = held_out_split(task_sets[pair], np.random.default_rng([seed, 0]))
             state_map = _fitter(method, config, out, progress)(train_set, seed)
-            error = state_map_error(state_map.map_states, pair, held_out)
-            results["errors"].setdefault(pair, {}).setdefault(method, {})[str(seed)] = error
+            for key, up_to_symmetry in (("errors", False), ("errors_up_to_symmetry", True)):
+                error = state_map_error(state_map.map_states, pair, held_out, up_to_symmetry=up_to_symmetry)
+                results.setdefault(key, {}).setdefault(pair, {}).setdefault(method, {})[str(seed)] = error
             if seed == 0 and method in FIGURE_METHODS:
                 np.savez(out / "maps" / f"{pair}-{method}.npz", obs=held_out, predicted=state_map.map_states(held_out))
             _atomic_json(path, results)
@@ -201,32 +204,36 @@ def run(config: Table1Config, out: Path, root: str | None = None, progress: bool
 
 
 def summarise(results: dict[str, Any], config: Table1Config) -> list[dict[str, Any]]:
-    """One row per (pair, method) of ``config`` with results: mean and sample std of the error over its seeds,
-    and the paper's entry."""
+    """One row per (pair, method) of ``config`` with results: mean and sample std of the error over its seeds
+    (``mean``, ``std``; ``mean_sym``, ``std_sym`` up to the pair's symmetries), and the paper's entry."""
+
+    def stats(key: str, pair: str, method: str) -> np.ndarray:
+        by_seed = results.get(key, {}).get(pair, {}).get(method, {})
+        return np.array([by_seed[str(s)] for s in range(config.seeds) if str(s) in by_seed])
+
     rows = []
     for pair in config.pairs:
         for method in config.methods:
-            by_seed = results["errors"].get(pair, {}).get(method, {})
-            errors = np.array([by_seed[str(s)] for s in range(config.seeds) if str(s) in by_seed])
-            if not len(errors):
-                continue
-            rows.append({
-                "pair": pair,
-                "method": method,
-                "mean": float(errors.mean()),
-                "std": float(errors.std(ddof=1)) if len(errors) > 1 else 0.0,
-                "seeds": len(errors),
-                "paper": PAPER.get(PAPER_ROW.get(pair, ""), {}).get(method, ""),
-            })  # fmt: skip
+            row: dict[str, Any] = {"pair": pair, "method": method}
+            for key, suffix in (("errors", ""), ("errors_up_to_symmetry", "_sym")):
+                errors = stats(key, pair, method)
+                row[f"mean{suffix}"] = float(errors.mean()) if len(errors) else float("nan")
+                row[f"std{suffix}"] = float(errors.std(ddof=1)) if len(errors) > 1 else 0.0
+                row.setdefault("seeds", len(errors))
+            if row["seeds"]:
+                rows.append({**row, "paper": PAPER.get(PAPER_ROW.get(pair, ""), {}).get(method, "")})
     return rows
 
 
-def _cell(row: dict[str, Any]) -> str:
-    return f"{row['mean']:.3g} ± {row['std']:.2g}"
+def _cell(row: dict[str, Any], suffix: str = "") -> str:
+    return f"{row['mean' + suffix]:.3g} ± {row['std' + suffix]:.2g}"
 
 
 def format_table(rows: Sequence[dict[str, Any]]) -> str:
-    """The table as Markdown: a row of measured mean ± std per pair, with the paper's numbers under it."""
+    """The table as Markdown: a row of measured mean ± std per pair (and one scored up to the mirror where the
+    pair has one), with the paper's numbers under it."""
+    from gama.domains import get_pair
+
     methods = [m for m in METHODS if any(r["method"] == m for r in rows)]
     pairs = list(dict.fromkeys(r["pair"] for r in rows))
     cells = {(r["pair"], r["method"]): r for r in rows}
@@ -236,6 +243,9 @@ def format_table(rows: Sequence[dict[str, Any]]) -> str:
         measured = [_cell(cells[pair, m]) if (pair, m) in cells else "pending" for m in methods]
         paper = [cells[pair, m]["paper"] if (pair, m) in cells else "" for m in methods]
         lines.append(f"| {pair} | measured ({seeds} seeds) | " + " | ".join(measured) + " |")
+        if get_pair(pair).ground_truth.symmetries:
+            mirrored = [_cell(cells[pair, m], "_sym") if (pair, m) in cells else "pending" for m in methods]
+            lines.append("| | up to the mirror | " + " | ".join(mirrored) + " |")
         lines.append("| | paper | " + " | ".join(p or "n/a" for p in paper) + " |")
     return "\n".join(lines)
 
@@ -247,7 +257,7 @@ def write_tables(results: dict[str, Any], config: Table1Config, out: Path) -> st
     rows = summarise(results, config)
     tmp = out / "table1.csv.tmp"
     with tmp.open("w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=["pair", "method", "mean", "std", "seeds", "paper"])
+        writer = csv.DictWriter(handle, fieldnames=["pair", "method", "mean", "std", "mean_sym", "std_sym", "seeds", "paper"])
         writer.writeheader()
         writer.writerows(rows)
     os.replace(tmp, out / "table1.csv")

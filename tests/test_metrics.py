@@ -52,6 +52,25 @@ def test_mirror_solution_is_penalised():
     assert error == pytest.approx(np.linalg.norm(2 * states[:, 1:], axis=1).mean())
 
 
+def test_up_to_symmetry_scores_against_the_nearest_listed_map():
+    """The registered pairs list the mirror; a mirrored map then scores 0 up to symmetry (and only then)."""
+    from gama.domains import get_pair
+
+    states = np.random.default_rng(3).uniform(-1, 1, size=(300, 3))
+    for name, matrix in (("pen-pen", PERM), ("pen-cart", np.eye(3))):
+        pair = get_pair(name)
+        mirrored = matrix @ np.diag([1.0, -1.0, -1.0])
+        pad = 5 - 3 if name == "pen-cart" else 0
+
+        def full(s, m=mirrored, pad=pad):
+            return np.concatenate([np.zeros((len(s), pad)), s @ m.T], axis=1)
+
+        assert state_map_error(full, pair, states) > 1.0
+        assert state_map_error(full, pair, states, up_to_symmetry=True) == pytest.approx(0.0, abs=1e-12)
+        assert state_map_error(lambda s, m=matrix, pad=pad: np.concatenate([np.zeros((len(s), pad)), s @ m.T], 1),
+                               pair, states, up_to_symmetry=True) == pytest.approx(0.0, abs=1e-12)  # fmt: skip
+
+
 def test_bad_inputs_have_clear_errors():
     with pytest.raises(ValueError, match="no ground-truth"):
         state_map_error(lambda s: s, Pair("t-none", "t-x", "t-y"), _states())

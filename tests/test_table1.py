@@ -82,6 +82,10 @@ def test_tables_and_figure_are_written_from_the_results(root, tmp_path):
     cca = results["errors"]["pen-pen"]["cca"]
     assert float(rows[1]["mean"]) == pytest.approx(np.mean(list(cca.values())))
     assert float(rows[1]["std"]) == pytest.approx(np.std(list(cca.values()), ddof=1))
+    mirrored = results["errors_up_to_symmetry"]["pen-pen"]["cca"]
+    assert all(mirrored[s] <= cca[s] for s in cca)  # the nearest of the ground truth and its mirror
+    assert float(rows[1]["mean_sym"]) == pytest.approx(np.mean(list(mirrored.values())))
+    assert "| | up to the mirror |" in markdown
     figure = table1.plot_maps(out, config.pairs, out / "maps.png")
     assert figure.is_file() and figure.stat().st_size > 10_000
     assert sorted(p.name for p in (out / "maps").iterdir()) == ["pen-pen-cca.npz", "pen-pen-gama.npz"]

@@ -107,6 +107,7 @@ register_domain(
 )
 
 _P = permutation_matrix(pendulum.PERMUTATION)
+_MIRROR = np.diag([1.0, -1.0, -1.0])  # theta -> -theta on (cos theta, sin theta, theta_dot)
 register_pair(
     Pair(
         name="pen-pen",
@@ -117,6 +118,7 @@ register_pair(
             state_dims=(0, 1, 2),
             action_map=LinearMap(np.eye(1)),
             state_matrix=_P,
+            symmetries=(LinearMap(_P @ _MIRROR),),
             note="f*(s) = P s with P = [[0,0,1],[1,0,0],[0,1,0]], g* = identity. The mirror map "
             "s -> P diag(1,-1,-1) s with g = -identity is an equally exact reduction of the swing-up task "
             "(the pendulum is symmetric under theta -> -theta), not of the tilted-target tasks.",
@@ -134,6 +136,7 @@ register_pair(
             state_dims=(2, 3, 4),
             action_map=None,
             state_matrix=np.eye(3),
+            symmetries=(LinearMap(_MIRROR),),
             note="the pendulum's (cos theta, sin theta, theta_dot) are the pole's (both: theta = 0 upright, "
             "counter-clockwise positive); the cart's x and x_dot are redundant once the task is solved and "
             "are not scored. No exact action map exists (torque on a pivot vs force on a cart). The mirror "
