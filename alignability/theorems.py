@@ -197,11 +197,7 @@ def objectives(mx: FiniteMDP, my: FiniteMDP, f: Sequence[int], g: Sequence[int],
 
 def optimally_reachable(m: FiniteMDP) -> frozenset[int]:
     """``R_M``: states reachable from ``supp(eta)`` along optimal actions (the rows where ``O_M`` has a 1)."""
-    cached = m.__dict__.get("_alignability_R")
-    if cached is None:
-        cached = frozenset(int(s) for s, r in enumerate(optimal_reachable_states(m)) if r)
-        m.__dict__["_alignability_R"] = cached  # FiniteMDP is immutable: caching is safe
-    return cached
+    return _memo(m, "R", None, lambda: frozenset(int(s) for s, r in enumerate(optimal_reachable_states(m)) if r))
 
 
 # -- the constructions in the proofs ---------------------------------------------------------------
@@ -251,29 +247,21 @@ def reduction_from_alignment(
 def satisfies_assumption1(m: FiniteMDP) -> bool:
     """The paper's Assumption 1, literally: unichain in the paper's sense (every policy irreducible,
     every stochastic optimal policy ergodic) and a dummy state and a dummy action. No MDP satisfies it."""
-    cached = m.__dict__.get("_alignability_assumption1")
-    if cached is None:
-        cached = has_dummy_state_and_action(m) and is_paper_unichain(m)
-        m.__dict__["_alignability_assumption1"] = cached  # FiniteMDP is immutable: caching is safe
-    return cached
+    return _memo(m, "assumption1", None, lambda: has_dummy_state_and_action(m) and is_paper_unichain(m))
+
+
+def _bool_table(rows) -> tuple[tuple[bool, ...], ...]:
+    return tuple(tuple(bool(x) for x in row) for row in rows)
 
 
 def _optimality(m: FiniteMDP) -> tuple[tuple[bool, ...], ...]:
-    """``O_M`` as nested tuples of bools, cached on the (immutable) MDP."""
-    cached = m.__dict__.get("_alignability_O")
-    if cached is None:
-        cached = tuple(tuple(bool(x) for x in row) for row in optimality(m))
-        m.__dict__["_alignability_O"] = cached
-    return cached
+    """``O_M`` as nested tuples of bools, cached on the MDP."""
+    return _memo(m, "O", None, lambda: _bool_table(optimality(m)))
 
 
 def _q_optimal(m: FiniteMDP) -> tuple[tuple[bool, ...], ...]:
     """``Q*(s, a) = V*(s)`` as nested tuples of bools, cached on the MDP."""
-    cached = m.__dict__.get("_alignability_Qopt")
-    if cached is None:
-        cached = tuple(tuple(bool(x) for x in row) for row in optimal_actions(m))
-        m.__dict__["_alignability_Qopt"] = cached
-    return cached
+    return _memo(m, "Qopt", None, lambda: _bool_table(optimal_actions(m)))
 
 
 def _support(pi: Policy) -> tuple[tuple[int, ...], ...]:

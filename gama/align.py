@@ -19,6 +19,7 @@ evaluation batch), as in the released code. See docs/gama.md for defaults and de
 
 from __future__ import annotations
 
+import copy
 import csv
 import dataclasses
 import hashlib
@@ -74,6 +75,9 @@ class GamaConfig:
     model_lr: float = 1e-3  # pi_y,Ti and P_x (the released code's dynamics rate; departure, see docs)
     adversarial_weight: float = 1e-3  # lambda: generator loss = lambda * BCE + BC (released code)
     grad_penalty: float = 0.0  # R1 penalty weight on the discriminators (0: none, as in the paper)
+    map_average: float = 0.0  # EMA decay of (f, g) used for selection and the result (0: the raw maps, as the paper)
+    lr_decay: bool = False  # cosine decay of the map and discriminator rates over the align stage
+    select_after: float = 0.0  # fraction of the align stage before the lowest-GAMA-loss selection starts
     match_action_noise: bool = False  # option: fake actions get the expert data's BC residual noise
     transition_features: bool = False  # option: D sees (s, a, (s' - s) / its scale) instead of (s, a, s')
     model_steps: int = 3000
@@ -96,6 +100,9 @@ class GamaConfig:
                 object.__setattr__(self, field.name, tuple(int(h) for h in value))
             elif isinstance(value, bool):
                 continue
+            elif field.name in ("map_average", "select_after"):
+                if not 0.0 <= value < 1.0:
+                    raise ValueError(f"GamaConfig.{field.name} must be in [0, 1), got {value}")
             elif field.name.endswith("_steps"):
                 if int(value) < 0:
                     raise ValueError(f"GamaConfig.{field.name} must be >= 0, got {value}")
@@ -336,6 +343,11 @@ class _Run:
             d_in = 2 * y["obs_dim"] + y["act_dim"]
             self.discriminators = nn.ModuleList(mlp(d_in, 1, config.discriminator_hidden) for _ in self.tasks)
         f, g, f_inv = self.maps["f"], self.maps["g"], self.maps["f_inv"]
+        # The exponential moving average of (f, g) (Yazici et al. 2019: averaging a GAN's generator damps the
+        # oscillation around the equilibrium); with map_average = 0 it is the raw maps themselves.
+        self.averaged = (
+            nn.ModuleDict({**self.maps, "f": copy.deepcopy(f), "g": copy.deepcopy(g)}) if config.map_average else self.maps
+        )
         self.optimizers = {
             "models": torch.optim.Adam([*self.policies.parameters(), *self.dynamics.parameters()], lr=config.model_lr),
             "maps": torch.optim.Adam([*f.parameters(), *g.parameters()], lr=config.map_lr),
@@ -370,13 +382,17 @@ class _Run:
 
     # ------------------------------------------------------------------ losses
 
-    def _fake(self, i: int, zx: torch.Tensor, noise_std: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor]:
+    def _fake(
+        self, i: int, zx: torch.Tensor, noise_std: torch.Tensor | None, maps: nn.ModuleDict | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """The fake tuple ``(f(s), pi(f(s)), f(P_x(s, g(pi(f(s))))))`` and the composite's actions ``g(pi(f(s)))``.
 
         With ``noise_std``, the fake action gets Gaussian noise of that size, as the expert's
-        demonstrations carry execution noise that a deterministic ``pi`` lacks.
+        demonstrations carry execution noise that a deterministic ``pi`` lacks. ``maps`` defaults to the
+        maps being trained.
         """
-        f, g = self.maps["f"], self.maps["g"]
+        maps = self.maps if maps is None else maps
+        f, g = maps["f"], maps["g"]
         zy = f(zx)
         uy = self.policies[i](zy)
         ux = g(uy)
@@ -433,6 +449,11 @@ class _Run:
     def _align_step(self, k: int) -> dict[str, float]:
         """Algorithm 1's inner step for task ``i = k mod N``: one discriminator update, then one map update."""
         c, i = self.config, k % len(self.tasks)
+        if c.lr_decay:  # a function of k alone, so a resumed run follows the same schedule
+            scale = 0.5 * (1.0 + math.cos(math.pi * k / max(1, c.align_steps)))
+            for name, lr in (("maps", c.map_lr), ("discriminators", c.discriminator_lr)):
+                for group in self.optimizers[name].param_groups:
+                    group["lr"] = lr * scale
         zx, ux = self._batch(self.x_data[i][:2])
         zy, uy, zy2 = self._batch(self.y_data[i])
         noise_std = None
@@ -461,6 +482,11 @@ class _Run:
         opt.zero_grad()
         (c.adversarial_weight * gen + bc).backward()
         opt.step()
+        if c.map_average:
+            with torch.no_grad():
+                for name in ("f", "g"):
+                    for avg, new in zip(self.averaged[name].parameters(), self.maps[name].parameters()):
+                        avg.lerp_(new, 1.0 - c.map_average)
         return {"bc": bc.item(), "discriminator": d_loss.item(), "generator": gen.item()}
 
     def _generator_loss(self, i: int, fake: torch.Tensor) -> torch.Tensor:
@@ -469,8 +495,9 @@ class _Run:
 
     def _inverse_step(self, k: int) -> dict[str, float]:
         if k == 0 and self.best["f"] is not None:  # f^-1 inverts the selected alignment
-            self.maps["f"].load_state_dict(self.best["f"])
-            self.maps["g"].load_state_dict(self.best["g"])
+            for maps in (self.maps, self.averaged):
+                maps["f"].load_state_dict(self.best["f"])
+                maps["g"].load_state_dict(self.best["g"])
         f, f_inv = self.maps["f"], self.maps["f_inv"]
         zx = self._batch(self.x_pooled[:1])[0]
         with torch.no_grad():
@@ -488,7 +515,7 @@ class _Run:
         total = 0.0
         for i, d in enumerate(self.x_data):
             zx, ux = d[0][self.eval_idx[i]], d[1][self.eval_idx[i]]
-            fake, ux_hat = self._fake(i, zx, None)
+            fake, ux_hat = self._fake(i, zx, None, self.averaged)
             total += (
                 F.mse_loss(ux_hat, ux).item() + self.config.adversarial_weight * self._generator_loss(i, fake).item()
             )
@@ -502,16 +529,19 @@ class _Run:
         from gama.metrics import state_map_error
 
         obs = torch.cat([o[i] for o, i in zip(self.x_raw_obs, self.eval_idx)]).numpy()
-        return state_map_error(Alignment(self.spec, self.maps).map_states, self.pair, obs)
+        return state_map_error(Alignment(self.spec, self.averaged).map_states, self.pair, obs)
 
-    def consider_best(self) -> float:
+    def consider_best(self, done: int) -> float:
+        """The GAMA loss after ``done`` alignment steps; the maps become the best so far if it is the lowest
+        since ``select_after`` of the stage (before that the discriminators are weak, and a weak
+        discriminator gives a low loss to a poor map)."""
         loss = self.gama_loss()
-        if loss < self.best["loss"]:
+        if done >= self.config.select_after * self.config.align_steps and loss < self.best["loss"]:
             self.best = {
                 "loss": loss,
                 "step": self.step,
-                "f": _copy_state(self.maps["f"]),
-                "g": _copy_state(self.maps["g"]),
+                "f": _copy_state(self.averaged["f"]),
+                "g": _copy_state(self.averaged["g"]),
             }
         return loss
 
@@ -520,7 +550,7 @@ class _Run:
         spec["info"].update(step=self.step, complete=complete, best_step=self.best["step"],
                             gama_loss=self.best["loss"] if self.best["f"] is not None else None)  # fmt: skip
         modules = _alignment_modules(spec)
-        modules.load_state_dict(self.maps.state_dict())
+        modules.load_state_dict(self.averaged.state_dict())
         if self.best["f"] is not None:
             modules["f"].load_state_dict(self.best["f"])
             modules["g"].load_state_dict(self.best["g"])
@@ -534,7 +564,8 @@ class _Run:
             "fingerprint": self.fingerprint,
             "step": self.step,
             "modules": {
-                name: getattr(self, name).state_dict() for name in ("maps", "policies", "dynamics", "discriminators")
+                name: getattr(self, name).state_dict()
+                for name in ("maps", "averaged", "policies", "dynamics", "discriminators")
             },
             "optimizers": {name: opt.state_dict() for name, opt in self.optimizers.items()},
             "rng": {"numpy": json.dumps(self.rng.bit_generator.state), "torch": self.noise.get_state()},
@@ -638,7 +669,7 @@ def _align(task_set, seed, config, out, progress, max_steps) -> Alignment:
         while run.step < stop:
             stage, done, row = run.train_step()
             if stage == "align" and (done % config.eval_every == 0 or done == config.align_steps):
-                row["gama"] = run.consider_best()
+                row["gama"] = run.consider_best(done)
                 row["truth_error"] = run.truth_error()
             if run.step % config.log_every == 0:
                 log.write({"step": run.step, "stage": stage, "seconds": round(time.perf_counter() - started, 2), **row})

@@ -104,6 +104,20 @@ def test_adversarial_steps_train_the_discriminator(task_set, tmp_path, options):
     assert np.mean(d[-5:]) < np.mean(d[:3]) - 0.05  # starts near 2 log 2 (chance) and learns
 
 
+def test_selection_waits_and_the_result_is_the_averaged_map(task_set, tmp_path):
+    """select_after: no map from the first part of the align stage is kept; map_average: the saved f is the
+    moving average, not the last trained f."""
+    config = dataclasses.replace(TINY, inverse_steps=0, map_average=0.9, select_after=0.5, lr_decay=True)
+    alignment = align(task_set, seed=1, config=config, out=tmp_path, progress=False)
+    start = config.model_steps + config.pretrain_steps
+    assert alignment.info["best_step"] >= start + config.select_after * config.align_steps
+    trained = torch.load(tmp_path / "checkpoint.pt", weights_only=True)["modules"]["maps"]
+    saved = alignment.modules.state_dict()
+    assert any(not torch.equal(saved[k], trained[k]) for k in saved if k.startswith("f.net"))
+    with pytest.raises(ValueError, match="map_average"):
+        GamaConfig(map_average=1.0)
+
+
 def test_same_seed_same_result_and_other_seed_differs(task_set, tiny_run):
     alignment, _ = tiny_run
     assert _same(alignment, align(task_set, seed=3, config=TINY, progress=False))
