@@ -43,10 +43,15 @@ from gama.demos import transitions
 from gama.domains import get_domain, get_pair
 from gama.networks import Affine, mlp
 
-__all__ = ["GamaConfig", "Alignment", "CheckpointError", "align"]
+__all__ = ["GamaConfig", "PAIR_DEFAULTS", "Alignment", "CheckpointError", "align"]
 
 ALIGNMENT_FORMAT = "gama-alignment/1"
 CHECKPOINT_FORMAT = "gama-checkpoint/1"
+
+# Per-pair departures from GamaConfig's defaults, each measured (docs/gama.md, "Stability"): the reachers'
+# discriminators (8-dim states, 12 tasks) saturate without an R1 penalty, which slows the pendulums.
+_REACHER = {"grad_penalty": 10.0, "discriminator_lr": 1e-3}
+PAIR_DEFAULTS: dict[str, dict[str, Any]] = {"reach2-reach2tp1": _REACHER, "reach2-reach2tp2": _REACHER}
 LOG_COLUMNS = ("step", "stage", "policy", "dynamics", "bc", "discriminator", "generator", "gama", "inverse",
                "truth_error", "seconds")  # fmt: skip
 
@@ -70,19 +75,19 @@ class GamaConfig:
     discriminator_hidden: tuple[int, ...] = (200, 200)  # D_i (appendix; the released code had (64, 64))
     policy_hidden: tuple[int, ...] = (300, 200)  # pi_y,Ti (appendix)
     batch_size: int = 256
-    map_lr: float = 1e-4  # appendix
-    discriminator_lr: float = 1e-5  # appendix ("all other components")
+    map_lr: float = 3e-4  # departure (appendix: 1e-4; released code: 1e-5), see docs
+    discriminator_lr: float = 3e-4  # departure (appendix: 1e-5), see docs
     model_lr: float = 1e-3  # pi_y,Ti and P_x (the released code's dynamics rate; departure, see docs)
-    adversarial_weight: float = 1e-3  # lambda: generator loss = lambda * BCE + BC (released code)
+    adversarial_weight: float = 1.0  # lambda: generator loss = lambda * BCE + BC (released code: 1e-3), see docs
     grad_penalty: float = 0.0  # R1 penalty weight on the discriminators (0: none, as in the paper)
-    map_average: float = 0.0  # EMA decay of (f, g) used for selection and the result (0: the raw maps, as the paper)
-    lr_decay: bool = False  # cosine decay of the map and discriminator rates over the align stage
-    select_after: float = 0.0  # fraction of the align stage before the lowest-GAMA-loss selection starts
+    map_average: float = 0.999  # EMA decay of (f, g) used for selection and the result (0: the raw maps)
+    lr_decay: bool = True  # cosine decay of the map and discriminator rates over the align stage
+    select_after: float = 0.5  # fraction of the align stage before the lowest-GAMA-loss selection starts
     match_action_noise: bool = False  # option: fake actions get the expert data's BC residual noise
     transition_features: bool = False  # option: D sees (s, a, (s' - s) / its scale) instead of (s, a, s')
     model_steps: int = 3000
     pretrain_steps: int = 1000
-    align_steps: int = 8000
+    align_steps: int = 20000
     inverse_steps: int = 2000
     eval_every: int = 100
     eval_size: int = 1024
@@ -113,6 +118,11 @@ class GamaConfig:
 
     def to_dict(self) -> dict[str, Any]:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
+
+    @classmethod
+    def for_pair(cls, pair: str, **overrides: Any) -> GamaConfig:
+        """The defaults with the pair's measured adjustments (:data:`PAIR_DEFAULTS`), then ``overrides``."""
+        return cls(**{**PAIR_DEFAULTS.get(get_pair(pair).name, {}), **overrides})
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> GamaConfig:

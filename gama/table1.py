@@ -123,11 +123,9 @@ def _fitter(method: str, config: Table1Config, run_dir: Path, progress: bool) ->
     if method == "gama":
         from gama.align import GamaConfig, align
 
-        gama_config = GamaConfig(**config.gama)
-
         def fit_gama(task_set: Any, seed: int) -> Any:
-            return align(task_set, seed=seed, config=gama_config, out=run_dir / "gama" / f"{task_set.pair}-seed{seed}",
-                         progress=progress)  # fmt: skip
+            return align(task_set, seed=seed, config=GamaConfig.for_pair(task_set.pair, **config.gama),
+                         out=run_dir / "gama" / f"{task_set.pair}-seed{seed}", progress=progress)  # fmt: skip
 
         return fit_gama
     from gama.baselines import fitter

@@ -25,7 +25,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Learn an MDP alignment (f, g, f^-1) from the pair's alignment task set by GAMA. The run "
         "directory receives checkpoint.pt (resumable: rerun the same command after an interruption), "
         "log.csv, and when done the alignment (alignment.json, alignment.pt) for `gama evaluate`. "
-        "Every GamaConfig field can be overridden; defaults follow the paper (see docs/gama.md).",
+        "Every GamaConfig field can be overridden. The defaults are the paper's where they worked and measured "
+        "departures where they did not; the reacher pairs also take a gradient penalty (gama.align.PAIR_DEFAULTS). "
+        "See docs/gama.md.",
     )
     p.add_argument("pair", help="a registered pair, e.g. pen-pen (see `gama envs`)")
     p.add_argument("--seed", type=int, default=0, help="random seed (same seed and data: same result)")
@@ -82,7 +84,7 @@ def _align_command(args: argparse.Namespace) -> int:
     overrides = {
         f.name: getattr(args, f.name) for f in dataclasses.fields(GamaConfig) if getattr(args, f.name) is not None
     }
-    config = dataclasses.replace(GamaConfig(), **overrides)
+    config = GamaConfig.for_pair(args.pair, **overrides)
     task_set = load_task_set(args.pair, root=args.data)
     alignment = align(task_set, seed=args.seed, config=config, out=args.out, progress=not args.no_progress,
                       max_steps=args.max_steps)  # fmt: skip

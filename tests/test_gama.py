@@ -71,10 +71,9 @@ def test_run_directory_holds_log_checkpoint_and_alignment(tiny_run):
     rows = _log(out / "log.csv")
     assert [int(r["step"]) for r in rows] == list(range(10, 121, 10))
     assert {r["stage"] for r in rows} == {"models", "pretrain", "align", "inverse"}
-    gama_losses = [float(r["gama"]) for r in rows if r["gama"]]
-    assert alignment.info["gama_loss"] == pytest.approx(min(gama_losses), rel=1e-6) or alignment.info[
-        "gama_loss"
-    ] <= min(gama_losses)
+    first = TINY.model_steps + TINY.pretrain_steps + TINY.select_after * TINY.align_steps  # selection starts here
+    gama_losses = [float(r["gama"]) for r in rows if r["gama"] and int(r["step"]) >= first]
+    assert alignment.info["gama_loss"] == pytest.approx(min(gama_losses), rel=1e-6)
 
 
 def test_training_lowers_the_losses(task_set, tmp_path):
@@ -98,7 +97,8 @@ def test_training_lowers_the_losses(task_set, tmp_path):
 )
 def test_adversarial_steps_train_the_discriminator(task_set, tmp_path, options):
     config = dataclasses.replace(TINY, model_steps=100, pretrain_steps=0, align_steps=300, inverse_steps=0,
-                                 discriminator_lr=1e-3, log_every=10, **options)  # fmt: skip
+                                 discriminator_lr=1e-3, adversarial_weight=1e-3, lr_decay=False, log_every=10,
+                                 **options)  # fmt: skip (a weak generator, so the discriminator's progress shows)
     align(task_set, seed=0, config=config, out=tmp_path, progress=False)
     d = [float(r["discriminator"]) for r in _log(tmp_path / "log.csv") if r["stage"] == "align"]
     assert np.mean(d[-5:]) < np.mean(d[:3]) - 0.05  # starts near 2 log 2 (chance) and learns
@@ -176,7 +176,7 @@ def test_checkpoint_of_another_run_is_refused(task_set, data_root, tiny_run, tmp
     with pytest.raises(CheckpointError, match="its seed does not match"):
         align(task_set, seed=4, config=TINY, out=tmp_path, progress=False)
     with pytest.raises(CheckpointError, match="its config does not match"):
-        align(task_set, seed=3, config=dataclasses.replace(TINY, map_lr=3e-4), out=tmp_path, progress=False)
+        align(task_set, seed=3, config=dataclasses.replace(TINY, map_lr=1e-4), out=tmp_path, progress=False)
     other = dataclasses.replace(task_set, alignment={"swingup": task_set.alignment["swingup"]})
     with pytest.raises(CheckpointError, match="its data does not match"):
         align(other, seed=3, config=TINY, out=tmp_path, progress=False)
