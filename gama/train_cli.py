@@ -119,7 +119,12 @@ def evaluate(
             for k in range(state_episodes):
                 states.append(rollout(env, x.expert(task), EVAL_SEED + 1000 * t + k)["observations"])
             env.close()
-        result["state_map_error"] = state_map_error(alignment.map_states, pair, np.concatenate(states))
+        states = np.concatenate(states)
+        result["state_map_error"] = state_map_error(alignment.map_states, pair, states)
+        if pair.ground_truth.symmetries:
+            result["state_map_error_up_to_symmetry"] = state_map_error(
+                alignment.map_states, pair, states, up_to_symmetry=True
+            )
     if x.target_tasks:
         from gama.demos import load_task_set, transitions
 
@@ -147,6 +152,8 @@ def _evaluate_command(args: argparse.Namespace) -> int:
     )
     if "state_map_error" in result:
         print(f"Table 1 state-map error (mean l2 to the ground truth): {result['state_map_error']:.4f}")
+    if "state_map_error_up_to_symmetry" in result:
+        print(f"  up to the domains' mirror: {result['state_map_error_up_to_symmetry']:.4f}")
     if result.get("target"):
         print(f"{'target task':<24}{'GAMA-PA':>12}{'g.pi*_y.f':>12}{'self expert':>14}")
         for task, r in result["target"].items():

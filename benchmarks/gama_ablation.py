@@ -1,0 +1,69 @@
+"""Benchmark: GAMA's training recipe, one change at a time, from the paper's settings to the defaults.
+
+Each row fits GAMA on a pair's alignment task set (the same held-out split as ``gama table1``: a fifth of
+each task's self episodes, drawn with ``default_rng([seed, 0])``) and prints Table 1's metric on the
+held-out self states, also up to the domains' mirror, with the step the lowest GAMA loss selected and the
+wall time. The first row is the paper's appendix and the released code (lambda = 1e-3, discriminator rate
+1e-5, map rate 1e-4, 8,000 alignment steps, no averaging, selection over the whole run); each later row
+adds one change, the last rows being :class:`gama.align.GamaConfig`'s defaults and the reachers' penalty.
+
+    python -m benchmarks.gama_ablation --pair pen-pen --seed 0 [--rows paper lambda ...] [--root DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from gama.align import GamaConfig, align
+from gama.demos import load_task_set
+from gama.metrics import state_map_error
+from gama.table1 import held_out_split
+
+PAPER = {"adversarial_weight": 1e-3, "discriminator_lr": 1e-5, "map_lr": 1e-4, "align_steps": 8000,
+         "map_average": 0.0, "lr_decay": False, "select_after": 0.0, "grad_penalty": 0.0}  # fmt: skip
+_FAST = {"adversarial_weight": 1.0, "discriminator_lr": 3e-4, "map_lr": 3e-4, "align_steps": 20000}
+_AVERAGED = {**_FAST, "map_average": 0.999, "select_after": 0.5}
+ROWS: dict[str, tuple[str, dict]] = {
+    "paper": ("the paper's appendix and the released code", {}),
+    "lambda0.1": ("lambda 0.1, discriminator rate 1e-4", {"adversarial_weight": 0.1, "discriminator_lr": 1e-4}),
+    "lambda1": ("lambda 1, discriminator rate 1e-4", {"adversarial_weight": 1.0, "discriminator_lr": 1e-4}),
+    "r1": ("+ R1 penalty 1", {"adversarial_weight": 1.0, "discriminator_lr": 1e-4, "grad_penalty": 1.0}),
+    "long": ("lambda 1, discriminator rate 1e-4, 20k steps",
+             {"adversarial_weight": 1.0, "discriminator_lr": 1e-4, "align_steps": 20000}),
+    "fast": ("lambda 1, both rates 3e-4, 20k steps", _FAST),
+    "averaged": ("+ averaged maps (0.999), selection in the second half", _AVERAGED),
+    "defaults": ("+ cosine rate decay (= GamaConfig defaults)", {**_AVERAGED, "lr_decay": True}),
+    "r1-small": ("defaults + R1 penalty 1, discriminator rate 1e-3",
+                 {**_AVERAGED, "lr_decay": True, "grad_penalty": 1.0, "discriminator_lr": 1e-3}),
+    "reacher": ("defaults + R1 penalty 10, discriminator rate 1e-3 (the reachers' PAIR_DEFAULTS)",
+                {**_AVERAGED, "lr_decay": True, "grad_penalty": 10.0, "discriminator_lr": 1e-3}),
+}  # fmt: skip
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--pair", default="pen-pen")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--rows", nargs="+", default=list(ROWS), choices=list(ROWS))
+    parser.add_argument("--root", default=None, help="datasets root (made with `gama data make PAIR --full`)")
+    args = parser.parse_args()
+    task_set = load_task_set(args.pair, root=args.root)
+    train, held_out = held_out_split(task_set, np.random.default_rng([args.seed, 0]))
+    print(f"| {args.pair}, seed {args.seed} | error | up to the mirror | selected step | seconds |")
+    print("|---|---|---|---|---|")
+    for name in args.rows:
+        title, changes = ROWS[name]
+        config = GamaConfig(**{**PAPER, **changes, "inverse_steps": 0})
+        started = time.perf_counter()
+        alignment = align(train, seed=args.seed, config=config)
+        seconds = time.perf_counter() - started
+        errors = [state_map_error(alignment.map_states, args.pair, held_out, up_to_symmetry=s) for s in (False, True)]
+        print(f"| {name}: {title} | {errors[0]:.3f} | {errors[1]:.3f} | {alignment.info['best_step']} | "
+              f"{seconds:.0f} |", flush=True)  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
