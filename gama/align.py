@@ -354,7 +354,9 @@ class _Run:
             self.discriminators = nn.ModuleList(mlp(d_in, 1, config.discriminator_hidden) for _ in self.tasks)
         f, g, f_inv = self.maps["f"], self.maps["g"], self.maps["f_inv"]
         # The exponential moving average of (f, g) (Yazici et al. 2019: averaging a GAN's generator damps the
-        # oscillation around the equilibrium); with map_average = 0 it is the raw maps themselves.
+        # oscillation around the equilibrium); with map_average = 0 it is the raw maps themselves. It starts
+        # from the initial weights and is updated on alignment steps only; by the time selection starts
+        # (select_after) the initial weights' share is map_average ** (select_after * align_steps), e.g. 5e-5.
         self.averaged = (
             nn.ModuleDict({**self.maps, "f": copy.deepcopy(f), "g": copy.deepcopy(g)}) if config.map_average else self.maps
         )
