@@ -32,7 +32,7 @@ def TaskSet(pair: str, alignment: dict) -> _TaskSet:
 
 
 def _no_expert(task):
-    raise NotImplementedError
+    raise AssertionError("the synthetic test domains have no expert; the baselines must not ask for one")
 
 
 def _register(name: str, dim_x: int, dim_y: int, goal: int = 0) -> None:

@@ -373,10 +373,6 @@ def test_effort_floors_raise_the_range():
 
 def test_project_pendulum_pair(tmp_path):
     """The real pen-pen pair (classic control, fast): one task, one episode a side, checked on load."""
-    from gama.domains import pairs
-
-    if "pen-pen" not in pairs():
-        pytest.skip("the pendulum environments are not registered in this checkout")
     task_set = make_task_set("pen-pen", n_tasks=1, episodes=1, target_episodes=0, root=tmp_path, progress=False)
     (self_eps, expert_eps) = task_set.alignment[task_set.tasks[0]]
     assert self_eps[0].observations.shape[1] == expert_eps[0].observations.shape[1] == 3
