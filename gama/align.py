@@ -641,7 +641,7 @@ class _Log:
 def align(
     task_set,
     seed: int = 0,
-    config: GamaConfig = GamaConfig(),  # noqa: B008 (frozen, immutable)
+    config: GamaConfig | None = None,
     out: str | os.PathLike | None = None,
     progress: bool = True,
     max_steps: int | None = None,
@@ -652,13 +652,15 @@ def align(
         task_set: a :class:`gama.demos.TaskSet` (its ``pair`` must be registered).
         seed: fixes initialisation, minibatches and noise: the same seed and data give the same result,
             resumed or not.
-        config: hyperparameters (:class:`GamaConfig`).
+        config: hyperparameters; by default :meth:`GamaConfig.for_pair` of the task set's pair (the defaults
+            with that pair's measured adjustments).
         out: run directory: checkpoints, ``log.csv`` and the final alignment go there; if it holds a
             checkpoint of the same run, training resumes from it (another run's gives :class:`CheckpointError`).
         progress: show a progress bar with the current losses.
         max_steps: stop (checkpointed) after this many global steps, e.g. to split a run; calling again
             with the same ``out`` resumes. The alignment returned by a stopped run is marked incomplete.
     """
+    config = GamaConfig.for_pair(task_set.pair) if config is None else config
     torch_threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:

@@ -261,3 +261,10 @@ def test_cli_align_then_evaluate(data_root, tmp_path, capsys):
     assert "up to the domains' mirror" in printed
     saved = json.loads((out / "evaluation.json").read_text())
     assert saved["state_map_error_up_to_symmetry"] <= saved["state_map_error"]
+
+
+def test_pair_defaults_apply_before_overrides():
+    assert GamaConfig.for_pair("pen-pen") == GamaConfig()
+    reacher = GamaConfig.for_pair("reach2-reach2tp2")
+    assert reacher.grad_penalty == 10.0 and reacher.discriminator_lr == 1e-3
+    assert GamaConfig.for_pair("reach2-reach2tp2", grad_penalty=0.0).grad_penalty == 0.0
