@@ -31,7 +31,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
 from .mdp import FiniteMDP
-from .rationals import to_fraction
+from .rationals import to_distribution
 
 __all__ = [
     "InvalidPolicy",
@@ -71,12 +71,7 @@ def stochastic_policy(m: FiniteMDP, pi: Sequence[Any]) -> Matrix:
     for s, row in enumerate(pi):
         if isinstance(row, (str, bytes)) or not isinstance(row, Sequence) or len(row) != k:
             raise InvalidPolicy(f"policy[{s}]: expected an action index or a row of {k} probabilities, got {row!r:.80}")
-        probs = tuple(to_fraction(p, f"policy[{s}][{a}]", InvalidPolicy) for a, p in enumerate(row))
-        if any(p < 0 for p in probs) or sum(probs) != 1:
-            raise InvalidPolicy(
-                f"policy[{s}]: {[str(p) for p in probs]} is not a distribution; use p >= 0 summing to 1"
-            )
-        rows.append(probs)
+        rows.append(to_distribution(row, f"policy[{s}]", InvalidPolicy))
     return tuple(rows)
 
 
@@ -103,10 +98,7 @@ def _matrix(P: Sequence[Sequence[Any]]) -> Matrix:
     for s, row in enumerate(P):
         if len(row) != n:
             raise InvalidPolicy(f"chain[{s}]: has {len(row)} entries, expected {n} (a square matrix)")
-        probs = tuple(to_fraction(p, f"chain[{s}][{t}]", InvalidPolicy) for t, p in enumerate(row))
-        if any(p < 0 for p in probs) or sum(probs) != 1:
-            raise InvalidPolicy(f"chain[{s}]: row is not a distribution (entries >= 0 summing to 1)")
-        rows.append(probs)
+        rows.append(to_distribution(row, f"chain[{s}]", InvalidPolicy))
     return tuple(rows)
 
 
@@ -221,10 +213,7 @@ def _distribution(start: int | Sequence[Any], n: int) -> list[Fraction]:
         return [Fraction(int(s == start)) for s in range(n)]
     if isinstance(start, (str, bytes)) or not isinstance(start, Sequence) or len(start) != n:
         raise InvalidPolicy(f"start: expected a state index or {n} probabilities, got {start!r:.80}")
-    dist = [to_fraction(p, f"start[{s}]", InvalidPolicy) for s, p in enumerate(start)]
-    if any(p < 0 for p in dist) or sum(dist) != 1:
-        raise InvalidPolicy("start: not a distribution; use probabilities >= 0 summing to 1")
-    return dist
+    return list(to_distribution(start, "start", InvalidPolicy))
 
 
 def stationary_distribution(P: Sequence[Sequence[Any]], start: int | Sequence[Any]) -> tuple[Fraction, ...]:

@@ -19,7 +19,7 @@ import numpy as np
 
 from .chains import is_ergodic, policy_chain, stochastic_policy
 from .mdp import FiniteMDP, InvalidMDP
-from .rationals import to_fraction
+from .rationals import to_distribution
 from .solve import is_optimal_policy, optimal_actions, optimal_policy, optimality
 
 __all__ = [
@@ -55,10 +55,7 @@ def _kernel_rows(kernel: Sequence[Sequence[Sequence[Any]]]) -> list[list[tuple[F
         for a, row in enumerate(rows):
             if len(row) != n:
                 raise InvalidMDP(f"kernel[{s}][{a}]: has {len(row)} entries, expected one per state ({n})")
-            p = tuple(to_fraction(x, f"kernel[{s}][{a}][{t}]", InvalidMDP) for t, x in enumerate(row))
-            if any(x < 0 for x in p) or sum(p) != 1:
-                raise InvalidMDP(f"kernel[{s}][{a}]: is not a distribution over next states (>= 0, summing to 1)")
-            probs.append(p)
+            probs.append(to_distribution(row, f"kernel[{s}][{a}]", InvalidMDP))
         out.append(probs)
     return out
 

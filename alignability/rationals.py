@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import numbers
+from collections.abc import Sequence
 from fractions import Fraction
 
 __all__ = ["to_fraction", "fraction_to_json"]
@@ -42,3 +43,15 @@ def to_fraction(value: object, where: str, error: type[Exception] = ValueError) 
 def fraction_to_json(value: Fraction) -> int | str:
     """An int when whole, else the string ``"p/q"``: exact and readable in JSON."""
     return value.numerator if value.denominator == 1 else f"{value.numerator}/{value.denominator}"
+
+
+def to_distribution(values: Sequence[object], where: str, error: type[Exception] = ValueError) -> tuple[Fraction, ...]:
+    """Exact probabilities from ``values``; raise ``error`` naming ``where`` unless they are >= 0 and sum to 1."""
+    probs = tuple(to_fraction(p, f"{where}[{i}]", error) for i, p in enumerate(values))
+    if any(p < 0 for p in probs) or sum(probs) != 1:
+        raise error(
+            f"{where}: is not a distribution (sum {sum(probs)}, smallest entry {min(probs, default=0)}); "
+            "use entries >= 0 summing to 1"
+        )
+    return probs
+
