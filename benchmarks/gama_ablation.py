@@ -36,6 +36,7 @@ ROWS: dict[str, tuple[str, dict]] = {
     "fast": ("lambda 1, both rates 3e-4, 20k steps", _FAST),
     "averaged": ("+ averaged maps (0.999), selection in the second half", _AVERAGED),
     "defaults": ("+ cosine rate decay (= GamaConfig defaults)", {**_AVERAGED, "lr_decay": True}),
+    "defaults-40k": ("defaults with 40k alignment steps", {**_AVERAGED, "lr_decay": True, "align_steps": 40000}),
     "r1-small": ("defaults + R1 penalty 1, discriminator rate 1e-3",
                  {**_AVERAGED, "lr_decay": True, "grad_penalty": 1.0, "discriminator_lr": 1e-3}),
     "reacher": ("defaults + R1 penalty 10, discriminator rate 1e-3 (the reachers' PAIR_DEFAULTS)",
