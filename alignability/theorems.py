@@ -518,6 +518,9 @@ class _AlignmentCase(_Case):
     def _constructed(self, psi_rule: str) -> Reduction:
         return reduction_from_alignment(self.mx, self.my, self.f, self.g, self.pi_y, psi_rule)
 
+    def _is_reduction(self, phi: Sequence[int], psi: Sequence[int]) -> bool:
+        return all(_reduction_equations(self.mx, self.my, phi, psi))
+
     def _psi_inverts(self, psi: Sequence[int]) -> bool:
         return self.g_injective and all(psi[self.g[a]] == a for a in range(self.my.n_actions))
 
@@ -532,7 +535,7 @@ class _AlignmentCase(_Case):
 
     @cached_property
     def constructed_is_reduction(self) -> bool:
-        return self.g_injective and all(_reduction_equations(self.mx, self.my, *self.constructed))
+        return self.g_injective and self._is_reduction(*self.constructed)
 
     @cached_property
     def psi_inverts_g(self) -> bool:
@@ -540,7 +543,7 @@ class _AlignmentCase(_Case):
 
     @cached_property
     def paper_construction_is_reduction(self) -> bool:
-        return self.g_injective and all(_reduction_equations(self.mx, self.my, *self.paper_constructed))
+        return self.g_injective and self._is_reduction(*self.paper_constructed)
 
     @cached_property
     def paper_psi_inverts_g(self) -> bool:
@@ -555,7 +558,7 @@ class _AlignmentCase(_Case):
         free = [a for a in range(self.mx.n_actions) if a not in fixed]
         for choice in product(range(self.my.n_actions), repeat=len(free)):
             table = {**fixed, **dict(zip(free, choice))}
-            if all(_reduction_equations(self.mx, self.my, self.f, tuple(table[a] for a in range(self.mx.n_actions)))):
+            if self._is_reduction(self.f, tuple(table[a] for a in range(self.mx.n_actions))):
                 return True
         return False
 
