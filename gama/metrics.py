@@ -6,6 +6,11 @@ angular velocity." Here: the mean, over held-out self-domain states ``s``, of
 ``|| map_states(s)[state_dims] - ground_truth.state_map(s) ||_2``, where ``state_dims`` (the expert
 observation entries the ground truth covers) come from the pair's :class:`~gama.domains.GroundTruth`.
 
+Which states: :func:`expert_states`, the self domain's states along fresh, noise-free rollouts of its
+expert on the alignment tasks (the expert's own behaviour, which no demonstration was drawn from: the
+demonstrations add a demonstrator's noise, effort, decision period and warm-up to it). ``gama evaluate``
+and ``gama table1`` both score on them; ``gama table1`` also reports the error on held-out demonstrations.
+
 The pendulum and the cart-pole are symmetric under theta -> -theta, so a mirrored map is an equally exact
 reduction of some tasks (of pen<->cart's only task); ``up_to_symmetry=True`` scores a map against the
 nearest of the ground truth and its listed symmetries, next to the paper's number.
@@ -13,13 +18,47 @@ nearest of the ground truth and its listed symmetries, next to the paper's numbe
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
 from gama.domains import Pair, get_pair
 
-__all__ = ["state_map_error"]
+__all__ = ["EVAL_SEED", "expert_states", "state_map_error"]
+
+# Evaluation episodes start from reset seeds at and above this one, far from any data-collection seed.
+EVAL_SEED = 1_000_003
+
+
+def expert_states(pair: str | Pair, tasks: Sequence[str] | None = None, episodes: int = 5) -> np.ndarray:
+    """The self-domain observations along ``episodes`` noise-free expert rollouts per alignment task, (N, dim_x).
+
+    ``tasks`` defaults to all of the self domain's alignment tasks; task ``t`` (its index among them)
+    episode ``k`` starts from ``reset(seed=EVAL_SEED + 1000 * t + k)``, so every call, seed and method
+    sees the same states.
+    """
+    from gama.adapt import rollout
+    from gama.domains import get_domain
+
+    pair = get_pair(pair) if isinstance(pair, str) else pair
+    domain = get_domain(pair.self_domain)
+    tasks = list(domain.alignment_tasks) if tasks is None else list(tasks)
+    unknown = [t for t in tasks if t not in domain.alignment_tasks]
+    if unknown or episodes < 1:
+        raise ValueError(
+            f"expert_states needs episodes >= 1 (got {episodes}) and alignment tasks of {domain.name!r} "
+            f"(unknown: {unknown}; known: {list(domain.alignment_tasks)})"
+        )
+    states = []
+    for task in tasks:
+        t = list(domain.alignment_tasks).index(task)
+        env = domain.make(task)
+        try:
+            for k in range(episodes):
+                states.append(rollout(env, domain.expert(task), EVAL_SEED + 1000 * t + k)["observations"])
+        finally:
+            env.close()
+    return np.concatenate(states).astype(np.float64)
 
 
 def state_map_error(

@@ -2,8 +2,11 @@
 
 For each pair and seed, the self episodes of every alignment task are split (a fifth held out, at
 least one), GAMA (:func:`gama.align.align`) and every baseline (:mod:`gama.baselines`) are fitted on the
-rest, and each learned state map is scored on the held-out self states by Table 1's metric
-(:func:`gama.metrics.state_map_error`: mean l2 distance to the ground truth on its covered dims).
+rest, and each learned state map is scored by Table 1's metric (:func:`gama.metrics.state_map_error`:
+mean l2 distance to the ground truth on its covered dims) on two sets of states no fit has seen: the
+self expert's own rollouts (:func:`gama.metrics.expert_states`, the table's main row, as ``gama
+evaluate``) and the held-out demonstrations (the demonstrator's noise, effort, decision period and
+warm-up reach more of the state space, so this row is harder).
 Results go to ``results.json`` in the output directory after every fit (written atomically), so an
 interrupted run picks up where it stopped; ``table1.csv``, ``table1.md`` and ``table1-maps.png`` are
 written from it at the end.
@@ -71,13 +74,14 @@ class Table1Config:
     gama: dict[str, Any] = field(default_factory=dict)  # GamaConfig overrides
     hyper: dict[str, dict[str, Any]] = field(default_factory=dict)  # baseline name -> fit keyword arguments
     episodes: int | None = None  # None: about 1e5 transitions per domain (gama.demos.episodes_for_transitions)
+    eval_episodes: int = 5  # expert rollouts per alignment task for the main row (gama.metrics.expert_states)
 
     def __post_init__(self) -> None:
         unknown = [m for m in self.methods if m not in METHODS]
         if unknown:
             raise ValueError(f"unknown methods {unknown}; choose from: {', '.join(METHODS)}")
-        if self.seeds < 1:
-            raise ValueError(f"seeds must be >= 1, got {self.seeds}")
+        if self.seeds < 1 or self.eval_episodes < 1:
+            raise ValueError(f"seeds and eval_episodes must be >= 1, got {self.seeds} and {self.eval_episodes}")
         if not self.pairs:
             raise ValueError("pairs must name at least one pair")
 
@@ -154,20 +158,22 @@ def _atomic_json(path: Path, obj: Any) -> None:
 def run(config: Table1Config, out: Path, root: str | None = None, progress: bool = True) -> dict[str, Any]:
     """Fit and score every (pair, method, seed) of ``config`` not already in ``out/results.json``; return the
     results: ``{"settings", "data": {pair: {...}}, "errors": {pair: {method: {seed: error}}},
-    "errors_up_to_symmetry": {...}}`` (the second scored against the nearest of the ground truth and its
-    symmetries). Pairs, methods and seeds may be added between runs into the same ``out``; the fitting
+    "errors_up_to_symmetry": {...}, "errors_held_out": {...}}``: the error on the expert's rollouts, the same
+    against the nearest of the ground truth and its symmetries, and the error on the held-out demonstrations.
+    Pairs, methods and seeds may be added between runs into the same ``out``; the fitting
     settings may not.
 
-    Seed 0's held-out predictions of :data:`FIGURE_METHODS` are kept in ``out/maps/`` for :func:`plot_maps`.
+    Seed 0's predictions on the expert's rollouts by :data:`FIGURE_METHODS` are kept in ``out/maps/`` for
+    :func:`plot_maps`.
     """
     from tqdm.auto import tqdm
 
-    from gama.metrics import state_map_error
+    from gama.metrics import expert_states, state_map_error
 
     out.mkdir(parents=True, exist_ok=True)
     (out / "maps").mkdir(exist_ok=True)
     path = out / "results.json"
-    settings = {k: v for k, v in config.to_dict().items() if k in ("gama", "hyper", "episodes")}
+    settings = {k: v for k, v in config.to_dict().items() if k in ("gama", "hyper", "episodes", "eval_episodes")}
     results = json.loads(path.read_text()) if path.exists() else {"settings": settings, "data": {}, "errors": {}}
     if results["settings"] != settings:
         raise ValueError(
@@ -177,6 +183,7 @@ def run(config: Table1Config, out: Path, root: str | None = None, progress: bool
     jobs = [(p, m, s) for p in config.pairs for m in config.methods for s in range(config.seeds)]
     todo = [(p, m, s) for p, m, s in jobs if str(s) not in results["errors"].get(p, {}).get(m, {})]
     task_sets: dict[str, Any] = {}
+    eval_states: dict[str, np.ndarray] = {}
     with tqdm(total=len(jobs), initial=len(jobs) - len(todo), desc="table1", disable=not progress) as bar:
         for pair, method, seed in todo:
             bar.set_postfix_str(f"{pair} {method} seed {seed}")
@@ -189,13 +196,17 @@ def run(config: Table1Config, out: Path, root: str | None = None, progress: bool
                     "expert_episodes": sum(len(y) for _, y in ts.alignment.values()),
                     "self_transitions": sum(len(e) for x, _ in ts.alignment.values() for e in x),
                 }
+                eval_states[pair] = expert_states(pair, list(ts.alignment), config.eval_episodes)
             train_set, held_out = held_out_split(task_sets[pair], np.random.default_rng([seed, 0]))
             state_map = _fitter(method, config, out, progress)(train_set, seed)
-            for key, up_to_symmetry in (("errors", False), ("errors_up_to_symmetry", True)):
-                error = state_map_error(state_map.map_states, pair, held_out, up_to_symmetry=up_to_symmetry)
+            for key, states, up_to_symmetry in (("errors", eval_states[pair], False),
+                                                ("errors_up_to_symmetry", eval_states[pair], True),
+                                                ("errors_held_out", held_out, False)):  # fmt: skip
+                error = state_map_error(state_map.map_states, pair, states, up_to_symmetry=up_to_symmetry)
                 results.setdefault(key, {}).setdefault(pair, {}).setdefault(method, {})[str(seed)] = error
             if seed == 0 and method in FIGURE_METHODS:
-                np.savez(out / "maps" / f"{pair}-{method}.npz", obs=held_out, predicted=state_map.map_states(held_out))
+                obs = eval_states[pair]
+                np.savez(out / "maps" / f"{pair}-{method}.npz", obs=obs, predicted=state_map.map_states(obs))
             _atomic_json(path, results)
             bar.update(1)
     return results
@@ -203,7 +214,8 @@ def run(config: Table1Config, out: Path, root: str | None = None, progress: bool
 
 def summarise(results: dict[str, Any], config: Table1Config) -> list[dict[str, Any]]:
     """One row per (pair, method) of ``config`` with results: mean and sample std of the error over its seeds
-    (``mean``, ``std``; ``mean_sym``, ``std_sym`` up to the pair's symmetries), and the paper's entry."""
+    (``mean``, ``std``; ``mean_sym``, ``std_sym`` up to the pair's symmetries; ``mean_held``, ``std_held`` on
+    the held-out demonstrations), and the paper's entry."""
 
     def stats(key: str, pair: str, method: str) -> np.ndarray:
         by_seed = results.get(key, {}).get(pair, {}).get(method, {})
@@ -213,7 +225,7 @@ def summarise(results: dict[str, Any], config: Table1Config) -> list[dict[str, A
     for pair in config.pairs:
         for method in config.methods:
             row: dict[str, Any] = {"pair": pair, "method": method}
-            for key, suffix in (("errors", ""), ("errors_up_to_symmetry", "_sym")):
+            for key, suffix in (("errors", ""), ("errors_up_to_symmetry", "_sym"), ("errors_held_out", "_held")):
                 errors = stats(key, pair, method)
                 row[f"mean{suffix}"] = float(errors.mean()) if len(errors) else float("nan")
                 row[f"std{suffix}"] = float(errors.std(ddof=1)) if len(errors) > 1 else 0.0
@@ -228,8 +240,8 @@ def _cell(row: dict[str, Any], suffix: str = "") -> str:
 
 
 def format_table(rows: Sequence[dict[str, Any]]) -> str:
-    """The table as Markdown: a row of measured mean ± std per pair (and one scored up to the mirror where the
-    pair has one), with the paper's numbers under it."""
+    """The table as Markdown: per pair, measured mean ± std on the expert's rollouts, the same up to the mirror
+    where the pair has one, on the held-out demonstrations, and the paper's numbers."""
     from gama.domains import get_pair
 
     methods = [m for m in METHODS if any(r["method"] == m for r in rows)]
@@ -240,10 +252,11 @@ def format_table(rows: Sequence[dict[str, Any]]) -> str:
         seeds = max(cells[pair, m]["seeds"] for m in methods if (pair, m) in cells)
         measured = [_cell(cells[pair, m]) if (pair, m) in cells else "pending" for m in methods]
         paper = [cells[pair, m]["paper"] if (pair, m) in cells else "" for m in methods]
-        lines.append(f"| {pair} | measured ({seeds} seeds) | " + " | ".join(measured) + " |")
-        if get_pair(pair).ground_truth.symmetries:
-            mirrored = [_cell(cells[pair, m], "_sym") if (pair, m) in cells else "pending" for m in methods]
-            lines.append("| | up to the mirror | " + " | ".join(mirrored) + " |")
+        lines.append(f"| {pair} | expert rollouts ({seeds} seeds) | " + " | ".join(measured) + " |")
+        extra = [("_sym", "up to the mirror")] if get_pair(pair).ground_truth.symmetries else []
+        for suffix, label in [*extra, ("_held", "held-out demonstrations")]:
+            cells_row = [_cell(cells[pair, m], suffix) if (pair, m) in cells else "pending" for m in methods]
+            lines.append(f"| | {label} | " + " | ".join(cells_row) + " |")
         lines.append("| | paper | " + " | ".join(p or "n/a" for p in paper) + " |")
     return "\n".join(lines)
 
@@ -255,7 +268,7 @@ def write_tables(results: dict[str, Any], config: Table1Config, out: Path) -> st
     rows = summarise(results, config)
     tmp = out / "table1.csv.tmp"
     with tmp.open("w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=["pair", "method", "mean", "std", "mean_sym", "std_sym", "seeds", "paper"])
+        writer = csv.DictWriter(handle, fieldnames=["pair", "method", "mean", "std", "mean_sym", "std_sym", "mean_held", "std_held", "seeds", "paper"])
         writer.writeheader()
         writer.writerows(rows)
     os.replace(tmp, out / "table1.csv")
@@ -267,7 +280,7 @@ def write_tables(results: dict[str, Any], config: Table1Config, out: Path) -> st
 
 def plot_maps(out: Path, pairs: Sequence[str], path: Path, max_points: int = 1500) -> Path | None:
     """Figure 3 style: per pair (row) and method (column), each covered dim's learned map against the ground
-    truth on held-out states (seed 0), both in units of that dim's ground-truth standard deviation so that
+    truth on the expert's rollouts (seed 0), both in units of that dim's ground-truth standard deviation so that
     angles and velocities share the axes; predictions beyond 3 units past the truth's range are drawn on the
     frame edge. Returns the figure path, or None when no saved predictions exist."""
     import matplotlib
@@ -326,9 +339,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "table1",
         help="the paper's Table 1: GAMA and the baselines' state-map error on pen-pen, pen-cart, reach2-tp",
         description="Fit GAMA and every baseline (CCA, UMA, IF, IfO, Random, and a Gromov-Wasserstein coupling the "
-        "paper did not have) on each pair's alignment task set, score each learned state map on held-out self "
-        "states by Table 1's metric (mean l2 distance to the ground truth on its covered dims), and print mean ± "
-        "std over seeds beside the paper's numbers. Writes results.json (resumable: rerun the same command), "
+        "paper did not have) on each pair's alignment task set, score each learned state map by Table 1's metric "
+        "(mean l2 distance to the ground truth on its covered dims) on states no fit has seen: the self expert's "
+        "own rollouts (the main row, as `gama evaluate`) and the held-out demonstrations (harder: the "
+        "demonstrator's variations reach more of the state space), and print mean ± std over seeds beside the "
+        "paper's numbers. Writes results.json (resumable: rerun the same command), "
         "table1.csv, table1.md and table1-maps.png (learned maps against the ground truth) to --out. Missing task "
         "sets are generated under --root. reach2-reach2tp2 (180 degrees) stands for the paper's reach2-tp row; "
         "pass --pairs ... reach2-reach2tp1 for the 30-degree variant. See docs/table1.md.",

@@ -8,12 +8,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 __all__ = ["register", "evaluate"]
-
-# Held-out evaluation episodes start from seeds at and above this one, far from any data-collection seed.
-EVAL_SEED = 1_000_003
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -103,23 +98,17 @@ def evaluate(
     seed: int = 0,
 ) -> dict[str, Any]:
     """The numbers ``gama evaluate`` prints, as a dict (also written to ``directory/evaluation.json``)."""
-    from gama.adapt import adapt_policy, behavioral_cloning, mean_return, rollout
+    from gama.adapt import adapt_policy, behavioral_cloning, mean_return
     from gama.align import Alignment
     from gama.domains import get_domain, get_pair
-    from gama.metrics import state_map_error
+    from gama.metrics import EVAL_SEED, expert_states, state_map_error
 
     alignment = Alignment.load(directory)
     pair = get_pair(alignment.pair)
     x, y = get_domain(pair.self_domain), get_domain(pair.expert_domain)
     result: dict[str, Any] = {"pair": pair.name, "alignment": alignment.info}
     if pair.ground_truth is not None:
-        states = []
-        for t, task in enumerate(x.alignment_tasks):
-            env = x.make(task)
-            for k in range(state_episodes):
-                states.append(rollout(env, x.expert(task), EVAL_SEED + 1000 * t + k)["observations"])
-            env.close()
-        states = np.concatenate(states)
+        states = expert_states(pair, episodes=state_episodes)
         result["state_map_error"] = state_map_error(alignment.map_states, pair, states)
         if pair.ground_truth.symmetries:
             result["state_map_error_up_to_symmetry"] = state_map_error(

@@ -78,3 +78,19 @@ def test_bad_inputs_have_clear_errors():
         state_map_error(lambda s: s, PERMUTED, np.zeros((0, 3)))
     with pytest.raises(ValueError, match="full expert observations"):
         state_map_error(lambda s: s[:, :2], PERMUTED, _states())
+
+
+def test_expert_states_are_the_experts_own_rollouts_the_same_every_call():
+    from gama.domains import get_domain
+    from gama.metrics import expert_states
+
+    states = expert_states("pen-pen", ["swingup"], episodes=2)
+    assert states.shape == (2 * 201, 3)  # two full 200-step episodes, reset state included
+    assert np.array_equal(states, expert_states("pen-pen", ["swingup"], episodes=2))
+    upright = np.cos(np.arctan2(states[200:201, 1], states[200:201, 0]))
+    assert upright.min() > 0.9  # the expert, noise-free, ends its episode near the top
+    assert len(expert_states("pen-pen", episodes=1)) == 201 * len(get_domain("pen").alignment_tasks)
+    with pytest.raises(ValueError, match="unknown: \\['nope'\\]"):
+        expert_states("pen-pen", ["nope"])
+    with pytest.raises(ValueError, match="episodes >= 1"):
+        expert_states("pen-pen", episodes=0)

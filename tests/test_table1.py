@@ -16,7 +16,7 @@ import pytest
 from gama import table1
 from gama.baselines import fitter
 from gama.cli import main
-from gama.demos import make_task_set
+from gama.demos import load_task_set, make_task_set
 
 TINY_GAMA = {"model_steps": 20, "pretrain_steps": 10, "align_steps": 20, "inverse_steps": 0, "eval_every": 10,
              "eval_size": 64, "batch_size": 32}  # fmt: skip
@@ -36,8 +36,6 @@ def tiny(**overrides) -> table1.Table1Config:
 
 
 def test_held_out_split_keeps_the_held_out_self_episodes_out_of_training(root):
-    from gama.demos import load_task_set
-
     task_set = load_task_set("pen-pen", root)
     train, held = table1.held_out_split(task_set, np.random.default_rng(0))
     (self_all, expert_all), (self_train, expert_train) = task_set.alignment["swingup"], train.alignment["swingup"]
@@ -58,6 +56,14 @@ def test_run_scores_every_method_and_seed_then_resumes_without_refitting(root, t
     assert all(set(by_seed) == {"0", "1"} for by_seed in errors.values())
     assert all(np.isfinite(e) and e > 0 for by_seed in errors.values() for e in by_seed.values())
     assert json.loads((out / "results.json").read_text())["errors"] == results["errors"]
+    # the main row scores on the expert's own rollouts, the other on the held-out demonstrations
+    from gama.metrics import expert_states, state_map_error
+
+    train, held = table1.held_out_split(load_task_set("pen-pen", root), np.random.default_rng([1, 0]))
+    cca = fitter("cca")(train, np.random.default_rng([1, 1]))
+    on_expert = state_map_error(cca.map_states, "pen-pen", expert_states("pen-pen", ["swingup"], 5))
+    assert errors["cca"]["1"] == pytest.approx(on_expert)
+    assert results["errors_held_out"]["pen-pen"]["cca"]["1"] == pytest.approx(state_map_error(cca.map_states, "pen-pen", held))
     assert (out / "gama" / "pen-pen-seed0" / "alignment.json").is_file()  # GAMA's own run directory
 
     fits = []
@@ -76,7 +82,7 @@ def test_tables_and_figure_are_written_from_the_results(root, tmp_path):
     config = tiny()
     results = table1.run(config, out, root=str(root), progress=False)
     markdown = table1.write_tables(results, config, out)
-    assert "| pen-pen | measured (2 seeds) |" in markdown and "0.72 ± 0.25" in markdown  # the paper's CCA entry
+    assert "| pen-pen | expert rollouts (2 seeds) |" in markdown and "0.72 ± 0.25" in markdown  # the paper's CCA entry
     rows = list(csv.DictReader((out / "table1.csv").open()))
     assert [r["method"] for r in rows] == ["gama", "cca", "random"]
     cca = results["errors"]["pen-pen"]["cca"]
@@ -85,7 +91,9 @@ def test_tables_and_figure_are_written_from_the_results(root, tmp_path):
     mirrored = results["errors_up_to_symmetry"]["pen-pen"]["cca"]
     assert all(mirrored[s] <= cca[s] for s in cca)  # the nearest of the ground truth and its mirror
     assert float(rows[1]["mean_sym"]) == pytest.approx(np.mean(list(mirrored.values())))
-    assert "| | up to the mirror |" in markdown
+    assert "| | up to the mirror |" in markdown and "| | held-out demonstrations |" in markdown
+    held = results["errors_held_out"]["pen-pen"]["cca"]
+    assert float(rows[1]["mean_held"]) == pytest.approx(np.mean(list(held.values())))
     figure = table1.plot_maps(out, config.pairs, out / "maps.png")
     assert figure.is_file() and figure.stat().st_size > 10_000
     assert sorted(p.name for p in (out / "maps").iterdir()) == ["pen-pen-cca.npz", "pen-pen-gama.npz"]
@@ -108,7 +116,7 @@ def test_cli_prints_the_table_and_writes_the_files(root, tmp_path, capsys):
                  "--out", str(out), "--no-progress"])  # fmt: skip
     printed = capsys.readouterr().out
     assert code == 0
-    assert "| pen-pen | measured (1 seeds) |" in printed and "pen-pen: 1 alignment tasks" in printed
+    assert "| pen-pen | expert rollouts (1 seeds) |" in printed and "pen-pen: 1 alignment tasks" in printed
     assert {"results.json", "table1.csv", "table1.md", "table1-maps.png"} <= {p.name for p in out.iterdir()}
     with pytest.raises(SystemExit):
         main(["table1", "--methods", "tpil"])
