@@ -179,16 +179,17 @@ class Dynamics(nn.Module):
 
 def _alignment_modules(spec: dict, norms: dict[str, Affine] | None = None) -> nn.ModuleDict:
     """The modules an :class:`Alignment` holds; with ``norms=None``, placeholders for ``load_state_dict``."""
-    x, y, config = spec["self"], spec["expert"], GamaConfig.from_dict(spec["config"])
+    # only the maps' layout is read from the config, so an alignment saved under other training options loads
+    x, y, hidden = spec["self"], spec["expert"], tuple(spec["config"]["map_hidden"])
     if norms is None:
         norms = {"x_obs": Affine.identity(x["obs_dim"]), "y_obs": Affine.identity(y["obs_dim"]),
                  "x_act": Affine.identity(x["act_dim"]), "y_act": Affine.identity(y["act_dim"])}  # fmt: skip
     return nn.ModuleDict(
         {
             **norms,
-            "f": StateMap(x, y, norms["x_obs"], norms["y_obs"], config.map_hidden),
-            "g": mlp(y["act_dim"], x["act_dim"], config.map_hidden, squash=True),
-            "f_inv": StateMap(y, x, norms["y_obs"], norms["x_obs"], config.map_hidden),
+            "f": StateMap(x, y, norms["x_obs"], norms["y_obs"], hidden),
+            "g": mlp(y["act_dim"], x["act_dim"], hidden, squash=True),
+            "f_inv": StateMap(y, x, norms["y_obs"], norms["x_obs"], hidden),
         }
     )
 

@@ -155,6 +155,11 @@ def test_saved_alignment_round_trips(tiny_run, tmp_path, task_set):
     obs_y, act_y, _ = transitions(task_set.alignment["swingup"][1])
     np.testing.assert_array_equal(loaded.map_actions(act_y), alignment.map_actions(act_y))
     np.testing.assert_array_equal(loaded.inverse_map_states(obs_y), alignment.inverse_map_states(obs_y))
+    # a training option a later version renamed or dropped does not stop an alignment from loading
+    spec = json.loads((tmp_path / "a" / "alignment.json").read_text())
+    spec["config"]["retired_option"] = True
+    (tmp_path / "a" / "alignment.json").write_text(json.dumps(spec))
+    assert _same(alignment, Alignment.load(tmp_path / "a"))
 
 
 def test_corrupt_or_truncated_checkpoint_is_a_clear_error(task_set, tiny_run, tmp_path):
