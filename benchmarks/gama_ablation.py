@@ -1,9 +1,9 @@
 """Benchmark: GAMA's training recipe, one change at a time, from the paper's settings to the defaults.
 
 Each row fits GAMA on a pair's alignment task set (the same held-out split as ``gama table1``: a fifth of
-each task's self episodes, drawn with ``default_rng([seed, 0])``) and prints Table 1's metric on the
-held-out self states, also up to the domains' mirror, with the step the lowest GAMA loss selected and the
-wall time. The first row is the paper's appendix and the released code (lambda = 1e-3, discriminator rate
+each task's self episodes, drawn with ``default_rng([seed, 0])``) and prints Table 1's metric as ``gama
+table1`` does: on the self expert's own rollouts (also up to the domains' mirror) and on the held-out
+self demonstrations, with the step the lowest GAMA loss selected and the wall time. The first row is the paper's appendix and the released code (lambda = 1e-3, discriminator rate
 1e-5, map rate 1e-4, 8,000 alignment steps, no averaging, selection over the whole run); each later row
 adds one change, the last rows being :class:`gama.align.GamaConfig`'s defaults and the reachers' penalty.
 
@@ -19,7 +19,7 @@ import numpy as np
 
 from gama.align import GamaConfig, align
 from gama.demos import load_task_set
-from gama.metrics import state_map_error
+from gama.metrics import expert_states, state_map_error
 from gama.table1 import held_out_split
 
 PAPER = {"adversarial_weight": 1e-3, "discriminator_lr": 1e-5, "map_lr": 1e-4, "align_steps": 8000,
@@ -53,16 +53,19 @@ def main() -> None:
     args = parser.parse_args()
     task_set = load_task_set(args.pair, root=args.root)
     train, held_out = held_out_split(task_set, np.random.default_rng([args.seed, 0]))
-    print(f"| {args.pair}, seed {args.seed} | error | up to the mirror | selected step | seconds |")
-    print("|---|---|---|---|---|")
+    states = expert_states(args.pair, list(train.alignment))
+    print(f"| {args.pair}, seed {args.seed} | expert rollouts | up to the mirror | held-out demonstrations | "
+          "selected step | seconds |")  # fmt: skip
+    print("|---|---|---|---|---|---|")
     for name in args.rows:
         title, changes = ROWS[name]
         config = GamaConfig(**{**PAPER, **changes, "inverse_steps": 0})
         started = time.perf_counter()
         alignment = align(train, seed=args.seed, config=config)
         seconds = time.perf_counter() - started
-        errors = [state_map_error(alignment.map_states, args.pair, held_out, up_to_symmetry=s) for s in (False, True)]
-        print(f"| {name}: {title} | {errors[0]:.3f} | {errors[1]:.3f} | {alignment.info['best_step']} | "
+        errors = [state_map_error(alignment.map_states, args.pair, obs, up_to_symmetry=sym)
+                  for obs, sym in ((states, False), (states, True), (held_out, False))]  # fmt: skip
+        print(f"| {name}: {title} | " + " | ".join(f"{e:.3f}" for e in errors) + f" | {alignment.info['best_step']} | "
               f"{seconds:.0f} |", flush=True)  # fmt: skip
 
 

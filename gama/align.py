@@ -49,8 +49,10 @@ ALIGNMENT_FORMAT = "gama-alignment/1"
 CHECKPOINT_FORMAT = "gama-checkpoint/1"
 
 # Per-pair departures from GamaConfig's defaults, each measured (docs/gama.md, "Stability"): the reachers'
-# discriminators (8-dim states, 12 tasks) saturate without an R1 penalty, which slows the pendulums.
-_REACHER = {"grad_penalty": 10.0, "discriminator_lr": 1e-3}
+# discriminators (8-dim states, 12 tasks) saturate without an R1 penalty, which slows the pendulums; their
+# 12 expert policies need more fitting steps (3000 leaves ~250 per task), which on the pendulum hurt; and one
+# seed in five settles on the other elbow branch, which a second restart kept by GAMA loss avoids.
+_REACHER = {"grad_penalty": 10.0, "discriminator_lr": 1e-3, "model_steps": 20000, "restarts": 2}
 PAIR_DEFAULTS: dict[str, dict[str, Any]] = {"reach2-reach2tp1": _REACHER, "reach2-reach2tp2": _REACHER}
 LOG_COLUMNS = ("step", "stage", "policy", "dynamics", "bc", "discriminator", "generator", "gama", "inverse",
                "truth_error", "seconds")  # fmt: skip
@@ -85,6 +87,7 @@ class GamaConfig:
     select_after: float = 0.5  # fraction of the align stage before the lowest-GAMA-loss selection starts
     match_action_noise: bool = False  # option: fake actions get the expert data's BC residual noise
     transition_features: bool = False  # option: D sees (s, a, (s' - s) / its scale) instead of (s, a, s')
+    restarts: int = 1  # independent runs (derived seeds); the one with the lowest GAMA loss is kept, see docs
     model_steps: int = 3000
     pretrain_steps: int = 1000
     align_steps: int = 20000
@@ -311,8 +314,10 @@ def _fingerprint(arrays: Sequence[np.ndarray]) -> str:
 class _Run:
     """All state of one GAMA run: data, networks, optimisers, random generators, the best alignment so far."""
 
-    def __init__(self, task_set, seed: int, config: GamaConfig):
-        self.seed, self.config = int(seed), config
+    def __init__(self, task_set, seed: int, config: GamaConfig, restart: int = 0):
+        self.seed, self.config, self.restart = int(seed), config, int(restart)
+        # restart 0 draws from the seed itself, restart r > 0 from the seed sequence (seed, r)
+        init_seed = self.seed if restart == 0 else int(np.random.SeedSequence([self.seed, restart]).generate_state(1)[0])
         pair = get_pair(task_set.pair)
         self.tasks = list(task_set.alignment)
         if not self.tasks:
@@ -326,7 +331,7 @@ class _Run:
         if len(x["goal_dims"]) != len(y["goal_dims"]):
             raise ValueError(f"pair {pair.name!r}: self and expert goals differ in size, so goals cannot be copied")
         self.pair, self.truth = pair, pair.ground_truth
-        self.fingerprint = {"pair": pair.name, "seed": self.seed, "config": config.to_dict(),
+        self.fingerprint = {"pair": pair.name, "seed": self.seed, "restart": self.restart, "config": config.to_dict(),
                             "data": _fingerprint([a for t in self.tasks for side in raw[t] for a in side])}  # fmt: skip
         norms = {"x_obs": Affine.standardize(x_all[0]), "y_obs": Affine.standardize(y_all[0]),
                  "x_act": Affine.unit_box(x_all[1]), "y_act": Affine.unit_box(y_all[1])}  # fmt: skip
@@ -345,7 +350,7 @@ class _Run:
         self.step_scale = y_steps.std(dim=0).clamp_min(1e-3) if config.transition_features else None
 
         with torch.random.fork_rng(devices=[]):
-            torch.manual_seed(self.seed)
+            torch.manual_seed(init_seed)
             self.maps = _alignment_modules(self.spec, norms)
             self.policies = nn.ModuleList(
                 BCPolicy(norms["y_obs"], norms["y_act"], config.policy_hidden) for _ in self.tasks
@@ -367,9 +372,10 @@ class _Run:
             "discriminators": torch.optim.Adam(self.discriminators.parameters(), lr=config.discriminator_lr),
             "inverse": torch.optim.Adam(f_inv.parameters(), lr=config.map_lr),
         }
-        self.rng = np.random.default_rng([self.seed, 0])  # minibatches
-        self.noise = torch.Generator().manual_seed(self.seed)  # fake-action noise
-        eval_rng = np.random.default_rng([self.seed, 1])  # the fixed evaluation batch for the GAMA loss
+        self.rng = np.random.default_rng([self.seed, 0] + ([restart] if restart else []))  # minibatches
+        self.noise = torch.Generator().manual_seed(init_seed)  # fake-action noise
+        # the fixed evaluation batch for the GAMA loss: the same for every restart, so their losses compare
+        eval_rng = np.random.default_rng([self.seed, 1])
         self.eval_idx = [torch.as_tensor(eval_rng.integers(len(d[0]), size=config.eval_size)) for d in self.x_data]
         self.step = 0
         self.best: dict[str, Any] = {"loss": math.inf, "step": -1, "f": None, "g": None}
@@ -560,7 +566,7 @@ class _Run:
 
     def alignment(self, complete: bool) -> Alignment:
         spec = json.loads(json.dumps(self.spec))
-        spec["info"].update(step=self.step, complete=complete, best_step=self.best["step"],
+        spec["info"].update(step=self.step, complete=complete, restart=self.restart, best_step=self.best["step"],
                             gama_loss=self.best["loss"] if self.best["f"] is not None else None)  # fmt: skip
         modules = _alignment_modules(spec)
         modules.load_state_dict(self.averaged.state_dict())
@@ -660,6 +666,13 @@ def align(
         progress: show a progress bar with the current losses.
         max_steps: stop (checkpointed) after this many global steps, e.g. to split a run; calling again
             with the same ``out`` resumes. The alignment returned by a stopped run is marked incomplete.
+
+    With ``config.restarts = R > 1`` the run is made of R independent runs (in ``out/restart-0`` ...;
+    restart 0 is the plain run of ``seed``, restart r draws its maps, discriminators and minibatches from the
+    seed sequence ``(seed, r)`` and reuses restart 0's fitted models), run one after the other; the
+    alignment with the lowest GAMA loss (on the same evaluation batch and models for all) is kept and saved
+    in ``out``, as the released code kept the lowest-loss run of several seeds. ``max_steps`` then
+    counts each restart's steps, and an unfinished restart's alignment is returned (marked incomplete).
     """
     config = GamaConfig.for_pair(task_set.pair) if config is None else config
     torch_threads = torch.get_num_threads()
@@ -671,16 +684,43 @@ def align(
 
 
 def _align(task_set, seed, config, out, progress, max_steps) -> Alignment:
-    run = _Run(task_set, seed, config)
+    if config.restarts == 1:
+        return _align_once(task_set, seed, config, 0, out, progress, max_steps)[0]
+    candidates, models = [], None
+    for r in range(config.restarts):
+        sub = out / f"restart-{r}" if out is not None else None
+        alignment, run = _align_once(task_set, seed, config, r, sub, progress, max_steps, models)
+        if not alignment.info["complete"]:
+            return alignment
+        candidates.append(alignment)
+        models = models or {"policies": run.policies.state_dict(), "dynamics": run.dynamics.state_dict()}
+    losses = [a.info["gama_loss"] if a.info["gama_loss"] is not None else math.inf for a in candidates]
+    best = candidates[int(np.argmin(losses))]
+    best.info["restart_gama_losses"] = losses
+    if out is not None:
+        best.save(out)
+    return best
+
+
+def _align_once(task_set, seed, config, restart, out, progress, max_steps, models=None) -> tuple[Alignment, _Run]:
+    """One run; with ``models`` (restart 0's fitted ``pi_y,Ti`` and ``P_x``), a fresh run starts after the
+    ``models`` stage with them: restarts differ in the maps and discriminators only, and their GAMA losses
+    are taken under the same models."""
+    run = _Run(task_set, seed, config, restart)
     checkpoint = out / "checkpoint.pt" if out is not None else None
     if checkpoint is not None:
         out.mkdir(parents=True, exist_ok=True)
-        if checkpoint.exists():
-            run.restore(checkpoint)
+    if checkpoint is not None and checkpoint.exists():
+        run.restore(checkpoint)
+    elif models is not None:
+        run.policies.load_state_dict(models["policies"])
+        run.dynamics.load_state_dict(models["dynamics"])
+        run.step = config.model_steps
     log = _Log(out / "log.csv" if out is not None else None, run.step)
     stop = run.total_steps if max_steps is None else min(run.total_steps, max_steps)
     started = time.perf_counter()
-    with tqdm(total=run.total_steps, initial=run.step, desc="GAMA", disable=not progress, dynamic_ncols=True) as bar:
+    name = "GAMA" if config.restarts == 1 else f"GAMA {restart + 1}/{config.restarts}"
+    with tqdm(total=run.total_steps, initial=run.step, desc=name, disable=not progress, dynamic_ncols=True) as bar:
         while run.step < stop:
             stage, done, row = run.train_step()
             if stage == "align" and (done % config.eval_every == 0 or done == config.align_steps):
@@ -690,11 +730,11 @@ def _align(task_set, seed, config, out, progress, max_steps) -> Alignment:
                 log.write({"step": run.step, "stage": stage, "seconds": round(time.perf_counter() - started, 2), **row})
             if checkpoint is not None and (run.step % config.checkpoint_every == 0 or run.step == stop):
                 _atomic_write(checkpoint, lambda p: torch.save(run.state(), p))
-            bar.set_description(f"GAMA [{stage}]")
+            bar.set_description(f"{name} [{stage}]")
             bar.set_postfix({k: f"{v:.4g}" for k, v in row.items() if isinstance(v, float)}, refresh=False)
             bar.update(1)
     complete = run.step >= run.total_steps
     alignment = run.alignment(complete)
     if out is not None and complete:
         alignment.save(out)
-    return alignment
+    return alignment, run

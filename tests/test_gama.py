@@ -125,6 +125,27 @@ def test_same_seed_same_result_and_other_seed_differs(task_set, tiny_run):
     assert not _same(alignment, align(task_set, seed=4, config=TINY, progress=False))
 
 
+def test_restarts_keep_the_lowest_gama_loss_and_resume(task_set, tiny_run, tmp_path):
+    reference, _ = tiny_run
+    config = dataclasses.replace(TINY, restarts=2)
+    partial = align(task_set, seed=3, config=config, out=tmp_path, progress=False, max_steps=60)
+    assert not partial.info["complete"] and partial.info["restart"] == 0
+    assert not (tmp_path / "restart-1").exists() and not (tmp_path / "alignment.json").exists()
+    kept = align(task_set, seed=3, config=config, out=tmp_path, progress=False)
+    runs = [Alignment.load(tmp_path / f"restart-{r}") for r in range(2)]
+    losses = [r.info["gama_loss"] for r in runs]
+    assert losses[0] != losses[1] and kept.info["restart_gama_losses"] == losses
+    assert _same(kept, runs[int(np.argmin(losses))]) and _same(Alignment.load(tmp_path), kept)
+    # later restarts reuse restart 0's fitted models and skip their stage
+    states = [torch.load(tmp_path / f"restart-{r}" / "checkpoint.pt", weights_only=True)["modules"] for r in range(2)]
+    assert all(torch.equal(v, states[1]["policies"][k]) for k, v in states[0]["policies"].items())
+    assert {r["stage"] for r in _log(tmp_path / "restart-1" / "log.csv")} == {"pretrain", "align", "inverse"}
+    # restart 0 is the plain run of the seed (maps equal; only the config's restarts field differs)
+    assert all(torch.equal(v, _params(reference)[k]) for k, v in _params(runs[0]).items())
+    with pytest.raises(ValueError, match="restarts must be >= 1"):
+        GamaConfig(restarts=0)
+
+
 def test_interrupted_run_resumes_to_the_uninterrupted_result(task_set, tiny_run, tmp_path):
     reference, reference_dir = tiny_run
     partial = align(task_set, seed=3, config=TINY, out=tmp_path, progress=False, max_steps=75)  # mid "align"
