@@ -117,6 +117,21 @@ def test_pen_and_pole_share_the_angle_convention(start):
     assert np.sign(pen.state[1]) == np.sign(cart.state[3]) != 0
 
 
+def test_pen_cart_ground_truth_is_not_a_per_step_reduction():
+    """The two control steps differ (0.05 s against 0.02 s), so from matched states one step moves the
+    pendulum's angle 2.5x as far as the pole's: no transition of the pendulum maps, under the identity on the
+    pole, to a transition of the cart-pole (docs/environments.md, "Time-step caveat")."""
+    pen, cart = PendulumEnv(), CartpoleSwingupEnv()
+    pen.reset(seed=0)
+    cart.reset(seed=0)
+    pen.state = np.array([0.0, 2.0])
+    cart.state = np.array([0.0, 0.0, 0.0, 2.0])
+    pen.step(np.zeros(1, np.float32))
+    cart.step(np.zeros(1, np.float32))
+    assert (pen.dt, cart.tau) == (0.05, 0.02)
+    assert pen.state[0] == pytest.approx(2.5 * cart.state[2], rel=0.02)
+
+
 def test_cartpole_physics_conserves_energy_and_momentum_without_force():
     """The equations of motion (no friction) conserve energy and horizontal momentum: checked with a small step."""
     env = CartpoleSwingupEnv()
