@@ -26,6 +26,8 @@ PAPER = {"adversarial_weight": 1e-3, "discriminator_lr": 1e-5, "map_lr": 1e-4, "
          "map_average": 0.0, "lr_decay": False, "select_after": 0.0, "grad_penalty": 0.0}  # fmt: skip
 _FAST = {"adversarial_weight": 1.0, "discriminator_lr": 3e-4, "map_lr": 3e-4, "align_steps": 20000}
 _AVERAGED = {**_FAST, "map_average": 0.999, "select_after": 0.5}
+_DEFAULTS = {**_AVERAGED, "lr_decay": True}
+_R1 = {"grad_penalty": 10.0, "discriminator_lr": 1e-3}
 ROWS: dict[str, tuple[str, dict]] = {
     "paper": ("the paper's appendix and the released code", {}),
     "lambda0.1": ("lambda 0.1, discriminator rate 1e-4", {"adversarial_weight": 0.1, "discriminator_lr": 1e-4}),
@@ -35,12 +37,16 @@ ROWS: dict[str, tuple[str, dict]] = {
              {"adversarial_weight": 1.0, "discriminator_lr": 1e-4, "align_steps": 20000}),
     "fast": ("lambda 1, both rates 3e-4, 20k steps", _FAST),
     "averaged": ("+ averaged maps (0.999), selection in the second half", _AVERAGED),
-    "defaults": ("+ cosine rate decay (= GamaConfig defaults)", {**_AVERAGED, "lr_decay": True}),
-    "defaults-40k": ("defaults with 40k alignment steps", {**_AVERAGED, "lr_decay": True, "align_steps": 40000}),
+    "defaults": ("+ cosine rate decay (= GamaConfig defaults)", _DEFAULTS),
+    "defaults-40k": ("defaults with 40k alignment steps", {**_DEFAULTS, "align_steps": 40000}),
+    "lambda3": ("defaults with lambda 3", {**_DEFAULTS, "adversarial_weight": 3.0}),
+    "lambda10": ("defaults with lambda 10", {**_DEFAULTS, "adversarial_weight": 10.0}),
+    "models20k": ("defaults with 20k model steps", {**_DEFAULTS, "model_steps": 20000}),
     "r1-small": ("defaults + R1 penalty 1, discriminator rate 1e-3",
-                 {**_AVERAGED, "lr_decay": True, "grad_penalty": 1.0, "discriminator_lr": 1e-3}),
-    "reacher": ("defaults + R1 penalty 10, discriminator rate 1e-3 (the reachers' PAIR_DEFAULTS)",
-                {**_AVERAGED, "lr_decay": True, "grad_penalty": 10.0, "discriminator_lr": 1e-3}),
+                 {**_DEFAULTS, "grad_penalty": 1.0, "discriminator_lr": 1e-3}),
+    "reacher": ("defaults + R1 penalty 10, discriminator rate 1e-3", {**_DEFAULTS, **_R1}),
+    "reacher-models20k": ("+ 20k model steps (the reachers' PAIR_DEFAULTS, one restart)",
+                          {**_DEFAULTS, **_R1, "model_steps": 20000}),
 }  # fmt: skip
 
 
