@@ -85,7 +85,8 @@ def _align_command(args: argparse.Namespace) -> int:
                       max_steps=args.max_steps)  # fmt: skip
     info = alignment.info
     state = "finished" if info["complete"] else f"stopped at step {info['step']} (rerun to resume)"
-    print(f"{args.pair} seed {args.seed}: {state}; best GAMA loss {info['gama_loss']} at step {info['best_step']}")
+    kept = f" (restart {info['restart']} of {config.restarts}; losses {info['restart_gama_losses']})" if "restart_gama_losses" in info else ""
+    print(f"{args.pair} seed {args.seed}: {state}; best GAMA loss {info['gama_loss']} at step {info['best_step']}{kept}")
     return 0
 
 

@@ -269,6 +269,9 @@ def test_cli_align_then_evaluate(data_root, tmp_path, capsys):
         == 0
     )
     assert "pen-pen seed 1: finished" in capsys.readouterr().out
+    assert main(["align", "pen-pen", "--seed", "1", "--out", str(tmp_path / "two"), "--data", str(data_root),
+                 "--no-progress", "--restarts", "2", *flags]) == 0  # fmt: skip
+    assert "of 2; losses [" in capsys.readouterr().out
     args = [
         "evaluate",
         str(out),
