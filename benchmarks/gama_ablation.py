@@ -3,9 +3,11 @@
 Each row fits GAMA on a pair's alignment task set (the same held-out split as ``gama table1``: a fifth of
 each task's self episodes, drawn with ``default_rng([seed, 0])``) and prints Table 1's metric as ``gama
 table1`` does: on the self expert's own rollouts (also up to the domains' mirror) and on the held-out
-self demonstrations, with the step the lowest GAMA loss selected and the wall time. The first row is the paper's appendix and the released code (lambda = 1e-3, discriminator rate
-1e-5, map rate 1e-4, 8,000 alignment steps, no averaging, selection over the whole run); each later row
-adds one change, the last rows being :class:`gama.align.GamaConfig`'s defaults and the reachers' penalty.
+self demonstrations, with the step the lowest GAMA loss selected and the wall time. The first row is the
+paper's appendix and the released code (lambda = 1e-3, discriminator rate 1e-5, map rate 1e-4, 8,000
+alignment steps, no averaging, selection over the whole run); each later row adds one change up to
+:class:`gama.align.GamaConfig`'s defaults, then single changes to the defaults, the last rows the reachers'
+settings (each row is one run: restarts are not part of the benchmark).
 
     python -m benchmarks.gama_ablation --pair pen-pen --seed 0 [--rows paper lambda ...] [--root DIR]
 """

@@ -317,7 +317,9 @@ class _Run:
     def __init__(self, task_set, seed: int, config: GamaConfig, restart: int = 0):
         self.seed, self.config, self.restart = int(seed), config, int(restart)
         # restart 0 draws from the seed itself, restart r > 0 from the seed sequence (seed, r)
-        init_seed = self.seed if restart == 0 else int(np.random.SeedSequence([self.seed, restart]).generate_state(1)[0])
+        init_seed = self.seed
+        if restart:
+            init_seed = int(np.random.SeedSequence([self.seed, restart]).generate_state(1)[0])
         pair = get_pair(task_set.pair)
         self.tasks = list(task_set.alignment)
         if not self.tasks:

@@ -268,7 +268,8 @@ def write_tables(results: dict[str, Any], config: Table1Config, out: Path) -> st
     rows = summarise(results, config)
     tmp = out / "table1.csv.tmp"
     with tmp.open("w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=["pair", "method", "mean", "std", "mean_sym", "std_sym", "mean_held", "std_held", "seeds", "paper"])
+        fields = ["pair", "method", "mean", "std", "mean_sym", "std_sym", "mean_held", "std_held", "seeds", "paper"]
+        writer = csv.DictWriter(handle, fieldnames=fields)
         writer.writeheader()
         writer.writerows(rows)
     os.replace(tmp, out / "table1.csv")

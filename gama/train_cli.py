@@ -85,8 +85,11 @@ def _align_command(args: argparse.Namespace) -> int:
                       max_steps=args.max_steps)  # fmt: skip
     info = alignment.info
     state = "finished" if info["complete"] else f"stopped at step {info['step']} (rerun to resume)"
-    kept = f" (restart {info['restart']} of {config.restarts}; losses {info['restart_gama_losses']})" if "restart_gama_losses" in info else ""
-    print(f"{args.pair} seed {args.seed}: {state}; best GAMA loss {info['gama_loss']} at step {info['best_step']}{kept}")
+    kept = ""
+    if "restart_gama_losses" in info:
+        kept = f" (restart {info['restart']} of {config.restarts}; losses {info['restart_gama_losses']})"
+    print(f"{args.pair} seed {args.seed}: {state}; best GAMA loss {info['gama_loss']} at step {info['best_step']}"
+          + kept)
     return 0
 
 

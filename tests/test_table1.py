@@ -63,7 +63,8 @@ def test_run_scores_every_method_and_seed_then_resumes_without_refitting(root, t
     cca = fitter("cca")(train, np.random.default_rng([1, 1]))
     on_expert = state_map_error(cca.map_states, "pen-pen", expert_states("pen-pen", ["swingup"], 5))
     assert errors["cca"]["1"] == pytest.approx(on_expert)
-    assert results["errors_held_out"]["pen-pen"]["cca"]["1"] == pytest.approx(state_map_error(cca.map_states, "pen-pen", held))
+    on_held_out = state_map_error(cca.map_states, "pen-pen", held)
+    assert results["errors_held_out"]["pen-pen"]["cca"]["1"] == pytest.approx(on_held_out)
     assert (out / "gama" / "pen-pen-seed0" / "alignment.json").is_file()  # GAMA's own run directory
 
     fits = []
