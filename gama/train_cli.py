@@ -112,7 +112,8 @@ def evaluate(
     x, y = get_domain(pair.self_domain), get_domain(pair.expert_domain)
     result: dict[str, Any] = {"pair": pair.name, "alignment": alignment.info}
     if pair.ground_truth is not None:
-        states = expert_states(pair, episodes=state_episodes)
+        # The tasks the alignment was trained on (pen<->cart aligns on one of the pendulum's five).
+        states = expert_states(pair, alignment.info["tasks"], episodes=state_episodes)
         result["state_map_error"] = state_map_error(alignment.map_states, pair, states)
         if pair.ground_truth.symmetries:
             result["state_map_error_up_to_symmetry"] = state_map_error(

@@ -14,6 +14,7 @@ from gama.align import Alignment, CheckpointError, GamaConfig, align
 from gama.cli import main
 from gama.demos import load_task_set, make_task_set, transitions
 from gama.domains import get_domain
+from gama.metrics import expert_states, state_map_error
 
 SMALL = dict(map_hidden=(32, 32), dynamics_hidden=(32, 32), discriminator_hidden=(32, 32), policy_hidden=(32, 32))
 TINY = GamaConfig(**SMALL, batch_size=64, model_steps=40, pretrain_steps=20, align_steps=40, inverse_steps=20,
@@ -290,6 +291,10 @@ def test_cli_align_then_evaluate(data_root, tmp_path, capsys):
     assert "up to the domains' mirror" in printed
     saved = json.loads((out / "evaluation.json").read_text())
     assert saved["state_map_error_up_to_symmetry"] <= saved["state_map_error"]
+    trained_on = Alignment.load(out).info["tasks"]  # two of the pendulum's five tasks: only theirs are scored
+    assert len(trained_on) == 2
+    states = expert_states("pen-pen", trained_on, episodes=1)
+    assert saved["state_map_error"] == state_map_error(Alignment.load(out).map_states, "pen-pen", states)
 
 
 def test_pair_defaults_apply_before_overrides():
