@@ -207,9 +207,10 @@ TARGET_VARIATION = Variation(effort=(1.0, 1.0), holds=(1,), min_length=1.0, warm
 
 
 # Lowest effort gain for the domains whose expert fails at the default floor (measured, docs/datasets.md):
-# at effort 0.7 the cart-pole expert drives the cart off the track in 30% of episodes, at 0.8 in 3%;
+# at effort 0.7 the cart-pole expert drives the cart off the track in 30% of episodes, at 0.8 in 3% (stepped
+# at 0.05 s, cart50: 3% at 0.7, 0.8 and 0.9 alike in 60 episodes; the same floor is kept);
 # the snakes' open-loop wave swims at 77% of full speed at 0.9, at 7% (snake4) at 0.75, backwards at 0.5.
-EFFORT_FLOORS: dict[str, float] = {"cart": 0.8, "snake3": 0.9, "snake4": 0.9}
+EFFORT_FLOORS: dict[str, float] = {"cart": 0.8, "cart50": 0.8, "snake3": 0.9, "snake4": 0.9}
 
 
 def variation_for(domain: str, variation: Variation) -> Variation:

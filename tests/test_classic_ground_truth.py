@@ -121,15 +121,24 @@ def test_pen_cart_ground_truth_is_not_a_per_step_reduction():
     """The two control steps differ (0.05 s against 0.02 s), so from matched states one step moves the
     pendulum's angle 2.5x as far as the pole's: no transition of the pendulum maps, under the identity on the
     pole, to a transition of the cart-pole (docs/environments.md, "Time-step caveat")."""
-    pen, cart = PendulumEnv(), CartpoleSwingupEnv()
-    pen.reset(seed=0)
-    cart.reset(seed=0)
-    pen.state = np.array([0.0, 2.0])
-    cart.state = np.array([0.0, 0.0, 0.0, 2.0])
-    pen.step(np.zeros(1, np.float32))
-    cart.step(np.zeros(1, np.float32))
-    assert (pen.dt, cart.tau) == (0.05, 0.02)
-    assert pen.state[0] == pytest.approx(2.5 * cart.state[2], rel=0.02)
+    def one_step_angles(cart_tau: float) -> tuple[float, float]:
+        pen, cart = PendulumEnv(), CartpoleSwingupEnv(tau=cart_tau)
+        pen.reset(seed=0)
+        cart.reset(seed=0)
+        pen.state = np.array([0.0, 2.0])
+        cart.state = np.array([0.0, 0.0, 0.0, 2.0])
+        pen.step(np.zeros(1, np.float32))
+        cart.step(np.zeros(1, np.float32))
+        return pen.state[0], cart.state[2]
+
+    assert PendulumEnv().dt == 0.05 and get_domain("cart").make("swingup").unwrapped.tau == 0.02
+    pen_angle, cart_angle = one_step_angles(0.02)
+    assert pen_angle == pytest.approx(2.5 * cart_angle, rel=0.02)
+    # pen<->cart50's cart-pole steps at the pendulum's 0.05 s: the same matched step moves both angles alike.
+    assert get_domain("cart50").make("swingup").unwrapped.tau == 0.05
+    assert np.allclose(one_step_angles(0.05), pen_angle, rtol=0.02)
+    with pytest.raises(ValueError, match="tau"):
+        CartpoleSwingupEnv(tau=0.0)
 
 
 def test_cartpole_physics_conserves_energy_and_momentum_without_force():

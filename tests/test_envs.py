@@ -36,8 +36,8 @@ def _rollout(env: gym.Env, seed: int, steps: int = STEPS) -> tuple[np.ndarray, n
 
 
 def test_classic_domains_and_pairs_are_registered():
-    assert {"pen", "pen-perm", "cart"} <= set(DOMAINS)
-    assert {"pen-pen", "pen-cart"} <= set(pairs())
+    assert {"pen", "pen-perm", "cart", "cart50"} <= set(DOMAINS)
+    assert {"pen-pen", "pen-cart", "pen-cart50"} <= set(pairs())
 
 
 @pytest.mark.parametrize("name", DOMAINS)

@@ -16,6 +16,7 @@ THRESHOLDS = {
     "pen": (-200.0, 1.0),  # measured -142; SB3 SAC's published mean on Pendulum-v1 is -176
     "pen-perm": (-200.0, 1.0),
     "cart": (135.0, 1.0),  # measured 149 of at most 200
+    "cart50": (135.0, 1.0),  # stepped at 0.05 s (pen<->cart50)
 }
 
 

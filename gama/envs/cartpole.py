@@ -1,7 +1,8 @@
 """Continuous-force cart-pole swing-up (the expert side of pen<->cart), as the paper's released code defines it.
 
 A cart of mass 0.5 on a track |x| <= 2.4 carries a uniform pole of mass 0.5 and half-length 0.6; a force in
-[-20, 20] N pushes the cart; explicit Euler steps of τ = 0.02 s; g = 9.8. The pole angle θ is 0 upright and
+[-20, 20] N pushes the cart; explicit Euler steps of τ = 0.02 s (``tau``; pen<->cart50 steps it at the
+pendulum's 0.05 s); g = 9.8. The pole angle θ is 0 upright and
 counter-clockwise positive (the pole's tip is at ``x - 2·0.6·sin θ``), as the pendulum's, so the pen<->cart
 ground truth keeps angle and angular velocity as they are. Observation ``[x, ẋ, cos θ, sin θ, θ̇]``; reset
 from N([0, 0, π, 0], 0.2²) (hanging down); reward ``((cos θ + 1)/2)·cos((x - target)/2.4 · π/2)``; leaving the
@@ -37,19 +38,21 @@ class CartpoleSwingupEnv(gym.Env):
     half_length = 0.6
     gravity = 9.8
     max_force = 20.0
-    tau = 0.02
     track_limit = 2.4
     crash_reward = -100.0
     success_angle = 0.2  # info["is_success"]: pole within this angle (rad) of upright ...
     success_offset = 0.2  # ... and cart within this distance (m) of the target
 
-    def __init__(self, render_mode: str | None = None, target: float = 0.0):
+    def __init__(self, render_mode: str | None = None, target: float = 0.0, tau: float = 0.02):
+        if not (np.isfinite(tau) and 0 < tau <= 0.1):
+            raise ValueError(f"tau (the Euler time step, seconds) must be in (0, 0.1], got {tau}")
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
         if not np.isfinite(target) or abs(target) >= self.track_limit:
             raise ValueError(f"target must be a cart position inside the track (-2.4, 2.4), got {target}")
         self.render_mode = render_mode
-        self.target = float(target)
+        self.target, self.tau = float(target), float(tau)
+        self.metadata = {**self.metadata, "render_fps": round(1 / self.tau)}
         self.action_space = gym.spaces.Box(-self.max_force, self.max_force, shape=(1,), dtype=np.float32)
         high = np.array([np.inf, np.inf, 1.0, 1.0, np.inf], dtype=np.float32)
         self.observation_space = gym.spaces.Box(-high, high, dtype=np.float32)

@@ -1,4 +1,5 @@
-"""Registers the classic-control domains ("pen", "pen-perm", "cart") and pairs ("pen-pen", "pen-cart").
+"""Registers the classic-control domains ("pen", "pen-perm", "cart", "cart50") and pairs ("pen-pen", "pen-cart",
+"pen-cart50").
 
 Tasks (the reward changes, the dynamics never do, so one state map serves every task of a pair):
 - pendulum: swing up and hold the pole at a target angle. ``swingup`` is ``Pendulum-v1``'s task (upright);
@@ -7,6 +8,10 @@ Tasks (the reward changes, the dynamics never do, so one state map serves every 
 - cartpole: swing up and balance with the cart at a target position. ``swingup`` centres the cart (the
   paper's task); the alignment set adds ±0.5 m, the target tasks are ±1.0 m.
 A pair's tasks are the task names both its domains define (pen-pen: all seven; pen-cart: ``swingup``).
+
+``cart50`` is the cart-pole stepped every 0.05 s, the pendulum's step, instead of the released 0.02 s: with
+it pen<->cart50's ground truth is close to a per-step reduction (from matched states one step moves both
+angles alike), which pen<->cart's is not (docs/environments.md, "Time-step caveat"). Not in the paper.
 """
 
 from __future__ import annotations
@@ -17,15 +22,15 @@ import numpy as np
 from gama.domains import Domain, GroundTruth, Pair, Policy, register_domain, register_pair
 from gama.envs import cartpole, pendulum
 from gama.envs.wrappers import LinearMap, permutation_matrix
-from gama.experts.cartpole import CartpoleExpert
+from gama.experts.cartpole import TIME_MATCHED_GAINS, CartpoleExpert
 from gama.experts.pendulum import PendulumExpert, permuted_pendulum_expert
 
 __all__ = ["PENDULUM_ALIGNMENT_TASKS", "PENDULUM_TARGET_TASKS", "CARTPOLE_ALIGNMENT_TASKS", "CARTPOLE_TARGET_TASKS"]
 
 
-def _register_env(env_id: str, entry_point: str, max_episode_steps: int) -> None:
+def _register_env(env_id: str, entry_point: str, max_episode_steps: int, **kwargs: float) -> None:
     if env_id not in gym.registry:
-        gym.register(env_id, entry_point=entry_point, max_episode_steps=max_episode_steps)
+        gym.register(env_id, entry_point=entry_point, max_episode_steps=max_episode_steps, kwargs=kwargs)
 
 
 def _target_tasks(prefix: str, targets: tuple[float, ...]) -> dict[str, dict[str, float]]:
@@ -40,6 +45,7 @@ CARTPOLE_TARGET_TASKS = _target_tasks("swingup-x", (1.0, -1.0))
 _register_env("dail/Pendulum-v0", "gama.envs.pendulum:PendulumEnv", 200)
 _register_env("dail/PermutedPendulum-v0", "gama.envs.pendulum:make_permuted_pendulum", 200)
 _register_env("dail/CartpoleSwingup-v0", "gama.envs.cartpole:CartpoleSwingupEnv", 200)
+_register_env("dail/CartpoleSwingup50-v0", "gama.envs.cartpole:CartpoleSwingupEnv", 200, tau=0.05)
 
 
 def _task(tasks: dict[str, dict[str, float]], task: str) -> dict[str, float]:
@@ -58,6 +64,11 @@ def _permuted_pendulum_expert(task: str) -> Policy:
 
 def _cartpole_expert(task: str) -> Policy:
     return CartpoleExpert(**_task({**CARTPOLE_ALIGNMENT_TASKS, **CARTPOLE_TARGET_TASKS}, task))
+
+
+def _cartpole50_expert(task: str) -> Policy:
+    tasks = {**CARTPOLE_ALIGNMENT_TASKS, **CARTPOLE_TARGET_TASKS}
+    return CartpoleExpert(**_task(tasks, task), gains=TIME_MATCHED_GAINS, tau=0.05)
 
 
 _PERMUTED_LABELS = tuple(pendulum.OBSERVATION_LABELS[i] for i in pendulum.PERMUTATION)
@@ -91,20 +102,26 @@ register_domain(
     )
 )
 
-register_domain(
-    Domain(
-        name="cart",
-        env_id="dail/CartpoleSwingup-v0",
-        agent_dims=(0, 1, 2, 3, 4),
-        goal_dims=(),
-        alignment_tasks=CARTPOLE_ALIGNMENT_TASKS,
-        target_tasks=CARTPOLE_TARGET_TASKS,
-        expert=_cartpole_expert,
-        description="continuous-force cart-pole swing-up; task: balance with the cart at a target position",
-        observation_labels=cartpole.OBSERVATION_LABELS,
-        action_labels=cartpole.ACTION_LABELS,
+for name, env_id, expert, description in (
+    ("cart", "dail/CartpoleSwingup-v0", _cartpole_expert,
+     "continuous-force cart-pole swing-up; task: balance with the cart at a target position"),
+    ("cart50", "dail/CartpoleSwingup50-v0", _cartpole50_expert,
+     "the cart-pole swing-up stepped every 0.05 s (the pendulum's step; not in the paper)"),
+):  # fmt: skip
+    register_domain(
+        Domain(
+            name=name,
+            env_id=env_id,
+            agent_dims=(0, 1, 2, 3, 4),
+            goal_dims=(),
+            alignment_tasks=CARTPOLE_ALIGNMENT_TASKS,
+            target_tasks=CARTPOLE_TARGET_TASKS,
+            expert=expert,
+            description=description,
+            observation_labels=cartpole.OBSERVATION_LABELS,
+            action_labels=cartpole.ACTION_LABELS,
+        )
     )
-)
 
 _P = permutation_matrix(pendulum.PERMUTATION)
 _MIRROR = np.diag([1.0, -1.0, -1.0])  # theta -> -theta on (cos theta, sin theta, theta_dot)
@@ -126,22 +143,20 @@ register_pair(
         description="pendulum <- permuted pendulum (a permutation of the observation)",
     )
 )
-register_pair(
-    Pair(
-        name="pen-cart",
-        self_domain="pen",
-        expert_domain="cart",
-        ground_truth=GroundTruth(
-            state_map=LinearMap(np.eye(3)),
-            state_dims=(2, 3, 4),
-            action_map=None,
-            state_matrix=np.eye(3),
-            symmetries=(LinearMap(_MIRROR),),
-            note="the pendulum's (cos theta, sin theta, theta_dot) are the pole's (both: theta = 0 upright, "
-            "counter-clockwise positive); the cart's x and x_dot are redundant once the task is solved and "
-            "are not scored. No exact action map exists (torque on a pivot vs force on a cart). The mirror "
-            "map (cos, sin, theta_dot) -> (cos, -sin, -theta_dot) is an equally good correspondence.",
-        ),
-        description="pendulum <- cart-pole swing-up (embodiment mismatch)",
-    )
+_POLE_TRUTH = GroundTruth(
+    state_map=LinearMap(np.eye(3)),
+    state_dims=(2, 3, 4),
+    action_map=None,
+    state_matrix=np.eye(3),
+    symmetries=(LinearMap(_MIRROR),),
+    note="the pendulum's (cos theta, sin theta, theta_dot) are the pole's (both: theta = 0 upright, "
+    "counter-clockwise positive); the cart's x and x_dot are redundant once the task is solved and "
+    "are not scored. No exact action map exists (torque on a pivot vs force on a cart). The mirror "
+    "map (cos, sin, theta_dot) -> (cos, -sin, -theta_dot) is an equally good correspondence.",
 )
+for name, expert, description in (
+    ("pen-cart", "cart", "pendulum <- cart-pole swing-up (embodiment mismatch)"),
+    ("pen-cart50", "cart50", "pendulum <- cart-pole swing-up stepped every 0.05 s (pen-cart with matched time steps)"),
+):
+    register_pair(Pair(name=name, self_domain="pen", expert_domain=expert, ground_truth=_POLE_TRUTH,
+                       description=description))  # fmt: skip
