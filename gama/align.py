@@ -380,6 +380,7 @@ class _Run:
         eval_rng = np.random.default_rng([self.seed, 1])
         self.eval_idx = [torch.as_tensor(eval_rng.integers(len(d[0]), size=config.eval_size)) for d in self.x_data]
         self.step = 0
+        self._trainable_stage: str | None = None  # the stage whose modules are unfrozen (_set_trainable)
         self.best: dict[str, Any] = {"loss": math.inf, "step": -1, "f": None, "g": None}
 
     # ------------------------------------------------------------------ schedule
@@ -433,6 +434,11 @@ class _Run:
         return torch.cat([z, u, (z_next - z) / self.step_scale], dim=1)
 
     def _set_trainable(self, stage: str) -> None:
+        """Freeze every module but the stage's (done once per stage: walking all parameters each step cost
+        about a tenth of a reacher step)."""
+        if stage == self._trainable_stage:
+            return
+        self._trainable_stage = stage
         for module, on in ((self.policies, stage == "models"), (self.dynamics, stage == "models"),
                            (self.maps["f"], stage in ("pretrain", "align")), (self.maps["g"], stage in ("pretrain", "align")),
                            (self.discriminators, False), (self.maps["f_inv"], stage == "inverse")):  # fmt: skip
