@@ -368,11 +368,15 @@ class _Run:
         self.averaged = (
             nn.ModuleDict({**self.maps, "f": copy.deepcopy(f), "g": copy.deepcopy(g)}) if config.map_average else self.maps
         )
+        # foreach: one fused update over the many small tensors (the same numbers, a few percent faster on CPU)
         self.optimizers = {
-            "models": torch.optim.Adam([*self.policies.parameters(), *self.dynamics.parameters()], lr=config.model_lr),
-            "maps": torch.optim.Adam([*f.parameters(), *g.parameters()], lr=config.map_lr),
-            "discriminators": torch.optim.Adam(self.discriminators.parameters(), lr=config.discriminator_lr),
-            "inverse": torch.optim.Adam(f_inv.parameters(), lr=config.map_lr),
+            name: torch.optim.Adam(params, lr=lr, foreach=True)
+            for name, params, lr in (
+                ("models", [*self.policies.parameters(), *self.dynamics.parameters()], config.model_lr),
+                ("maps", [*f.parameters(), *g.parameters()], config.map_lr),
+                ("discriminators", self.discriminators.parameters(), config.discriminator_lr),
+                ("inverse", f_inv.parameters(), config.map_lr),
+            )
         }
         self.rng = np.random.default_rng([self.seed, 0] + ([restart] if restart else []))  # minibatches
         self.noise = torch.Generator().manual_seed(init_seed)  # fake-action noise
