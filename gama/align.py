@@ -41,7 +41,7 @@ from tqdm.auto import tqdm
 from gama.adapt import BCPolicy
 from gama.demos import transitions
 from gama.domains import get_domain, get_pair
-from gama.networks import Affine, mlp
+from gama.networks import Affine, TaskInput, mlp
 
 __all__ = ["GamaConfig", "PAIR_DEFAULTS", "Alignment", "CheckpointError", "align"]
 
@@ -87,6 +87,7 @@ class GamaConfig:
     select_after: float = 0.5  # fraction of the align stage before the lowest-GAMA-loss selection starts
     match_action_noise: bool = False  # option: fake actions get the expert data's BC residual noise
     transition_features: bool = False  # option: D sees (s, a, (s' - s) / its scale) instead of (s, a, s')
+    shared_discriminator: bool = False  # option: one discriminator for all tasks, told the task (one-hot)
     restarts: int = 1  # independent runs (derived seeds); the one with the lowest GAMA loss is kept, see docs
     model_steps: int = 3000
     pretrain_steps: int = 1000
@@ -359,7 +360,12 @@ class _Run:
             )
             self.dynamics = Dynamics(x["obs_dim"], x["act_dim"], config.dynamics_hidden)
             d_in = 2 * y["obs_dim"] + y["act_dim"]
-            self.discriminators = nn.ModuleList(mlp(d_in, 1, config.discriminator_hidden) for _ in self.tasks)
+            n = len(self.tasks)
+            if config.shared_discriminator:
+                shared = mlp(d_in + n, 1, config.discriminator_hidden)
+                self.discriminators = nn.ModuleList(TaskInput(shared, i, n) for i in range(n))
+            else:
+                self.discriminators = nn.ModuleList(mlp(d_in, 1, config.discriminator_hidden) for _ in range(n))
         f, g, f_inv = self.maps["f"], self.maps["g"], self.maps["f_inv"]
         # The exponential moving average of (f, g) (Yazici et al. 2019: averaging a GAN's generator damps the
         # oscillation around the equilibrium); with map_average = 0 it is the raw maps themselves. It starts

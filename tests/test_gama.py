@@ -15,6 +15,7 @@ from gama.cli import main
 from gama.demos import load_task_set, make_task_set, transitions
 from gama.domains import get_domain
 from gama.metrics import expert_states, state_map_error
+from gama.networks import TaskInput, mlp
 
 SMALL = dict(map_hidden=(32, 32), dynamics_hidden=(32, 32), discriminator_hidden=(32, 32), policy_hidden=(32, 32))
 TINY = GamaConfig(**SMALL, batch_size=64, model_steps=40, pretrain_steps=20, align_steps=40, inverse_steps=20,
@@ -124,6 +125,21 @@ def test_same_seed_same_result_and_other_seed_differs(task_set, tiny_run):
     alignment, _ = tiny_run
     assert _same(alignment, align(task_set, seed=3, config=TINY, progress=False))
     assert not _same(alignment, align(task_set, seed=4, config=TINY, progress=False))
+
+
+def test_shared_discriminator_is_one_network_told_the_task(task_set, tmp_path):
+    config = dataclasses.replace(TINY, shared_discriminator=True)
+    partial = align(task_set, seed=3, config=config, out=tmp_path, progress=False, max_steps=60)
+    resumed = align(task_set, seed=3, config=config, out=tmp_path, progress=False)
+    assert _same(resumed, align(task_set, seed=3, config=config, out=tmp_path / "straight", progress=False))
+    assert not partial.info["complete"] and resumed.info["complete"]
+    discriminators = torch.load(tmp_path / "checkpoint.pt", weights_only=True)["modules"]["discriminators"]
+    first = discriminators["0.net.0.weight"]
+    assert first.shape[1] == 2 * 3 + 1 + 2  # (s, a, s') of the permuted pendulum, then the two tasks' one-hot
+    assert torch.equal(first, discriminators["1.net.0.weight"])
+    net = mlp(3, 1, (8,))
+    x = torch.randn(5, 1)
+    assert not torch.equal(TaskInput(net, 0, 2)(x), TaskInput(net, 1, 2)(x))
 
 
 def test_restarts_keep_the_lowest_gama_loss_and_resume(task_set, tiny_run, tmp_path):
