@@ -622,6 +622,11 @@ class _Run:
             ) from exc
         for key, value in self.fingerprint.items():
             saved = state["fingerprint"].get(key)
+            if key == "config" and isinstance(saved, dict):  # options added since the run take their defaults
+                try:
+                    saved = GamaConfig.from_dict(saved).to_dict()
+                except (TypeError, ValueError):
+                    pass  # a field this version does not know: reported as a mismatch below
             if saved != value:
                 detail = "the demonstrations differ" if key == "data" else f"saved {saved!r}, now {value!r}"
                 raise CheckpointError(

@@ -173,6 +173,22 @@ def test_interrupted_run_resumes_to_the_uninterrupted_result(task_set, tiny_run,
     assert _log(tmp_path / "log.csv") == _log(reference_dir / "log.csv")
 
 
+def test_run_from_before_an_option_existed_resumes_and_an_unknown_option_is_refused(task_set, tiny_run, tmp_path):
+    reference, _ = tiny_run
+    align(task_set, seed=3, config=TINY, out=tmp_path, progress=False, max_steps=75)
+    state = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
+    del state["fingerprint"]["config"]["shared_discriminator"]  # as saved by a version without the option
+    torch.save(state, tmp_path / "checkpoint.pt")
+    assert _same(align(task_set, seed=3, config=TINY, out=tmp_path, progress=False), reference)
+    other = tmp_path / "other"
+    align(task_set, seed=3, config=TINY, out=other, progress=False, max_steps=75)
+    state = torch.load(other / "checkpoint.pt", weights_only=True)
+    state["fingerprint"]["config"]["option_from_the_future"] = 1
+    torch.save(state, other / "checkpoint.pt")
+    with pytest.raises(CheckpointError, match="its config does not match"):
+        align(task_set, seed=3, config=TINY, out=other, progress=False)
+
+
 def test_crash_after_the_last_checkpoint_replays_the_lost_steps(task_set, tiny_run, tmp_path):
     reference, reference_dir = tiny_run
     align(task_set, seed=3, config=TINY, out=tmp_path, progress=False, max_steps=30)  # checkpoint at 30
