@@ -19,6 +19,7 @@ evaluation batch), as in the released code. See docs/gama.md for defaults and de
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import csv
 import dataclasses
@@ -623,10 +624,8 @@ class _Run:
         for key, value in self.fingerprint.items():
             saved = state["fingerprint"].get(key)
             if key == "config" and isinstance(saved, dict):  # options added since the run take their defaults
-                try:
+                with contextlib.suppress(TypeError, ValueError):  # an unknown field stays a mismatch (below)
                     saved = GamaConfig.from_dict(saved).to_dict()
-                except (TypeError, ValueError):
-                    pass  # a field this version does not know: reported as a mismatch below
             if saved != value:
                 detail = "the demonstrations differ" if key == "data" else f"saved {saved!r}, now {value!r}"
                 raise CheckpointError(
