@@ -89,6 +89,7 @@ class GamaConfig:
     match_action_noise: bool = False  # option: fake actions get the expert data's BC residual noise
     transition_features: bool = False  # option: D sees (s, a, (s' - s) / its scale) instead of (s, a, s')
     shared_discriminator: bool = False  # option: one discriminator for all tasks, told the task (one-hot)
+    discriminator_steps: int = 1  # option: D sees k consecutive steps (s_0, a_0, ..., s_k); 1: (s, a, s')
     restarts: int = 1  # independent runs (derived seeds); the one with the lowest GAMA loss is kept, see docs
     model_steps: int = 3000
     pretrain_steps: int = 1000
@@ -290,6 +291,19 @@ def _transitions(episodes: Sequence, where: str) -> tuple[np.ndarray, np.ndarray
         raise ValueError(f"{where}: {exc}; every alignment task needs self and expert demonstrations") from None
 
 
+def _window_starts(episodes: Sequence, steps: int) -> torch.Tensor:
+    """Indices into the stacked transitions of ``episodes`` where ``steps`` consecutive ones stay in one episode."""
+    starts, offset = [], 0
+    for episode in episodes:
+        n = len(episode.actions)
+        starts.append(np.arange(offset, offset + n - steps + 1))
+        offset += n
+    starts = np.concatenate(starts)
+    if len(starts) == 0:
+        raise ValueError(f"no expert episode has discriminator_steps = {steps} transitions; lower it")
+    return torch.as_tensor(starts)
+
+
 def _domain_layout(name: str, obs_dim: int, act_dim: int) -> dict:
     domain = get_domain(name)
     dims = sorted(domain.agent_dims + domain.goal_dims)
@@ -348,6 +362,8 @@ class _Run:
 
         self.x_data = [normalised(raw[t][0], norms["x_obs"], norms["x_act"]) for t in self.tasks]
         self.y_data = [normalised(raw[t][1], norms["y_obs"], norms["y_act"]) for t in self.tasks]
+        # where a window of discriminator_steps expert transitions starts inside one episode
+        self.y_starts = [_window_starts(task_set.alignment[t][1], config.discriminator_steps) for t in self.tasks]
         self.x_raw_obs = [torch.as_tensor(raw[t][0][0]) for t in self.tasks]
         self.x_pooled = [torch.cat([d[k] for d in self.x_data]) for k in range(3)]
         y_steps = torch.cat([d[2] - d[0] for d in self.y_data])
@@ -360,7 +376,7 @@ class _Run:
                 BCPolicy(norms["y_obs"], norms["y_act"], config.policy_hidden) for _ in self.tasks
             )
             self.dynamics = Dynamics(x["obs_dim"], x["act_dim"], config.dynamics_hidden)
-            d_in = 2 * y["obs_dim"] + y["act_dim"]
+            d_in = (config.discriminator_steps + 1) * y["obs_dim"] + config.discriminator_steps * y["act_dim"]
             n = len(self.tasks)
             if config.shared_discriminator:
                 shared = mlp(d_in + n, 1, config.discriminator_hidden)
@@ -420,29 +436,45 @@ class _Run:
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """The fake tuple ``(f(s), pi(f(s)), f(P_x(s, g(pi(f(s))))))`` and the composite's actions ``g(pi(f(s)))``.
 
-        With ``noise_std``, the fake action gets Gaussian noise of that size, as the expert's
-        demonstrations carry execution noise that a deterministic ``pi`` lacks. ``maps`` defaults to the
-        maps being trained.
+        With ``discriminator_steps = k > 1`` the tuple goes on for k steps of the composite policy through
+        ``P_x``: ``(f(s_0), pi(f(s_0)), f(s_1), ..., f(s_k))``. With ``noise_std``, the fake actions get
+        Gaussian noise of that size, as the expert's demonstrations carry execution noise that a
+        deterministic ``pi`` lacks. ``maps`` defaults to the maps being trained.
         """
         maps = self.maps if maps is None else maps
         f, g = maps["f"], maps["g"]
-        zy = f(zx)
-        uy = self.policies[i](zy)
-        ux = g(uy)
-        uy_fake, ux_fake = uy, ux
-        if noise_std is not None:
-            uy_fake = (uy + torch.randn(uy.shape, generator=self.noise) * noise_std).clamp(-1, 1)
-            ux_fake = g(uy_fake)
-        return self._tuple(zy, uy_fake, f(self.dynamics(zx, ux_fake))), ux
+        x, z = zx, f(zx)
+        states, actions, ux = [z], [], None
+        for _ in range(self.config.discriminator_steps):
+            uy = self.policies[i](z)
+            u = g(uy)
+            ux = u if ux is None else ux
+            if noise_std is not None:
+                uy = (uy + torch.randn(uy.shape, generator=self.noise) * noise_std).clamp(-1, 1)
+                u = g(uy)
+            x = self.dynamics(x, u)
+            z = f(x)
+            states.append(z)
+            actions.append(uy)
+        return self._tuple(states, actions), ux
 
-    def _tuple(self, z: torch.Tensor, u: torch.Tensor, z_next: torch.Tensor) -> torch.Tensor:
-        """A discriminator's input. With ``transition_features``, ``s'`` enters as the step ``s' - s``
-        divided by the expert steps' spread: the same information (an invertible linear change of
-        variables), but a transition's dynamics show on the scale of the state instead of as a small
-        difference between two large inputs."""
-        if self.step_scale is None:
-            return torch.cat([z, u, z_next], dim=1)
-        return torch.cat([z, u, (z_next - z) / self.step_scale], dim=1)
+    def _real(self, i: int) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
+        """A minibatch of the expert's windows of k consecutive steps of task ``i``: states, actions."""
+        s, a, s2 = self.y_data[i]
+        k, starts = self.config.discriminator_steps, self.y_starts[i]
+        start = starts[torch.as_tensor(self.rng.integers(len(starts), size=self.config.batch_size))]
+        return [s[start + t] for t in range(k)] + [s2[start + k - 1]], [a[start + t] for t in range(k)]
+
+    def _tuple(self, states: list[torch.Tensor], actions: list[torch.Tensor]) -> torch.Tensor:
+        """A discriminator's input ``(s_0, a_0, s_1, ..., s_k)``. With ``transition_features``, each ``s_t+1``
+        enters as the step ``s_t+1 - s_t`` divided by the expert steps' spread: the same information (an
+        invertible linear change of variables), but a transition's dynamics show on the scale of the state
+        instead of as a small difference between two large inputs."""
+        parts = [states[0]]
+        for t, u in enumerate(actions):
+            nxt = states[t + 1] if self.step_scale is None else (states[t + 1] - states[t]) / self.step_scale
+            parts += [u, nxt]
+        return torch.cat(parts, dim=1)
 
     def _set_trainable(self, stage: str) -> None:
         """Freeze every module but the stage's (done once per stage: walking all parameters each step cost
@@ -493,13 +525,13 @@ class _Run:
                 for group in self.optimizers[name].param_groups:
                     group["lr"] = lr * scale
         zx, ux = self._batch(self.x_data[i][:2])
-        zy, uy, zy2 = self._batch(self.y_data[i])
+        states, actions = self._real(i)
         noise_std = None
         if c.match_action_noise:
             with torch.no_grad():
-                noise_std = (uy - self.policies[i](zy)).std(dim=0)
+                noise_std = (actions[0] - self.policies[i](states[0])).std(dim=0)
         fake, ux_hat = self._fake(i, zx, noise_std)
-        real = self._tuple(zy, uy, zy2).requires_grad_(c.grad_penalty > 0)
+        real = self._tuple(states, actions).requires_grad_(c.grad_penalty > 0)
         D = self.discriminators[i]
         D.requires_grad_(True)
         real_logits, fake_logits = D(real), D(fake.detach())

@@ -4,13 +4,14 @@ import csv
 import dataclasses
 import json
 import shutil
+import types
 
 import numpy as np
 import pytest
 import torch
 
 from gama.adapt import adapt_demonstrations, adapt_policy, behavioral_cloning, mean_return, rollout
-from gama.align import Alignment, CheckpointError, GamaConfig, align
+from gama.align import Alignment, CheckpointError, GamaConfig, _window_starts, align
 from gama.cli import main
 from gama.demos import load_task_set, make_task_set, transitions
 from gama.domains import get_domain
@@ -140,6 +141,18 @@ def test_shared_discriminator_is_one_network_told_the_task(task_set, tmp_path):
     net = mlp(3, 1, (8,))
     x = torch.randn(5, 1)
     assert not torch.equal(TaskInput(net, 0, 2)(x), TaskInput(net, 1, 2)(x))
+
+
+def test_multi_step_discriminator_sees_windows_inside_episodes(task_set, tmp_path):
+    lengths = [3, 5]
+    episodes = [types.SimpleNamespace(actions=np.zeros((n, 1))) for n in lengths]  # only their lengths count
+    assert _window_starts(episodes, 2).tolist() == [0, 1, 3, 4, 5, 6]
+    with pytest.raises(ValueError, match="discriminator_steps = 6"):
+        _window_starts(episodes, 6)
+    config = dataclasses.replace(TINY, discriminator_steps=3)
+    align(task_set, seed=3, config=config, out=tmp_path, progress=False)
+    discriminators = torch.load(tmp_path / "checkpoint.pt", weights_only=True)["modules"]["discriminators"]
+    assert discriminators["0.0.weight"].shape[1] == 4 * 3 + 3 * 1  # (s_0, a_0, s_1, a_1, s_2, a_2, s_3)
 
 
 def test_restarts_keep_the_lowest_gama_loss_and_resume(task_set, tiny_run, tmp_path):
