@@ -15,6 +15,7 @@ written from it at the end.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
 import os
@@ -138,6 +139,30 @@ def _fitter(method: str, config: Table1Config, run_dir: Path, progress: bool) ->
     return lambda task_set, seed: fit(task_set, np.random.default_rng([seed, 1]), **hyper)
 
 
+def _check_gama_config(results: dict[str, Any], pair: str, overrides: dict[str, Any], path: Path) -> None:
+    """Record the pair's resolved :class:`GamaConfig` in ``results``, or refuse GAMA results fitted under another
+    one (``GamaConfig`` defaults and ``PAIR_DEFAULTS`` change between versions, ``settings`` only holds the
+    overrides). Options added since the results were fitted take their defaults."""
+    from gama.align import GamaConfig
+
+    now = GamaConfig.for_pair(pair, **overrides).to_dict()
+    recorded = results.setdefault("gama_config", {})
+    saved = recorded.get(pair)
+    if saved is None and not results["errors"].get(pair, {}).get("gama"):
+        recorded[pair] = now
+        return
+    with contextlib.suppress(TypeError, ValueError):  # an unknown field stays a difference
+        saved = GamaConfig.from_dict(saved).to_dict()
+    if saved != now:
+        what = "no GamaConfig recorded"
+        if saved is not None:
+            what = f"differs in {sorted(k for k in {*now, *saved} if saved.get(k) != now.get(k))}"
+        raise ValueError(
+            f"{path} holds GAMA results for {pair} fitted with another GamaConfig ({what}); choose another --out, "
+            f"or delete the {pair!r} entries under 'gama' to refit them"
+        )
+
+
 def _task_set(pair: str, root: str | None, episodes: int | None, progress: bool) -> Any:
     """The pair's task set under ``root``, generated first (``episodes`` per task and side) if there is none."""
     from gama import demos
@@ -180,6 +205,9 @@ def run(config: Table1Config, out: Path, root: str | None = None, progress: bool
             f"{path} holds results fitted with other settings ({results['settings']}, now {settings}); choose "
             "another --out or delete it"
         )
+    if "gama" in config.methods:
+        for pair in config.pairs:
+            _check_gama_config(results, pair, config.gama, path)
     jobs = [(p, m, s) for p in config.pairs for m in config.methods for s in range(config.seeds)]
     todo = [(p, m, s) for p, m, s in jobs if str(s) not in results["errors"].get(p, {}).get(m, {})]
     task_sets: dict[str, Any] = {}

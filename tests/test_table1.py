@@ -76,6 +76,23 @@ def test_run_scores_every_method_and_seed_then_resumes_without_refitting(root, t
     assert fits == ["cca"]  # only the new seed is fitted
     with pytest.raises(ValueError, match="other settings"):
         table1.run(tiny(hyper={"if": {"rounds": 1}}), out, root=str(root), progress=False)
+    # GAMA results remember the resolved GamaConfig, so a changed default cannot reuse them
+    saved = json.loads((out / "results.json").read_text())
+    assert saved["gama_config"]["pen-pen"]["align_steps"] == TINY_GAMA["align_steps"]
+    for change, accepted in ((lambda c: c.pop("discriminator_steps"), True), (lambda c: c.update(map_lr=1.0), False),
+                             (lambda c: c.update(retired_option=1), False)):  # fmt: skip
+        edited = json.loads(json.dumps(saved))
+        change(edited["gama_config"]["pen-pen"])
+        (out / "results.json").write_text(json.dumps(edited))
+        if accepted:  # an option added since: its default
+            assert table1.run(tiny(), out, root=str(root), progress=False)["errors"] == saved["errors"]
+        else:
+            with pytest.raises(ValueError, match=r"another GamaConfig \(differs in \['(map_lr|retired_option)'\]"):
+                table1.run(tiny(), out, root=str(root), progress=False)
+    del edited["gama_config"]
+    (out / "results.json").write_text(json.dumps(edited))
+    with pytest.raises(ValueError, match="no GamaConfig recorded"):
+        table1.run(tiny(), out, root=str(root), progress=False)
 
 
 def test_tables_and_figure_are_written_from_the_results(root, tmp_path):
