@@ -52,9 +52,12 @@ CHECKPOINT_FORMAT = "gama-checkpoint/1"
 # Per-pair departures from GamaConfig's defaults, each measured (docs/gama.md, "Stability"): the reachers'
 # discriminators (8-dim states, 12 tasks) saturate without an R1 penalty, which slows the pendulums; their
 # 12 expert policies need more fitting steps (3000 leaves ~250 per task), which on the pendulum hurt; and one
-# seed in five settles on the other elbow branch, which a second restart kept by GAMA loss avoids.
+# seed in five settles on the other elbow branch, which a second restart kept by GAMA loss avoids. pen<->pen's
+# discriminators see three steps (its map's error is in the velocity, which one step of 0.05 s barely shows);
+# on pen<->cart and the reacher three steps made the map worse.
 _REACHER = {"grad_penalty": 10.0, "discriminator_lr": 1e-3, "model_steps": 20000, "restarts": 2}
-PAIR_DEFAULTS: dict[str, dict[str, Any]] = {"reach2-reach2tp1": _REACHER, "reach2-reach2tp2": _REACHER}
+PAIR_DEFAULTS: dict[str, dict[str, Any]] = {"pen-pen": {"discriminator_steps": 3},
+                                            "reach2-reach2tp1": _REACHER, "reach2-reach2tp2": _REACHER}  # fmt: skip
 LOG_COLUMNS = ("step", "stage", "policy", "dynamics", "bc", "discriminator", "generator", "gama", "inverse",
                "truth_error", "seconds")  # fmt: skip
 
