@@ -6,8 +6,9 @@ table1`` does: on the self expert's own rollouts (also up to the domains' mirror
 self demonstrations, with the step the lowest GAMA loss selected and the wall time. The first row is the
 paper's appendix and the released code (lambda = 1e-3, discriminator rate 1e-5, map rate 1e-4, 8,000
 alignment steps, no averaging, selection over the whole run); each later row adds one change up to
-:class:`gama.align.GamaConfig`'s defaults, then single changes to the defaults, the last rows the reachers'
-settings (each row is one run: restarts are not part of the benchmark).
+:class:`gama.align.GamaConfig`'s defaults, then single changes to the defaults (among them pen-pen's
+three-step discriminators), the last rows the reachers' settings and two changes to them (each row is one
+run: restarts are not part of the benchmark).
 
     python -m benchmarks.gama_ablation --pair pen-pen --seed 0 [--rows paper lambda ...] [--root DIR]
 """
@@ -44,11 +45,18 @@ ROWS: dict[str, tuple[str, dict]] = {
     "lambda3": ("defaults with lambda 3", {**_DEFAULTS, "adversarial_weight": 3.0}),
     "lambda10": ("defaults with lambda 10", {**_DEFAULTS, "adversarial_weight": 10.0}),
     "models20k": ("defaults with 20k model steps", {**_DEFAULTS, "model_steps": 20000}),
+    "steps3": ("defaults with three-step discriminators (pen-pen's PAIR_DEFAULTS)",
+               {**_DEFAULTS, "discriminator_steps": 3}),
+    "steps5": ("defaults with five-step discriminators", {**_DEFAULTS, "discriminator_steps": 5}),
     "r1-small": ("defaults + R1 penalty 1, discriminator rate 1e-3",
                  {**_DEFAULTS, "grad_penalty": 1.0, "discriminator_lr": 1e-3}),
     "reacher": ("defaults + R1 penalty 10, discriminator rate 1e-3", {**_DEFAULTS, **_R1}),
     "reacher-models20k": ("+ 20k model steps (the reachers' PAIR_DEFAULTS, one restart)",
                           {**_DEFAULTS, **_R1, "model_steps": 20000}),
+    "reacher-shared": ("+ one task-conditioned discriminator", {**_DEFAULTS, **_R1, "model_steps": 20000,
+                                                                "shared_discriminator": True}),
+    "reacher-steps3": ("+ three-step discriminators", {**_DEFAULTS, **_R1, "model_steps": 20000,
+                                                       "discriminator_steps": 3}),
 }  # fmt: skip
 
 
