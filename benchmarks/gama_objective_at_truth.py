@@ -70,7 +70,8 @@ def main() -> None:
     m = learned
     ground_truth = nn.ModuleDict({"f": _Normalised(f_star, m["x_obs"], m["y_obs"]),
                                   "g": _Normalised(truth.action_map, m["y_act"], m["x_act"])})  # fmt: skip
-    print(f"{pair.name} seed {seed}, restart {spec['info'].get('restart', 0)}, selected step {spec['info']['best_step']}")
+    info = spec["info"]
+    print(f"{pair.name} seed {seed}, restart {info.get('restart', 0)}, selected step {info['best_step']}")
     print("| task | BC, learned | BC, ground truth | generator, learned | generator, ground truth |")
     print("|---|---|---|---|---|")
     rows = []

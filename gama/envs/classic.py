@@ -9,9 +9,9 @@ Tasks (the reward changes, the dynamics never do, so one state map serves every 
   paper's task); the alignment set adds ±0.5 m, the target tasks are ±1.0 m.
 A pair's tasks are the task names both its domains define (pen-pen: all seven; pen-cart: ``swingup``).
 
-``cart50`` is the cart-pole stepped every 0.05 s, the pendulum's step, instead of the released 0.02 s: with
-it pen<->cart50's ground truth is close to a per-step reduction (from matched states one step moves both
-angles alike), which pen<->cart's is not (docs/environments.md, "Time-step caveat"). Not in the paper.
+``cart50`` is the cart-pole stepped every 0.05 s, the pendulum's step, instead of the released 0.02 s: it
+removes pen<->cart's time-step mismatch (from matched states one step moves both angles alike), not its
+other one (swing transitions no pendulum torque produces; docs/gama.md). Not in the paper.
 """
 
 from __future__ import annotations
@@ -156,7 +156,7 @@ _POLE_TRUTH = GroundTruth(
 )
 for name, expert, description in (
     ("pen-cart", "cart", "pendulum <- cart-pole swing-up (embodiment mismatch)"),
-    ("pen-cart50", "cart50", "pendulum <- cart-pole swing-up stepped every 0.05 s (pen-cart with matched time steps)"),
+    ("pen-cart50", "cart50", "pendulum <- cart-pole swing-up stepped every 0.05 s (pen-cart, time steps matched)"),
 ):
     register_pair(Pair(name=name, self_domain="pen", expert_domain=expert, ground_truth=_POLE_TRUTH,
                        description=description))  # fmt: skip
