@@ -96,11 +96,13 @@ def full_config(**overrides: Any) -> Table1Config:
 
 
 def quick_config(**overrides: Any) -> Table1Config:
-    """A few-minute run: 2 seeds, the quick task sets, short GAMA and neural-baseline training."""
+    """A few-minute run: 2 seeds, the quick task sets, short GAMA (one restart, one-step discriminators) and
+    neural-baseline training."""
     quick = {
         "seeds": 2,
         "episodes": 10,
-        "gama": {"model_steps": 1000, "pretrain_steps": 500, "align_steps": 3000, "inverse_steps": 0, "restarts": 1},
+        "gama": {"model_steps": 1000, "pretrain_steps": 500, "align_steps": 3000, "inverse_steps": 0, "restarts": 1,
+                 "discriminator_steps": 1},
         "hyper": {"if": {"rounds": 2, "steps_per_round": 600}, "ifo": {"steps": 1500}, "gw": {"n_points": 300}},
     }
     return Table1Config(**{**quick, **overrides})
@@ -384,7 +386,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help=f"methods (default: all of {' '.join(METHODS)})")  # fmt: skip
     p.add_argument("--seeds", type=int, default=None, help="seeds per method (default 5; 2 with --quick)")
     p.add_argument("--quick", action="store_true", help="a few-minute run: 2 seeds, 10-episode task sets, short "
-                   "training (GAMA: 1000 model, 500 pretrain, 3000 alignment steps, one restart)")  # fmt: skip
+                   "training (GAMA: 1000 model, 500 pretrain, 3000 alignment steps, one restart, one-step discriminators)")  # fmt: skip
     p.add_argument("--episodes", type=int, default=None, metavar="K",
                    help="episodes per task and side when a task set must be generated (default: about 1e5 "
                    "transitions per domain; 10 with --quick)")  # fmt: skip
