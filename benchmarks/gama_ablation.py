@@ -57,6 +57,8 @@ ROWS: dict[str, tuple[str, dict]] = {
                                                                 "shared_discriminator": True}),
     "reacher-steps3": ("+ three-step discriminators", {**_DEFAULTS, **_R1, "model_steps": 20000,
                                                        "discriminator_steps": 3}),
+    "reacher-lambda3": ("+ lambda 3", {**_DEFAULTS, **_R1, "model_steps": 20000, "adversarial_weight": 3.0}),
+    "reacher-models40k": ("with 40k model steps", {**_DEFAULTS, **_R1, "model_steps": 40000}),
 }  # fmt: skip
 
 
