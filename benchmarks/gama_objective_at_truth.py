@@ -57,6 +57,8 @@ def main() -> None:
         task_set, _ = held_out_split(task_set, np.random.default_rng([seed, 0]))
     run = _Run(task_set, seed, GamaConfig.from_dict(spec["config"]), restart=spec["info"].get("restart", 0))
     run.restore(args.run / "checkpoint.pt")
+    if run.best["f"] is None:
+        raise SystemExit(f"{args.run} has no selected map yet (step {run.step}); finish the run first")
     learned = run.averaged
     learned["f"].load_state_dict(run.best["f"])
     learned["g"].load_state_dict(run.best["g"])

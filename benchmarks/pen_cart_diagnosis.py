@@ -27,18 +27,22 @@ from gama.metrics import expert_states, state_map_error
 PAIRS = ("pen-cart", "pen-cart50")
 
 
+def _side(pair: str, side: int) -> tuple[str, float]:
+    """The domain of one side of ``pair`` (0: self, the pendulum; 1: expert, a cart-pole) and its time step."""
+    domain = get_domain(get_pair(pair).expert_domain if side else get_pair(pair).self_domain)
+    env = domain.make("swingup").unwrapped
+    return domain.name, env.tau if side else env.dt
+
+
 def infeasible_share(pair: str, root: str | None, upright: float, side: int = 1) -> tuple[float, float, float]:
     """Shares of one side's transitions (1: the cart-pole expert's; 0: the pendulum's own, a control) that no
     pendulum torque reproduces: (upright, swing, all)."""
-    domain = get_domain(get_pair(pair).expert_domain if side else get_pair(pair).self_domain)
     obs, _, next_obs = transitions(load_task_set(pair, root=root).alignment["swingup"][side])
     pole = [2, 3, 4] if side else [0, 1, 2]  # (cos theta, sin theta, theta_dot) in the observation
     obs, next_obs = obs[:, pole], next_obs[:, pole]
-    env = domain.make("swingup").unwrapped
-    step = env.tau if side else env.dt
     pen = PendulumEnv()
     theta = np.arctan2(obs[:, 1], obs[:, 0])
-    acceleration = (next_obs[:, 2] - obs[:, 2]) / step
+    acceleration = (next_obs[:, 2] - obs[:, 2]) / _side(pair, side)[1]
     gravity = 3 * pen.g / (2 * pen.l) * np.sin(theta)
     reach = 3 * pen.max_torque / (pen.m * pen.l**2) + 0.5
     outside = np.abs(acceleration - gravity) > reach
@@ -71,10 +75,9 @@ def main() -> None:
     print("| transitions | step | infeasible for the pendulum: upright | swing | all |")
     print("|---|---|---|---|---|")
     for pair, side in ((PAIRS[0], 0), *((p, 1) for p in PAIRS)):
-        domain = get_domain(get_pair(pair).expert_domain if side else get_pair(pair).self_domain)
-        env = domain.make("swingup").unwrapped
+        name, step = _side(pair, side)
         up, swing, total = infeasible_share(pair, args.root, args.upright, side)
-        print(f"| {domain.name} ({pair}) | {env.tau if side else env.dt:g} s | {up:.1%} | {swing:.1%} | {total:.1%} |")
+        print(f"| {name} ({pair}) | {step:g} s | {up:.1%} | {swing:.1%} | {total:.1%} |")
     if args.runs:
         print("\n| pair | seed | error | up to the mirror | upright | swing | upright share | velocity slope |")
         print("|---|---|---|---|---|---|---|---|")
