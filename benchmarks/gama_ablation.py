@@ -47,6 +47,7 @@ ROWS: dict[str, tuple[str, dict]] = {
     "models20k": ("defaults with 20k model steps", {**_DEFAULTS, "model_steps": 20000}),
     "steps3": ("defaults with three-step discriminators (pen-pen's PAIR_DEFAULTS)",
                {**_DEFAULTS, "discriminator_steps": 3}),
+    "steps4": ("defaults with four-step discriminators", {**_DEFAULTS, "discriminator_steps": 4}),
     "steps5": ("defaults with five-step discriminators", {**_DEFAULTS, "discriminator_steps": 5}),
     "r1-small": ("defaults + R1 penalty 1, discriminator rate 1e-3",
                  {**_DEFAULTS, "grad_penalty": 1.0, "discriminator_lr": 1e-3}),
