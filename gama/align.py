@@ -141,6 +141,14 @@ class GamaConfig:
             raise ValueError(f"unknown GamaConfig fields {unknown}; known fields: {sorted(known)}")
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
 
+    @classmethod
+    def saved_with_defaults(cls, saved: Any) -> Any:
+        """A config dict saved by an earlier run with the options added since at their defaults, to compare with
+        :meth:`to_dict`; anything else (an unknown field, not a dict) is returned as it is, so it compares unequal."""
+        with contextlib.suppress(TypeError, ValueError, AttributeError):
+            return cls.from_dict(saved).to_dict()
+        return saved
+
     @property
     def stage_steps(self) -> dict[str, int]:
         return {"models": self.model_steps, "pretrain": self.pretrain_steps, "align": self.align_steps,
@@ -658,9 +666,8 @@ class _Run:
             ) from exc
         for key, value in self.fingerprint.items():
             saved = state["fingerprint"].get(key)
-            if key == "config" and isinstance(saved, dict):  # options added since the run take their defaults
-                with contextlib.suppress(TypeError, ValueError):  # an unknown field stays a mismatch (below)
-                    saved = GamaConfig.from_dict(saved).to_dict()
+            if key == "config":
+                saved = GamaConfig.saved_with_defaults(saved)
             if saved != value:
                 detail = "the demonstrations differ" if key == "data" else f"saved {saved!r}, now {value!r}"
                 raise CheckpointError(

@@ -15,7 +15,6 @@ written from it at the end.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import dataclasses
 import json
 import os
@@ -153,8 +152,7 @@ def _check_gama_config(results: dict[str, Any], pair: str, overrides: dict[str, 
     if saved is None and not results["errors"].get(pair, {}).get("gama"):
         recorded[pair] = now
         return
-    with contextlib.suppress(TypeError, ValueError):  # an unknown field stays a difference
-        saved = GamaConfig.from_dict(saved).to_dict()
+    saved = GamaConfig.saved_with_defaults(saved)
     if saved != now:
         what = "no GamaConfig recorded"
         if saved is not None:
