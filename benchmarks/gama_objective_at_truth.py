@@ -8,13 +8,21 @@ of the GAMA loss for the selected ``(f, g)`` and for the ground truth ``(f*, g*)
 the higher BC error and the same generator loss means that nothing in the objective pulls the map toward
 it: the discriminators cannot tell the two apart, and behavioural cloning prefers the learned map.
 
-    python -m benchmarks.gama_objective_at_truth RUN_DIR [--root DIR] [--split-seed S]
+``--from-truth`` asks the same question of the whole alignment stage: with the run's fitted ``pi_y,Ti`` and
+``P_x``, the maps are first fitted to the ground truth (regression, in the normalised coordinates GAMA
+trains in), the fresh discriminators get ``--warmup`` steps against them (the maps' updates undone), and
+then the run's whole alignment stage runs from there. It prints Table 1's error on the self expert's
+rollouts as it goes and for the selected map. A run that leaves the ground truth for where it would have
+ended from a random start shows that the objective's optimum, not the optimiser, sets the error.
+
+    python -m benchmarks.gama_objective_at_truth RUN_DIR [--root DIR] [--table1] [--from-truth [--warmup N]]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -22,9 +30,10 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from gama.align import GamaConfig, _Run
+from gama.align import Alignment, GamaConfig, _Run
 from gama.demos import load_task_set
 from gama.domains import get_pair
+from gama.metrics import expert_states, state_map_error
 from gama.table1 import held_out_split
 
 
@@ -40,28 +49,9 @@ class _Normalised(nn.Module):
         return self.target.normalize(torch.as_tensor(self.fn(raw), dtype=torch.float32))
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("run", type=Path, help="a finished GAMA run directory (with checkpoint.pt)")
-    parser.add_argument("--root", default=None, help="datasets root of the run's task set")
-    parser.add_argument("--table1", action="store_true", help="the run was fitted on gama table1's split")
-    args = parser.parse_args()
-
-    spec = json.loads((args.run / "alignment.json").read_text())
-    pair, seed = get_pair(spec["pair"]), spec["info"]["seed"]
-    truth = pair.ground_truth
-    if truth is None or truth.action_map is None:
-        raise SystemExit(f"{pair.name} has no ground-truth state and action maps to compare with")
-    task_set = load_task_set(pair.name, root=args.root)
-    if args.table1:
-        task_set, _ = held_out_split(task_set, np.random.default_rng([seed, 0]))
-    run = _Run(task_set, seed, GamaConfig.from_dict(spec["config"]), restart=spec["info"].get("restart", 0))
-    run.restore(args.run / "checkpoint.pt")
-    if run.best["f"] is None:
-        raise SystemExit(f"{args.run} has no selected map yet (step {run.step}); finish the run first")
-    learned = run.averaged
-    learned["f"].load_state_dict(run.best["f"])
-    learned["g"].load_state_dict(run.best["g"])
+def ground_truth_maps(run: _Run) -> nn.ModuleDict:
+    """The pair's ground truth ``(f*, g*)`` as modules in the run's normalised coordinates."""
+    truth, m = run.truth, run.maps
     dims = list(truth.state_dims)
 
     def f_star(x: np.ndarray) -> np.ndarray:
@@ -69,20 +59,22 @@ def main() -> None:
         y[:, dims] = truth.state_map(x)
         return y
 
-    m = learned
-    ground_truth = nn.ModuleDict({"f": _Normalised(f_star, m["x_obs"], m["y_obs"]),
-                                  "g": _Normalised(truth.action_map, m["y_act"], m["x_act"])})  # fmt: skip
-    info = spec["info"]
-    print(f"{pair.name} seed {seed}, restart {info.get('restart', 0)}, selected step {info['best_step']}")
+    return nn.ModuleDict({"f": _Normalised(f_star, m["x_obs"], m["y_obs"]),
+                          "g": _Normalised(truth.action_map, m["y_act"], m["x_act"])})  # fmt: skip
+
+
+def compare_losses(run: _Run, learned: nn.ModuleDict) -> None:
+    """Print the BC and generator terms per task at the learned map and at the ground truth."""
+    ground_truth = ground_truth_maps(run)
     print("| task | BC, learned | BC, ground truth | generator, learned | generator, ground truth |")
     print("|---|---|---|---|---|")
     rows = []
     with torch.no_grad():
         for i, (task, data) in enumerate(zip(run.tasks, run.x_data)):
-            zx, ux = data[0][run.eval_idx[i]], data[1][run.eval_idx[i]]
+            ux = data[1][run.eval_idx[i]]
             row = []
             for maps in (learned, ground_truth):
-                fake, ux_hat = run._fake(i, zx, None, maps)
+                fake, ux_hat = run._fake(i, run.eval_idx[i], None, maps)
                 row.append((F.mse_loss(ux_hat, ux).item(), run._generator_loss(i, fake).item()))
             rows.append([row[0][0], row[1][0], row[0][1], row[1][1]])
             print(f"| {task} | " + " | ".join(f"{v:.4f}" for v in rows[-1]) + " |")
@@ -90,6 +82,88 @@ def main() -> None:
     print("| mean | " + " | ".join(f"{v:.4f}" for v in mean) + " |")
     higher = sum(r[1] > r[0] for r in rows)
     print(f"\nthe ground truth's BC error is the higher in {higher} of {len(rows)} tasks")
+
+
+def align_from_truth(run: _Run, finished: _Run, warmup: int, X: np.ndarray, fit_steps: int = 6000) -> Alignment:
+    """Run ``run``'s alignment stage from the ground truth, with ``finished``'s fitted models (see above);
+    ``X``: the states Table 1's error is printed on."""
+    config, pair = run.config, run.pair.name
+    run.policies.load_state_dict(finished.policies.state_dict())
+    run.dynamics.load_state_dict(finished.dynamics.state_dict())
+    f, g, target = run.maps["f"], run.maps["g"], ground_truth_maps(run)
+    states, actions = run.x_pooled[0], torch.cat([d[1] for d in run.y_data])
+    with torch.no_grad():
+        f_target, g_target = target["f"](states), target["g"](actions)
+    opt = torch.optim.Adam([*f.parameters(), *g.parameters()], lr=1e-3)
+    rng = np.random.default_rng(0)
+    for t in range(fit_steps):
+        for group in opt.param_groups:
+            group["lr"] = 1e-3 * 0.5 * (1 + math.cos(math.pi * t / fit_steps))
+        i, j = (torch.as_tensor(rng.integers(n, size=512)) for n in (len(states), len(actions)))
+        loss = F.mse_loss(f(states[i]), f_target[i]) + F.mse_loss(g(actions[j]), g_target[j])
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    at_truth = {k: v.detach().clone() for k, v in run.maps.state_dict().items()}
+
+    def error() -> float:
+        return state_map_error(Alignment(run.spec, run.averaged).map_states, pair, X)
+
+    run.step = config.model_steps + config.pretrain_steps
+    run._set_trainable("align")
+    for k in range(warmup):  # discriminator warm-up: full alignment steps, the maps' side then undone
+        run._align_step(k)
+    run.maps.load_state_dict(at_truth)
+    run.averaged.load_state_dict(at_truth)
+    run.optimizers["maps"] = torch.optim.Adam([*f.parameters(), *g.parameters()], lr=config.map_lr, foreach=True)
+    print(f"fitted to the ground truth: regression loss {loss.item():.1e}, error {error():.4f}; "
+          f"{warmup} discriminator warm-up steps; GAMA loss {run.gama_loss():.4f}")
+    print("| alignment step | GAMA loss | error on the expert's rollouts |")
+    print("|---|---|---|")
+    while run.step < run.total_steps - config.inverse_steps:
+        _, done, _ = run.train_step()
+        if done % config.eval_every == 0:
+            loss = run.consider_best(done)
+            if done % (config.align_steps // 10) == 0:
+                print(f"| {done} | {loss:.4f} | {error():.4f} |", flush=True)
+    return run.alignment(complete=True)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("run", type=Path, help="a finished GAMA run directory (with checkpoint.pt)")
+    parser.add_argument("--root", default=None, help="datasets root of the run's task set")
+    parser.add_argument("--table1", action="store_true", help="the run was fitted on gama table1's split")
+    parser.add_argument("--from-truth", action="store_true", help="rerun the alignment stage from the ground truth")
+    parser.add_argument("--warmup", type=int, default=500, help="discriminator warm-up steps for --from-truth")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+
+    spec = json.loads((args.run / "alignment.json").read_text())
+    pair, seed = get_pair(spec["pair"]), spec["info"]["seed"]
+    if pair.ground_truth is None or pair.ground_truth.action_map is None:
+        raise SystemExit(f"{pair.name} has no ground-truth state and action maps to compare with")
+    task_set = load_task_set(pair.name, root=args.root)
+    if args.table1:
+        task_set, _ = held_out_split(task_set, np.random.default_rng([seed, 0]))
+    config, info = GamaConfig.from_dict(spec["config"]), spec["info"]
+    finished = _Run(task_set, seed, config, restart=info.get("restart", 0))
+    finished.restore(args.run / "checkpoint.pt")
+    if finished.best["f"] is None:
+        raise SystemExit(f"{args.run} has no selected map yet (step {finished.step}); finish the run first")
+    X = expert_states(pair.name, finished.tasks)
+    learned_error = state_map_error(Alignment.load(args.run).map_states, pair.name, X)
+    print(f"{pair.name} seed {seed}, restart {info.get('restart', 0)}, selected step {info['best_step']}, "
+          f"error on the expert's rollouts {learned_error:.4f}")
+    if not args.from_truth:
+        maps = finished.averaged
+        maps["f"].load_state_dict(finished.best["f"])
+        maps["g"].load_state_dict(finished.best["g"])
+        compare_losses(finished, maps)
+        return
+    result = align_from_truth(_Run(task_set, seed, config), finished, args.warmup, X)
+    print(f"\nselected step {result.info['best_step']} (GAMA loss {result.info['gama_loss']:.4f}, the run's own "
+          f"{info['gama_loss']:.4f}): error {state_map_error(result.map_states, pair.name, X):.4f}")
 
 
 if __name__ == "__main__":

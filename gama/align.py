@@ -93,6 +93,7 @@ class GamaConfig:
     transition_features: bool = False  # option: D sees (s, a, (s' - s) / its scale) instead of (s, a, s')
     shared_discriminator: bool = False  # option: one discriminator for all tasks, told the task (one-hot)
     discriminator_steps: int = 1  # option: D sees k consecutive steps (s_0, a_0, ..., s_k); 1: (s, a, s')
+    demo_discriminator: bool = False  # option: D compares f(self demo states s_0..s_k) with expert demo states
     restarts: int = 1  # independent runs (derived seeds); the one with the lowest GAMA loss is kept, see docs
     model_steps: int = 3000
     pretrain_steps: int = 1000
@@ -124,6 +125,11 @@ class GamaConfig:
                 raise ValueError(f"GamaConfig.{field.name} must be >= 1, got {value}")
             elif isinstance(value, float) and (not math.isfinite(value) or value < 0):
                 raise ValueError(f"GamaConfig.{field.name} must be a finite number >= 0, got {value}")
+        if self.demo_discriminator and self.match_action_noise:
+            raise ValueError(
+                "GamaConfig.match_action_noise needs fake actions, which demo_discriminator's tuples do not have: "
+                "turn one of them off"
+            )
 
     def to_dict(self) -> dict[str, Any]:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
@@ -302,7 +308,7 @@ def _transitions(episodes: Sequence, where: str) -> tuple[np.ndarray, np.ndarray
         raise ValueError(f"{where}: {exc}; every alignment task needs self and expert demonstrations") from None
 
 
-def _window_starts(episodes: Sequence, steps: int) -> torch.Tensor:
+def _window_starts(episodes: Sequence, steps: int, side: str) -> torch.Tensor:
     """Indices into the stacked transitions of ``episodes`` where ``steps`` consecutive ones stay in one episode."""
     starts, offset = [], 0
     for episode in episodes:
@@ -311,7 +317,7 @@ def _window_starts(episodes: Sequence, steps: int) -> torch.Tensor:
         offset += n
     starts = np.concatenate(starts)
     if len(starts) == 0:
-        raise ValueError(f"no expert episode has discriminator_steps = {steps} transitions; lower it")
+        raise ValueError(f"no {side} episode has discriminator_steps = {steps} transitions; lower it")
     return torch.as_tensor(starts)
 
 
@@ -373,8 +379,12 @@ class _Run:
 
         self.x_data = [normalised(raw[t][0], norms["x_obs"], norms["x_act"]) for t in self.tasks]
         self.y_data = [normalised(raw[t][1], norms["y_obs"], norms["y_act"]) for t in self.tasks]
-        # where a window of discriminator_steps expert transitions starts inside one episode
-        self.y_starts = [_window_starts(task_set.alignment[t][1], config.discriminator_steps) for t in self.tasks]
+        # where a window of discriminator_steps transitions starts inside one episode: the expert's real windows
+        # and, with demo_discriminator, the self demonstrations' fake ones (else every self transition starts one)
+        k = config.discriminator_steps
+        self.y_starts = [_window_starts(task_set.alignment[t][1], k, "expert") for t in self.tasks]
+        k_x = k if config.demo_discriminator else 1
+        self.x_starts = [_window_starts(task_set.alignment[t][0], k_x, "self") for t in self.tasks]
         self.x_raw_obs = [torch.as_tensor(raw[t][0][0]) for t in self.tasks]
         self.x_pooled = [torch.cat([d[k] for d in self.x_data]) for k in range(3)]
         y_steps = torch.cat([d[2] - d[0] for d in self.y_data])
@@ -387,7 +397,7 @@ class _Run:
                 BCPolicy(norms["y_obs"], norms["y_act"], config.policy_hidden) for _ in self.tasks
             )
             self.dynamics = Dynamics(x["obs_dim"], x["act_dim"], config.dynamics_hidden)
-            d_in = (config.discriminator_steps + 1) * y["obs_dim"] + config.discriminator_steps * y["act_dim"]
+            d_in = (k + 1) * y["obs_dim"] + (0 if config.demo_discriminator else k * y["act_dim"])
             n = len(self.tasks)
             if config.shared_discriminator:
                 shared = mlp(d_in + n, 1, config.discriminator_hidden)
@@ -416,7 +426,7 @@ class _Run:
         self.noise = torch.Generator().manual_seed(init_seed)  # fake-action noise
         # the fixed evaluation batch for the GAMA loss: the same for every restart, so their losses compare
         eval_rng = np.random.default_rng([self.seed, 1])
-        self.eval_idx = [torch.as_tensor(eval_rng.integers(len(d[0]), size=config.eval_size)) for d in self.x_data]
+        self.eval_idx = [s[torch.as_tensor(eval_rng.integers(len(s), size=config.eval_size))] for s in self.x_starts]
         self.step = 0
         self._trainable_stage: str | None = None  # the stage whose modules are unfrozen (_set_trainable)
         self.best: dict[str, Any] = {"loss": math.inf, "step": -1, "f": None, "g": None}
@@ -443,20 +453,30 @@ class _Run:
     # ------------------------------------------------------------------ losses
 
     def _fake(
-        self, i: int, zx: torch.Tensor, noise_std: torch.Tensor | None, maps: nn.ModuleDict | None = None
+        self, i: int, start: torch.Tensor, noise_std: torch.Tensor | None, maps: nn.ModuleDict | None = None
     ) -> tuple[torch.Tensor, torch.Tensor]:
-        """The fake tuple ``(f(s), pi(f(s)), f(P_x(s, g(pi(f(s))))))`` and the composite's actions ``g(pi(f(s)))``.
+        """For the self transitions ``start`` of task ``i``: the fake tuple
+        ``(f(s), pi(f(s)), f(P_x(s, g(pi(f(s))))))`` and the composite's actions ``g(pi(f(s)))``.
 
         With ``discriminator_steps = k > 1`` the tuple goes on for k steps of the composite policy through
         ``P_x``: ``(f(s_0), pi(f(s_0)), f(s_1), ..., f(s_k))``. With ``noise_std``, the fake actions get
         Gaussian noise of that size, as the expert's demonstrations carry execution noise that a
-        deterministic ``pi`` lacks. ``maps`` defaults to the maps being trained.
+        deterministic ``pi`` lacks. With ``demo_discriminator`` the tuple is instead the self demonstration's
+        own next k states from ``start``, mapped: ``(f(s_0), ..., f(s_k))``, with no fitted policy or model in
+        it, so at the ground truth it has the expert windows' distribution exactly, whatever the fits' errors.
+        ``maps`` defaults to the maps being trained.
         """
         maps = self.maps if maps is None else maps
         f, g = maps["f"], maps["g"]
-        x, z = zx, f(zx)
+        s, _, s2 = self.x_data[i]
+        k = self.config.discriminator_steps
+        if self.config.demo_discriminator:
+            states = [f(s[start + t]) for t in range(k)] + [f(s2[start + k - 1])]
+            return self._tuple(states, None), g(self.policies[i](states[0]))
+        x = s[start]
+        z = f(x)
         states, actions, ux = [z], [], None
-        for _ in range(self.config.discriminator_steps):
+        for _ in range(k):
             uy = self.policies[i](z)
             u = g(uy)
             ux = u if ux is None else ux
@@ -476,15 +496,16 @@ class _Run:
         start = starts[torch.as_tensor(self.rng.integers(len(starts), size=self.config.batch_size))]
         return [s[start + t] for t in range(k)] + [s2[start + k - 1]], [a[start + t] for t in range(k)]
 
-    def _tuple(self, states: list[torch.Tensor], actions: list[torch.Tensor]) -> torch.Tensor:
-        """A discriminator's input ``(s_0, a_0, s_1, ..., s_k)``. With ``transition_features``, each ``s_t+1``
-        enters as the step ``s_t+1 - s_t`` divided by the expert steps' spread: the same information (an
-        invertible linear change of variables), but a transition's dynamics show on the scale of the state
-        instead of as a small difference between two large inputs."""
+    def _tuple(self, states: list[torch.Tensor], actions: list[torch.Tensor] | None) -> torch.Tensor:
+        """A discriminator's input ``(s_0, a_0, s_1, ..., s_k)``, or ``(s_0, ..., s_k)`` with ``actions=None``.
+        With ``transition_features``, each ``s_t+1`` enters as the step ``s_t+1 - s_t`` divided by the expert
+        steps' spread: the same information (an invertible linear change of variables), but a transition's
+        dynamics show on the scale of the state instead of as a small difference between two large inputs."""
         parts = [states[0]]
-        for t, u in enumerate(actions):
-            nxt = states[t + 1] if self.step_scale is None else (states[t + 1] - states[t]) / self.step_scale
-            parts += [u, nxt]
+        for t in range(1, len(states)):
+            if actions is not None:
+                parts.append(actions[t - 1])
+            parts.append(states[t] if self.step_scale is None else (states[t] - states[t - 1]) / self.step_scale)
         return torch.cat(parts, dim=1)
 
     def _set_trainable(self, stage: str) -> None:
@@ -535,14 +556,16 @@ class _Run:
             for name, lr in (("maps", c.map_lr), ("discriminators", c.discriminator_lr)):
                 for group in self.optimizers[name].param_groups:
                     group["lr"] = lr * scale
-        zx, ux = self._batch(self.x_data[i][:2])
+        starts = self.x_starts[i]
+        start = starts[torch.as_tensor(self.rng.integers(len(starts), size=c.batch_size))]
+        ux = self.x_data[i][1][start]
         states, actions = self._real(i)
         noise_std = None
         if c.match_action_noise:
             with torch.no_grad():
                 noise_std = (actions[0] - self.policies[i](states[0])).std(dim=0)
-        fake, ux_hat = self._fake(i, zx, noise_std)
-        real = self._tuple(states, actions).requires_grad_(c.grad_penalty > 0)
+        fake, ux_hat = self._fake(i, start, noise_std)
+        real = self._tuple(states, None if c.demo_discriminator else actions).requires_grad_(c.grad_penalty > 0)
         D = self.discriminators[i]
         D.requires_grad_(True)
         real_logits, fake_logits = D(real), D(fake.detach())
@@ -595,8 +618,8 @@ class _Run:
         """BC + lambda * generator loss, summed over tasks, on the fixed evaluation batch (model selection)."""
         total = 0.0
         for i, d in enumerate(self.x_data):
-            zx, ux = d[0][self.eval_idx[i]], d[1][self.eval_idx[i]]
-            fake, ux_hat = self._fake(i, zx, None, self.averaged)
+            fake, ux_hat = self._fake(i, self.eval_idx[i], None, self.averaged)
+            ux = d[1][self.eval_idx[i]]
             total += (
                 F.mse_loss(ux_hat, ux).item() + self.config.adversarial_weight * self._generator_loss(i, fake).item()
             )

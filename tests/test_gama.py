@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from gama.adapt import adapt_demonstrations, adapt_policy, behavioral_cloning, mean_return, rollout
-from gama.align import Alignment, CheckpointError, GamaConfig, _window_starts, align
+from gama.align import Alignment, CheckpointError, GamaConfig, _Run, _window_starts, align
 from gama.cli import main
 from gama.demos import load_task_set, make_task_set, transitions
 from gama.domains import get_domain
@@ -97,7 +97,9 @@ def test_training_lowers_the_losses(task_set, tmp_path):
 
 
 @pytest.mark.parametrize(
-    "options", [{}, {"grad_penalty": 1.0, "match_action_noise": True, "transition_features": True}]
+    "options",
+    [{}, {"grad_penalty": 1.0, "match_action_noise": True, "transition_features": True},
+     {"demo_discriminator": True, "discriminator_steps": 2}],  # fmt: skip
 )
 def test_adversarial_steps_train_the_discriminator(task_set, tmp_path, options):
     config = dataclasses.replace(TINY, model_steps=100, pretrain_steps=0, align_steps=300, inverse_steps=0,
@@ -146,13 +148,31 @@ def test_shared_discriminator_is_one_network_told_the_task(task_set, tmp_path):
 def test_multi_step_discriminator_sees_windows_inside_episodes(task_set, tmp_path):
     lengths = [3, 5]
     episodes = [types.SimpleNamespace(actions=np.zeros((n, 1))) for n in lengths]  # only their lengths count
-    assert _window_starts(episodes, 2).tolist() == [0, 1, 3, 4, 5, 6]
-    with pytest.raises(ValueError, match="discriminator_steps = 6"):
-        _window_starts(episodes, 6)
+    assert _window_starts(episodes, 2, "expert").tolist() == [0, 1, 3, 4, 5, 6]
+    with pytest.raises(ValueError, match="no expert episode has discriminator_steps = 6"):
+        _window_starts(episodes, 6, "expert")
     config = dataclasses.replace(TINY, discriminator_steps=3)
     align(task_set, seed=3, config=config, out=tmp_path, progress=False)
     discriminators = torch.load(tmp_path / "checkpoint.pt", weights_only=True)["modules"]["discriminators"]
     assert discriminators["0.0.weight"].shape[1] == 4 * 3 + 3 * 1  # (s_0, a_0, s_1, a_1, s_2, a_2, s_3)
+
+
+def test_demo_discriminator_sees_the_self_demonstrations_own_windows(task_set, tmp_path):
+    """demo_discriminator: the fake input is f of k + 1 consecutive states of one self demonstration (no
+    action, no fitted model), the real one k + 1 consecutive expert states."""
+    config = dataclasses.replace(TINY, demo_discriminator=True, discriminator_steps=2)
+    run = _Run(task_set, seed=0, config=config)
+    identity = {"f": lambda z: z, "g": lambda u: u}
+    (s, _, s2), starts = run.x_data[0], run.x_starts[0]
+    fake, _ = run._fake(0, starts, None, identity)
+    assert torch.equal(fake, torch.cat([s[starts], s[starts + 1], s2[starts + 1]], dim=1))
+    assert torch.equal(s2[starts], s[starts + 1])  # the windows stay inside episodes
+    assert len(starts) == len(s) - len(task_set.alignment[run.tasks[0]][0])  # two-step windows: one fewer an episode
+    align(task_set, seed=3, config=config, out=tmp_path, progress=False)
+    discriminators = torch.load(tmp_path / "checkpoint.pt", weights_only=True)["modules"]["discriminators"]
+    assert discriminators["0.0.weight"].shape[1] == 3 * 3  # (s_0, s_1, s_2) of the permuted pendulum
+    with pytest.raises(ValueError, match="match_action_noise.*demo_discriminator"):
+        GamaConfig(demo_discriminator=True, match_action_noise=True)
 
 
 def test_restarts_keep_the_lowest_gama_loss_and_resume(task_set, tiny_run, tmp_path):
