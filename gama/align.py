@@ -92,6 +92,7 @@ class GamaConfig:
     match_action_noise: bool = False  # option: fake actions get the expert data's BC residual noise
     transition_features: bool = False  # option: D sees (s, a, (s' - s) / its scale) instead of (s, a, s')
     shared_discriminator: bool = False  # option: one discriminator for all tasks, told the task (one-hot)
+    shared_policy: bool = False  # option: one fitted expert policy pi_y for all tasks, told the task (one-hot)
     discriminator_steps: int = 1  # option: D sees k consecutive steps (s_0, a_0, ..., s_k); 1: (s, a, s')
     demo_discriminator: bool = False  # option: D compares f(self demo states s_0..s_k) with expert demo states
     restarts: int = 1  # independent runs (derived seeds); the one with the lowest GAMA loss is kept, see docs
@@ -393,12 +394,16 @@ class _Run:
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(init_seed)
             self.maps = _alignment_modules(self.spec, norms)
-            self.policies = nn.ModuleList(
-                BCPolicy(norms["y_obs"], norms["y_act"], config.policy_hidden) for _ in self.tasks
-            )
+            n = len(self.tasks)
+            if config.shared_policy:  # every models step fits the one network, on all tasks' data in turn
+                shared = mlp(y["obs_dim"] + n, y["act_dim"], config.policy_hidden, squash=True)
+                self.policies = nn.ModuleList(TaskInput(shared, i, n) for i in range(n))
+            else:
+                self.policies = nn.ModuleList(
+                    BCPolicy(norms["y_obs"], norms["y_act"], config.policy_hidden) for _ in self.tasks
+                )
             self.dynamics = Dynamics(x["obs_dim"], x["act_dim"], config.dynamics_hidden)
             d_in = (k + 1) * y["obs_dim"] + (0 if config.demo_discriminator else k * y["act_dim"])
-            n = len(self.tasks)
             if config.shared_discriminator:
                 shared = mlp(d_in + n, 1, config.discriminator_hidden)
                 self.discriminators = nn.ModuleList(TaskInput(shared, i, n) for i in range(n))
@@ -529,7 +534,8 @@ class _Run:
 
     def _models_step(self, k: int) -> dict[str, float]:
         i = k % len(self.tasks)
-        policy_loss = self.policies[i].loss(*self._batch(self.y_data[i][:2]))
+        zy, uy = self._batch(self.y_data[i][:2])
+        policy_loss = F.mse_loss(self.policies[i](zy), uy)  # BCPolicy.loss, for either kind of policy
         zx, ux, zx2 = self._batch(self.x_pooled)
         dynamics_loss = F.mse_loss(self.dynamics(zx, ux), zx2)
         opt = self.optimizers["models"]
