@@ -476,7 +476,8 @@ class _Run:
         s, _, s2 = self.x_data[i]
         k = self.config.discriminator_steps
         if self.config.demo_discriminator:
-            states = [f(s[start + t]) for t in range(k)] + [f(s2[start + k - 1])]
+            # one call of f on all k + 1 states (a few times faster than k + 1 calls on the small batches)
+            states = list(f(torch.cat([s[start + t] for t in range(k)] + [s2[start + k - 1]])).split(len(start)))
             return self._tuple(states, None), g(self.policies[i](states[0]))
         x = s[start]
         z = f(x)

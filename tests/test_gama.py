@@ -145,6 +145,17 @@ def test_shared_discriminator_is_one_network_told_the_task(task_set, tmp_path):
     assert not torch.equal(TaskInput(net, 0, 2)(x), TaskInput(net, 1, 2)(x))
 
 
+def test_shared_policy_is_one_network_told_the_task(task_set, tmp_path):
+    config = dataclasses.replace(TINY, shared_policy=True)
+    align(task_set, seed=3, config=config, out=tmp_path, progress=False)
+    policies = torch.load(tmp_path / "checkpoint.pt", weights_only=True)["modules"]["policies"]
+    first = policies["0.net.0.weight"]
+    assert first.shape[1] == 3 + 2  # the permuted pendulum's state, then the two tasks' one-hot
+    assert torch.equal(first, policies["1.net.0.weight"])
+    run = _Run(task_set, seed=0, config=config)
+    assert sum(p.numel() for p in run.policies.parameters()) == sum(p.numel() for p in run.policies[0].parameters())
+
+
 def test_multi_step_discriminator_sees_windows_inside_episodes(task_set, tmp_path):
     lengths = [3, 5]
     episodes = [types.SimpleNamespace(actions=np.zeros((n, 1))) for n in lengths]  # only their lengths count
