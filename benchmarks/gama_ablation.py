@@ -7,7 +7,7 @@ self demonstrations, with the step the lowest GAMA loss selected and the wall ti
 paper's appendix and the released code (lambda = 1e-3, discriminator rate 1e-5, map rate 1e-4, 8,000
 alignment steps, no averaging, selection over the whole run); each later row adds one change up to
 :class:`gama.align.GamaConfig`'s defaults, then single changes to the defaults (among them pen-pen's
-three-step discriminators), the last rows the reachers' settings and two changes to them (each row is one
+three-step discriminators), the last rows the reachers' settings and changes to them (each row is one
 run: restarts are not part of the benchmark).
 
     python -m benchmarks.gama_ablation --pair pen-pen --seed 0 [--rows paper lambda ...] [--root DIR]
@@ -49,6 +49,8 @@ ROWS: dict[str, tuple[str, dict]] = {
                {**_DEFAULTS, "discriminator_steps": 3}),
     "steps4": ("defaults with four-step discriminators", {**_DEFAULTS, "discriminator_steps": 4}),
     "steps5": ("defaults with five-step discriminators", {**_DEFAULTS, "discriminator_steps": 5}),
+    "demo3": ("defaults with three-step demonstration-window discriminators (pen-pen's PAIR_DEFAULTS but for "
+              "its two restarts)", {**_DEFAULTS, "discriminator_steps": 3, "demo_discriminator": True}),
     "r1-small": ("defaults + R1 penalty 1, discriminator rate 1e-3",
                  {**_DEFAULTS, "grad_penalty": 1.0, "discriminator_lr": 1e-3}),
     "reacher": ("defaults + R1 penalty 10, discriminator rate 1e-3", {**_DEFAULTS, **_R1}),
@@ -59,6 +61,10 @@ ROWS: dict[str, tuple[str, dict]] = {
     "reacher-steps3": ("+ three-step discriminators", {**_DEFAULTS, **_R1, "model_steps": 20000,
                                                        "discriminator_steps": 3}),
     "reacher-lambda3": ("+ lambda 3", {**_DEFAULTS, **_R1, "model_steps": 20000, "adversarial_weight": 3.0}),
+    "reacher-demo": ("+ demonstration-window discriminators", {**_DEFAULTS, **_R1, "model_steps": 20000,
+                                                               "demo_discriminator": True}),
+    "reacher-sharedpolicy": ("+ one task-conditioned expert policy", {**_DEFAULTS, **_R1, "model_steps": 20000,
+                                                                      "shared_policy": True}),
     "reacher-models40k": ("with 40k model steps", {**_DEFAULTS, **_R1, "model_steps": 40000}),
 }  # fmt: skip
 

@@ -52,11 +52,15 @@ CHECKPOINT_FORMAT = "gama-checkpoint/1"
 # Per-pair departures from GamaConfig's defaults, each measured (docs/gama.md, "Stability"): the reachers'
 # discriminators (8-dim states, 12 tasks) saturate without an R1 penalty, which slows the pendulums; their
 # 12 expert policies need more fitting steps (3000 leaves ~250 per task), which on the pendulum hurt; and one
-# seed in five settles on the other elbow branch, which a second restart kept by GAMA loss avoids. pen<->pen's
-# discriminators see three steps (its map's error is in the velocity, which one step of 0.05 s barely shows);
-# on pen<->cart and the reacher three steps made the map worse.
+# seed in five settles on the other elbow branch, which a second restart kept by GAMA loss avoids. The pendulum
+# pairs' discriminators compare three-step windows of the demonstrations themselves (their maps' error is in
+# the velocity, which one step of 0.05 s barely shows, and the fitted models' errors no longer separate real
+# from fake); on the reacher neither the windows nor the demonstrations helped. pen<->pen's second restart
+# replaces the one seed in five that plateaus high, by its GAMA loss.
 _REACHER = {"grad_penalty": 10.0, "discriminator_lr": 1e-3, "model_steps": 20000, "restarts": 2}
-PAIR_DEFAULTS: dict[str, dict[str, Any]] = {"pen-pen": {"discriminator_steps": 3},
+_DEMO_WINDOWS = {"discriminator_steps": 3, "demo_discriminator": True}
+PAIR_DEFAULTS: dict[str, dict[str, Any]] = {"pen-pen": {**_DEMO_WINDOWS, "restarts": 2},
+                                            "pen-cart": _DEMO_WINDOWS, "pen-cart50": _DEMO_WINDOWS,
                                             "reach2-reach2tp1": _REACHER, "reach2-reach2tp2": _REACHER}  # fmt: skip
 LOG_COLUMNS = ("step", "stage", "policy", "dynamics", "bc", "discriminator", "generator", "gama", "inverse",
                "truth_error", "seconds")  # fmt: skip
@@ -468,7 +472,8 @@ class _Run:
         Gaussian noise of that size, as the expert's demonstrations carry execution noise that a
         deterministic ``pi`` lacks. With ``demo_discriminator`` the tuple is instead the self demonstration's
         own next k states from ``start``, mapped: ``(f(s_0), ..., f(s_k))``, with no fitted policy or model in
-        it, so at the ground truth it has the expert windows' distribution exactly, whatever the fits' errors.
+        it: under an exact reduction, at the ground truth it has the expert windows' distribution whatever the
+        fitted models' errors.
         ``maps`` defaults to the maps being trained.
         """
         maps = self.maps if maps is None else maps
@@ -476,7 +481,7 @@ class _Run:
         s, _, s2 = self.x_data[i]
         k = self.config.discriminator_steps
         if self.config.demo_discriminator:
-            # one call of f on all k + 1 states (a few times faster than k + 1 calls on the small batches)
+            # one call of f on all k + 1 states: half the time of a step with k + 1 calls on the small batches
             states = list(f(torch.cat([s[start + t] for t in range(k)] + [s2[start + k - 1]])).split(len(start)))
             return self._tuple(states, None), g(self.policies[i](states[0]))
         x = s[start]

@@ -21,7 +21,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "directory receives checkpoint.pt (resumable: rerun the same command after an interruption), "
         "log.csv, and when done the alignment (alignment.json, alignment.pt) for `gama evaluate`. "
         "Every GamaConfig field can be overridden. The defaults are the paper's where they worked and measured "
-        "departures where they did not; the reacher pairs also take a gradient penalty (gama.align.PAIR_DEFAULTS). "
+        "departures where they did not; each pair adds its own measured settings (gama.align.PAIR_DEFAULTS: the "
+        "pendulum pairs' discriminators compare demonstration windows, the reachers' take a gradient penalty). "
         "See docs/gama.md.",
     )
     p.add_argument("pair", help="a registered pair, e.g. pen-pen (see `gama envs`)")

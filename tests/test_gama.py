@@ -374,8 +374,10 @@ def test_cli_align_then_evaluate(data_root, tmp_path, capsys):
 
 
 def test_pair_defaults_apply_before_overrides():
-    assert GamaConfig.for_pair("pen-cart") == GamaConfig()
-    assert GamaConfig.for_pair("pen-pen") == GamaConfig(discriminator_steps=3)
+    windows = GamaConfig(discriminator_steps=3, demo_discriminator=True)
+    assert GamaConfig.for_pair("pen-cart") == GamaConfig.for_pair("pen-cart50") == windows
+    assert GamaConfig.for_pair("pen-pen") == dataclasses.replace(windows, restarts=2)
+    assert GamaConfig.for_pair("pen-pen", restarts=1) == windows
     reacher = GamaConfig.for_pair("reach2-reach2tp2")
     assert reacher.grad_penalty == 10.0 and reacher.discriminator_lr == 1e-3
     assert GamaConfig.for_pair("reach2-reach2tp2", grad_penalty=0.0).grad_penalty == 0.0
