@@ -179,7 +179,9 @@ def test_demo_discriminator_sees_the_self_demonstrations_own_windows(task_set, t
     assert torch.equal(fake, torch.cat([s[starts], s[starts + 1], s2[starts + 1]], dim=1))
     assert torch.equal(s2[starts], s[starts + 1])  # the windows stay inside episodes
     assert len(starts) == len(s) - len(task_set.alignment[run.tasks[0]][0])  # two-step windows: one fewer an episode
-    align(task_set, seed=3, config=config, out=tmp_path, progress=False)
+    align(task_set, seed=3, config=config, out=tmp_path, progress=False, max_steps=75)  # stopped mid-alignment
+    resumed = align(task_set, seed=3, config=config, out=tmp_path, progress=False)
+    assert _same(resumed, align(task_set, seed=3, config=config, progress=False))
     discriminators = torch.load(tmp_path / "checkpoint.pt", weights_only=True)["modules"]["discriminators"]
     assert discriminators["0.0.weight"].shape[1] == 3 * 3  # (s_0, s_1, s_2) of the permuted pendulum
     with pytest.raises(ValueError, match="match_action_noise.*demo_discriminator"):
