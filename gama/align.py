@@ -774,12 +774,59 @@ def align(
     counts each restart's steps, and an unfinished restart's alignment is returned (marked incomplete).
     """
     config = GamaConfig.for_pair(task_set.pair) if config is None else config
+    out = Path(out) if out is not None else None
     torch_threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        return _align(task_set, seed, config, Path(out) if out is not None else None, progress, max_steps)
+        with _run_lock(out):
+            return _align(task_set, seed, config, out, progress, max_steps)
     finally:
         torch.set_num_threads(torch_threads)
+
+
+@contextlib.contextmanager
+def _run_lock(out: Path | None):
+    """Hold ``out/run.lock`` (the holder's process id) while a run trains there: a second process in the same
+    directory would interleave its checkpoints and log with the first's. A lock whose process is gone (a
+    crash, a killed job) is taken over."""
+    if out is None:
+        yield
+        return
+    out.mkdir(parents=True, exist_ok=True)
+    lock, mine = out / "run.lock", out / f"run.lock.{os.getpid()}"
+    mine.write_text(str(os.getpid()))
+    try:
+        while True:
+            try:
+                os.link(mine, lock)  # atomic: fails if the lock exists, never leaves it half written
+                break
+            except FileExistsError:
+                try:
+                    holder = int(lock.read_text())
+                except (OSError, ValueError):  # removed meanwhile, or not a lock of ours: try again / take over
+                    holder = 0
+                if holder and _process_alive(holder):
+                    raise CheckpointError(
+                        f"{out} is in use by another GAMA run (process {holder}); wait for it to finish or choose "
+                        f"another output directory (if no such run exists, delete {lock})"
+                    ) from None
+                lock.unlink(missing_ok=True)
+    finally:
+        mine.unlink(missing_ok=True)
+    try:
+        yield
+    finally:
+        lock.unlink(missing_ok=True)
+
+
+def _process_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # exists, owned by someone else
+        return True
+    return True
 
 
 def _align(task_set, seed, config, out, progress, max_steps) -> Alignment:

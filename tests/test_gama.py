@@ -3,7 +3,10 @@
 import csv
 import dataclasses
 import json
+import os
 import shutil
+import subprocess
+import sys
 import types
 
 import numpy as np
@@ -260,6 +263,17 @@ def test_saved_alignment_round_trips(tiny_run, tmp_path, task_set):
     spec["config"]["retired_option"] = True
     (tmp_path / "a" / "alignment.json").write_text(json.dumps(spec))
     assert _same(alignment, Alignment.load(tmp_path / "a"))
+
+
+def test_a_run_directory_in_use_is_refused_and_a_stale_lock_taken_over(task_set, tmp_path):
+    (tmp_path / "run.lock").write_text(str(os.getpid()))  # held by a live process: this one
+    with pytest.raises(CheckpointError, match="in use by another GAMA run"):
+        align(task_set, seed=3, config=TINY, out=tmp_path, progress=False)
+    assert not (tmp_path / "checkpoint.pt").exists()
+    finished = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    (tmp_path / "run.lock").write_text(finished.stdout.strip())  # left by a process that has exited
+    align(task_set, seed=3, config=TINY, out=tmp_path, progress=False)
+    assert (tmp_path / "alignment.json").exists() and not list(tmp_path.glob("run.lock*"))
 
 
 def test_corrupt_or_truncated_checkpoint_is_a_clear_error(task_set, tiny_run, tmp_path):
