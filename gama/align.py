@@ -55,7 +55,7 @@ CHECKPOINT_FORMAT = "gama-checkpoint/1"
 # seed in five settles on the other elbow branch, which a second restart kept by GAMA loss avoids. The pendulum
 # pairs' discriminators compare three-step windows of the demonstrations themselves (their maps' error is in
 # the velocity, which one step of 0.05 s barely shows, and the fitted models' errors no longer separate real
-# from fake); on the reacher neither the windows nor the demonstrations helped. pen<->pen's second restart
+# from fake); on the reacher neither three-step tuples nor demonstration windows helped. pen<->pen's second restart
 # replaces the one seed in five that plateaus high, by its GAMA loss.
 _REACHER = {"grad_penalty": 10.0, "discriminator_lr": 1e-3, "model_steps": 20000, "restarts": 2}
 _DEMO_WINDOWS = {"discriminator_steps": 3, "demo_discriminator": True}
@@ -326,6 +326,12 @@ def _window_starts(episodes: Sequence, steps: int, side: str) -> torch.Tensor:
     return torch.as_tensor(starts)
 
 
+def _window(s: torch.Tensor, s2: torch.Tensor, start: torch.Tensor, k: int) -> list[torch.Tensor]:
+    """The k + 1 states ``s_0, ..., s_k`` of the windows of k transitions starting at ``start`` (states ``s``,
+    next states ``s2``, stacked transitions of whole episodes; see :func:`_window_starts`)."""
+    return [s[start + t] for t in range(k)] + [s2[start + k - 1]]
+
+
 def _domain_layout(name: str, obs_dim: int, act_dim: int) -> dict:
     domain = get_domain(name)
     dims = sorted(domain.agent_dims + domain.goal_dims)
@@ -481,8 +487,8 @@ class _Run:
         s, _, s2 = self.x_data[i]
         k = self.config.discriminator_steps
         if self.config.demo_discriminator:
-            # one call of f on all k + 1 states: half the time of a step with k + 1 calls on the small batches
-            states = list(f(torch.cat([s[start + t] for t in range(k)] + [s2[start + k - 1]])).split(len(start)))
+            # one call of f on the k + 1 state batches stacked (cheaper than k + 1 calls on small batches)
+            states = list(f(torch.cat(_window(s, s2, start, k))).split(len(start)))
             return self._tuple(states, None), g(self.policies[i](states[0]))
         x = s[start]
         z = f(x)
@@ -505,7 +511,7 @@ class _Run:
         s, a, s2 = self.y_data[i]
         k, starts = self.config.discriminator_steps, self.y_starts[i]
         start = starts[torch.as_tensor(self.rng.integers(len(starts), size=self.config.batch_size))]
-        return [s[start + t] for t in range(k)] + [s2[start + k - 1]], [a[start + t] for t in range(k)]
+        return _window(s, s2, start, k), [a[start + t] for t in range(k)]
 
     def _tuple(self, states: list[torch.Tensor], actions: list[torch.Tensor] | None) -> torch.Tensor:
         """A discriminator's input ``(s_0, a_0, s_1, ..., s_k)``, or ``(s_0, ..., s_k)`` with ``actions=None``.
