@@ -31,6 +31,8 @@ _FAST = {"adversarial_weight": 1.0, "discriminator_lr": 3e-4, "map_lr": 3e-4, "a
 _AVERAGED = {**_FAST, "map_average": 0.999, "select_after": 0.5}
 _DEFAULTS = {**_AVERAGED, "lr_decay": True}
 _R1 = {"grad_penalty": 10.0, "discriminator_lr": 1e-3}
+# with _R1: the reachers' PAIR_DEFAULTS (one restart)
+_REACHER_WINDOWS = {"model_steps": 20000, "demo_discriminator": True, "transition_features": True}
 ROWS: dict[str, tuple[str, dict]] = {
     "paper": ("the paper's appendix and the released code", {}),
     "lambda0.1": ("lambda 0.1, discriminator rate 1e-4", {"adversarial_weight": 0.1, "discriminator_lr": 1e-4}),
@@ -49,12 +51,14 @@ ROWS: dict[str, tuple[str, dict]] = {
                {**_DEFAULTS, "discriminator_steps": 3}),
     "steps4": ("defaults with four-step discriminators", {**_DEFAULTS, "discriminator_steps": 4}),
     "steps5": ("defaults with five-step discriminators", {**_DEFAULTS, "discriminator_steps": 5}),
-    "demo3": ("defaults with three-step demonstration-window discriminators (pen-pen's PAIR_DEFAULTS but for "
-              "its two restarts)", {**_DEFAULTS, "discriminator_steps": 3, "demo_discriminator": True}),
+    "demo3": ("defaults with three-step demonstration-window discriminators",
+              {**_DEFAULTS, "discriminator_steps": 3, "demo_discriminator": True}),
+    "demo3-tf": ("+ transition features (pen-pen's PAIR_DEFAULTS but for its two restarts)",
+                 {**_DEFAULTS, "discriminator_steps": 3, "demo_discriminator": True, "transition_features": True}),
     "r1-small": ("defaults + R1 penalty 1, discriminator rate 1e-3",
                  {**_DEFAULTS, "grad_penalty": 1.0, "discriminator_lr": 1e-3}),
     "reacher": ("defaults + R1 penalty 10, discriminator rate 1e-3", {**_DEFAULTS, **_R1}),
-    "reacher-models20k": ("+ 20k model steps (the reachers' PAIR_DEFAULTS, one restart)",
+    "reacher-models20k": ("+ 20k model steps",
                           {**_DEFAULTS, **_R1, "model_steps": 20000}),
     "reacher-shared": ("+ one task-conditioned discriminator", {**_DEFAULTS, **_R1, "model_steps": 20000,
                                                                 "shared_discriminator": True}),
@@ -63,6 +67,14 @@ ROWS: dict[str, tuple[str, dict]] = {
     "reacher-lambda3": ("+ lambda 3", {**_DEFAULTS, **_R1, "model_steps": 20000, "adversarial_weight": 3.0}),
     "reacher-demo": ("+ demonstration-window discriminators", {**_DEFAULTS, **_R1, "model_steps": 20000,
                                                                "demo_discriminator": True}),
+    "reacher-demo-tf": ("+ demonstration windows with transition features (the reachers' PAIR_DEFAULTS, one "
+                        "restart)", {**_DEFAULTS, **_R1, **_REACHER_WINDOWS}),
+    "reacher-demo3-tf": ("+ three-step demonstration windows with transition features",
+                         {**_DEFAULTS, **_R1, **_REACHER_WINDOWS, "discriminator_steps": 3}),
+    "reacher-demo-tf-lambda3": ("+ demonstration windows with transition features, lambda 3",
+                                {**_DEFAULTS, **_R1, **_REACHER_WINDOWS, "adversarial_weight": 3.0}),
+    "reacher-demo-tf-r1": ("+ demonstration windows with transition features, R1 penalty 1",
+                           {**_DEFAULTS, **_R1, **_REACHER_WINDOWS, "grad_penalty": 1.0}),
     "reacher-sharedpolicy": ("+ one task-conditioned expert policy", {**_DEFAULTS, **_R1, "model_steps": 20000,
                                                                       "shared_policy": True}),
     "reacher-models40k": ("with 40k model steps", {**_DEFAULTS, **_R1, "model_steps": 40000}),

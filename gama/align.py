@@ -52,14 +52,16 @@ CHECKPOINT_FORMAT = "gama-checkpoint/1"
 # Per-pair departures from GamaConfig's defaults, each measured (docs/gama.md, "Stability"): the reachers'
 # discriminators (8-dim states, 12 tasks) saturate without an R1 penalty, which slows the pendulums; their
 # 12 expert policies need more fitting steps (3000 leaves ~250 per task), which on the pendulum hurt; and one
-# seed in five settles on the other elbow branch, which a second restart kept by GAMA loss avoids. The pendulum
-# pairs' discriminators compare three-step windows of the demonstrations themselves (their maps' error is in
-# the velocity, which one step of 0.05 s barely shows, and the fitted models' errors no longer separate real
-# from fake); on the reacher neither three-step tuples nor demonstration windows helped. pen<->pen's second restart
-# replaces the one seed in five that plateaus high, by its GAMA loss.
-_REACHER = {"grad_penalty": 10.0, "discriminator_lr": 1e-3, "model_steps": 20000, "restarts": 2}
+# seed in five settles on the other elbow branch, which a second restart kept by GAMA loss avoids. Every pair's
+# discriminators compare windows of the demonstrations themselves (so that the fitted models' errors do not
+# separate real from fake); pen<->pen's and the reachers' see each later state as its scaled step (so that a
+# velocity error shows against the step it should predict), which did not help pen<->cart. The pendulums'
+# windows are three steps long (their maps' error is in the velocity, which one step of 0.05 s barely shows).
+# pen<->pen's second restart replaces the one seed in five that plateaus high, by its GAMA loss.
+_STEPS = {"demo_discriminator": True, "transition_features": True}
+_REACHER = {"grad_penalty": 10.0, "discriminator_lr": 1e-3, "model_steps": 20000, "restarts": 2, **_STEPS}
 _DEMO_WINDOWS = {"discriminator_steps": 3, "demo_discriminator": True}
-PAIR_DEFAULTS: dict[str, dict[str, Any]] = {"pen-pen": {**_DEMO_WINDOWS, "restarts": 2},
+PAIR_DEFAULTS: dict[str, dict[str, Any]] = {"pen-pen": {**_DEMO_WINDOWS, **_STEPS, "restarts": 2},
                                             "pen-cart": _DEMO_WINDOWS, "pen-cart50": _DEMO_WINDOWS,
                                             "reach2-reach2tp1": _REACHER, "reach2-reach2tp2": _REACHER}  # fmt: skip
 LOG_COLUMNS = ("step", "stage", "policy", "dynamics", "bc", "discriminator", "generator", "gama", "inverse",
@@ -94,7 +96,7 @@ class GamaConfig:
     lr_decay: bool = True  # cosine decay of the map and discriminator rates over the align stage
     select_after: float = 0.5  # fraction of the align stage before the lowest-GAMA-loss selection starts
     match_action_noise: bool = False  # option: fake actions get the expert data's BC residual noise
-    transition_features: bool = False  # option: D sees (s, a, (s' - s) / its scale) instead of (s, a, s')
+    transition_features: bool = False  # option: D sees each later state s_t+1 as its step (s_t+1 - s_t) / its scale
     shared_discriminator: bool = False  # option: one discriminator for all tasks, told the task (one-hot)
     shared_policy: bool = False  # option: one fitted expert policy pi_y for all tasks, told the task (one-hot)
     discriminator_steps: int = 1  # option: D sees k consecutive steps (s_0, a_0, ..., s_k); 1: (s, a, s')
@@ -506,12 +508,14 @@ class _Run:
             actions.append(uy)
         return self._tuple(states, actions), ux
 
-    def _real(self, i: int) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
-        """A minibatch of the expert's windows of k consecutive steps of task ``i``: states, actions."""
+    def _real(self, i: int) -> tuple[list[torch.Tensor], list[torch.Tensor] | None]:
+        """A minibatch of the expert's windows of k consecutive steps of task ``i``: states, and actions
+        (``None`` with ``demo_discriminator``, whose windows have none)."""
         s, a, s2 = self.y_data[i]
         k, starts = self.config.discriminator_steps, self.y_starts[i]
         start = starts[torch.as_tensor(self.rng.integers(len(starts), size=self.config.batch_size))]
-        return _window(s, s2, start, k), [a[start + t] for t in range(k)]
+        actions = None if self.config.demo_discriminator else [a[start + t] for t in range(k)]
+        return _window(s, s2, start, k), actions
 
     def _tuple(self, states: list[torch.Tensor], actions: list[torch.Tensor] | None) -> torch.Tensor:
         """A discriminator's input ``(s_0, a_0, s_1, ..., s_k)``, or ``(s_0, ..., s_k)`` with ``actions=None``.
@@ -583,7 +587,7 @@ class _Run:
             with torch.no_grad():
                 noise_std = (actions[0] - self.policies[i](states[0])).std(dim=0)
         fake, ux_hat = self._fake(i, start, noise_std)
-        real = self._tuple(states, None if c.demo_discriminator else actions).requires_grad_(c.grad_penalty > 0)
+        real = self._tuple(states, actions).requires_grad_(c.grad_penalty > 0)
         D = self.discriminators[i]
         D.requires_grad_(True)
         real_logits, fake_logits = D(real), D(fake.detach())

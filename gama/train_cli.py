@@ -22,7 +22,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "log.csv, and when done the alignment (alignment.json, alignment.pt) for `gama evaluate`. "
         "Every GamaConfig field can be overridden. The defaults are the paper's where they worked and measured "
         "departures where they did not; each pair adds its own measured settings (gama.align.PAIR_DEFAULTS: the "
-        "pendulum pairs' discriminators compare demonstration windows, the reachers' take a gradient penalty). "
+        "discriminators compare windows of the demonstrations themselves, the reachers' take a gradient penalty). "
         "See docs/gama.md.",
     )
     p.add_argument("pair", help="a registered pair, e.g. pen-pen (see `gama envs`)")

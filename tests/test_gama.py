@@ -182,6 +182,11 @@ def test_demo_discriminator_sees_the_self_demonstrations_own_windows(task_set, t
     assert torch.equal(fake, torch.cat([s[starts], s[starts + 1], s2[starts + 1]], dim=1))
     assert torch.equal(s2[starts], s[starts + 1])  # the windows stay inside episodes
     assert len(starts) == len(s) - len(task_set.alignment[run.tasks[0]][0])  # two-step windows: one fewer an episode
+    steps = _Run(task_set, seed=0, config=dataclasses.replace(config, transition_features=True))
+    fake, _ = steps._fake(0, starts, None, identity)  # each later state enters as its scaled step
+    scale = steps.step_scale
+    expected = [s[starts], (s[starts + 1] - s[starts]) / scale, (s2[starts + 1] - s[starts + 1]) / scale]
+    assert torch.allclose(fake, torch.cat(expected, dim=1))
     align(task_set, seed=3, config=config, out=tmp_path, progress=False, max_steps=75)  # stopped mid-alignment
     resumed = align(task_set, seed=3, config=config, out=tmp_path, progress=False)
     assert _same(resumed, align(task_set, seed=3, config=config, progress=False))
@@ -392,8 +397,10 @@ def test_cli_align_then_evaluate(data_root, tmp_path, capsys):
 def test_pair_defaults_apply_before_overrides():
     windows = GamaConfig(discriminator_steps=3, demo_discriminator=True)
     assert GamaConfig.for_pair("pen-cart") == GamaConfig.for_pair("pen-cart50") == windows
-    assert GamaConfig.for_pair("pen-pen") == dataclasses.replace(windows, restarts=2)
-    assert GamaConfig.for_pair("pen-pen", restarts=1) == windows
+    steps = dataclasses.replace(windows, transition_features=True)
+    assert GamaConfig.for_pair("pen-pen") == dataclasses.replace(steps, restarts=2)
+    assert GamaConfig.for_pair("pen-pen", restarts=1) == steps
     reacher = GamaConfig.for_pair("reach2-reach2tp2")
     assert reacher.grad_penalty == 10.0 and reacher.discriminator_lr == 1e-3
+    assert reacher.demo_discriminator and reacher.transition_features and reacher.discriminator_steps == 1
     assert GamaConfig.for_pair("reach2-reach2tp2", grad_penalty=0.0).grad_penalty == 0.0
