@@ -69,6 +69,8 @@ ROWS: dict[str, tuple[str, dict]] = {
                                                                "demo_discriminator": True}),
     "reacher-demo-tf": ("+ demonstration windows with transition features (the reachers' PAIR_DEFAULTS, one "
                         "restart)", {**_DEFAULTS, **_R1, **_REACHER_WINDOWS}),
+    "reacher-demo2-tf": ("+ two-step demonstration windows with transition features",
+                         {**_DEFAULTS, **_R1, **_REACHER_WINDOWS, "discriminator_steps": 2}),
     "reacher-demo3-tf": ("+ three-step demonstration windows with transition features",
                          {**_DEFAULTS, **_R1, **_REACHER_WINDOWS, "discriminator_steps": 3}),
     "reacher-demo-tf-lambda3": ("+ demonstration windows with transition features, lambda 3",
@@ -77,6 +79,8 @@ ROWS: dict[str, tuple[str, dict]] = {
                            {**_DEFAULTS, **_R1, **_REACHER_WINDOWS, "grad_penalty": 1.0}),
     "reacher-demo-tf-lambda0.5": ("+ demonstration windows with transition features, lambda 0.5",
                                   {**_DEFAULTS, **_R1, **_REACHER_WINDOWS, "adversarial_weight": 0.5}),
+    "reacher-demo-tf-shared": ("+ demonstration windows with transition features, one task-conditioned "
+                               "discriminator", {**_DEFAULTS, **_R1, **_REACHER_WINDOWS, "shared_discriminator": True}),
     "reacher-demo-tf-models40k": ("+ demonstration windows with transition features, 40k model steps",
                                   {**_DEFAULTS, **_R1, **_REACHER_WINDOWS, "model_steps": 40000}),
     "reacher-sharedpolicy": ("+ one task-conditioned expert policy", {**_DEFAULTS, **_R1, "model_steps": 20000,
