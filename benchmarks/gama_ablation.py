@@ -31,8 +31,8 @@ _FAST = {"adversarial_weight": 1.0, "discriminator_lr": 3e-4, "map_lr": 3e-4, "a
 _AVERAGED = {**_FAST, "map_average": 0.999, "select_after": 0.5}
 _DEFAULTS = {**_AVERAGED, "lr_decay": True}
 _R1 = {"grad_penalty": 10.0, "discriminator_lr": 1e-3}
-# with _R1: the reachers' PAIR_DEFAULTS (one restart)
-_REACHER_WINDOWS = {"model_steps": 20000, "demo_discriminator": True, "transition_features": True}
+_REACHER = {**_DEFAULTS, **_R1, "model_steps": 20000}
+_REACHER_WINDOWS = {**_REACHER, "demo_discriminator": True, "transition_features": True}  # the reachers' defaults
 ROWS: dict[str, tuple[str, dict]] = {
     "paper": ("the paper's appendix and the released code", {}),
     "lambda0.1": ("lambda 0.1, discriminator rate 1e-4", {"adversarial_weight": 0.1, "discriminator_lr": 1e-4}),
@@ -58,34 +58,29 @@ ROWS: dict[str, tuple[str, dict]] = {
     "r1-small": ("defaults + R1 penalty 1, discriminator rate 1e-3",
                  {**_DEFAULTS, "grad_penalty": 1.0, "discriminator_lr": 1e-3}),
     "reacher": ("defaults + R1 penalty 10, discriminator rate 1e-3", {**_DEFAULTS, **_R1}),
-    "reacher-models20k": ("+ 20k model steps",
-                          {**_DEFAULTS, **_R1, "model_steps": 20000}),
-    "reacher-shared": ("+ one task-conditioned discriminator", {**_DEFAULTS, **_R1, "model_steps": 20000,
-                                                                "shared_discriminator": True}),
-    "reacher-steps3": ("+ three-step discriminators", {**_DEFAULTS, **_R1, "model_steps": 20000,
-                                                       "discriminator_steps": 3}),
-    "reacher-lambda3": ("+ lambda 3", {**_DEFAULTS, **_R1, "model_steps": 20000, "adversarial_weight": 3.0}),
-    "reacher-demo": ("+ demonstration-window discriminators", {**_DEFAULTS, **_R1, "model_steps": 20000,
-                                                               "demo_discriminator": True}),
+    "reacher-models20k": ("+ 20k model steps", _REACHER),
+    "reacher-shared": ("+ one task-conditioned discriminator", {**_REACHER, "shared_discriminator": True}),
+    "reacher-steps3": ("+ three-step discriminators", {**_REACHER, "discriminator_steps": 3}),
+    "reacher-lambda3": ("+ lambda 3", {**_REACHER, "adversarial_weight": 3.0}),
+    "reacher-demo": ("+ demonstration-window discriminators", {**_REACHER, "demo_discriminator": True}),
     "reacher-demo-tf": ("+ demonstration windows with transition features (the reachers' PAIR_DEFAULTS, one "
-                        "restart)", {**_DEFAULTS, **_R1, **_REACHER_WINDOWS}),
+                        "restart)", _REACHER_WINDOWS),
     "reacher-demo2-tf": ("+ two-step demonstration windows with transition features",
-                         {**_DEFAULTS, **_R1, **_REACHER_WINDOWS, "discriminator_steps": 2}),
+                         {**_REACHER_WINDOWS, "discriminator_steps": 2}),
     "reacher-demo3-tf": ("+ three-step demonstration windows with transition features",
-                         {**_DEFAULTS, **_R1, **_REACHER_WINDOWS, "discriminator_steps": 3}),
+                         {**_REACHER_WINDOWS, "discriminator_steps": 3}),
     "reacher-demo-tf-lambda3": ("+ demonstration windows with transition features, lambda 3",
-                                {**_DEFAULTS, **_R1, **_REACHER_WINDOWS, "adversarial_weight": 3.0}),
+                                {**_REACHER_WINDOWS, "adversarial_weight": 3.0}),
     "reacher-demo-tf-r1": ("+ demonstration windows with transition features, R1 penalty 1",
-                           {**_DEFAULTS, **_R1, **_REACHER_WINDOWS, "grad_penalty": 1.0}),
+                           {**_REACHER_WINDOWS, "grad_penalty": 1.0}),
     "reacher-demo-tf-lambda0.5": ("+ demonstration windows with transition features, lambda 0.5",
-                                  {**_DEFAULTS, **_R1, **_REACHER_WINDOWS, "adversarial_weight": 0.5}),
+                                  {**_REACHER_WINDOWS, "adversarial_weight": 0.5}),
     "reacher-demo-tf-shared": ("+ demonstration windows with transition features, one task-conditioned "
-                               "discriminator", {**_DEFAULTS, **_R1, **_REACHER_WINDOWS, "shared_discriminator": True}),
+                               "discriminator", {**_REACHER_WINDOWS, "shared_discriminator": True}),
     "reacher-demo-tf-models40k": ("+ demonstration windows with transition features, 40k model steps",
-                                  {**_DEFAULTS, **_R1, **_REACHER_WINDOWS, "model_steps": 40000}),
-    "reacher-sharedpolicy": ("+ one task-conditioned expert policy", {**_DEFAULTS, **_R1, "model_steps": 20000,
-                                                                      "shared_policy": True}),
-    "reacher-models40k": ("with 40k model steps", {**_DEFAULTS, **_R1, "model_steps": 40000}),
+                                  {**_REACHER_WINDOWS, "model_steps": 40000}),
+    "reacher-sharedpolicy": ("+ one task-conditioned expert policy", {**_REACHER, "shared_policy": True}),
+    "reacher-models40k": ("with 40k model steps", {**_REACHER, "model_steps": 40000}),
 }  # fmt: skip
 
 

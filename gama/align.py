@@ -58,10 +58,10 @@ CHECKPOINT_FORMAT = "gama-checkpoint/1"
 # velocity error shows against the step it should predict), which did not help pen<->cart. The pendulums'
 # windows are three steps long (their maps' error is in the velocity, which one step of 0.05 s barely shows).
 # pen<->pen's second restart replaces the one seed in five that plateaus high, by its GAMA loss.
-_STEPS = {"demo_discriminator": True, "transition_features": True}
-_REACHER = {"grad_penalty": 10.0, "discriminator_lr": 1e-3, "model_steps": 20000, "restarts": 2, **_STEPS}
+_SCALED_STEPS = {"demo_discriminator": True, "transition_features": True}
+_REACHER = {"grad_penalty": 10.0, "discriminator_lr": 1e-3, "model_steps": 20000, "restarts": 2, **_SCALED_STEPS}
 _DEMO_WINDOWS = {"discriminator_steps": 3, "demo_discriminator": True}
-PAIR_DEFAULTS: dict[str, dict[str, Any]] = {"pen-pen": {**_DEMO_WINDOWS, **_STEPS, "restarts": 2},
+PAIR_DEFAULTS: dict[str, dict[str, Any]] = {"pen-pen": {**_DEMO_WINDOWS, **_SCALED_STEPS, "restarts": 2},
                                             "pen-cart": _DEMO_WINDOWS, "pen-cart50": _DEMO_WINDOWS,
                                             "reach2-reach2tp1": _REACHER, "reach2-reach2tp2": _REACHER}  # fmt: skip
 LOG_COLUMNS = ("step", "stage", "policy", "dynamics", "bc", "discriminator", "generator", "gama", "inverse",
