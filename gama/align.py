@@ -733,10 +733,12 @@ def _copy_state(module: nn.Module) -> dict[str, torch.Tensor]:
 
 
 class _Log:
-    """``log.csv`` rows (one per ``log_every`` steps); on resume, rows past the checkpoint are dropped."""
+    """``log.csv`` rows (one per ``log_every`` steps), and with ``tensorboard`` the same numbers as TensorBoard
+    scalars in ``tensorboard/`` beside it (``train/<loss>``, ``eval/gama``, ``eval/truth_error``). On resume,
+    rows past the checkpoint are dropped from both (TensorBoard's ``purge_step``) and written again."""
 
-    def __init__(self, path: Path | None, resume_step: int):
-        self.path = path
+    def __init__(self, path: Path | None, resume_step: int, tensorboard: bool = False):
+        self.path, self.tensorboard = path, None
         if path is None:
             return
         rows = []
@@ -747,11 +749,27 @@ class _Log:
             writer = csv.DictWriter(fh, LOG_COLUMNS)
             writer.writeheader()
             writer.writerows(rows)
+        if tensorboard:
+            from torch.utils.tensorboard import SummaryWriter  # checked importable by align()
+
+            # the rows up to resume_step were written before the checkpoint; later ones are hidden
+            purge = resume_step + 1 if resume_step > 0 else None
+            self.tensorboard = SummaryWriter(str(path.parent / "tensorboard"), purge_step=purge)
 
     def write(self, row: dict[str, Any]) -> None:
-        if self.path is not None:
-            with self.path.open("a", newline="") as fh:
-                csv.DictWriter(fh, LOG_COLUMNS, extrasaction="ignore").writerow(row)
+        if self.path is None:
+            return
+        with self.path.open("a", newline="") as fh:
+            csv.DictWriter(fh, LOG_COLUMNS, extrasaction="ignore").writerow(row)
+        if self.tensorboard is not None:
+            for name in LOG_COLUMNS[2:-1]:  # the numbers between (step, stage) and seconds
+                if isinstance(row.get(name), float):
+                    group = "eval" if name in ("gama", "truth_error") else "train"
+                    self.tensorboard.add_scalar(f"{group}/{name}", row[name], row["step"])
+
+    def close(self) -> None:
+        if self.tensorboard is not None:
+            self.tensorboard.close()
 
 
 def align(
@@ -761,6 +779,7 @@ def align(
     out: str | os.PathLike | None = None,
     progress: bool = True,
     max_steps: int | None = None,
+    tensorboard: bool = False,
 ) -> Alignment:
     """Learn an alignment from ``task_set``'s alignment tasks by GAMA (Algorithm 1).
 
@@ -775,6 +794,8 @@ def align(
         progress: show a progress bar with the current losses.
         max_steps: stop (checkpointed) after this many global steps, e.g. to split a run; calling again
             with the same ``out`` resumes. The alignment returned by a stopped run is marked incomplete.
+        tensorboard: also write the log's numbers as TensorBoard scalars to ``out/tensorboard`` (needs ``out``
+            and the ``tensorboard`` package); view them with ``tensorboard --logdir out``.
 
     With ``config.restarts = R > 1`` the run is made of R independent runs (in ``out/restart-0`` ...;
     restart 0 is the plain run of ``seed``, restart r draws its maps, discriminators and minibatches from the
@@ -785,13 +806,28 @@ def align(
     """
     config = GamaConfig.for_pair(task_set.pair) if config is None else config
     out = Path(out) if out is not None else None
+    if tensorboard:
+        _check_tensorboard(out)
     torch_threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
         with _run_lock(out):
-            return _align(task_set, seed, config, out, progress, max_steps)
+            return _align(task_set, seed, config, out, progress, max_steps, tensorboard)
     finally:
         torch.set_num_threads(torch_threads)
+
+
+def _check_tensorboard(out: Path | None) -> None:
+    """Refuse ``tensorboard=True`` before any training when its events would have nowhere to go."""
+    if out is None:
+        raise ValueError("tensorboard=True writes to the run directory: give align() an out directory too")
+    try:
+        import torch.utils.tensorboard  # noqa: F401
+    except ImportError:
+        raise ImportError(
+            "tensorboard=True needs the tensorboard package: pip install tensorboard "
+            "(or this project's extra: pip install -e '.[tensorboard]')"
+        ) from None
 
 
 @contextlib.contextmanager
@@ -839,13 +875,13 @@ def _process_alive(pid: int) -> bool:
     return True
 
 
-def _align(task_set, seed, config, out, progress, max_steps) -> Alignment:
+def _align(task_set, seed, config, out, progress, max_steps, tensorboard) -> Alignment:
     if config.restarts == 1:
-        return _align_once(task_set, seed, config, 0, out, progress, max_steps)[0]
+        return _align_once(task_set, seed, config, 0, out, progress, max_steps, tensorboard)[0]
     candidates, models = [], None
     for r in range(config.restarts):
         sub = out / f"restart-{r}" if out is not None else None
-        alignment, run = _align_once(task_set, seed, config, r, sub, progress, max_steps, models)
+        alignment, run = _align_once(task_set, seed, config, r, sub, progress, max_steps, tensorboard, models)
         if not alignment.info["complete"]:
             return alignment
         candidates.append(alignment)
@@ -858,7 +894,9 @@ def _align(task_set, seed, config, out, progress, max_steps) -> Alignment:
     return best
 
 
-def _align_once(task_set, seed, config, restart, out, progress, max_steps, models=None) -> tuple[Alignment, _Run]:
+def _align_once(
+    task_set, seed, config, restart, out, progress, max_steps, tensorboard, models=None
+) -> tuple[Alignment, _Run]:
     """One run; with ``models`` (restart 0's fitted ``pi_y,Ti`` and ``P_x``), a fresh run starts after the
     ``models`` stage with them: restarts differ in the maps and discriminators only, and their GAMA losses
     are taken under the same models."""
@@ -872,11 +910,12 @@ def _align_once(task_set, seed, config, restart, out, progress, max_steps, model
         run.policies.load_state_dict(models["policies"])
         run.dynamics.load_state_dict(models["dynamics"])
         run.step = config.model_steps
-    log = _Log(out / "log.csv" if out is not None else None, run.step)
+    log = _Log(out / "log.csv" if out is not None else None, run.step, tensorboard)
     stop = run.total_steps if max_steps is None else min(run.total_steps, max_steps)
     started = time.perf_counter()
     name = "GAMA" if config.restarts == 1 else f"GAMA {restart + 1}/{config.restarts}"
-    with tqdm(total=run.total_steps, initial=run.step, desc=name, disable=not progress, dynamic_ncols=True) as bar:
+    bar = tqdm(total=run.total_steps, initial=run.step, desc=name, disable=not progress, dynamic_ncols=True)
+    with bar, contextlib.closing(log):
         while run.step < stop:
             stage, done, row = run.train_step()
             if stage == "align" and (done % config.eval_every == 0 or done == config.align_steps):

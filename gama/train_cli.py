@@ -19,7 +19,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="learn a state map f and action map g between a pair's domains by GAMA (Algorithm 1)",
         description="Learn an MDP alignment (f, g, f^-1) from the pair's alignment task set by GAMA. The run "
         "directory receives checkpoint.pt (resumable: rerun the same command after an interruption), "
-        "log.csv, and when done the alignment (alignment.json, alignment.pt) for `gama evaluate`. "
+        "log.csv (and with --tensorboard the same numbers for TensorBoard), and when done the alignment (alignment.json, alignment.pt) for `gama evaluate`. "
         "Every GamaConfig field can be overridden. The defaults are the paper's where they worked and measured "
         "departures where they did not; each pair adds its own measured settings (gama.align.PAIR_DEFAULTS: the "
         "discriminators compare windows of the demonstrations themselves, the reachers' take a gradient penalty). "
@@ -31,6 +31,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--data", type=Path, default=None, help="demonstration root (default: the data module's default)")
     p.add_argument("--max-steps", type=int, default=None, help="stop after this many steps (resume later)")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.add_argument(
+        "--tensorboard",
+        action="store_true",
+        help="also write the log's losses as TensorBoard scalars to OUT/tensorboard (needs `pip install "
+        "tensorboard`); view them with `tensorboard --logdir OUT`",
+    )
     config = p.add_argument_group("GAMA hyperparameters (GamaConfig)")
     for field in dataclasses.fields(GamaConfig):
         flag = "--" + field.name.replace("_", "-")
@@ -83,7 +89,7 @@ def _align_command(args: argparse.Namespace) -> int:
     config = GamaConfig.for_pair(args.pair, **overrides)
     task_set = load_task_set(args.pair, root=args.data)
     alignment = align(task_set, seed=args.seed, config=config, out=args.out, progress=not args.no_progress,
-                      max_steps=args.max_steps)  # fmt: skip
+                      max_steps=args.max_steps, tensorboard=args.tensorboard)  # fmt: skip
     info = alignment.info
     state = "finished" if info["complete"] else f"stopped at step {info['step']} (rerun to resume)"
     kept = ""

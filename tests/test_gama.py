@@ -255,6 +255,37 @@ def test_crash_after_the_last_checkpoint_replays_the_lost_steps(task_set, tiny_r
     assert _log(tmp_path / "log.csv") == _log(reference_dir / "log.csv")
 
 
+def _tensorboard_scalars(directory) -> dict[str, list[tuple[int, float]]]:
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    events = EventAccumulator(str(directory)).Reload()
+    return {tag: [(e.step, e.value) for e in events.Scalars(tag)] for tag in events.Tags()["scalars"]}
+
+
+def test_tensorboard_scalars_are_the_log_and_a_crash_replays_them_once(task_set, tiny_run, tmp_path):
+    _, reference_dir = tiny_run
+    align(task_set, seed=3, config=TINY, out=tmp_path, progress=False, max_steps=30, tensorboard=True)
+    saved = tmp_path / "saved.pt"
+    shutil.copy(tmp_path / "checkpoint.pt", saved)
+    align(task_set, seed=3, config=TINY, out=tmp_path, progress=False, max_steps=55, tensorboard=True)
+    shutil.copy(saved, tmp_path / "checkpoint.pt")  # the process died at step 55: events 40 and 50 are orphans
+    align(task_set, seed=3, config=TINY, out=tmp_path, progress=False, tensorboard=True)
+    scalars = _tensorboard_scalars(tmp_path / "tensorboard")
+    rows = _log(reference_dir / "log.csv")
+    for column, group in (("policy", "train"), ("bc", "train"), ("generator", "train"), ("gama", "eval"),
+                          ("truth_error", "eval"), ("inverse", "train")):  # fmt: skip
+        logged = [(int(r["step"]), float(r[column])) for r in rows if r[column]]
+        assert logged, column
+        steps, values = zip(*scalars[f"{group}/{column}"])
+        assert list(steps) == [step for step, _ in logged], column  # each step once, the orphans replaced
+        assert np.allclose(values, [value for _, value in logged], rtol=1e-6), column
+
+
+def test_tensorboard_needs_a_run_directory(task_set):
+    with pytest.raises(ValueError, match="out directory"):
+        align(task_set, seed=3, config=TINY, progress=False, tensorboard=True)
+
+
 def test_saved_alignment_round_trips(tiny_run, tmp_path, task_set):
     alignment, _ = tiny_run
     alignment.save(tmp_path / "a")
@@ -368,8 +399,10 @@ def test_cli_align_then_evaluate(data_root, tmp_path, capsys):
     )
     assert "pen-pen seed 1: finished" in capsys.readouterr().out
     assert main(["align", "pen-pen", "--seed", "1", "--out", str(tmp_path / "two"), "--data", str(data_root),
-                 "--no-progress", "--restarts", "2", *flags]) == 0  # fmt: skip
+                 "--no-progress", "--restarts", "2", "--tensorboard", *flags]) == 0  # fmt: skip
     assert "of 2; losses [" in capsys.readouterr().out
+    for restart in (0, 1):  # each restart's run directory has its own TensorBoard run
+        assert "eval/gama" in _tensorboard_scalars(tmp_path / "two" / f"restart-{restart}" / "tensorboard")
     args = [
         "evaluate",
         str(out),
