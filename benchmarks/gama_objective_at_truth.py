@@ -6,7 +6,9 @@ set, split and config) and evaluates, per alignment task on the run's fixed eval
 of the GAMA loss for the selected ``(f, g)`` and for the ground truth ``(f*, g*)``: the composite's BC error
 ``|g(pi_y(f(s))) - a|^2`` and the generator's BCE against the run's final discriminator. A ground truth with
 the higher BC error and the same generator loss means that nothing in the objective pulls the map toward
-it: the discriminators cannot tell the two apart, and behavioural cloning prefers the learned map.
+it: the discriminators cannot tell the two apart, and behavioural cloning prefers the learned map. With
+``--table1`` the BC error is also taken on the split's held-out self demonstrations, which tells a map that
+fitted the training actions' noise (its advantage gone there) from the fitted policies' bias (kept).
 
 ``--from-truth`` asks the same question of the whole alignment stage: with the run's fitted ``pi_y,Ti`` and
 ``P_x``, the maps are first fitted to the ground truth (regression, in the normalised coordinates GAMA
@@ -31,7 +33,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from gama.align import Alignment, GamaConfig, _Run
-from gama.demos import load_task_set
+from gama.demos import load_task_set, transitions
 from gama.domains import get_pair
 from gama.metrics import expert_states, state_map_error
 from gama.table1 import held_out_split
@@ -63,11 +65,17 @@ def ground_truth_maps(run: _Run) -> nn.ModuleDict:
                           "g": _Normalised(truth.action_map, m["y_act"], m["x_act"])})  # fmt: skip
 
 
-def compare_losses(run: _Run, learned: nn.ModuleDict) -> None:
-    """Print the BC and generator terms per task at the learned map and at the ground truth."""
+def compare_losses(run: _Run, learned: nn.ModuleDict, held_out: dict[str, tuple] | None = None) -> None:
+    """Print the BC and generator terms per task at the learned map and at the ground truth; with
+    ``held_out`` (task -> the self demonstrations' ``(s, a, s')`` that no fit saw), the BC error there too:
+    a learned map whose BC advantage is gone on held-out demonstrations has fitted the training actions' noise
+    through ``f``, one that keeps it reflects the fitted policies' bias."""
     ground_truth = ground_truth_maps(run)
-    print("| task | BC, learned | BC, ground truth | generator, learned | generator, ground truth |")
-    print("|---|---|---|---|---|")
+    columns = ["BC, learned", "BC, ground truth", "generator, learned", "generator, ground truth"]
+    if held_out is not None:
+        columns += ["held-out BC, learned", "held-out BC, ground truth"]
+    print("| task | " + " | ".join(columns) + " |")
+    print("|---" * (len(columns) + 1) + "|")
     rows = []
     with torch.no_grad():
         for i, (task, data) in enumerate(zip(run.tasks, run.x_data)):
@@ -77,11 +85,16 @@ def compare_losses(run: _Run, learned: nn.ModuleDict) -> None:
                 fake, ux_hat = run._fake(i, run.eval_idx[i], None, maps)
                 row.append((F.mse_loss(ux_hat, ux).item(), run._generator_loss(i, fake).item()))
             rows.append([row[0][0], row[1][0], row[0][1], row[1][1]])
+            if held_out is not None:
+                zx = run.maps["x_obs"].normalize(torch.as_tensor(held_out[task][0]))
+                ux = run.maps["x_act"].normalize(torch.as_tensor(held_out[task][1]))
+                rows[-1] += [F.mse_loss(m["g"](run.policies[i](m["f"](zx))), ux).item() for m in (learned, ground_truth)]
             print(f"| {task} | " + " | ".join(f"{v:.4f}" for v in rows[-1]) + " |")
     mean = np.mean(rows, axis=0)
     print("| mean | " + " | ".join(f"{v:.4f}" for v in mean) + " |")
-    higher = sum(r[1] > r[0] for r in rows)
-    print(f"\nthe ground truth's BC error is the higher in {higher} of {len(rows)} tasks")
+    for name, a, b in (("", 0, 1), ("held-out ", 4, 5))[: 1 + (held_out is not None)]:
+        higher = sum(r[b] > r[a] for r in rows)
+        print(f"the ground truth's {name}BC error is the higher in {higher} of {len(rows)} tasks")
 
 
 def align_from_truth(run: _Run, finished: _Run, warmup: int, X: np.ndarray, fit_steps: int = 6000) -> Alignment:
@@ -144,8 +157,14 @@ def main() -> None:
     if pair.ground_truth is None or pair.ground_truth.action_map is None:
         raise SystemExit(f"{pair.name} has no ground-truth state and action maps to compare with")
     task_set = load_task_set(pair.name, root=args.root)
+    held_out = None
     if args.table1:
-        task_set, _ = held_out_split(task_set, np.random.default_rng([seed, 0]))
+        full = task_set
+        task_set, _ = held_out_split(full, np.random.default_rng([seed, 0]))
+        held_out = {  # the split keeps the training episodes themselves: the others are held out
+            task: transitions([e for e in full.alignment[task][0] if all(e is not t for t in task_set.alignment[task][0])])
+            for task in task_set.alignment
+        }
     config, info = GamaConfig.from_dict(spec["config"]), spec["info"]
     finished = _Run(task_set, seed, config, restart=info.get("restart", 0))
     finished.restore(args.run / "checkpoint.pt")
@@ -159,7 +178,7 @@ def main() -> None:
         maps = finished.averaged
         maps["f"].load_state_dict(finished.best["f"])
         maps["g"].load_state_dict(finished.best["g"])
-        compare_losses(finished, maps)
+        compare_losses(finished, maps, held_out)
         return
     result = align_from_truth(_Run(task_set, seed, config), finished, args.warmup, X)
     print(f"\nselected step {result.info['best_step']} (GAMA loss {result.info['gama_loss']:.4f}, the run's own "
