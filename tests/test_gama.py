@@ -286,6 +286,19 @@ def test_tensorboard_needs_a_run_directory(task_set):
         align(task_set, seed=3, config=TINY, progress=False, tensorboard=True)
 
 
+def test_objective_at_truth_benchmark_compares_the_terms(task_set, data_root, tmp_path, monkeypatch, capsys):
+    from benchmarks import gama_objective_at_truth
+    from gama.table1 import held_out_split
+
+    train, _ = held_out_split(task_set, np.random.default_rng([3, 0]))  # the split --table1 rebuilds
+    align(train, seed=3, config=TINY, out=tmp_path, progress=False)
+    monkeypatch.setattr(sys, "argv", ["bench", str(tmp_path), "--root", str(data_root), "--table1"])
+    gama_objective_at_truth.main()
+    printed = capsys.readouterr().out
+    assert "held-out BC, ground truth |" in printed and printed.count("| swingup") == 2
+    assert "held-out BC error is the higher in" in printed
+
+
 def test_saved_alignment_round_trips(tiny_run, tmp_path, task_set):
     alignment, _ = tiny_run
     alignment.save(tmp_path / "a")
