@@ -88,7 +88,8 @@ def compare_losses(run: _Run, learned: nn.ModuleDict, held_out: dict[str, tuple]
             if held_out is not None:
                 zx = run.maps["x_obs"].normalize(torch.as_tensor(held_out[task][0]))
                 ux = run.maps["x_act"].normalize(torch.as_tensor(held_out[task][1]))
-                rows[-1] += [F.mse_loss(m["g"](run.policies[i](m["f"](zx))), ux).item() for m in (learned, ground_truth)]
+                for m in (learned, ground_truth):
+                    rows[-1].append(F.mse_loss(m["g"](run.policies[i](m["f"](zx))), ux).item())
             print(f"| {task} | " + " | ".join(f"{v:.4f}" for v in rows[-1]) + " |")
     mean = np.mean(rows, axis=0)
     print("| mean | " + " | ".join(f"{v:.4f}" for v in mean) + " |")
@@ -161,10 +162,9 @@ def main() -> None:
     if args.table1:
         full = task_set
         task_set, _ = held_out_split(full, np.random.default_rng([seed, 0]))
-        held_out = {  # the split keeps the training episodes themselves: the others are held out
-            task: transitions([e for e in full.alignment[task][0] if all(e is not t for t in task_set.alignment[task][0])])
-            for task in task_set.alignment
-        }
+        held_out = {}  # the split keeps the training episodes themselves: the others are held out
+        for task, (kept, _) in task_set.alignment.items():
+            held_out[task] = transitions([e for e in full.alignment[task][0] if all(e is not k for k in kept)])
     config, info = GamaConfig.from_dict(spec["config"]), spec["info"]
     finished = _Run(task_set, seed, config, restart=info.get("restart", 0))
     finished.restore(args.run / "checkpoint.pt")

@@ -19,7 +19,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="learn a state map f and action map g between a pair's domains by GAMA (Algorithm 1)",
         description="Learn an MDP alignment (f, g, f^-1) from the pair's alignment task set by GAMA. The run "
         "directory receives checkpoint.pt (resumable: rerun the same command after an interruption), "
-        "log.csv (and with --tensorboard the same numbers for TensorBoard), and when done the alignment (alignment.json, alignment.pt) for `gama evaluate`. "
+        "log.csv (and with --tensorboard the same numbers for TensorBoard), and when done the alignment "
+        "(alignment.json, alignment.pt) for `gama evaluate`. "
         "Every GamaConfig field can be overridden. The defaults are the paper's where they worked and measured "
         "departures where they did not; each pair adds its own measured settings (gama.align.PAIR_DEFAULTS: the "
         "discriminators compare windows of the demonstrations themselves, the reachers' take a gradient penalty). "

@@ -281,9 +281,13 @@ def test_tensorboard_scalars_are_the_log_and_a_crash_replays_them_once(task_set,
         assert np.allclose(values, [value for _, value in logged], rtol=1e-6), column
 
 
-def test_tensorboard_needs_a_run_directory(task_set):
+def test_tensorboard_needs_a_run_directory_and_the_package(task_set, tmp_path, monkeypatch):
     with pytest.raises(ValueError, match="out directory"):
         align(task_set, seed=3, config=TINY, progress=False, tensorboard=True)
+    monkeypatch.setitem(sys.modules, "torch.utils.tensorboard", None)  # as if tensorboard were not installed
+    with pytest.raises(ImportError, match="pip install tensorboard"):
+        align(task_set, seed=3, config=TINY, out=tmp_path, progress=False, tensorboard=True)
+    assert not (tmp_path / "checkpoint.pt").exists()  # refused before any training
 
 
 def test_objective_at_truth_benchmark_compares_the_terms(task_set, data_root, tmp_path, monkeypatch, capsys):
