@@ -25,9 +25,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="generate the alignment task set and target-task demonstrations of a pair",
         description="Generate unpaired, unaligned expert demonstrations of the pair's alignment tasks in both "
         "domains (independent diverse starts, lengths drawn from [H/2, H], an effort gain in [0.5, 1] (higher floors "
-        "for the cart-pole and the snakes) and a decision period in {1, 2} drawn per episode, N(0, 0.05) action noise) and plain noisy demonstrations "
-        "of its target tasks. The set is written to <root>/dail/<PAIR>/ only once complete, so an interrupted "
-        "run leaves nothing behind.",
+        "for the cart-pole and the snakes) and a decision period in {1, 2} drawn per episode, N(0, 0.05) action "
+        "noise; with --plain only the noise and the tasks' own starts, as in the paper's code) and plain noisy "
+        "demonstrations of its target tasks. The set is written to <root>/dail/<PAIR>/ only once complete, so an "
+        "interrupted run leaves nothing behind.",
     )
     make.add_argument("pair", metavar="PAIR", help="a registered pair (see `gama data list --pairs`)")
     make.add_argument("--tasks", type=int, default=None, metavar="N", help="use the first N alignment tasks (all)")
@@ -50,6 +51,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     count.add_argument("--full", action="store_true", help=f"same as --transitions {demos.FULL_TRANSITIONS}")
     make.add_argument(
         "--target-episodes", type=int, default=None, metavar="K", help="per target task and domain (default: K)"
+    )
+    make.add_argument(
+        "--plain",
+        action="store_true",
+        help="alignment demonstrations with only the released code's variation: N(0, 0.05) action noise from the "
+        "tasks' own starts, full length, full effort, a decision every step (gama.demos.TARGET_VARIATION)",
     )
     make.add_argument("--seed", type=int, default=0, help="generator seed (default 0)")
     make.add_argument("--root", default=None, help="datasets root (default: $MINARI_DATASETS_PATH, else ./datasets)")
@@ -105,12 +112,13 @@ def _print_summary(task_set: demos.TaskSet, only: str | None = None) -> None:
 
 
 def _make(args: argparse.Namespace) -> int:
+    variation = demos.TARGET_VARIATION if args.plain else demos.ALIGNMENT_VARIATION
     try:
         if args.episodes is not None:
             episodes = args.episodes
         elif args.transitions is not None or args.full:
             target = args.transitions or demos.FULL_TRANSITIONS
-            episodes = demos.episodes_for_transitions(args.pair, args.tasks, target)
+            episodes = demos.episodes_for_transitions(args.pair, args.tasks, target, variation)
         else:
             episodes = demos.DEFAULT_EPISODES
         task_set = demos.make_task_set(
@@ -122,6 +130,7 @@ def _make(args: argparse.Namespace) -> int:
             progress=not args.no_progress,
             overwrite=args.force,
             target_episodes=args.target_episodes,
+            variation=variation,
         )
     except (KeyError, ValueError, FileExistsError, demos.DatasetError) as err:
         print(f"gama data make: {err.args[0] if isinstance(err, KeyError) else err}", file=sys.stderr)

@@ -319,11 +319,16 @@ def _horizon(env: gym.Env, domain: Domain) -> int:
     return int(horizon)
 
 
-def episodes_for_transitions(pair: str, n_tasks: int | None = None, transitions: int = FULL_TRANSITIONS) -> int:
+def episodes_for_transitions(
+    pair: str,
+    n_tasks: int | None = None,
+    transitions: int = FULL_TRANSITIONS,
+    variation: Variation = ALIGNMENT_VARIATION,
+) -> int:
     """Episodes per task and side so each domain's alignment set has about ``transitions`` steps.
 
-    Uses the expected length under :data:`ALIGNMENT_VARIATION` of the self domain's horizon (episodes
-    that terminate early make the set a little smaller).
+    Uses the expected episode length under ``variation`` of the self domain's horizon (episodes that
+    terminate early make the set a little smaller).
     """
     p = get_pair(pair)
     x, _, tasks, _ = _pair_tasks(p)
@@ -333,7 +338,7 @@ def episodes_for_transitions(pair: str, n_tasks: int | None = None, transitions:
         horizon = _horizon(env, x)
     finally:
         env.close()
-    mean_length = (math.ceil(ALIGNMENT_VARIATION.min_length * horizon) + horizon) / 2
+    mean_length = (math.ceil(variation.min_length * horizon) + horizon) / 2
     return max(1, math.ceil(transitions / (len(tasks) * mean_length)))
 
 

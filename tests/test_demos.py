@@ -8,6 +8,7 @@ environments and stay pendulum-sized.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 
@@ -383,6 +384,22 @@ def test_episodes_for_transitions():
     # 2 tasks, mean length (100 + 200) / 2 = 150: 1e5 transitions need 334 episodes per task and side
     assert demos.episodes_for_transitions(PAIR) == 334
     assert demos.episodes_for_transitions(PAIR, n_tasks=1, transitions=1500) == 10
+    # plain demonstrations run the whole horizon: 1e5 / (2 * 200)
+    assert demos.episodes_for_transitions(PAIR, variation=demos.TARGET_VARIATION) == 250
+
+
+def test_cli_make_plain_has_only_the_noise(tmp_path, capsys):
+    from gama import cli
+
+    args = ["data", "make", PAIR, "--tasks", "1", "--episodes", "4", "--target-episodes", "0", "--no-progress"]
+    assert cli.main([*args, "--root", str(tmp_path / "plain"), "--plain"]) == 0
+    assert cli.main([*args, "--root", str(tmp_path / "varied")]) == 0
+    capsys.readouterr()
+    plain, varied = (demos.load_task_set(PAIR, root=tmp_path / k) for k in ("plain", "varied"))
+    assert plain.metadata["variation"] == json.loads(json.dumps(dataclasses.asdict(demos.TARGET_VARIATION)))
+    for task_set, full_length in ((plain, True), (varied, False)):
+        lengths = {len(e) for sides in task_set.alignment.values() for side in sides for e in side}
+        assert (lengths == {200}) is full_length, lengths
 
 
 def test_cli_make_info_list(tmp_path, capsys):
