@@ -186,9 +186,10 @@ def lifts(
     """``(M_x, M_y, projection)``: every state of ``M_y`` split into copies and every action too
     (:func:`alignability.examples.lift`, successors drawn at random), started on every copy of every
     optimally reachable state of ``M_y``, so that the projection is a reduction. It merges states
-    whenever a state has two copies."""
+    whenever a state has two copies: those come first, so that hypothesis (which favours and shrinks toward
+    the first choice) mostly draws merging lifts, whatever its version."""
     my = draw(base if base is not None else mdps(max_states=3))
-    k = draw(st.integers(1, max_state_copies))
+    k = draw(st.sampled_from([*range(2, max_state_copies + 1), 1]))
     c = draw(st.integers(1, max_action_copies))
     lifted, reduction = lift(my, np.random.default_rng(draw(st.integers(0, 2**32 - 1))), k, c)
     return PairWithReduction(_spread_on_optimal_copies(lifted, reduction.phi, my, draw), my, reduction)

@@ -111,9 +111,11 @@ def tiny_pair(draw, max_x=4, max_y=3, max_a=2):
 
 @st.composite
 def task_pairs(draw):
-    """2-3 tasks on shared domains: one lifted dynamics over one base dynamics, rewards and starts per task."""
-    ny, ay = draw(st.integers(1, 2)), draw(st.integers(1, 2))
-    k, seed = draw(st.integers(1, 2)), draw(st.integers(0, 2**32 - 1))
+    """2-3 tasks on shared domains: one lifted dynamics over one base dynamics, rewards and starts per task.
+    The larger sizes come first (hypothesis favours the first choice), so that most cases have reductions for
+    the tasks to disagree on."""
+    ny, ay, k = (draw(st.sampled_from([2, 1])) for _ in range(3))
+    seed = draw(st.integers(0, 2**32 - 1))
     base = draw(tiny_mdp(ny, ay))
     pairs = []
     for _ in range(draw(st.integers(2, 3))):
@@ -168,7 +170,7 @@ def test_permutations_match_brute_force():
 def test_joint_reductions_match_intersection_of_brute_force():
     stats = Counter()
 
-    @settings(max_examples=60, derandomize=True)
+    @settings(max_examples=200, derandomize=True)
     @given(task_pairs())
     def check(pairs):
         each = [brute_force([p]) for p in pairs]

@@ -78,14 +78,19 @@ def test_bellman_optimality_holds_exactly(m):
 def test_is_optimal_policy_matches_the_expected_return():
     seen = Counter()
 
-    @SETTINGS
+    @settings(SETTINGS, max_examples=300)
     @given(st.data())
     def check(data):
         m = data.draw(mdps(max_states=5, max_actions=3))
+        if data.draw(st.sampled_from([True, False])):  # start in state 0: optimal play may leave states unvisited
+            m = FiniteMDP(m.transitions, m.rewards, [int(s == 0) for s in range(m.n_states)], m.gamma)
         opt = optimal_actions(m)
         pi = [list(row) for row in data.draw(stochastic_policies(m))]
-        for s in range(m.n_states):  # often restrict a row to optimal actions, so optimal policies occur
-            if data.draw(st.booleans()):
+        # Restrict rows to the optimal actions: either exactly on the states optimal play reaches (the policy is
+        # then optimal, its other rows random: off the path it may act suboptimally) or on random states.
+        on_path, reach = data.draw(st.booleans()), optimal_reachable_states(m)
+        for s in range(m.n_states):
+            if reach[s] if on_path else data.draw(st.booleans()):
                 best = np.flatnonzero(opt[s])
                 pi[s] = [Fraction(int(a in best), len(best)) for a in range(m.n_actions)]
         j_star = sum(e * v for e, v in zip(m.initial, optimal_values(m)))
