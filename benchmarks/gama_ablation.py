@@ -8,7 +8,8 @@ paper's appendix and the released code (lambda = 1e-3, discriminator rate 1e-5, 
 alignment steps, no averaging, selection over the whole run); each later row adds one change up to
 :class:`gama.align.GamaConfig`'s defaults, then single changes to the defaults (among them pen-pen's
 three-step discriminators), the last rows the reachers' settings and changes to them (each row is one
-run: restarts are not part of the benchmark).
+run: restarts are not part of the benchmark). The fitted models' rate is constant (``model_lr_decay`` off, as
+it was before that option existed) except in the rows that say otherwise.
 
     python -m benchmarks.gama_ablation --pair pen-pen --seed 0 [--rows paper lambda ...] [--root DIR]
 """
@@ -26,7 +27,8 @@ from gama.metrics import expert_states, state_map_error
 from gama.table1 import held_out_split
 
 PAPER = {"adversarial_weight": 1e-3, "discriminator_lr": 1e-5, "map_lr": 1e-4, "align_steps": 8000,
-         "map_average": 0.0, "lr_decay": False, "select_after": 0.0, "grad_penalty": 0.0}  # fmt: skip
+         "map_average": 0.0, "lr_decay": False, "select_after": 0.0, "grad_penalty": 0.0,
+         "model_lr_decay": False}  # fmt: skip
 _FAST = {"adversarial_weight": 1.0, "discriminator_lr": 3e-4, "map_lr": 3e-4, "align_steps": 20000}
 _AVERAGED = {**_FAST, "map_average": 0.999, "select_after": 0.5}
 _DEFAULTS = {**_AVERAGED, "lr_decay": True}
@@ -42,7 +44,9 @@ ROWS: dict[str, tuple[str, dict]] = {
              {"adversarial_weight": 1.0, "discriminator_lr": 1e-4, "align_steps": 20000}),
     "fast": ("lambda 1, both rates 3e-4, 20k steps", _FAST),
     "averaged": ("+ averaged maps (0.999), selection in the second half", _AVERAGED),
-    "defaults": ("+ cosine rate decay (= GamaConfig defaults)", _DEFAULTS),
+    "defaults": ("+ cosine rate decay (= GamaConfig defaults before model_lr_decay)", _DEFAULTS),
+    "defaults-models-decay": ("+ cosine decay of the fitted models' rate (= GamaConfig defaults)",
+                              {**_DEFAULTS, "model_lr_decay": True}),
     "defaults-40k": ("defaults with 40k alignment steps", {**_DEFAULTS, "align_steps": 40000}),
     "lambda3": ("defaults with lambda 3", {**_DEFAULTS, "adversarial_weight": 3.0}),
     "lambda10": ("defaults with lambda 10", {**_DEFAULTS, "adversarial_weight": 10.0}),
@@ -53,7 +57,7 @@ ROWS: dict[str, tuple[str, dict]] = {
     "steps5": ("defaults with five-step discriminators", {**_DEFAULTS, "discriminator_steps": 5}),
     "demo3": ("defaults with three-step demonstration-window discriminators",
               {**_DEFAULTS, "discriminator_steps": 3, "demo_discriminator": True}),
-    "demo3-tf": ("+ transition features (pen-pen's PAIR_DEFAULTS but for its two restarts)",
+    "demo3-tf": ("+ transition features (pen-pen's PAIR_DEFAULTS before model_lr_decay, but for its restarts)",
                  {**_DEFAULTS, "discriminator_steps": 3, "demo_discriminator": True, "transition_features": True}),
     "r1-small": ("defaults + R1 penalty 1, discriminator rate 1e-3",
                  {**_DEFAULTS, "grad_penalty": 1.0, "discriminator_lr": 1e-3}),
@@ -63,8 +67,8 @@ ROWS: dict[str, tuple[str, dict]] = {
     "reacher-steps3": ("+ three-step discriminators", {**_REACHER, "discriminator_steps": 3}),
     "reacher-lambda3": ("+ lambda 3", {**_REACHER, "adversarial_weight": 3.0}),
     "reacher-demo": ("+ demonstration-window discriminators", {**_REACHER, "demo_discriminator": True}),
-    "reacher-demo-tf": ("+ demonstration windows with transition features (the reachers' PAIR_DEFAULTS, one "
-                        "restart)", _REACHER_WINDOWS),
+    "reacher-demo-tf": ("+ demonstration windows with transition features (the reachers' PAIR_DEFAULTS before "
+                        "model_lr_decay, one restart)", _REACHER_WINDOWS),
     "reacher-demo2-tf": ("+ two-step demonstration windows with transition features",
                          {**_REACHER_WINDOWS, "discriminator_steps": 2}),
     "reacher-demo3-tf": ("+ three-step demonstration windows with transition features",
@@ -79,6 +83,9 @@ ROWS: dict[str, tuple[str, dict]] = {
                                "discriminator", {**_REACHER_WINDOWS, "shared_discriminator": True}),
     "reacher-demo-tf-models40k": ("+ demonstration windows with transition features, 40k model steps",
                                   {**_REACHER_WINDOWS, "model_steps": 40000}),
+    "reacher-demo-tf-decay40k": ("+ demonstration windows with transition features, 40k model steps on a cosine "
+                                 "rate (the reachers' PAIR_DEFAULTS, one restart)",
+                                 {**_REACHER_WINDOWS, "model_steps": 40000, "model_lr_decay": True}),
     "reacher-sharedpolicy": ("+ one task-conditioned expert policy", {**_REACHER, "shared_policy": True}),
     "reacher-models40k": ("with 40k model steps", {**_REACHER, "model_steps": 40000}),
 }  # fmt: skip

@@ -51,7 +51,8 @@ CHECKPOINT_FORMAT = "gama-checkpoint/1"
 
 # Per-pair departures from GamaConfig's defaults, each measured (docs/gama.md, "Stability"): the reachers'
 # discriminators (8-dim states, 12 tasks) saturate without an R1 penalty, which slows the pendulums; their
-# 12 expert policies need more fitting steps (3000 leaves ~250 per task), which on the pendulum hurt; and one
+# 12 expert policies need more fitting steps (3000 leaves ~250 per task; 40000 with the decayed rate, and
+# without P_x, which the windows do not use, cost what 20000 did with it), which on the pendulum hurt; and one
 # seed in five settles on the other elbow branch, which a second restart kept by GAMA loss avoids. Every pair's
 # discriminators compare windows of the demonstrations themselves (so that the fitted models' errors do not
 # separate real from fake); pen<->pen's and the reachers' see each later state as its scaled step (so that a
@@ -59,11 +60,14 @@ CHECKPOINT_FORMAT = "gama-checkpoint/1"
 # windows are three steps long (their maps' error is in the velocity, which one step of 0.05 s barely shows).
 # pen<->pen's second restart replaces the one seed in five that plateaus high, by its GAMA loss.
 _SCALED_STEPS = {"demo_discriminator": True, "transition_features": True}
-_REACHER = {"grad_penalty": 10.0, "discriminator_lr": 1e-3, "model_steps": 20000, "restarts": 2, **_SCALED_STEPS}
+_REACHER = {"grad_penalty": 10.0, "discriminator_lr": 1e-3, "model_steps": 40000, "restarts": 2, **_SCALED_STEPS}
 _DEMO_WINDOWS = {"discriminator_steps": 3, "demo_discriminator": True}
 PAIR_DEFAULTS: dict[str, dict[str, Any]] = {"pen-pen": {**_DEMO_WINDOWS, **_SCALED_STEPS, "restarts": 2},
                                             "pen-cart": _DEMO_WINDOWS, "pen-cart50": _DEMO_WINDOWS,
                                             "reach2-reach2tp1": _REACHER, "reach2-reach2tp2": _REACHER}  # fmt: skip
+# What a run saved before a field existed did, where that is not the field's default: such a run is not
+# mistaken for one made with the new default (a resumed checkpoint or a Table 1 cache would mix the two).
+_BEFORE_FIELD: dict[str, Any] = {"model_lr_decay": False}
 LOG_COLUMNS = ("step", "stage", "policy", "dynamics", "bc", "discriminator", "generator", "gama", "inverse",
                "truth_error", "seconds")  # fmt: skip
 
@@ -94,6 +98,7 @@ class GamaConfig:
     grad_penalty: float = 0.0  # R1 penalty weight on the discriminators (0: none, as in the paper)
     map_average: float = 0.999  # EMA decay of (f, g) used for selection and the result (0: the raw maps)
     lr_decay: bool = True  # cosine decay of the map and discriminator rates over the align stage
+    model_lr_decay: bool = True  # cosine decay of the fitted models' rate over the models stage, see docs
     select_after: float = 0.5  # fraction of the align stage before the lowest-GAMA-loss selection starts
     match_action_noise: bool = False  # option: fake actions get the expert data's BC residual noise
     transition_features: bool = False  # option: D sees each later state s_t+1 as its step (s_t+1 - s_t) / its scale
@@ -156,16 +161,24 @@ class GamaConfig:
 
     @classmethod
     def saved_with_defaults(cls, saved: Any) -> Any:
-        """A config dict saved by an earlier run with the options added since at their defaults, to compare with
+        """A config dict saved by an earlier run with the options added since at what the run did (their
+        defaults, or :data:`_BEFORE_FIELD` where the default changed what a run does), to compare with
         :meth:`to_dict`; anything else (an unknown field, not a dict) is returned as it is, so it compares unequal."""
         with contextlib.suppress(TypeError, ValueError, AttributeError):
-            return cls.from_dict(saved).to_dict()
+            return cls.from_dict({**_BEFORE_FIELD, **saved}).to_dict()
         return saved
 
     @property
     def stage_steps(self) -> dict[str, int]:
         return {"models": self.model_steps, "pretrain": self.pretrain_steps, "align": self.align_steps,
                 "inverse": self.inverse_steps}  # fmt: skip
+
+
+def _cosine_rate(optimizer: torch.optim.Optimizer, rate: float, k: int, steps: int) -> None:
+    """Set the rate of step ``k`` of a stage of ``steps`` on a cosine from ``rate`` down to 0: a function of
+    ``k`` alone, so a resumed run follows the same schedule."""
+    for group in optimizer.param_groups:
+        group["lr"] = rate * 0.5 * (1.0 + math.cos(math.pi * k / max(1, steps)))
 
 
 # ----------------------------------------------------------------------------------------------- networks
@@ -549,16 +562,21 @@ class _Run:
         return stage, k + 1, losses
 
     def _models_step(self, k: int) -> dict[str, float]:
-        i = k % len(self.tasks)
-        zy, uy = self._batch(self.y_data[i][:2])
-        policy_loss = F.mse_loss(self.policies[i](zy), uy)  # BCPolicy.loss, for either kind of policy
-        zx, ux, zx2 = self._batch(self.x_pooled)
-        dynamics_loss = F.mse_loss(self.dynamics(zx, ux), zx2)
+        """One BC update of ``pi_y,Ti`` and, when the fake tuples use it, one of ``P_x`` (the demonstration
+        windows of ``demo_discriminator`` do not)."""
+        c, i = self.config, k % len(self.tasks)
         opt = self.optimizers["models"]
+        if c.model_lr_decay:
+            _cosine_rate(opt, c.model_lr, k, c.model_steps)
+        zy, uy = self._batch(self.y_data[i][:2])
+        losses = {"policy": F.mse_loss(self.policies[i](zy), uy)}  # BCPolicy.loss, for either kind of policy
+        if not c.demo_discriminator:
+            zx, ux, zx2 = self._batch(self.x_pooled)
+            losses["dynamics"] = F.mse_loss(self.dynamics(zx, ux), zx2)
         opt.zero_grad()
-        (policy_loss + dynamics_loss).backward()
+        sum(losses.values()).backward()
         opt.step()
-        return {"policy": policy_loss.item(), "dynamics": dynamics_loss.item()}
+        return {name: loss.item() for name, loss in losses.items()}
 
     def _pretrain_step(self, k: int) -> dict[str, float]:
         i = k % len(self.tasks)
@@ -573,11 +591,9 @@ class _Run:
     def _align_step(self, k: int) -> dict[str, float]:
         """Algorithm 1's inner step for task ``i = k mod N``: one discriminator update, then one map update."""
         c, i = self.config, k % len(self.tasks)
-        if c.lr_decay:  # a function of k alone, so a resumed run follows the same schedule
-            scale = 0.5 * (1.0 + math.cos(math.pi * k / max(1, c.align_steps)))
+        if c.lr_decay:
             for name, lr in (("maps", c.map_lr), ("discriminators", c.discriminator_lr)):
-                for group in self.optimizers[name].param_groups:
-                    group["lr"] = lr * scale
+                _cosine_rate(self.optimizers[name], lr, k, c.align_steps)
         starts = self.x_starts[i]
         start = starts[torch.as_tensor(self.rng.integers(len(starts), size=c.batch_size))]
         ux = self.x_data[i][1][start]

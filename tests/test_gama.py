@@ -127,6 +127,22 @@ def test_selection_waits_and_the_result_is_the_averaged_map(task_set, tmp_path):
         GamaConfig(map_average=1.0)
 
 
+@pytest.mark.parametrize("decay", [True, False])
+def test_models_stage_rate_follows_its_cosine(task_set, decay):
+    """model_lr_decay: the fitted models' rate falls from model_lr to 0 over their stage (the fit ends at the
+    minimum of a noisy regression, not wherever its last steps at the full rate left it); off, it stays."""
+    config = dataclasses.replace(TINY, model_lr_decay=decay)
+    run = _Run(task_set, seed=0, config=config)
+    rates = []
+    for _ in range(config.model_steps):
+        run.train_step()
+        rates.append(run.optimizers["models"].param_groups[0]["lr"])
+    n = config.model_steps
+    expected = [config.model_lr * (0.5 * (1 + np.cos(np.pi * k / n)) if decay else 1.0) for k in range(n)]
+    assert rates == pytest.approx(expected, rel=1e-12)
+    assert (rates[-1] < 0.01 * config.model_lr) == decay
+
+
 def test_same_seed_same_result_and_other_seed_differs(task_set, tiny_run):
     alignment, _ = tiny_run
     assert _same(alignment, align(task_set, seed=3, config=TINY, progress=False))
@@ -190,8 +206,12 @@ def test_demo_discriminator_sees_the_self_demonstrations_own_windows(task_set, t
     align(task_set, seed=3, config=config, out=tmp_path, progress=False, max_steps=75)  # stopped mid-alignment
     resumed = align(task_set, seed=3, config=config, out=tmp_path, progress=False)
     assert _same(resumed, align(task_set, seed=3, config=config, progress=False))
-    discriminators = torch.load(tmp_path / "checkpoint.pt", weights_only=True)["modules"]["discriminators"]
-    assert discriminators["0.0.weight"].shape[1] == 3 * 3  # (s_0, s_1, s_2) of the permuted pendulum
+    modules = torch.load(tmp_path / "checkpoint.pt", weights_only=True)["modules"]
+    assert modules["discriminators"]["0.0.weight"].shape[1] == 3 * 3  # (s_0, s_1, s_2) of the permuted pendulum
+    # nothing uses P_x, so it is not fitted: still its initial weights, and no dynamics loss logged
+    initial = _Run(task_set, seed=3, config=config).dynamics.state_dict()
+    assert all(torch.equal(v, initial[k]) for k, v in modules["dynamics"].items())
+    assert {r["dynamics"] for r in _log(tmp_path / "log.csv")} == {""}
     with pytest.raises(ValueError, match="match_action_noise.*demo_discriminator"):
         GamaConfig(demo_discriminator=True, match_action_noise=True)
 
@@ -234,6 +254,16 @@ def test_run_from_before_an_option_existed_resumes_and_an_unknown_option_is_refu
     del state["fingerprint"]["config"]["shared_discriminator"]  # as saved by a version without the option
     torch.save(state, tmp_path / "checkpoint.pt")
     assert _same(align(task_set, seed=3, config=TINY, out=tmp_path, progress=False), reference)
+    # a run from before model_lr_decay fitted its models at a constant rate: not the new default's run
+    before = tmp_path / "before"
+    constant = dataclasses.replace(TINY, model_lr_decay=False)
+    align(task_set, seed=3, config=constant, out=before, progress=False, max_steps=75)
+    state = torch.load(before / "checkpoint.pt", weights_only=True)
+    del state["fingerprint"]["config"]["model_lr_decay"]
+    torch.save(state, before / "checkpoint.pt")
+    with pytest.raises(CheckpointError, match="model_lr_decay"):
+        align(task_set, seed=3, config=TINY, out=before, progress=False)
+    assert align(task_set, seed=3, config=constant, out=before, progress=False).info["complete"]
     other = tmp_path / "other"
     align(task_set, seed=3, config=TINY, out=other, progress=False, max_steps=75)
     state = torch.load(other / "checkpoint.pt", weights_only=True)
@@ -301,6 +331,33 @@ def test_objective_at_truth_benchmark_compares_the_terms(task_set, data_root, tm
     printed = capsys.readouterr().out
     assert "held-out BC, ground truth |" in printed and printed.count("| swingup") == 2
     assert "held-out BC error is the higher in" in printed
+
+
+def test_policy_fit_benchmark_rows(task_set, data_root, monkeypatch, capsys):
+    """benchmarks.gama_policy_fit on the tiny set with short rows and TINY's sizes: one row per recipe, the
+    first row's ratio 1, distillation on the expert's own decisions lowers the policies' error, and with
+    ``--gama`` a row's map is the one ``align`` gives with that config."""
+    from benchmarks import gama_policy_fit
+    from gama.table1 import held_out_split
+
+    rows = {"constant": {"model_steps": 60, "model_lr_decay": False}, "cosine": {"model_steps": 60},
+            "cosine-40k": {"model_steps": 120}, "distilled": {"model_steps": 120}}  # fmt: skip
+    monkeypatch.setattr(gama_policy_fit, "ROWS", rows)
+    monkeypatch.setattr(gama_policy_fit, "DISTILL_STEPS", 1000)
+    tiny = types.SimpleNamespace(for_pair=lambda pair, **overrides: dataclasses.replace(TINY, **overrides))
+    monkeypatch.setattr(gama_policy_fit, "GamaConfig", tiny)
+    argv = ["bench", "--pair", "pen-pen", "--seed", "3", "--root", str(data_root)]
+    monkeypatch.setattr(sys, "argv", [*argv, "--gama"])
+    gama_policy_fit.main()
+    table = [line.split("|")[1:-1] for line in capsys.readouterr().out.splitlines()[2:]]
+    assert [r[0].strip() for r in table] == list(rows) and float(table[0][2]) == 1.0
+    errors = {r[0].strip(): float(r[1]) for r in table}
+    assert errors["distilled"] < 0.5 * errors["cosine-40k"]
+    train, _ = held_out_split(task_set, np.random.default_rng([3, 0]))
+    config = dataclasses.replace(TINY, inverse_steps=0, restarts=1, **rows["cosine"])
+    aligned = align(train, seed=3, config=config, progress=False)
+    states = expert_states("pen-pen", list(train.alignment))
+    assert float(table[1][3]) == round(state_map_error(aligned.map_states, "pen-pen", states), 3)
 
 
 def test_saved_alignment_round_trips(tiny_run, tmp_path, task_set):

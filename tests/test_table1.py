@@ -80,14 +80,16 @@ def test_run_scores_every_method_and_seed_then_resumes_without_refitting(root, t
     saved = json.loads((out / "results.json").read_text())
     assert saved["gama_config"]["pen-pen"]["align_steps"] == TINY_GAMA["align_steps"]
     for change, accepted in ((lambda c: c.pop("shared_discriminator"), True), (lambda c: c.update(map_lr=1.0), False),
-                             (lambda c: c.update(retired_option=1), False)):  # fmt: skip
+                             (lambda c: c.update(retired_option=1), False),  # from before a changed default:
+                             (lambda c: c.pop("model_lr_decay"), False)):  # fmt: skip
         edited = json.loads(json.dumps(saved))
         change(edited["gama_config"]["pen-pen"])
         (out / "results.json").write_text(json.dumps(edited))
         if accepted:  # an option added since: its default
             assert table1.run(tiny(), out, root=str(root), progress=False)["errors"] == saved["errors"]
         else:
-            with pytest.raises(ValueError, match=r"another GamaConfig \(differs in \['(map_lr|retired_option)'\]"):
+            differs = r"another GamaConfig \(differs in \['(map_lr|retired_option|model_lr_decay)'\]"
+            with pytest.raises(ValueError, match=differs):
                 table1.run(tiny(), out, root=str(root), progress=False)
     del edited["gama_config"]
     (out / "results.json").write_text(json.dumps(edited))
