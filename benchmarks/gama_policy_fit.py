@@ -24,14 +24,13 @@ the self expert's rollouts is printed. Rows:
 from __future__ import annotations
 
 import argparse
-import math
 import time
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 
-from gama.align import GamaConfig, _Run
+from gama.align import GamaConfig, _cosine_rate, _Run
 from gama.demos import load_task_set
 from gama.domains import get_domain, get_pair
 from gama.metrics import expert_states, state_map_error
@@ -52,7 +51,9 @@ def expert_targets(run: _Run, task_set) -> list[tuple[torch.Tensor, torch.Tensor
     targets = []
     for task in run.tasks:
         states = np.concatenate([e.observations[:-1] for e in task_set.alignment[task][1]])
-        space, expert = domain.make(task).action_space, domain.expert(task)
+        env = domain.make(task)
+        space, expert = env.action_space, domain.expert(task)
+        env.close()
         decisions = np.clip(np.stack([np.asarray(expert.act(s), dtype=np.float64) for s in states]), space.low,
                             space.high)  # fmt: skip
         targets.append((run.maps["y_obs"].normalize(torch.as_tensor(states, dtype=torch.float32)),
@@ -72,8 +73,7 @@ def distill(run: _Run, targets: list[tuple[torch.Tensor, torch.Tensor]], seed: i
         policy.requires_grad_(True)
         opt = torch.optim.Adam(policy.parameters(), lr=1e-3)
         for t in range(DISTILL_STEPS):
-            for group in opt.param_groups:
-                group["lr"] = 1e-3 * 0.5 * (1 + math.cos(math.pi * t / DISTILL_STEPS))
+            _cosine_rate(opt, 1e-3, t, DISTILL_STEPS)
             idx = torch.randint(len(z), (512,), generator=generator)
             loss = F.mse_loss(policy(z[idx]), u[idx])
             opt.zero_grad()
