@@ -50,15 +50,15 @@ ALIGNMENT_FORMAT = "gama-alignment/1"
 CHECKPOINT_FORMAT = "gama-checkpoint/1"
 
 # Per-pair departures from GamaConfig's defaults, each measured (docs/gama.md, "Stability"): the reachers'
-# discriminators (8-dim states, 12 tasks) saturate without an R1 penalty, which slows the pendulums; their
-# 12 expert policies need more fitting steps (3000 leaves ~250 per task; 40000 with the decayed rate, and
-# without P_x, which the windows do not use, cost a third more than 20000 with it), which on the pendulum
-# hurt; and one seed in five settles on the other elbow branch, which a second restart kept by GAMA loss
-# avoids. Every pair's discriminators compare windows of the demonstrations themselves (so that the fitted
-# models' errors do not separate real from fake); pen<->pen's and the reachers' see each later state as its scaled step (so that a
-# velocity error shows against the step it should predict), which did not help pen<->cart. The pendulums'
-# windows are three steps long (their maps' error is in the velocity, which one step of 0.05 s barely shows).
-# pen<->pen's second restart replaces the one seed in five that plateaus high, by its GAMA loss.
+# discriminators (8-dim states, 12 tasks) saturate without an R1 penalty, which slows the pendulums; their 12 expert
+# policies need more fitting steps (3000 leaves ~250 per task; 40000 with the decayed rate, and without P_x, which the
+# windows do not use, cost a third more than 20000 with it), which on the pendulum hurt; and one seed in five settles on
+# the other elbow branch, which a second restart kept by GAMA loss avoids. Every pair's discriminators compare windows
+# of the demonstrations themselves (so that the fitted models' errors do not separate real from fake); pen<->pen's and
+# the reachers' see each later state as its scaled step (so that a velocity error shows against the step it should
+# predict), which did not help pen<->cart. The pendulums' windows are three steps long (their maps' error is in the
+# velocity, which one step of 0.05 s barely shows). pen<->pen's second restart replaces the one seed in five that
+# plateaus high, by its GAMA loss.
 _SCALED_STEPS = {"demo_discriminator": True, "transition_features": True}
 _REACHER = {"grad_penalty": 10.0, "discriminator_lr": 1e-3, "model_steps": 40000, "restarts": 2, **_SCALED_STEPS}
 _DEMO_WINDOWS = {"discriminator_steps": 3, "demo_discriminator": True}
