@@ -14,17 +14,26 @@ and ``gama table1`` both score on them; ``gama table1`` also reports the error o
 The pendulum and the cart-pole are symmetric under theta -> -theta, so a mirrored map is an equally exact
 reduction of some tasks (of pen<->cart's only task); ``up_to_symmetry=True`` scores a map against the
 nearest of the ground truth and its listed symmetries, next to the paper's number.
+
+:func:`matching_bound` says how far from the ground truth any map must be that carries the self
+demonstrations' states onto the expert's, as GAMA's discriminators ask: a property of the pair and its
+data, measured before any map is fitted.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from gama.domains import Pair, get_pair
 
-__all__ = ["EVAL_SEED", "expert_states", "state_map_error"]
+if TYPE_CHECKING:
+    from gama.demos import TaskSet
+
+__all__ = ["EVAL_SEED", "MatchingBound", "expert_states", "matching_bound", "state_map_error"]
 
 # Evaluation episodes start from reset seeds at and above this one, far from any data-collection seed.
 EVAL_SEED = 1_000_003
@@ -95,3 +104,68 @@ def state_map_error(
         float(np.linalg.norm(predicted[:, dims] - np.asarray(t(self_obs), dtype=np.float64), axis=1).mean())
         for t in truths
     )
+
+
+@dataclass(frozen=True)
+class MatchingBound:
+    """:func:`matching_bound`'s estimates: ``bound`` and ``floor`` are means over the alignment tasks weighted
+    by their self states; ``by_task[task]`` is that task's ``(bound, floor)``."""
+
+    bound: float
+    floor: float
+    by_task: dict[str, tuple[float, float]]
+
+
+def matching_bound(
+    pair: str | Pair, task_set: TaskSet, samples: int = 2000, rng: np.random.Generator | None = None
+) -> MatchingBound:
+    """How far from the ground truth ``f*`` any state map is that carries the self demonstration states onto
+    the expert's, on Table 1's metric over those states.
+
+    If ``f`` pushes a task's self states ``mu_x`` onto its expert states ``mu_y`` (the equilibrium of that
+    task's discriminator), then ``(f(s), f*(s))`` for ``s ~ mu_x`` couples ``mu_y`` with ``f*_# mu_x``, so
+    ``E ||f(s) - f*(s)|| >= W1(f*_# mu_x, mu_y)`` on the ground truth's ``state_dims``. Each task's ``W1`` is
+    estimated by POT's exact optimal transport between ``samples`` states a side (fewer if the demonstrations
+    have fewer): ``f*`` of the self states of the first half of the self episodes against the expert states
+    of the second half of the expert episodes. Such an estimate is positive even between samples of one
+    distribution, so ``floor`` is the same estimate between the expert's two halves; a bound near its
+    floor says the data let the ground truth be matched, a bound far above it that no matching map is near
+    the ground truth (pen<->cart, docs/gama.md).
+    """
+    import ot
+
+    from gama.demos import transitions
+
+    pair = get_pair(pair) if isinstance(pair, str) else pair
+    truth = pair.ground_truth
+    if truth is None:
+        raise ValueError(f"pair {pair.name!r} has no ground-truth state map, so there is nothing to bound")
+    if task_set.pair != pair.name:
+        raise ValueError(f"task_set holds pair {task_set.pair!r}, not {pair.name!r}; load the pair's own task set")
+    if samples < 2:
+        raise ValueError(f"samples must be >= 2, got {samples}")
+    rng = np.random.default_rng(0) if rng is None else rng
+    dims = list(truth.state_dims)
+
+    def sample(episodes, project: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
+        states = transitions(episodes)[0].astype(np.float64)
+        picked = states[rng.choice(len(states), min(samples, len(states)), replace=False)]
+        return np.asarray(project(picked), dtype=np.float64)
+
+    def w1(a: np.ndarray, b: np.ndarray) -> float:
+        return float(ot.emd2(ot.unif(len(a)), ot.unif(len(b)), ot.dist(a, b, metric="euclidean"), numItermax=10**7))
+
+    by_task, weights = {}, []
+    for task, (self_demos, expert_demos) in task_set.alignment.items():
+        if len(self_demos) < 2 or len(expert_demos) < 2:
+            raise ValueError(
+                f"task {task!r} needs at least 2 self and 2 expert episodes (has {len(self_demos)} and "
+                f"{len(expert_demos)}): the floor compares two halves of the expert's episodes"
+            )
+        half_x, half_y = len(self_demos) // 2, len(expert_demos) // 2
+        mapped = sample(self_demos[:half_x], truth.state_map)
+        expert = [sample(e, lambda s: s[:, dims]) for e in (expert_demos[:half_y], expert_demos[half_y:])]
+        by_task[task] = (w1(mapped, expert[1]), w1(expert[0], expert[1]))
+        weights.append(sum(len(e) for e in self_demos))
+    bound, floor = np.average(np.array(list(by_task.values())), axis=0, weights=weights)
+    return MatchingBound(float(bound), float(floor), by_task)
