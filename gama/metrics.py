@@ -15,9 +15,9 @@ The pendulum and the cart-pole are symmetric under theta -> -theta, so a mirrore
 reduction of some tasks (of pen<->cart's only task); ``up_to_symmetry=True`` scores a map against the
 nearest of the ground truth and its listed symmetries, next to the paper's number.
 
-:func:`matching_bound` says how far from the ground truth any map must be that carries the self
-demonstrations' states onto the expert's, as GAMA's discriminators ask: a property of the pair and its
-data, measured before any map is fitted.
+:func:`matching_distance` says how far a map's image of the self demonstrations' states is from the
+expert's; at the ground truth, that is how far from it any map must be that carries one onto the other, as
+GAMA's discriminators ask: a property of the pair and its data, measured before any map is fitted.
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ from gama.domains import Pair, get_pair
 if TYPE_CHECKING:
     from gama.demos import TaskSet
 
-__all__ = ["EVAL_SEED", "MatchingBound", "expert_states", "matching_bound", "state_map_error"]
+__all__ = ["EVAL_SEED", "MatchingDistance", "expert_states", "matching_distance", "state_map_error"]
 
 # Evaluation episodes start from reset seeds at and above this one, far from any data-collection seed.
 EVAL_SEED = 1_000_003
@@ -92,45 +92,55 @@ def state_map_error(
         raise ValueError(
             f"self_obs must be a non-empty (N, dim_x) array of self observations, got shape {self_obs.shape}"
         )
+    predicted = _covered(map_states, truth.state_dims, self_obs)
+    truths = (truth.state_map, *truth.symmetries) if up_to_symmetry else (truth.state_map,)
+    return min(
+        float(np.linalg.norm(predicted - np.asarray(t(self_obs), dtype=np.float64), axis=1).mean()) for t in truths
+    )
+
+
+def _covered(map_states: Callable[[np.ndarray], np.ndarray], dims: Sequence[int], self_obs: np.ndarray) -> np.ndarray:
+    """``map_states(self_obs)`` on the ground truth's ``dims``, or a clear error if it is not (N, dim_y)."""
     predicted = np.asarray(map_states(self_obs), dtype=np.float64)
-    dims = list(truth.state_dims)
     if predicted.ndim != 2 or len(predicted) != len(self_obs) or predicted.shape[1] <= max(dims):
         raise ValueError(
             f"map_states returned shape {predicted.shape} for {len(self_obs)} observations; it must return full "
             f"expert observations (N, dim_y) covering the ground truth's state_dims {tuple(dims)}"
         )
-    truths = (truth.state_map, *truth.symmetries) if up_to_symmetry else (truth.state_map,)
-    return min(
-        float(np.linalg.norm(predicted[:, dims] - np.asarray(t(self_obs), dtype=np.float64), axis=1).mean())
-        for t in truths
-    )
+    return predicted[:, list(dims)]
 
 
 @dataclass(frozen=True)
-class MatchingBound:
-    """:func:`matching_bound`'s estimates: ``bound`` and ``floor`` are means over the alignment tasks weighted
-    by their self states; ``by_task[task]`` is that task's ``(bound, floor)``."""
+class MatchingDistance:
+    """:func:`matching_distance`'s estimates: ``distance`` and ``floor`` are means over the alignment tasks
+    weighted by their self states; ``by_task[task]`` is that task's ``(distance, floor)``."""
 
-    bound: float
+    distance: float
     floor: float
     by_task: dict[str, tuple[float, float]]
 
 
-def matching_bound(
-    pair: str | Pair, task_set: TaskSet, samples: int = 2000, rng: np.random.Generator | None = None
-) -> MatchingBound:
-    """How far from the ground truth ``f*`` any state map is that carries the self demonstration states onto
-    the expert's, on Table 1's metric over those states.
+def matching_distance(
+    pair: str | Pair,
+    task_set: TaskSet,
+    map_states: Callable[[np.ndarray], np.ndarray] | None = None,
+    samples: int = 2000,
+    rng: np.random.Generator | None = None,
+) -> MatchingDistance:
+    """How far a state map's image of the self demonstration states is from the expert demonstration states
+    (Wasserstein-1 on the ground truth's ``state_dims``); for the ground truth (``map_states=None``), a lower
+    bound on Table 1's error over those states of any map that carries them onto the expert's.
 
     If ``f`` pushes a task's self states ``mu_x`` onto its expert states ``mu_y`` (the equilibrium of that
     task's discriminator), then ``(f(s), f*(s))`` for ``s ~ mu_x`` couples ``mu_y`` with ``f*_# mu_x``, so
-    ``E ||f(s) - f*(s)|| >= W1(f*_# mu_x, mu_y)`` on the ground truth's ``state_dims``. Each task's ``W1`` is
-    estimated by POT's exact optimal transport between ``samples`` states a side (fewer if the demonstrations
-    have fewer): ``f*`` of the self states of the first half of the self episodes against the expert states
-    of the second half of the expert episodes. Such an estimate is positive even between samples of one
-    distribution, so ``floor`` is the same estimate between the expert's two halves; a bound near its
-    floor says the data let the ground truth be matched, a bound far above it that no matching map is near
-    the ground truth (pen<->cart, docs/gama.md).
+    ``E ||f(s) - f*(s)|| >= W1(f*_# mu_x, mu_y)``. Each task's ``W1`` is estimated by POT's exact optimal
+    transport between ``samples`` states a side (fewer if the demonstrations have fewer): the map's image
+    of the self states of the first half of the self episodes against the expert states of the second half
+    of the expert episodes. Such an estimate is positive even between samples of one distribution, so
+    ``floor`` is the same estimate between the expert's two halves: the ground truth's distance near its
+    floor says the data let the ground truth be matched, far above it that no matching map is near the
+    ground truth (pen<->cart, docs/gama.md). The samples depend only on ``rng``, so maps compared under one
+    seed are compared on the same states.
     """
     import ot
 
@@ -139,13 +149,14 @@ def matching_bound(
     pair = get_pair(pair) if isinstance(pair, str) else pair
     truth = pair.ground_truth
     if truth is None:
-        raise ValueError(f"pair {pair.name!r} has no ground-truth state map, so there is nothing to bound")
+        raise ValueError(f"pair {pair.name!r} has no ground-truth state map, so there is nothing to compare with")
     if task_set.pair != pair.name:
         raise ValueError(f"task_set holds pair {task_set.pair!r}, not {pair.name!r}; load the pair's own task set")
     if samples < 2:
         raise ValueError(f"samples must be >= 2, got {samples}")
     rng = np.random.default_rng(0) if rng is None else rng
-    dims = list(truth.state_dims)
+    dims = truth.state_dims
+    image = truth.state_map if map_states is None else lambda s: _covered(map_states, dims, s)
 
     def sample(episodes, project: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
         states = transitions(episodes)[0].astype(np.float64)
@@ -163,9 +174,9 @@ def matching_bound(
                 f"{len(expert_demos)}): the floor compares two halves of the expert's episodes"
             )
         half_x, half_y = len(self_demos) // 2, len(expert_demos) // 2
-        mapped = sample(self_demos[:half_x], truth.state_map)
-        expert = [sample(e, lambda s: s[:, dims]) for e in (expert_demos[:half_y], expert_demos[half_y:])]
+        mapped = sample(self_demos[:half_x], image)
+        expert = [sample(e, lambda s: s[:, list(dims)]) for e in (expert_demos[:half_y], expert_demos[half_y:])]
         by_task[task] = (w1(mapped, expert[1]), w1(expert[0], expert[1]))
         weights.append(sum(len(e) for e in self_demos))
-    bound, floor = np.average(np.array(list(by_task.values())), axis=0, weights=weights)
-    return MatchingBound(float(bound), float(floor), by_task)
+    distance, floor = np.average(np.array(list(by_task.values())), axis=0, weights=weights)
+    return MatchingDistance(float(distance), float(floor), by_task)

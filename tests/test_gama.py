@@ -360,22 +360,29 @@ def test_policy_fit_benchmark_rows(task_set, data_root, monkeypatch, capsys):
     assert float(table[1][3]) == round(state_map_error(aligned.map_states, "pen-pen", states), 3)
 
 
-def test_matching_bound_benchmark_rows(task_set, data_root, tmp_path, monkeypatch, capsys):
-    """benchmarks.matching_bound prints matching_bound's estimate for the pair with its ratio to the floor, and
-    GAMA's held-out errors from a results file."""
+def test_matching_bound_benchmark_rows(tiny_run, task_set, data_root, tmp_path, monkeypatch, capsys):
+    """benchmarks.matching_bound prints the ground truth's matching distance for the pair with its ratio to the
+    floor and GAMA's held-out errors from a results file, and with --runs a saved map's distance beside the
+    ground truth's on the same samples."""
     from benchmarks import matching_bound as bench
-    from gama.metrics import matching_bound
+    from gama.metrics import matching_distance
 
+    alignment, run = tiny_run
     results = tmp_path / "results.json"
     results.write_text(json.dumps({"errors_held_out": {"pen-pen": {"gama": {"0": 0.1, "1": 0.2}, "cca": {"0": 9}}}}))
     argv = ["bench", "--pairs", "pen-pen", "--root", str(data_root), "--samples", "50", "--results", str(results)]
-    monkeypatch.setattr(sys, "argv", argv)
+    monkeypatch.setattr(sys, "argv", [*argv, "--runs", str(run)])
     bench.main()
-    row = capsys.readouterr().out.splitlines()[2].split("|")[1:-1]
-    expected = matching_bound("pen-pen", task_set, 50, np.random.default_rng(0))
-    assert [c.strip() for c in row[:4]] == ["pen-pen", f"{expected.bound:.3f}", f"{expected.floor:.3f}",
-                                           f"{expected.bound / expected.floor:.2f}"]  # fmt: skip
+    lines = capsys.readouterr().out.splitlines()
+    row, run_row = (lines[i].split("|")[1:-1] for i in (2, 6))
+    truth = matching_distance("pen-pen", task_set, samples=50, rng=np.random.default_rng(0))
+    assert [c.strip() for c in row[:4]] == ["pen-pen", f"{truth.distance:.3f}", f"{truth.floor:.3f}",
+                                           f"{truth.distance / truth.floor:.2f}"]  # fmt: skip
     assert row[4].strip() == "0.150 ± 0.071 (2 seeds)" and row[5].strip() == "0.057 ± 0.017"
+    learned = matching_distance("pen-pen", task_set, alignment.map_states, 50, np.random.default_rng(0))
+    nearer = sum(learned.by_task[t][0] < truth.by_task[t][0] for t in truth.by_task)
+    assert [c.strip() for c in run_row] == [str(run), f"{learned.distance:.3f}", f"{truth.distance:.3f}",
+                                           f"{nearer} of 2"]  # fmt: skip
 
 
 def test_saved_alignment_round_trips(tiny_run, tmp_path, task_set):

@@ -105,48 +105,52 @@ def _task_set(pair: Pair, self_runs: list[np.ndarray], expert_runs: list[np.ndar
     return TaskSet(pair.name, {"t": (episodes(self_runs), episodes(expert_runs))}, {}, {})
 
 
-def test_matching_bound_of_a_translated_expert_is_the_translation():
-    """Every expert state is the ground truth's image shifted by v: W1 of a translate is |v| exactly, and the
-    expert's two halves hold the same states, so the floor is 0."""
-    from gama.metrics import matching_bound
+def test_matching_distance_of_a_translated_expert_is_the_translation():
+    """Every expert state is the ground truth's image shifted by v: W1 of a translate is |v| exactly, the
+    expert's two halves hold the same states, so the floor is 0, and the shifted map's distance is 0."""
+    from gama.metrics import matching_distance
 
     base = np.random.default_rng(4).normal(size=(31, 3))  # one 30-step episode, repeated
     shift = np.array([0.3, 0.0, -0.4])
     task_set = _task_set(PERMUTED, [base] * 4, [base @ PERM.T + shift] * 4)
-    result = matching_bound(PERMUTED, task_set, samples=1000)  # more than there are: every state is used
-    assert result.bound == pytest.approx(0.5, rel=1e-5)
+    result = matching_distance(PERMUTED, task_set, samples=1000)  # more than there are: every state is used
+    assert result.distance == pytest.approx(0.5, rel=1e-5)
     assert result.floor == pytest.approx(0.0, abs=1e-6)
-    assert result.by_task == {"t": (result.bound, result.floor)}
+    assert result.by_task == {"t": (result.distance, result.floor)}
+    shifted = matching_distance(PERMUTED, task_set, lambda s: s @ PERM.T + shift, samples=1000)
+    assert shifted.distance == pytest.approx(0.0, abs=1e-6)  # the map that carries one set onto the other
+    with pytest.raises(ValueError, match="full expert observations"):
+        matching_distance(PERMUTED, task_set, lambda s: s[:, :2])
 
 
-def test_matching_bound_is_what_a_distribution_matching_map_must_pay():
+def test_matching_distance_is_what_a_distribution_matching_map_must_pay():
     """Self states x ~ U[0, 1], expert states distributed as x^2, ground truth the identity: the matching map
     x -> x^2 errs by E|x - x^2| = 1/6, which is also W1(U, law of x^2), and the estimate finds it. The states
     are a fine grid dealt round-robin to 40 episodes, so either half of the episodes spans the distribution
     and the estimate's sampling error is small."""
-    from gama.metrics import matching_bound
+    from gama.metrics import matching_distance
 
     line = Pair("t-line", "t-x", "t-y", GroundTruth(state_map=lambda s: s, state_dims=(0,)))
     grid = (np.arange(4000) + 0.5) / 4000
     self_runs = [np.append(grid[j::40], 0.0)[:, None] for j in range(40)]  # the appended state is never a tuple's
     expert_runs = [run**2 for run in self_runs]
-    result = matching_bound(line, _task_set(line, self_runs, expert_runs), samples=2000)
-    assert result.bound == pytest.approx(1 / 6, abs=0.01)
+    result = matching_distance(line, _task_set(line, self_runs, expert_runs), samples=2000)
+    assert result.distance == pytest.approx(1 / 6, abs=0.01)
     assert result.floor < 0.01
     assert state_map_error(lambda s: s**2, line, grid[:, None]) == pytest.approx(1 / 6, abs=1e-3)
-    same = matching_bound(line, _task_set(line, self_runs, self_runs), samples=2000)  # halves interleave
-    assert same.bound < 0.01  # where the ground truth matches, the bound is at its floor
+    same = matching_distance(line, _task_set(line, self_runs, self_runs), samples=2000)  # halves interleave
+    assert same.distance < 0.01  # where the ground truth matches, the bound is at its floor
 
 
-def test_matching_bound_bad_inputs_have_clear_errors():
-    from gama.metrics import matching_bound
+def test_matching_distance_bad_inputs_have_clear_errors():
+    from gama.metrics import matching_distance
 
     runs = [np.zeros((3, 3))] * 2
     with pytest.raises(ValueError, match="no ground-truth"):
-        matching_bound(Pair("t-none", "t-x", "t-y"), _task_set(Pair("t-none", "t-x", "t-y"), runs, runs))
+        matching_distance(Pair("t-none", "t-x", "t-y"), _task_set(Pair("t-none", "t-x", "t-y"), runs, runs))
     with pytest.raises(ValueError, match="holds pair 't-x2'"):
-        matching_bound(PERMUTED, _task_set(PARTIAL, runs, runs))
+        matching_distance(PERMUTED, _task_set(PARTIAL, runs, runs))
     with pytest.raises(ValueError, match="at least 2 self and 2 expert episodes"):
-        matching_bound(PERMUTED, _task_set(PERMUTED, runs, runs[:1]))
+        matching_distance(PERMUTED, _task_set(PERMUTED, runs, runs[:1]))
     with pytest.raises(ValueError, match="samples must be >= 2"):
-        matching_bound(PERMUTED, _task_set(PERMUTED, runs, runs), samples=1)
+        matching_distance(PERMUTED, _task_set(PERMUTED, runs, runs), samples=1)
