@@ -8,8 +8,7 @@ ask for), beside the same estimate between two halves of the expert's own episod
 and their ratio. With ``--results`` (Table 1 ``results.json`` files) it adds GAMA's error on the held-out
 demonstrations, the states the bound speaks of, and the paper's number for the pair. With ``--runs``
 (saved alignments) a second table sets each learned map's distance beside the ground truth's on the same
-samples: a learned map nearer the expert's states than the ground truth is says that the objective, on
-this data, prefers it.
+samples: whether the learned map matches the two sets at all, and whether better than the ground truth.
 
     python -m benchmarks.matching_bound --root DIR [--pairs ...] [--results OUT/results.json ...] [--runs RUN ...]
 """
