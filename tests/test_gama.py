@@ -237,6 +237,27 @@ def test_restarts_keep_the_lowest_gama_loss_and_resume(task_set, tiny_run, tmp_p
         GamaConfig(restarts=0)
 
 
+def test_restarts_benchmark_compares_the_mean_map_with_the_kept_one(task_set, tiny_run, tmp_path, monkeypatch,
+                                                                   capsys):
+    """benchmarks.gama_restarts: each restart's error, the kept map's, and the mean map's with its ratio; a run
+    without restarts is refused with the reason."""
+    from benchmarks import gama_restarts
+
+    kept = align(task_set, seed=3, config=dataclasses.replace(TINY, restarts=2), out=tmp_path, progress=False)
+    monkeypatch.setattr(sys, "argv", ["bench", str(tmp_path)])
+    gama_restarts.main()
+    row = [c.strip() for c in capsys.readouterr().out.splitlines()[2].split("|")[1:-1]]
+    obs = expert_states("pen-pen", kept.info["tasks"])
+    maps = [Alignment.load(tmp_path / f"restart-{r}").map_states(obs) for r in range(2)]
+    errors = [state_map_error(lambda _, m=m: m, "pen-pen", obs) for m in (*maps, kept.map_states(obs))]
+    mean = state_map_error(lambda _: (maps[0] + maps[1]) / 2, "pen-pen", obs)
+    assert row[1:5] == [f"{errors[0]:.4f}, {errors[1]:.4f}", f"{errors[2]:.4f}", f"{mean:.4f}",
+                        f"{mean / errors[2]:.3f}"]  # fmt: skip
+    monkeypatch.setattr(sys, "argv", ["bench", str(tiny_run[1])])
+    with pytest.raises(SystemExit, match="restarts >= 2"):
+        gama_restarts.main()
+
+
 def test_interrupted_run_resumes_to_the_uninterrupted_result(task_set, tiny_run, tmp_path):
     reference, reference_dir = tiny_run
     partial = align(task_set, seed=3, config=TINY, out=tmp_path, progress=False, max_steps=75)  # mid "align"
