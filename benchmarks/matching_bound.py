@@ -16,6 +16,7 @@ samples: whether the learned map matches the two sets at all, and whether better
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 from pathlib import Path
 
@@ -48,9 +49,10 @@ def main() -> None:
     parser.add_argument("--runs", nargs="*", default=[], help="saved alignments to compare with the ground truth")
     args = parser.parse_args()
 
+    task_set = functools.cache(lambda pair: load_task_set(pair, root=args.root))  # each pair's set loaded once
+
     def distance(pair: str, map_states=None):
-        task_set = load_task_set(pair, root=args.root)
-        return matching_distance(pair, task_set, map_states, args.samples, np.random.default_rng(args.seed))
+        return matching_distance(pair, task_set(pair), map_states, args.samples, np.random.default_rng(args.seed))
 
     gama = held_out_errors(args.results)
     print("| pair | bound: W1(truth's image, expert) | floor: W1(expert, expert) | bound / floor | "
