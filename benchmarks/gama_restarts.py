@@ -2,8 +2,9 @@
 
 For each run directory (a ``gama align`` or ``gama table1`` run with ``restarts`` >= 2, holding
 ``restart-0``, ``restart-1``, ...), Table 1's error on the expert's rollouts of every restart, of the kept
-map (the baseline: the lowest GAMA loss, what ``align`` returns), and of the mean of all restarts' maps, with
-the ratio mean / kept (below 1: the mean is the better map), and how far apart the restarts' maps are.
+map (the baseline: the lowest GAMA loss, what ``align`` returns without ``average_restarts_within``), and of
+the mean of all restarts' maps, with the ratio mean / kept (below 1: the mean is the better map), and how far
+apart the restarts' maps are.
 
     python -m benchmarks.gama_restarts RUN_DIR ...
 """
@@ -33,18 +34,16 @@ def main() -> None:
     print("|---|---|---|---|---|---|")
     states: dict[tuple, np.ndarray] = {}
     for run in args.runs:
-        kept = Alignment.load(run)
         restarts = [Alignment.load(d) for d in sorted(Path(run).glob("restart-*"))]
         if len(restarts) < 2:
             raise SystemExit(f"{run}: no restart-K directories to compare (was it fitted with restarts >= 2?)")
-        key = (kept.pair, tuple(kept.info["tasks"]))
-        if key not in states:
-            states[key] = expert_states(kept.pair, kept.info["tasks"])
-        obs = states[key]
+        kept, pair, tasks = Alignment.load(run).info["restart"], restarts[0].pair, restarts[0].info["tasks"]
+        if (pair, tuple(tasks)) not in states:
+            states[pair, tuple(tasks)] = expert_states(pair, tasks)
+        obs = states[pair, tuple(tasks)]
         maps = [r.map_states(obs) for r in restarts]
-        errors = [error(m, kept.pair, obs) for m in maps]
-        kept_error = error(kept.map_states(obs), kept.pair, obs)
-        mean_error = error(np.mean(maps, axis=0), kept.pair, obs)
+        errors = [error(m, pair, obs) for m in maps]
+        kept_error, mean_error = errors[kept], error(np.mean(maps, axis=0), pair, obs)
         apart = np.mean([np.linalg.norm(a - b, axis=1).mean() for i, a in enumerate(maps) for b in maps[i + 1:]])
         print(f"| {run} | {', '.join(f'{e:.4f}' for e in errors)} | {kept_error:.4f} | {mean_error:.4f} | "
               f"{mean_error / kept_error:.3f} | {apart:.4f} |")

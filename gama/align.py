@@ -10,6 +10,9 @@ Given an alignment task set of unpaired self (x) and expert (y) demonstrations, 
   ``(f(s), pi_y(f(s)), f(P_x(s, g(pi_y(f(s))))))`` (distribution matching, ``sigma_xy = sigma_yy``);
 - ``f^-1: S_y -> S_x`` afterwards, as the inverse of the selected ``f`` (for GAMA-DA).
 
+With several restarts, the lowest-GAMA-loss one is kept, or (``average_restarts_within``) the mean of the
+restarts whose maps agree with it, its ``f^-1`` refitted.
+
 Training runs through four stages on one global step counter (``models``, ``pretrain``, ``align``,
 ``inverse``); a run directory holds ``checkpoint.pt`` (everything needed to resume exactly, written
 atomically), ``log.csv`` and, when done, the :class:`Alignment` (``alignment.json``, ``alignment.pt``).
@@ -58,16 +61,19 @@ CHECKPOINT_FORMAT = "gama-checkpoint/1"
 # the reachers' see each later state as its scaled step (so that a velocity error shows against the step it should
 # predict), which did not help pen<->cart. The pendulums' windows are three steps long (their maps' error is in the
 # velocity, which one step of 0.05 s barely shows). pen<->pen's second restart replaces the one seed in five that
-# plateaus high, by its GAMA loss.
+# plateaus high, by its GAMA loss. Where two restarts agree (0.03-0.05 apart, against about 1 for another branch),
+# their mean map beat the kept one on 19 of the 20 reacher and pen<->pen seeds of Table 1's two data sets.
 _SCALED_STEPS = {"demo_discriminator": True, "transition_features": True}
-_REACHER = {"grad_penalty": 10.0, "discriminator_lr": 1e-3, "model_steps": 40000, "restarts": 2, **_SCALED_STEPS}
+_RESTART_MEAN = {"restarts": 2, "average_restarts_within": 0.25}
+_REACHER = {"grad_penalty": 10.0, "discriminator_lr": 1e-3, "model_steps": 40000, **_RESTART_MEAN, **_SCALED_STEPS}
 _DEMO_WINDOWS = {"discriminator_steps": 3, "demo_discriminator": True}
-PAIR_DEFAULTS: dict[str, dict[str, Any]] = {"pen-pen": {**_DEMO_WINDOWS, **_SCALED_STEPS, "restarts": 2},
+PAIR_DEFAULTS: dict[str, dict[str, Any]] = {"pen-pen": {**_DEMO_WINDOWS, **_SCALED_STEPS, **_RESTART_MEAN},
                                             "pen-cart": _DEMO_WINDOWS, "pen-cart50": _DEMO_WINDOWS,
                                             "reach2-reach2tp1": _REACHER, "reach2-reach2tp2": _REACHER}  # fmt: skip
 # What a run saved before a field existed did, where that is not the field's default: such a run is not
 # mistaken for one made with the new default (a resumed checkpoint or a Table 1 cache would mix the two).
 _BEFORE_FIELD: dict[str, Any] = {"model_lr_decay": False}
+_RESTART_FIELDS = ("restarts", "average_restarts_within")
 LOG_COLUMNS = ("step", "stage", "policy", "dynamics", "bc", "discriminator", "generator", "gama", "inverse",
                "truth_error", "seconds")  # fmt: skip
 
@@ -107,6 +113,7 @@ class GamaConfig:
     discriminator_steps: int = 1  # option: D sees k consecutive steps (s_0, a_0, ..., s_k); 1: (s, a, s')
     demo_discriminator: bool = False  # option: D compares f(self demo states s_0..s_k) with expert demo states
     restarts: int = 1  # independent runs (derived seeds); the one with the lowest GAMA loss is kept, see docs
+    average_restarts_within: float = 0.0  # restarts whose f is this near the kept one's are averaged with it, see docs
     model_steps: int = 3000
     pretrain_steps: int = 1000
     align_steps: int = 20000
@@ -133,10 +140,12 @@ class GamaConfig:
             elif field.name.endswith("_steps"):
                 if int(value) < 0:
                     raise ValueError(f"GamaConfig.{field.name} must be >= 0, got {value}")
-            elif isinstance(value, int) and value < 1:
+            elif isinstance(field.default, float):
+                if not math.isfinite(value) or value < 0:
+                    raise ValueError(f"GamaConfig.{field.name} must be a finite number >= 0, got {value}")
+                object.__setattr__(self, field.name, float(value))
+            elif value < 1:
                 raise ValueError(f"GamaConfig.{field.name} must be >= 1, got {value}")
-            elif isinstance(value, float) and (not math.isfinite(value) or value < 0):
-                raise ValueError(f"GamaConfig.{field.name} must be a finite number >= 0, got {value}")
         if self.demo_discriminator and self.match_action_noise:
             raise ValueError(
                 "GamaConfig.match_action_noise needs fake actions, which demo_discriminator's tuples do not have: "
@@ -167,6 +176,11 @@ class GamaConfig:
         with contextlib.suppress(TypeError, ValueError, AttributeError):
             return cls.from_dict({**_BEFORE_FIELD, **saved}).to_dict()
         return saved
+
+    def trained_dict(self) -> dict[str, Any]:
+        """:meth:`to_dict` without the fields that only say how restarts are combined: one restart's training
+        does not depend on them, so a run directory's restarts stay usable when they change."""
+        return {k: v for k, v in self.to_dict().items() if k not in _RESTART_FIELDS}
 
     @property
     def stage_steps(self) -> dict[str, int]:
@@ -220,18 +234,35 @@ class Dynamics(nn.Module):
         return z + self.net(torch.cat([z, u], dim=1))
 
 
+class MeanMap(nn.Module):
+    """The mean of several maps' outputs: the averaged restarts' ``f`` (or ``g``) as one map."""
+
+    def __init__(self, members: Sequence[nn.Module]):
+        super().__init__()
+        self.members = nn.ModuleList(members)
+
+    def forward(self, z: torch.Tensor) -> torch.Tensor:
+        return torch.stack([m(z) for m in self.members]).mean(dim=0)
+
+
 def _alignment_modules(spec: dict, norms: dict[str, Affine] | None = None) -> nn.ModuleDict:
-    """The modules an :class:`Alignment` holds; with ``norms=None``, placeholders for ``load_state_dict``."""
+    """The modules an :class:`Alignment` holds; with ``norms=None``, placeholders for ``load_state_dict``.
+    ``spec["members"]`` (default 1) is how many restarts' ``f`` and ``g`` are averaged."""
     # only the maps' layout is read from the config, so an alignment saved under other training options loads
     x, y, hidden = spec["self"], spec["expert"], tuple(spec["config"]["map_hidden"])
     if norms is None:
         norms = {"x_obs": Affine.identity(x["obs_dim"]), "y_obs": Affine.identity(y["obs_dim"]),
                  "x_act": Affine.identity(x["act_dim"]), "y_act": Affine.identity(y["act_dim"])}  # fmt: skip
+
+    def maps(make):
+        n = spec.get("members", 1)
+        return make() if n == 1 else MeanMap([make() for _ in range(n)])
+
     return nn.ModuleDict(
         {
             **norms,
-            "f": StateMap(x, y, norms["x_obs"], norms["y_obs"], hidden),
-            "g": mlp(y["act_dim"], x["act_dim"], hidden, squash=True),
+            "f": maps(lambda: StateMap(x, y, norms["x_obs"], norms["y_obs"], hidden)),
+            "g": maps(lambda: mlp(y["act_dim"], x["act_dim"], hidden, squash=True)),
             "f_inv": StateMap(y, x, norms["y_obs"], norms["x_obs"], hidden),
         }
     )
@@ -392,7 +423,7 @@ class _Run:
         if len(x["goal_dims"]) != len(y["goal_dims"]):
             raise ValueError(f"pair {pair.name!r}: self and expert goals differ in size, so goals cannot be copied")
         self.pair, self.truth = pair, pair.ground_truth
-        self.fingerprint = {"pair": pair.name, "seed": self.seed, "restart": self.restart, "config": config.to_dict(),
+        self.fingerprint = {"pair": pair.name, "seed": self.seed, "restart": self.restart, "config": config.trained_dict(),
                             "data": _fingerprint([a for t in self.tasks for side in raw[t] for a in side])}  # fmt: skip
         norms = {"x_obs": Affine.standardize(x_all[0]), "y_obs": Affine.standardize(y_all[0]),
                  "x_act": Affine.unit_box(x_all[1]), "y_act": Affine.unit_box(y_all[1])}  # fmt: skip
@@ -640,16 +671,8 @@ class _Run:
             for maps in (self.maps, self.averaged):
                 maps["f"].load_state_dict(self.best["f"])
                 maps["g"].load_state_dict(self.best["g"])
-        f, f_inv = self.maps["f"], self.maps["f_inv"]
         zx = self._batch(self.x_pooled[:1])[0]
-        with torch.no_grad():
-            zy_hat = f(zx)
-        loss = F.mse_loss(f_inv(zy_hat), zx)  # f^-1 . f = identity on the self states
-        opt = self.optimizers["inverse"]
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-        return {"inverse": loss.item()}
+        return {"inverse": _inverse_update(self.maps["f"], self.maps["f_inv"], self.optimizers["inverse"], zx)}
 
     @torch.no_grad()
     def gama_loss(self) -> float:
@@ -729,6 +752,8 @@ class _Run:
             saved = state["fingerprint"].get(key)
             if key == "config":
                 saved = GamaConfig.saved_with_defaults(saved)
+                if isinstance(saved, dict):
+                    saved = {k: v for k, v in saved.items() if k not in _RESTART_FIELDS}
             if saved != value:
                 detail = "the demonstrations differ" if key == "data" else f"saved {saved!r}, now {value!r}"
                 raise CheckpointError(
@@ -742,6 +767,17 @@ class _Run:
         self.rng.bit_generator.state = json.loads(state["rng"]["numpy"])
         self.noise.set_state(state["rng"]["torch"])
         self.step, self.best = int(state["step"]), state["best"]
+
+
+def _inverse_update(f: nn.Module, f_inv: nn.Module, optimizer: torch.optim.Optimizer, zx: torch.Tensor) -> float:
+    """One update of ``f^-1`` towards ``f^-1 . f = identity`` on the (normalised) self states ``zx``."""
+    with torch.no_grad():
+        zy_hat = f(zx)
+    loss = F.mse_loss(f_inv(zy_hat), zx)
+    optimizer.zero_grad()
+    loss.backward()
+    optimizer.step()
+    return loss.item()
 
 
 def _copy_state(module: nn.Module) -> dict[str, torch.Tensor]:
@@ -816,9 +852,12 @@ def align(
     With ``config.restarts = R > 1`` the run is made of R independent runs (in ``out/restart-0`` ...;
     restart 0 is the plain run of ``seed``, restart r draws its maps, discriminators and minibatches from the
     seed sequence ``(seed, r)`` and reuses restart 0's fitted models), run one after the other; the
-    alignment with the lowest GAMA loss (on the same evaluation batch and models for all) is kept and saved
-    in ``out``, as the released code kept the lowest-loss run of several seeds. ``max_steps`` then
-    counts each restart's steps, and an unfinished restart's alignment is returned (marked incomplete).
+    alignment with the lowest GAMA loss (on the same evaluation batch and models for all) is kept, as the
+    released code kept the lowest-loss run of several seeds, or with ``config.average_restarts_within`` the
+    mean of the restarts whose ``f`` agrees with the kept one's; the result is saved in ``out``. ``max_steps``
+    then counts each restart's steps, and an unfinished restart's alignment is returned (marked incomplete).
+    The restarts' run directories do not depend on ``restarts`` or ``average_restarts_within``: changing
+    either reuses the restarts already trained.
     """
     config = GamaConfig.for_pair(task_set.pair) if config is None else config
     out = Path(out) if out is not None else None
@@ -903,11 +942,43 @@ def _align(task_set, seed, config, out, progress, max_steps, tensorboard) -> Ali
         candidates.append(alignment)
         models = models or {"policies": run.policies.state_dict(), "dynamics": run.dynamics.state_dict()}
     losses = [a.info["gama_loss"] if a.info["gama_loss"] is not None else math.inf for a in candidates]
-    best = candidates[int(np.argmin(losses))]
-    best.info["restart_gama_losses"] = losses
+    result = _combine_restarts(run, candidates, int(np.argmin(losses)))
+    result.info["restart_gama_losses"] = losses
     if out is not None:
-        best.save(out)
-    return best
+        result.save(out)
+    return result
+
+
+def _combine_restarts(run: _Run, candidates: list[Alignment], kept: int) -> Alignment:
+    """The kept restart's alignment or, with ``average_restarts_within`` > 0, the mean of the restarts whose ``f``
+    is within that distance of the kept one's (the mean l2 distance in the expert's standardised coordinates, on
+    the evaluation states), with ``f^-1`` refitted to the mean ``f``.
+
+    Restarts that both work differ by a part of their error, which the mean cancels in part; the distance
+    guard keeps out a restart on another branch (the reacher's other elbow, the pendulum's mirror), which is
+    far from the kept one (docs/gama.md, "Restarts"). Deterministic: a resumed run recombines the same."""
+    within, base = run.config.average_restarts_within, candidates[kept]
+    z = torch.cat([d[0][i] for d, i in zip(run.x_data, run.eval_idx)])
+    with torch.no_grad():
+        mapped = [c.modules["f"](z) for c in candidates]
+    apart = [float((m - mapped[kept]).norm(dim=1).mean()) for m in mapped]
+    members = [r for r, d in enumerate(apart) if d <= within] if within else [kept]
+    base.info.update(restarts_apart=apart, averaged_restarts=members)
+    if len(members) == 1:
+        return base
+    spec = json.loads(json.dumps(base.spec))
+    spec["members"] = len(members)
+    modules = nn.ModuleDict({**{k: base.modules[k] for k in ("x_obs", "y_obs", "x_act", "y_act")},
+                             "f": MeanMap([candidates[r].modules["f"] for r in members]),
+                             "g": MeanMap([candidates[r].modules["g"] for r in members]),
+                             "f_inv": copy.deepcopy(base.modules["f_inv"]).requires_grad_(True)})  # fmt: skip
+    config, states = run.config, run.x_pooled[0]
+    optimizer = torch.optim.Adam(modules["f_inv"].parameters(), lr=config.map_lr, foreach=True)
+    rng = np.random.default_rng([run.seed, 2])
+    for _ in range(config.inverse_steps):
+        zx = states[torch.as_tensor(rng.integers(len(states), size=config.batch_size))]
+        _inverse_update(modules["f"], modules["f_inv"], optimizer, zx)
+    return Alignment(spec, modules)
 
 
 def _align_once(

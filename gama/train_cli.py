@@ -96,6 +96,9 @@ def _align_command(args: argparse.Namespace) -> int:
     kept = ""
     if "restart_gama_losses" in info:
         kept = f" (restart {info['restart']} of {config.restarts}; losses {info['restart_gama_losses']})"
+        if len(info["averaged_restarts"]) > 1:
+            kept = (f" (mean of restarts {info['averaged_restarts']} of {config.restarts}; losses "
+                    f"{info['restart_gama_losses']}; lowest loss: restart {info['restart']})")
     print(f"{args.pair} seed {args.seed}: {state}; best GAMA loss {info['gama_loss']} at step {info['best_step']}"
           + kept)
     return 0

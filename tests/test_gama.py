@@ -237,6 +237,42 @@ def test_restarts_keep_the_lowest_gama_loss_and_resume(task_set, tiny_run, tmp_p
         GamaConfig(restarts=0)
 
 
+def test_restart_mean_averages_the_agreeing_restarts_and_refits_the_inverse(task_set, tmp_path):
+    """average_restarts_within: the saved alignment maps states and actions to the mean of the agreeing
+    restarts' maps, its f^-1 is refitted to that mean, and changing the field (or adding a restart) reuses the
+    restarts already trained; a distance below the restarts' own keeps the lowest-loss one alone."""
+    config = dataclasses.replace(TINY, restarts=2, average_restarts_within=100.0, inverse_steps=200)
+    mean = align(task_set, seed=3, config=config, out=tmp_path, progress=False)
+    runs = [Alignment.load(tmp_path / f"restart-{r}") for r in range(2)]
+    obs_x, _, _ = transitions(task_set.alignment["swingup"][0])
+    _, act_y, _ = transitions(task_set.alignment["swingup"][1])
+    assert mean.info["averaged_restarts"] == [0, 1] and mean.info["restart"] == int(np.argmin(
+        mean.info["restart_gama_losses"]))  # fmt: skip
+    apart = mean.info["restarts_apart"]
+    assert apart[mean.info["restart"]] == 0.0 and max(apart) > 0.0
+    for method, inputs in (("map_states", obs_x), ("map_actions", act_y)):
+        expected = (getattr(runs[0], method)(inputs) + getattr(runs[1], method)(inputs)) / 2
+        np.testing.assert_allclose(getattr(mean, method)(inputs), expected, rtol=1e-5, atol=1e-6)
+    loaded = Alignment.load(tmp_path)
+    np.testing.assert_array_equal(loaded.map_states(obs_x), mean.map_states(obs_x))
+    # the refitted f^-1 inverts the mean map better than the kept restart's own f^-1 does
+    mapped = mean.map_states(obs_x)
+    kept = runs[mean.info["restart"]]
+    assert np.abs(mean.inverse_map_states(mapped) - obs_x).mean() < np.abs(kept.inverse_map_states(mapped) - obs_x).mean()
+    # the restarts' checkpoints do not depend on how they are combined, nor on how many there are
+    stamps = {r: (tmp_path / f"restart-{r}" / "checkpoint.pt").stat().st_mtime_ns for r in range(2)}
+    alone = align(task_set, seed=3, config=dataclasses.replace(config, average_restarts_within=1e-9), out=tmp_path,
+                  progress=False)  # fmt: skip
+    assert alone.info["averaged_restarts"] == [alone.info["restart"]] and _same(alone, kept)
+    three = align(task_set, seed=3, config=dataclasses.replace(config, restarts=3), out=tmp_path, progress=False)
+    assert {r: (tmp_path / f"restart-{r}" / "checkpoint.pt").stat().st_mtime_ns for r in range(2)} == stamps
+    assert len(three.info["restart_gama_losses"]) == 3 and three.info["restart_gama_losses"][:2] == \
+        mean.info["restart_gama_losses"]  # fmt: skip
+    with pytest.raises(ValueError, match="average_restarts_within must be a finite number >= 0"):
+        GamaConfig(average_restarts_within=-1)
+    assert GamaConfig(grad_penalty=0).grad_penalty == 0.0  # an int where a number is asked for is accepted
+
+
 def test_restarts_benchmark_compares_the_mean_map_with_the_kept_one(task_set, tiny_run, tmp_path, monkeypatch,
                                                                    capsys):
     """benchmarks.gama_restarts: each restart's error, the kept map's, and the mean map's with its ratio; a run
@@ -551,8 +587,8 @@ def test_pair_defaults_apply_before_overrides():
     windows = GamaConfig(discriminator_steps=3, demo_discriminator=True)
     assert GamaConfig.for_pair("pen-cart") == GamaConfig.for_pair("pen-cart50") == windows
     steps = dataclasses.replace(windows, transition_features=True)
-    assert GamaConfig.for_pair("pen-pen") == dataclasses.replace(steps, restarts=2)
-    assert GamaConfig.for_pair("pen-pen", restarts=1) == steps
+    assert GamaConfig.for_pair("pen-pen") == dataclasses.replace(steps, restarts=2, average_restarts_within=0.25)
+    assert GamaConfig.for_pair("pen-pen", restarts=1, average_restarts_within=0) == steps
     reacher = GamaConfig.for_pair("reach2-reach2tp2")
     assert reacher.grad_penalty == 10.0 and reacher.discriminator_lr == 1e-3
     assert reacher.demo_discriminator and reacher.transition_features and reacher.discriminator_steps == 1
