@@ -61,7 +61,7 @@ CHECKPOINT_FORMAT = "gama-checkpoint/1"
 # the reachers' see each later state as its scaled step (so that a velocity error shows against the step it should
 # predict), which did not help pen<->cart. The pendulums' windows are three steps long (their maps' error is in the
 # velocity, which one step of 0.05 s barely shows). pen<->pen's second restart replaces the one seed in five that
-# plateaus high, by its GAMA loss. Where two restarts agree (0.03-0.05 apart, against about 1 for another branch),
+# plateaus high, by its GAMA loss. Where two restarts agree (0.016-0.045 apart, against about 1 for another branch),
 # their mean map beat the kept one on 19 of the 20 reacher and pen<->pen seeds of Table 1's two data sets.
 _SCALED_STEPS = {"demo_discriminator": True, "transition_features": True}
 _RESTART_MEAN = {"restarts": 2, "average_restarts_within": 0.25}
@@ -277,7 +277,8 @@ class Alignment:
     ``map_states``: self observations (N, dim_x) -> expert observations (N, dim_y) (agent entries by
     ``f``, goal entries copied); ``map_actions``: expert actions -> self actions (``g``);
     ``inverse_map_states``: expert observations -> self observations (``f^-1``). One observation
-    (a 1-D array) is accepted too. ``info`` holds the run's record (seed, best step, GAMA loss).
+    (a 1-D array) is accepted too. ``info`` holds the run's record (seed, best step, GAMA loss). ``f`` and ``g``
+    may be the mean of several restarts' maps (:class:`MeanMap`; ``info["averaged_restarts"]`` says which).
     """
 
     def __init__(self, spec: dict, modules: nn.ModuleDict):
@@ -956,7 +957,7 @@ def _combine_restarts(run: _Run, candidates: list[Alignment], kept: int) -> Alig
 
     Restarts that both work differ by a part of their error, which the mean cancels in part; the distance
     guard keeps out a restart on another branch (the reacher's other elbow, the pendulum's mirror), which is
-    far from the kept one (docs/gama.md, "Restarts"). Deterministic: a resumed run recombines the same."""
+    far from the kept one (docs/gama.md, "Restarts and their mean"). Deterministic: a resumed run recombines the same."""
     within, base = run.config.average_restarts_within, candidates[kept]
     z = torch.cat([d[0][i] for d, i in zip(run.x_data, run.eval_idx)])
     with torch.no_grad():
