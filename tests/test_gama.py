@@ -555,8 +555,12 @@ def test_cli_align_then_evaluate(data_root, tmp_path, capsys):
     )
     assert "pen-pen seed 1: finished" in capsys.readouterr().out
     assert main(["align", "pen-pen", "--seed", "1", "--out", str(tmp_path / "two"), "--data", str(data_root),
-                 "--no-progress", "--restarts", "2", "--tensorboard", *flags]) == 0  # fmt: skip
-    assert "of 2; losses [" in capsys.readouterr().out
+                 "--no-progress", "--restarts", "2", "--average-restarts-within", "100", "--tensorboard", *flags]) == 0  # fmt: skip
+    assert "(mean of restarts [0, 1] of 2; losses [" in capsys.readouterr().out
+    assert main(["align", "pen-pen", "--seed", "1", "--out", str(tmp_path / "two"), "--data", str(data_root),
+                 "--no-progress", "--restarts", "2", "--average-restarts-within", "0", *flags]) == 0  # fmt: skip
+    printed = capsys.readouterr().out  # the same restarts, the lowest-loss one alone
+    assert " of 2; losses [" in printed and "(restart " in printed and "mean of" not in printed
     for restart in (0, 1):  # each restart's run directory has its own TensorBoard run
         assert "eval/gama" in _tensorboard_scalars(tmp_path / "two" / f"restart-{restart}" / "tensorboard")
     args = [
