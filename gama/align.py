@@ -180,12 +180,17 @@ class GamaConfig:
     def trained_dict(self) -> dict[str, Any]:
         """:meth:`to_dict` without the fields that only say how restarts are combined: one restart's training
         does not depend on them, so a run directory's restarts stay usable when they change."""
-        return {k: v for k, v in self.to_dict().items() if k not in _RESTART_FIELDS}
+        return _trained(self.to_dict())
 
     @property
     def stage_steps(self) -> dict[str, int]:
         return {"models": self.model_steps, "pretrain": self.pretrain_steps, "align": self.align_steps,
                 "inverse": self.inverse_steps}  # fmt: skip
+
+
+def _trained(config: dict[str, Any]) -> dict[str, Any]:
+    """A config dict without the fields that only say how restarts are combined (:meth:`GamaConfig.trained_dict`)."""
+    return {k: v for k, v in config.items() if k not in _RESTART_FIELDS}
 
 
 def _cosine_rate(optimizer: torch.optim.Optimizer, rate: float, k: int, steps: int) -> None:
@@ -753,8 +758,7 @@ class _Run:
             saved = state["fingerprint"].get(key)
             if key == "config":
                 saved = GamaConfig.saved_with_defaults(saved)
-                if isinstance(saved, dict):
-                    saved = {k: v for k, v in saved.items() if k not in _RESTART_FIELDS}
+                saved = _trained(saved) if isinstance(saved, dict) else saved
             if saved != value:
                 detail = "the demonstrations differ" if key == "data" else f"saved {saved!r}, now {value!r}"
                 raise CheckpointError(
