@@ -47,7 +47,7 @@ from gama.demos import transitions
 from gama.domains import get_domain, get_pair
 from gama.networks import Affine, TaskInput, mlp
 
-__all__ = ["GamaConfig", "PAIR_DEFAULTS", "Alignment", "CheckpointError", "align"]
+__all__ = ["GamaConfig", "PAIR_DEFAULTS", "Alignment", "CheckpointError", "MeanMap", "align"]
 
 ALIGNMENT_FORMAT = "gama-alignment/1"
 CHECKPOINT_FORMAT = "gama-checkpoint/1"
