@@ -32,7 +32,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from gama.align import Alignment, GamaConfig, _Run
+from gama.align import Alignment, GamaConfig, Run
 from gama.demos import load_task_set, transitions
 from gama.domains import get_pair
 from gama.metrics import expert_states, state_map_error
@@ -51,7 +51,7 @@ class _Normalised(nn.Module):
         return self.target.normalize(torch.as_tensor(self.fn(raw), dtype=torch.float32))
 
 
-def ground_truth_maps(run: _Run) -> nn.ModuleDict:
+def ground_truth_maps(run: Run) -> nn.ModuleDict:
     """The pair's ground truth ``(f*, g*)`` as modules in the run's normalised coordinates."""
     truth, m = run.truth, run.maps
     dims = list(truth.state_dims)
@@ -65,7 +65,7 @@ def ground_truth_maps(run: _Run) -> nn.ModuleDict:
                           "g": _Normalised(truth.action_map, m["y_act"], m["x_act"])})  # fmt: skip
 
 
-def compare_losses(run: _Run, learned: nn.ModuleDict, held_out: dict[str, tuple] | None = None) -> None:
+def compare_losses(run: Run, learned: nn.ModuleDict, held_out: dict[str, tuple] | None = None) -> None:
     """Print the BC and generator terms per task at the learned map and at the ground truth; with
     ``held_out`` (task -> the self demonstrations' ``(s, a, s')`` that no fit saw), the BC error there too:
     a learned map whose BC advantage is gone on held-out demonstrations has fitted the training actions' noise
@@ -82,7 +82,7 @@ def compare_losses(run: _Run, learned: nn.ModuleDict, held_out: dict[str, tuple]
             ux = data[1][run.eval_idx[i]]
             row = []
             for maps in (learned, ground_truth):
-                fake, ux_hat = run._fake(i, run.eval_idx[i], None, maps)
+                fake, ux_hat = run.fake(i, run.eval_idx[i], None, maps)
                 row.append((F.mse_loss(ux_hat, ux).item(), run._generator_loss(i, fake).item()))
             rows.append([row[0][0], row[1][0], row[0][1], row[1][1]])
             if held_out is not None:
@@ -98,7 +98,7 @@ def compare_losses(run: _Run, learned: nn.ModuleDict, held_out: dict[str, tuple]
         print(f"the ground truth's {name}BC error is the higher in {higher} of {len(rows)} tasks")
 
 
-def align_from_truth(run: _Run, finished: _Run, warmup: int, X: np.ndarray, fit_steps: int = 6000) -> Alignment:
+def align_from_truth(run: Run, finished: Run, warmup: int, X: np.ndarray, fit_steps: int = 6000) -> Alignment:
     """Run ``run``'s alignment stage from the ground truth, with ``finished``'s fitted models (see above);
     ``X``: the states Table 1's error is printed on."""
     config, pair = run.config, run.pair.name
@@ -166,7 +166,7 @@ def main() -> None:
         for task, (kept, _) in task_set.alignment.items():
             held_out[task] = transitions([e for e in full.alignment[task][0] if all(e is not k for k in kept)])
     config, info = GamaConfig.from_dict(spec["config"]), spec["info"]
-    finished = _Run(task_set, seed, config, restart=info.get("restart", 0))
+    finished = Run(task_set, seed, config, restart=info.get("restart", 0))
     finished.restore(args.run / "checkpoint.pt")
     if finished.best["f"] is None:
         raise SystemExit(f"{args.run} has no selected map yet (step {finished.step}); finish the run first")
@@ -180,7 +180,7 @@ def main() -> None:
         maps["g"].load_state_dict(finished.best["g"])
         compare_losses(finished, maps, held_out)
         return
-    result = align_from_truth(_Run(task_set, seed, config), finished, args.warmup, X)
+    result = align_from_truth(Run(task_set, seed, config), finished, args.warmup, X)
     print(f"\nselected step {result.info['best_step']} (GAMA loss {result.info['gama_loss']:.4f}, the run's own "
           f"{info['gama_loss']:.4f}): error {state_map_error(result.map_states, pair.name, X):.4f}")
 

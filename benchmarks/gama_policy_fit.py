@@ -30,7 +30,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from gama.align import GamaConfig, _cosine_rate, _Run
+from gama.align import GamaConfig, Run, cosine_rate
 from gama.demos import load_task_set
 from gama.domains import get_domain, get_pair
 from gama.metrics import expert_states, state_map_error
@@ -45,7 +45,7 @@ ROWS = {
 DISTILL_STEPS = 3000
 
 
-def expert_targets(run: _Run, task_set) -> list[tuple[torch.Tensor, torch.Tensor]]:
+def expert_targets(run: Run, task_set) -> list[tuple[torch.Tensor, torch.Tensor]]:
     """Per task: the expert demonstration states and the expert's own decisions there, both normalised."""
     domain = get_domain(get_pair(task_set.pair).expert_domain)
     targets = []
@@ -61,19 +61,19 @@ def expert_targets(run: _Run, task_set) -> list[tuple[torch.Tensor, torch.Tensor
     return targets
 
 
-def policy_error(run: _Run, targets: list[tuple[torch.Tensor, torch.Tensor]]) -> float:
+def policy_error(run: Run, targets: list[tuple[torch.Tensor, torch.Tensor]]) -> float:
     with torch.no_grad():
         return float(np.mean([F.mse_loss(p(z), u).item() for p, (z, u) in zip(run.policies, targets)]))
 
 
-def distill(run: _Run, targets: list[tuple[torch.Tensor, torch.Tensor]], seed: int) -> None:
+def distill(run: Run, targets: list[tuple[torch.Tensor, torch.Tensor]], seed: int) -> None:
     """Fit each policy further to the expert's decisions (a cosine from 1e-3 to 0, batches of 512)."""
     generator = torch.Generator().manual_seed(seed)
     for policy, (z, u) in zip(run.policies, targets):
         policy.requires_grad_(True)
         opt = torch.optim.Adam(policy.parameters(), lr=1e-3)
         for t in range(DISTILL_STEPS):
-            _cosine_rate(opt, 1e-3, t, DISTILL_STEPS)
+            cosine_rate(opt, 1e-3, t, DISTILL_STEPS)
             idx = torch.randint(len(z), (512,), generator=generator)
             loss = F.mse_loss(policy(z[idx]), u[idx])
             opt.zero_grad()
@@ -99,7 +99,7 @@ def main() -> None:
     for name in args.rows:
         config = GamaConfig.for_pair(args.pair, inverse_steps=0, restarts=1, **ROWS[name])
         started = time.perf_counter()
-        run = _Run(train, args.seed, config)
+        run = Run(train, args.seed, config)
         while run.step < config.model_steps:
             run.train_step()
         targets = expert_targets(run, train)

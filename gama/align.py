@@ -18,21 +18,21 @@ Training runs through four stages on one global step counter (``models``, ``pret
 atomically), ``log.csv`` and, when done, the :class:`Alignment` (``alignment.json``, ``alignment.pt``).
 The alignment kept is the one with the lowest GAMA loss (BC + weighted generator loss on a fixed
 evaluation batch), as in the released code. See docs/gama.md for defaults and departures.
+
+The hyperparameters are in :mod:`gama.config`, the saved result in :mod:`gama.alignment`, the run directory's
+files in :mod:`gama.rundir`; the names a user needs are importable from here.
 """
 
 from __future__ import annotations
 
 import contextlib
 import copy
-import csv
-import dataclasses
 import hashlib
 import json
 import math
 import os
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -43,189 +43,24 @@ from torch import nn
 from tqdm.auto import tqdm
 
 from gama.adapt import BCPolicy
+from gama.alignment import ALIGNMENT_FORMAT, Alignment, MeanMap, alignment_modules
+from gama.config import PAIR_DEFAULTS, GamaConfig, trained_config
 from gama.demos import transitions
 from gama.domains import get_domain, get_pair
 from gama.networks import Affine, TaskInput, mlp
+from gama.rundir import CheckpointError, RunLog, atomic_write, check_tensorboard, run_lock
 
-__all__ = ["GamaConfig", "PAIR_DEFAULTS", "Alignment", "CheckpointError", "MeanMap", "align"]
+# the public names: GAMA's entry point and what it takes and returns (defined in gama.config, gama.alignment)
+__all__ = ["GamaConfig", "PAIR_DEFAULTS", "Alignment", "CheckpointError", "MeanMap", "Run", "align"]
 
-ALIGNMENT_FORMAT = "gama-alignment/1"
 CHECKPOINT_FORMAT = "gama-checkpoint/1"
 
-# Per-pair departures from GamaConfig's defaults, each measured (docs/gama.md, "Stability"): the reachers'
-# discriminators (8-dim states, 12 tasks) saturate without an R1 penalty, which slows the pendulums; their 12 expert
-# policies need more fitting steps (3000 leaves ~250 per task; 40000 with the decayed rate, and without P_x, which the
-# windows do not use, cost a third more than 20000 with it), which on the pendulum hurt; and one seed in five settles on
-# the other elbow branch, which a second restart kept by GAMA loss avoids. Every pair's discriminators compare windows
-# of the demonstrations themselves (so that the fitted models' errors do not separate real from fake); pen<->pen's and
-# the reachers' see each later state as its scaled step (so that a velocity error shows against the step it should
-# predict), which did not help pen<->cart. The pendulums' windows are three steps long (their maps' error is in the
-# velocity, which one step of 0.05 s barely shows). pen<->pen's second restart replaces the one seed in five that
-# plateaus high, by its GAMA loss. Where two restarts agree (0.016-0.045 apart, against about 1 for another branch),
-# their mean map beat the kept one on 19 of the 20 reacher and pen<->pen seeds of Table 1's two data sets.
-_SCALED_STEPS = {"demo_discriminator": True, "transition_features": True}
-_RESTART_MEAN = {"restarts": 2, "average_restarts_within": 0.25}
-_REACHER = {"grad_penalty": 10.0, "discriminator_lr": 1e-3, "model_steps": 40000, **_RESTART_MEAN, **_SCALED_STEPS}
-_DEMO_WINDOWS = {"discriminator_steps": 3, "demo_discriminator": True}
-PAIR_DEFAULTS: dict[str, dict[str, Any]] = {"pen-pen": {**_DEMO_WINDOWS, **_SCALED_STEPS, **_RESTART_MEAN},
-                                            "pen-cart": _DEMO_WINDOWS, "pen-cart50": _DEMO_WINDOWS,
-                                            "reach2-reach2tp1": _REACHER, "reach2-reach2tp2": _REACHER}  # fmt: skip
-# What a run saved before a field existed did, where that is not the field's default: such a run is not
-# mistaken for one made with the new default (a resumed checkpoint or a Table 1 cache would mix the two).
-_BEFORE_FIELD: dict[str, Any] = {"model_lr_decay": False}
-_RESTART_FIELDS = ("restarts", "average_restarts_within")
-LOG_COLUMNS = ("step", "stage", "policy", "dynamics", "bc", "discriminator", "generator", "gama", "inverse",
-               "truth_error", "seconds")  # fmt: skip
 
-
-class CheckpointError(ValueError):
-    """A run directory or saved alignment that cannot be used: corrupt, truncated, or from another run."""
-
-
-@dataclass(frozen=True)
-class GamaConfig:
-    """GAMA's hyperparameters; defaults follow the paper's appendix except where docs/gama.md says why not.
-
-    Steps count minibatch updates. Like Algorithm 1's loop over tasks (with M = 1), step ``k`` of a
-    stage uses alignment task ``k mod N``: one BC update of ``pi_y,Ti`` (with one of ``P_x``) in
-    ``models``, and one discriminator update then one map update (1:1, as in the released code) in
-    ``align``.
-    """
-
-    map_hidden: tuple[int, ...] = (200, 200)  # f, g, f^-1 (appendix)
-    dynamics_hidden: tuple[int, ...] = (200, 200)  # P_x (appendix)
-    discriminator_hidden: tuple[int, ...] = (200, 200)  # D_i (appendix; the released code had (64, 64))
-    policy_hidden: tuple[int, ...] = (300, 200)  # pi_y,Ti (appendix)
-    batch_size: int = 256
-    map_lr: float = 3e-4  # departure (appendix: 1e-4; released code: 1e-5), see docs
-    discriminator_lr: float = 3e-4  # departure (appendix: 1e-5), see docs
-    model_lr: float = 1e-3  # pi_y,Ti and P_x (the released code's dynamics rate; departure, see docs)
-    adversarial_weight: float = 1.0  # lambda: generator loss = lambda * BCE + BC (released code: 1e-3), see docs
-    grad_penalty: float = 0.0  # R1 penalty weight on the discriminators (0: none, as in the paper)
-    map_average: float = 0.999  # EMA decay of (f, g) used for selection and the result (0: the raw maps)
-    lr_decay: bool = True  # cosine decay of the map and discriminator rates over the align stage
-    model_lr_decay: bool = True  # cosine decay of the fitted models' rate over the models stage, see docs
-    select_after: float = 0.5  # fraction of the align stage before the lowest-GAMA-loss selection starts
-    match_action_noise: bool = False  # option: fake actions get the expert data's BC residual noise
-    transition_features: bool = False  # option: D sees each later state s_t+1 as its step (s_t+1 - s_t) / its scale
-    shared_discriminator: bool = False  # option: one discriminator for all tasks, told the task (one-hot)
-    shared_policy: bool = False  # option: one fitted expert policy pi_y for all tasks, told the task (one-hot)
-    discriminator_steps: int = 1  # option: D sees k consecutive steps (s_0, a_0, ..., s_k); 1: (s, a, s')
-    demo_discriminator: bool = False  # option: D compares f(self demo states s_0..s_k) with expert demo states
-    restarts: int = 1  # independent runs (derived seeds); the one with the lowest GAMA loss is kept, see docs
-    average_restarts_within: float = 0.0  # restarts whose f is this near the kept one's are averaged with it, see docs
-    model_steps: int = 3000
-    pretrain_steps: int = 1000
-    align_steps: int = 20000
-    inverse_steps: int = 2000
-    eval_every: int = 100
-    eval_size: int = 1024
-    checkpoint_every: int = 500
-    log_every: int = 50
-
-    def __post_init__(self) -> None:
-        for field in dataclasses.fields(self):
-            value = getattr(self, field.name)
-            if field.name.endswith("_hidden"):
-                if not value or any(int(h) < 1 for h in value):
-                    raise ValueError(
-                        f"GamaConfig.{field.name} must be a non-empty tuple of positive sizes, got {value!r}"
-                    )
-                object.__setattr__(self, field.name, tuple(int(h) for h in value))
-            elif isinstance(value, bool):
-                continue
-            elif field.name in ("map_average", "select_after"):
-                if not 0.0 <= value < 1.0:
-                    raise ValueError(f"GamaConfig.{field.name} must be in [0, 1), got {value}")
-            elif field.name.endswith("_steps"):
-                if int(value) < 0:
-                    raise ValueError(f"GamaConfig.{field.name} must be >= 0, got {value}")
-            elif isinstance(field.default, float):
-                if not math.isfinite(value) or value < 0:
-                    raise ValueError(f"GamaConfig.{field.name} must be a finite number >= 0, got {value}")
-                object.__setattr__(self, field.name, float(value))
-            elif value < 1:
-                raise ValueError(f"GamaConfig.{field.name} must be >= 1, got {value}")
-        if self.demo_discriminator and self.match_action_noise:
-            raise ValueError(
-                "GamaConfig.match_action_noise needs fake actions, which demo_discriminator's tuples do not have: "
-                "turn one of them off"
-            )
-
-    def to_dict(self) -> dict[str, Any]:
-        return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
-
-    @classmethod
-    def for_pair(cls, pair: str, **overrides: Any) -> GamaConfig:
-        """The defaults with the pair's measured adjustments (:data:`PAIR_DEFAULTS`), then ``overrides``."""
-        return cls(**{**PAIR_DEFAULTS.get(get_pair(pair).name, {}), **overrides})
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> GamaConfig:
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ValueError(f"unknown GamaConfig fields {unknown}; known fields: {sorted(known)}")
-        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
-
-    @classmethod
-    def saved_with_defaults(cls, saved: Any) -> Any:
-        """A config dict saved by an earlier run with the options added since at what the run did (their
-        defaults, or :data:`_BEFORE_FIELD` where the default changed what a run does), to compare with
-        :meth:`to_dict`; anything else (an unknown field, not a dict) is returned as it is, so it compares unequal."""
-        with contextlib.suppress(TypeError, ValueError, AttributeError):
-            return cls.from_dict({**_BEFORE_FIELD, **saved}).to_dict()
-        return saved
-
-    def trained_dict(self) -> dict[str, Any]:
-        """:meth:`to_dict` without the fields that only say how restarts are combined: one restart's training
-        does not depend on them, so a run directory's restarts stay usable when they change."""
-        return _trained(self.to_dict())
-
-    @property
-    def stage_steps(self) -> dict[str, int]:
-        return {"models": self.model_steps, "pretrain": self.pretrain_steps, "align": self.align_steps,
-                "inverse": self.inverse_steps}  # fmt: skip
-
-
-def _trained(config: dict[str, Any]) -> dict[str, Any]:
-    """A config dict without the fields that only say how restarts are combined (:meth:`GamaConfig.trained_dict`)."""
-    return {k: v for k, v in config.items() if k not in _RESTART_FIELDS}
-
-
-def _cosine_rate(optimizer: torch.optim.Optimizer, rate: float, k: int, steps: int) -> None:
+def cosine_rate(optimizer: torch.optim.Optimizer, rate: float, k: int, steps: int) -> None:
     """Set the rate of step ``k`` of a stage of ``steps`` on a cosine from ``rate`` down to 0: a function of
     ``k`` alone, so a resumed run follows the same schedule."""
     for group in optimizer.param_groups:
         group["lr"] = rate * 0.5 * (1.0 + math.cos(math.pi * k / max(1, steps)))
-
-
-# ----------------------------------------------------------------------------------------------- networks
-
-
-class StateMap(nn.Module):
-    """Normalised observations of one domain -> normalised observations of another.
-
-    A perceptron maps the agent entries; the goal entries are copied (in raw units), as the paper's
-    reacher state maps do ("the statemap acts only on the non-goal dimensions").
-    """
-
-    def __init__(self, src: dict, dst: dict, src_norm: Affine, dst_norm: Affine, hidden: Sequence[int]):
-        super().__init__()
-        self.net = mlp(len(src["agent_dims"]), len(dst["agent_dims"]), hidden)
-        src_goal, dst_goal = list(src["goal_dims"]), list(dst["goal_dims"])
-        self.register_buffer("src_agent", torch.tensor(src["agent_dims"], dtype=torch.long))
-        self.register_buffer("src_goal", torch.tensor(src_goal, dtype=torch.long))
-        self.register_buffer("goal_scale", src_norm.scale[src_goal] / dst_norm.scale[dst_goal])
-        self.register_buffer(
-            "goal_shift", (src_norm.shift[src_goal] - dst_norm.shift[dst_goal]) / dst_norm.scale[dst_goal]
-        )
-        order = np.argsort(list(dst["agent_dims"]) + dst_goal)
-        self.register_buffer("order", torch.as_tensor(order, dtype=torch.long))
-
-    def forward(self, z: torch.Tensor) -> torch.Tensor:
-        goal = z[:, self.src_goal] * self.goal_scale + self.goal_shift
-        return torch.cat([self.net(z[:, self.src_agent]), goal], dim=1)[:, self.order]
 
 
 class Dynamics(nn.Module):
@@ -237,121 +72,6 @@ class Dynamics(nn.Module):
 
     def forward(self, z: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
         return z + self.net(torch.cat([z, u], dim=1))
-
-
-class MeanMap(nn.Module):
-    """The mean of several maps' outputs: the averaged restarts' ``f`` (or ``g``) as one map."""
-
-    def __init__(self, members: Sequence[nn.Module]):
-        super().__init__()
-        self.members = nn.ModuleList(members)
-
-    def forward(self, z: torch.Tensor) -> torch.Tensor:
-        return torch.stack([m(z) for m in self.members]).mean(dim=0)
-
-
-def _alignment_modules(spec: dict, norms: dict[str, Affine] | None = None) -> nn.ModuleDict:
-    """The modules an :class:`Alignment` holds; with ``norms=None``, placeholders for ``load_state_dict``.
-    ``spec["members"]`` (default 1) is how many restarts' ``f`` and ``g`` are averaged."""
-    # only the maps' layout is read from the config, so an alignment saved under other training options loads
-    x, y, hidden = spec["self"], spec["expert"], tuple(spec["config"]["map_hidden"])
-    if norms is None:
-        norms = {"x_obs": Affine.identity(x["obs_dim"]), "y_obs": Affine.identity(y["obs_dim"]),
-                 "x_act": Affine.identity(x["act_dim"]), "y_act": Affine.identity(y["act_dim"])}  # fmt: skip
-
-    def maps(make):
-        n = spec.get("members", 1)
-        return make() if n == 1 else MeanMap([make() for _ in range(n)])
-
-    return nn.ModuleDict(
-        {
-            **norms,
-            "f": maps(lambda: StateMap(x, y, norms["x_obs"], norms["y_obs"], hidden)),
-            "g": maps(lambda: mlp(y["act_dim"], x["act_dim"], hidden, squash=True)),
-            "f_inv": StateMap(y, x, norms["y_obs"], norms["x_obs"], hidden),
-        }
-    )
-
-
-# ---------------------------------------------------------------------------------------------- Alignment
-
-
-class Alignment:
-    """A learned MDP alignment ``(f, g)`` with ``f^-1``, mapping raw numpy observations and actions.
-
-    ``map_states``: self observations (N, dim_x) -> expert observations (N, dim_y) (agent entries by
-    ``f``, goal entries copied); ``map_actions``: expert actions -> self actions (``g``);
-    ``inverse_map_states``: expert observations -> self observations (``f^-1``). One observation
-    (a 1-D array) is accepted too. ``info`` holds the run's record (seed, best step, GAMA loss). ``f`` and ``g``
-    may be the mean of several restarts' maps (:class:`MeanMap`; ``info["averaged_restarts"]`` says which).
-    """
-
-    def __init__(self, spec: dict, modules: nn.ModuleDict):
-        self.spec, self.modules = spec, modules.eval()
-
-    @property
-    def pair(self) -> str:
-        return self.spec["pair"]
-
-    @property
-    def info(self) -> dict[str, Any]:
-        return self.spec["info"]
-
-    def _apply(self, array: np.ndarray, dim: int, what: str, fn) -> np.ndarray:
-        array = np.asarray(array, dtype=np.float32)
-        single = array.ndim == 1
-        batch = array[None] if single else array
-        if batch.ndim != 2 or batch.shape[1] != dim:
-            raise ValueError(f"{what} must have shape (N, {dim}) or ({dim},), got {array.shape}")
-        with torch.no_grad():
-            out = fn(torch.as_tensor(batch)).numpy()
-        return out[0] if single else out
-
-    def map_states(self, obs_x: np.ndarray) -> np.ndarray:
-        m = self.modules
-        return self._apply(obs_x, self.spec["self"]["obs_dim"], "self observations",
-                           lambda t: m["y_obs"].denormalize(m["f"](m["x_obs"].normalize(t))))  # fmt: skip
-
-    def map_actions(self, act_y: np.ndarray) -> np.ndarray:
-        m = self.modules
-        return self._apply(act_y, self.spec["expert"]["act_dim"], "expert actions",
-                           lambda t: m["x_act"].denormalize(m["g"](m["y_act"].normalize(t))))  # fmt: skip
-
-    def inverse_map_states(self, obs_y: np.ndarray) -> np.ndarray:
-        m = self.modules
-        return self._apply(obs_y, self.spec["expert"]["obs_dim"], "expert observations",
-                           lambda t: m["x_obs"].denormalize(m["f_inv"](m["y_obs"].normalize(t))))  # fmt: skip
-
-    def save(self, directory: str | os.PathLike) -> None:
-        """Write ``alignment.json`` (layout, config, record) and ``alignment.pt`` (weights), each atomically."""
-        directory = Path(directory)
-        directory.mkdir(parents=True, exist_ok=True)
-        _atomic_write(directory / "alignment.pt", lambda p: torch.save(self.modules.state_dict(), p))
-        _atomic_write(directory / "alignment.json", lambda p: Path(p).write_text(json.dumps(self.spec, indent=2)))
-
-    @classmethod
-    def load(cls, directory: str | os.PathLike) -> Alignment:
-        """Read an alignment written by :meth:`save` (or by a finished :func:`align` run directory)."""
-        directory = Path(directory)
-        spec_path, weights_path = directory / "alignment.json", directory / "alignment.pt"
-        for path in (spec_path, weights_path):
-            if not path.is_file():
-                raise CheckpointError(f"{path} is missing: {directory} holds no saved alignment (did the run finish?)")
-        try:
-            spec = json.loads(spec_path.read_text())
-            modules = _alignment_modules(spec)
-            modules.load_state_dict(torch.load(weights_path, weights_only=True))
-        except Exception as exc:  # json, torch.load and load_state_dict raise many types on a damaged file
-            raise CheckpointError(f"cannot load the alignment in {directory}: {type(exc).__name__}: {exc}") from exc
-        if spec.get("format") != ALIGNMENT_FORMAT:
-            raise CheckpointError(f"{spec_path} has format {spec.get('format')!r}, expected {ALIGNMENT_FORMAT!r}")
-        return cls(spec, modules)
-
-
-def _atomic_write(path: Path, write) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    write(tmp)
-    os.replace(tmp, path)
 
 
 # ------------------------------------------------------------------------------------------------- data
@@ -407,8 +127,15 @@ def _fingerprint(arrays: Sequence[np.ndarray]) -> str:
 # -------------------------------------------------------------------------------------------------- run
 
 
-class _Run:
-    """All state of one GAMA run: data, networks, optimisers, random generators, the best alignment so far."""
+class Run:
+    """All state of one GAMA run: data, networks, optimisers, random generators, the best alignment so far.
+
+    :func:`align` drives it; diagnostics (``benchmarks/``) read it. In normalised coordinates: ``x_data[i]`` and
+    ``y_data[i]`` are task ``i``'s self and expert transitions ``(s, a, s')``, ``x_pooled`` the self ones of all
+    tasks; ``maps`` holds ``f``, ``g``, ``f^-1`` and the normalisations, ``averaged`` their moving average;
+    ``policies[i]`` is ``pi_y,Ti``, ``dynamics`` ``P_x``; ``eval_idx[i]`` the fixed evaluation starts of the GAMA
+    loss; :meth:`fake` makes the fake tuples of Algorithm 1. ``step`` counts updates over all stages.
+    """
 
     def __init__(self, task_set, seed: int, config: GamaConfig, restart: int = 0):
         self.seed, self.config, self.restart = int(seed), config, int(restart)
@@ -455,7 +182,7 @@ class _Run:
 
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(init_seed)
-            self.maps = _alignment_modules(self.spec, norms)
+            self.maps = alignment_modules(self.spec, norms)
             n = len(self.tasks)
             if config.shared_policy:  # every models step fits the one network, on all tasks' data in turn
                 shared = mlp(y["obs_dim"] + n, y["act_dim"], config.policy_hidden, squash=True)
@@ -519,7 +246,7 @@ class _Run:
 
     # ------------------------------------------------------------------ losses
 
-    def _fake(
+    def fake(
         self, i: int, start: torch.Tensor, noise_std: torch.Tensor | None, maps: nn.ModuleDict | None = None
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """For the self transitions ``start`` of task ``i``: the fake tuple
@@ -604,7 +331,7 @@ class _Run:
         c, i = self.config, k % len(self.tasks)
         opt = self.optimizers["models"]
         if c.model_lr_decay:
-            _cosine_rate(opt, c.model_lr, k, c.model_steps)
+            cosine_rate(opt, c.model_lr, k, c.model_steps)
         zy, uy = self._batch(self.y_data[i][:2])
         losses = {"policy": F.mse_loss(self.policies[i](zy), uy)}  # BCPolicy.loss, for either kind of policy
         if not c.demo_discriminator:
@@ -630,7 +357,7 @@ class _Run:
         c, i = self.config, k % len(self.tasks)
         if c.lr_decay:
             for name, lr in (("maps", c.map_lr), ("discriminators", c.discriminator_lr)):
-                _cosine_rate(self.optimizers[name], lr, k, c.align_steps)
+                cosine_rate(self.optimizers[name], lr, k, c.align_steps)
         starts = self.x_starts[i]
         start = starts[torch.as_tensor(self.rng.integers(len(starts), size=c.batch_size))]
         ux = self.x_data[i][1][start]
@@ -639,7 +366,7 @@ class _Run:
         if c.match_action_noise:
             with torch.no_grad():
                 noise_std = (actions[0] - self.policies[i](states[0])).std(dim=0)
-        fake, ux_hat = self._fake(i, start, noise_std)
+        fake, ux_hat = self.fake(i, start, noise_std)
         real = self._tuple(states, actions).requires_grad_(c.grad_penalty > 0)
         D = self.discriminators[i]
         D.requires_grad_(True)
@@ -685,7 +412,7 @@ class _Run:
         """BC + lambda * generator loss, summed over tasks, on the fixed evaluation batch (model selection)."""
         total = 0.0
         for i, d in enumerate(self.x_data):
-            fake, ux_hat = self._fake(i, self.eval_idx[i], None, self.averaged)
+            fake, ux_hat = self.fake(i, self.eval_idx[i], None, self.averaged)
             ux = d[1][self.eval_idx[i]]
             total += (
                 F.mse_loss(ux_hat, ux).item() + self.config.adversarial_weight * self._generator_loss(i, fake).item()
@@ -720,7 +447,7 @@ class _Run:
         spec = json.loads(json.dumps(self.spec))
         spec["info"].update(step=self.step, complete=complete, restart=self.restart, best_step=self.best["step"],
                             gama_loss=self.best["loss"] if self.best["f"] is not None else None)  # fmt: skip
-        modules = _alignment_modules(spec)
+        modules = alignment_modules(spec)
         modules.load_state_dict(self.averaged.state_dict())
         if self.best["f"] is not None:
             modules["f"].load_state_dict(self.best["f"])
@@ -758,7 +485,7 @@ class _Run:
             saved = state["fingerprint"].get(key)
             if key == "config":
                 saved = GamaConfig.saved_with_defaults(saved)
-                saved = _trained(saved) if isinstance(saved, dict) else saved
+                saved = trained_config(saved) if isinstance(saved, dict) else saved
             if saved != value:
                 detail = "the demonstrations differ" if key == "data" else f"saved {saved!r}, now {value!r}"
                 raise CheckpointError(
@@ -787,46 +514,6 @@ def _inverse_update(f: nn.Module, f_inv: nn.Module, optimizer: torch.optim.Optim
 
 def _copy_state(module: nn.Module) -> dict[str, torch.Tensor]:
     return {k: v.detach().clone() for k, v in module.state_dict().items()}
-
-
-class _Log:
-    """``log.csv`` rows (one per ``log_every`` steps), and with ``tensorboard`` the same numbers as TensorBoard
-    scalars in ``tensorboard/`` beside it (``train/<loss>``, ``eval/gama``, ``eval/truth_error``). On resume,
-    rows past the checkpoint are dropped from both (TensorBoard's ``purge_step``) and written again."""
-
-    def __init__(self, path: Path | None, resume_step: int, tensorboard: bool = False):
-        self.path, self.tensorboard = path, None
-        if path is None:
-            return
-        rows = []
-        if resume_step > 0 and path.is_file():
-            with path.open(newline="") as fh:
-                rows = [r for r in csv.DictReader(fh) if r.get("step", "").isdigit() and int(r["step"]) <= resume_step]
-        with path.open("w", newline="") as fh:
-            writer = csv.DictWriter(fh, LOG_COLUMNS)
-            writer.writeheader()
-            writer.writerows(rows)
-        if tensorboard:
-            from torch.utils.tensorboard import SummaryWriter  # checked importable by align()
-
-            # the rows up to resume_step were written before the checkpoint; later ones are hidden
-            purge = resume_step + 1 if resume_step > 0 else None
-            self.tensorboard = SummaryWriter(str(path.parent / "tensorboard"), purge_step=purge)
-
-    def write(self, row: dict[str, Any]) -> None:
-        if self.path is None:
-            return
-        with self.path.open("a", newline="") as fh:
-            csv.DictWriter(fh, LOG_COLUMNS, extrasaction="ignore").writerow(row)
-        if self.tensorboard is not None:
-            for name in LOG_COLUMNS[2:-1]:  # the numbers between (step, stage) and seconds
-                if isinstance(row.get(name), float):
-                    group = "eval" if name in ("gama", "truth_error") else "train"
-                    self.tensorboard.add_scalar(f"{group}/{name}", row[name], row["step"])
-
-    def close(self) -> None:
-        if self.tensorboard is not None:
-            self.tensorboard.close()
 
 
 def align(
@@ -867,72 +554,14 @@ def align(
     config = GamaConfig.for_pair(task_set.pair) if config is None else config
     out = Path(out) if out is not None else None
     if tensorboard:
-        _check_tensorboard(out)
+        check_tensorboard(out)
     torch_threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        with _run_lock(out):
+        with run_lock(out):
             return _align(task_set, seed, config, out, progress, max_steps, tensorboard)
     finally:
         torch.set_num_threads(torch_threads)
-
-
-def _check_tensorboard(out: Path | None) -> None:
-    """Refuse ``tensorboard=True`` before any training when its events would have nowhere to go."""
-    if out is None:
-        raise ValueError("tensorboard=True writes to the run directory: give align() an out directory too")
-    try:
-        import torch.utils.tensorboard  # noqa: F401
-    except ImportError:
-        raise ImportError(
-            "tensorboard=True needs the tensorboard package: pip install tensorboard "
-            "(or this project's extra: pip install -e '.[tensorboard]')"
-        ) from None
-
-
-@contextlib.contextmanager
-def _run_lock(out: Path | None):
-    """Hold ``out/run.lock`` (the holder's process id) while a run trains there: a second process in the same
-    directory would interleave its checkpoints and log with the first's. A lock whose process is gone (a
-    crash, a killed job) is taken over."""
-    if out is None:
-        yield
-        return
-    out.mkdir(parents=True, exist_ok=True)
-    lock, mine = out / "run.lock", out / f"run.lock.{os.getpid()}"
-    mine.write_text(str(os.getpid()))
-    try:
-        while True:
-            try:
-                os.link(mine, lock)  # atomic: fails if the lock exists, never leaves it half written
-                break
-            except FileExistsError:
-                try:
-                    holder = int(lock.read_text())
-                except (OSError, ValueError):  # removed meanwhile, or not a lock of ours: try again / take over
-                    holder = 0
-                if holder and _process_alive(holder):
-                    raise CheckpointError(
-                        f"{out} is in use by another GAMA run (process {holder}); wait for it to finish or choose "
-                        f"another output directory (if no such run exists, delete {lock})"
-                    ) from None
-                lock.unlink(missing_ok=True)
-    finally:
-        mine.unlink(missing_ok=True)
-    try:
-        yield
-    finally:
-        lock.unlink(missing_ok=True)
-
-
-def _process_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # exists, owned by someone else
-        return True
-    return True
 
 
 def _align(task_set, seed, config, out, progress, max_steps, tensorboard) -> Alignment:
@@ -954,7 +583,7 @@ def _align(task_set, seed, config, out, progress, max_steps, tensorboard) -> Ali
     return result
 
 
-def _combine_restarts(run: _Run, candidates: list[Alignment], kept: int) -> Alignment:
+def _combine_restarts(run: Run, candidates: list[Alignment], kept: int) -> Alignment:
     """The kept restart's alignment or, with ``average_restarts_within`` > 0, the mean of the restarts whose ``f``
     is within that distance of the kept one's (the mean l2 distance in the expert's standardised coordinates, on
     the evaluation states), with ``f^-1`` refitted to the mean ``f``.
@@ -988,11 +617,11 @@ def _combine_restarts(run: _Run, candidates: list[Alignment], kept: int) -> Alig
 
 def _align_once(
     task_set, seed, config, restart, out, progress, max_steps, tensorboard, models=None
-) -> tuple[Alignment, _Run]:
+) -> tuple[Alignment, Run]:
     """One run; with ``models`` (restart 0's fitted ``pi_y,Ti`` and ``P_x``), a fresh run starts after the
     ``models`` stage with them: restarts differ in the maps and discriminators only, and their GAMA losses
     are taken under the same models."""
-    run = _Run(task_set, seed, config, restart)
+    run = Run(task_set, seed, config, restart)
     checkpoint = out / "checkpoint.pt" if out is not None else None
     if checkpoint is not None:
         out.mkdir(parents=True, exist_ok=True)
@@ -1002,7 +631,7 @@ def _align_once(
         run.policies.load_state_dict(models["policies"])
         run.dynamics.load_state_dict(models["dynamics"])
         run.step = config.model_steps
-    log = _Log(out / "log.csv" if out is not None else None, run.step, tensorboard)
+    log = RunLog(out / "log.csv" if out is not None else None, run.step, tensorboard)
     stop = run.total_steps if max_steps is None else min(run.total_steps, max_steps)
     started = time.perf_counter()
     name = "GAMA" if config.restarts == 1 else f"GAMA {restart + 1}/{config.restarts}"
@@ -1016,7 +645,7 @@ def _align_once(
             if run.step % config.log_every == 0:
                 log.write({"step": run.step, "stage": stage, "seconds": round(time.perf_counter() - started, 2), **row})
             if checkpoint is not None and (run.step % config.checkpoint_every == 0 or run.step == stop):
-                _atomic_write(checkpoint, lambda p: torch.save(run.state(), p))
+                atomic_write(checkpoint, lambda p: torch.save(run.state(), p))
             bar.set_description(f"{name} [{stage}]")
             bar.set_postfix({k: f"{v:.4g}" for k, v in row.items() if isinstance(v, float)}, refresh=False)
             bar.update(1)

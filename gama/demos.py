@@ -34,6 +34,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from gama.domains import Domain, Pair, domains, get_domain, get_pair, pairs
+from gama.rundir import atomic_write
 
 __all__ = [
     "FORMAT_VERSION",
@@ -439,9 +440,7 @@ def _sha256(path: Path) -> str:
 
 
 def _write_json(path: Path, obj: Any) -> None:
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    tmp.write_text(json.dumps(obj, indent=2, default=str))
-    os.replace(tmp, path)
+    atomic_write(path, lambda tmp: tmp.write_text(json.dumps(obj, indent=2, default=str)))
 
 
 def _pid_alive(pid: int) -> bool:

@@ -17,13 +17,14 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from gama.rundir import atomic_write
 
 __all__ = [
     "PAPER",
@@ -175,9 +176,7 @@ def _task_set(pair: str, root: str | None, episodes: int | None, progress: bool)
 
 
 def _atomic_json(path: Path, obj: Any) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(obj, indent=1))
-    os.replace(tmp, path)
+    atomic_write(path, lambda tmp: tmp.write_text(json.dumps(obj, indent=1)))
 
 
 def run(config: Table1Config, out: Path, root: str | None = None, progress: bool = True) -> dict[str, Any]:
@@ -294,16 +293,16 @@ def write_tables(results: dict[str, Any], config: Table1Config, out: Path) -> st
     import csv
 
     rows = summarise(results, config)
-    tmp = out / "table1.csv.tmp"
-    with tmp.open("w", newline="") as handle:
-        fields = ["pair", "method", "mean", "std", "mean_sym", "std_sym", "mean_held", "std_held", "seeds", "paper"]
-        writer = csv.DictWriter(handle, fieldnames=fields)
-        writer.writeheader()
-        writer.writerows(rows)
-    os.replace(tmp, out / "table1.csv")
+    def write_csv(tmp: Path) -> None:
+        with tmp.open("w", newline="") as handle:
+            fields = ["pair", "method", "mean", "std", "mean_sym", "std_sym", "mean_held", "std_held", "seeds", "paper"]
+            writer = csv.DictWriter(handle, fieldnames=fields)
+            writer.writeheader()
+            writer.writerows(rows)
+
+    atomic_write(out / "table1.csv", write_csv)
     table = format_table(rows)
-    (out / "table1.md.tmp").write_text(table + "\n")
-    os.replace(out / "table1.md.tmp", out / "table1.md")
+    atomic_write(out / "table1.md", lambda tmp: tmp.write_text(table + "\n"))
     return table
 
 
@@ -356,10 +355,8 @@ def plot_maps(out: Path, pairs: Sequence[str], path: Path, max_points: int = 150
         axes[row, 0].legend(fontsize=6, markerscale=3, loc="upper left")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.stem + ".tmp.png")
-    fig.savefig(tmp, dpi=110)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
     plt.close(fig)
-    os.replace(tmp, path)
     return path
 
 

@@ -14,7 +14,7 @@ import pytest
 import torch
 
 from gama.adapt import adapt_demonstrations, adapt_policy, behavioral_cloning, mean_return, rollout
-from gama.align import Alignment, CheckpointError, GamaConfig, _Run, _window_starts, align
+from gama.align import Alignment, CheckpointError, GamaConfig, Run, _window_starts, align
 from gama.cli import main
 from gama.demos import load_task_set, make_task_set, transitions
 from gama.domains import get_domain
@@ -132,7 +132,7 @@ def test_models_stage_rate_follows_its_cosine(task_set, decay):
     """model_lr_decay: the fitted models' rate falls from model_lr to 0 over their stage (the fit ends at the
     minimum of a noisy regression, not wherever its last steps at the full rate left it); off, it stays."""
     config = dataclasses.replace(TINY, model_lr_decay=decay)
-    run = _Run(task_set, seed=0, config=config)
+    run = Run(task_set, seed=0, config=config)
     rates = []
     for _ in range(config.model_steps):
         run.train_step()
@@ -171,7 +171,7 @@ def test_shared_policy_is_one_network_told_the_task(task_set, tmp_path):
     first = policies["0.net.0.weight"]
     assert first.shape[1] == 3 + 2  # the permuted pendulum's state, then the two tasks' one-hot
     assert torch.equal(first, policies["1.net.0.weight"])
-    run = _Run(task_set, seed=0, config=config)
+    run = Run(task_set, seed=0, config=config)
     assert sum(p.numel() for p in run.policies.parameters()) == sum(p.numel() for p in run.policies[0].parameters())
 
 
@@ -191,15 +191,15 @@ def test_demo_discriminator_sees_the_self_demonstrations_own_windows(task_set, t
     """demo_discriminator: the fake input is f of k + 1 consecutive states of one self demonstration (no
     action, no fitted model), the real one k + 1 consecutive expert states."""
     config = dataclasses.replace(TINY, demo_discriminator=True, discriminator_steps=2)
-    run = _Run(task_set, seed=0, config=config)
+    run = Run(task_set, seed=0, config=config)
     identity = {"f": lambda z: z, "g": lambda u: u}
     (s, _, s2), starts = run.x_data[0], run.x_starts[0]
-    fake, _ = run._fake(0, starts, None, identity)
+    fake, _ = run.fake(0, starts, None, identity)
     assert torch.equal(fake, torch.cat([s[starts], s[starts + 1], s2[starts + 1]], dim=1))
     assert torch.equal(s2[starts], s[starts + 1])  # the windows stay inside episodes
     assert len(starts) == len(s) - len(task_set.alignment[run.tasks[0]][0])  # two-step windows: one fewer an episode
-    steps = _Run(task_set, seed=0, config=dataclasses.replace(config, transition_features=True))
-    fake, _ = steps._fake(0, starts, None, identity)  # each later state enters as its scaled step
+    steps = Run(task_set, seed=0, config=dataclasses.replace(config, transition_features=True))
+    fake, _ = steps.fake(0, starts, None, identity)  # each later state enters as its scaled step
     scale = steps.step_scale
     expected = [s[starts], (s[starts + 1] - s[starts]) / scale, (s2[starts + 1] - s[starts + 1]) / scale]
     assert torch.allclose(fake, torch.cat(expected, dim=1))
@@ -209,7 +209,7 @@ def test_demo_discriminator_sees_the_self_demonstrations_own_windows(task_set, t
     modules = torch.load(tmp_path / "checkpoint.pt", weights_only=True)["modules"]
     assert modules["discriminators"]["0.0.weight"].shape[1] == 3 * 3  # (s_0, s_1, s_2) of the permuted pendulum
     # nothing uses P_x, so it is not fitted: still its initial weights, and no dynamics loss logged
-    initial = _Run(task_set, seed=3, config=config).dynamics.state_dict()
+    initial = Run(task_set, seed=3, config=config).dynamics.state_dict()
     assert all(torch.equal(v, initial[k]) for k, v in modules["dynamics"].items())
     assert {r["dynamics"] for r in _log(tmp_path / "log.csv")} == {""}
     with pytest.raises(ValueError, match="match_action_noise.*demo_discriminator"):

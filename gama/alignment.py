@@ -1,0 +1,157 @@
+"""A learned alignment ``(f, g, f^-1)`` as a saved, loadable object (:class:`Alignment`) and its networks.
+
+An :class:`Alignment` maps raw numpy observations and actions; its directory holds ``alignment.json``
+(layout, config, the run's record) and ``alignment.pt`` (weights). :func:`gama.align.align` makes one.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from gama.networks import Affine, mlp
+from gama.rundir import CheckpointError, atomic_write
+
+__all__ = ["ALIGNMENT_FORMAT", "Alignment", "MeanMap", "StateMap", "alignment_modules"]
+
+ALIGNMENT_FORMAT = "gama-alignment/1"
+
+
+class StateMap(nn.Module):
+    """Normalised observations of one domain -> normalised observations of another.
+
+    A perceptron maps the agent entries; the goal entries are copied (in raw units), as the paper's
+    reacher state maps do ("the statemap acts only on the non-goal dimensions").
+    """
+
+    def __init__(self, src: dict, dst: dict, src_norm: Affine, dst_norm: Affine, hidden: Sequence[int]):
+        super().__init__()
+        self.net = mlp(len(src["agent_dims"]), len(dst["agent_dims"]), hidden)
+        src_goal, dst_goal = list(src["goal_dims"]), list(dst["goal_dims"])
+        self.register_buffer("src_agent", torch.tensor(src["agent_dims"], dtype=torch.long))
+        self.register_buffer("src_goal", torch.tensor(src_goal, dtype=torch.long))
+        self.register_buffer("goal_scale", src_norm.scale[src_goal] / dst_norm.scale[dst_goal])
+        self.register_buffer(
+            "goal_shift", (src_norm.shift[src_goal] - dst_norm.shift[dst_goal]) / dst_norm.scale[dst_goal]
+        )
+        order = np.argsort(list(dst["agent_dims"]) + dst_goal)
+        self.register_buffer("order", torch.as_tensor(order, dtype=torch.long))
+
+    def forward(self, z: torch.Tensor) -> torch.Tensor:
+        goal = z[:, self.src_goal] * self.goal_scale + self.goal_shift
+        return torch.cat([self.net(z[:, self.src_agent]), goal], dim=1)[:, self.order]
+
+
+
+class MeanMap(nn.Module):
+    """The mean of several maps' outputs: the averaged restarts' ``f`` (or ``g``) as one map."""
+
+    def __init__(self, members: Sequence[nn.Module]):
+        super().__init__()
+        self.members = nn.ModuleList(members)
+
+    def forward(self, z: torch.Tensor) -> torch.Tensor:
+        return torch.stack([m(z) for m in self.members]).mean(dim=0)
+
+
+def alignment_modules(spec: dict, norms: dict[str, Affine] | None = None) -> nn.ModuleDict:
+    """The modules an :class:`Alignment` holds; with ``norms=None``, placeholders for ``load_state_dict``.
+    ``spec["members"]`` (default 1) is how many restarts' ``f`` and ``g`` are averaged."""
+    # only the maps' layout is read from the config, so an alignment saved under other training options loads
+    x, y, hidden = spec["self"], spec["expert"], tuple(spec["config"]["map_hidden"])
+    if norms is None:
+        norms = {"x_obs": Affine.identity(x["obs_dim"]), "y_obs": Affine.identity(y["obs_dim"]),
+                 "x_act": Affine.identity(x["act_dim"]), "y_act": Affine.identity(y["act_dim"])}  # fmt: skip
+
+    def maps(make):
+        n = spec.get("members", 1)
+        return make() if n == 1 else MeanMap([make() for _ in range(n)])
+
+    return nn.ModuleDict(
+        {
+            **norms,
+            "f": maps(lambda: StateMap(x, y, norms["x_obs"], norms["y_obs"], hidden)),
+            "g": maps(lambda: mlp(y["act_dim"], x["act_dim"], hidden, squash=True)),
+            "f_inv": StateMap(y, x, norms["y_obs"], norms["x_obs"], hidden),
+        }
+    )
+
+
+
+class Alignment:
+    """A learned MDP alignment ``(f, g)`` with ``f^-1``, mapping raw numpy observations and actions.
+
+    ``map_states``: self observations (N, dim_x) -> expert observations (N, dim_y) (agent entries by
+    ``f``, goal entries copied); ``map_actions``: expert actions -> self actions (``g``);
+    ``inverse_map_states``: expert observations -> self observations (``f^-1``). One observation
+    (a 1-D array) is accepted too. ``info`` holds the run's record (seed, best step, GAMA loss). ``f`` and ``g``
+    may be the mean of several restarts' maps (:class:`MeanMap`; ``info["averaged_restarts"]`` says which).
+    """
+
+    def __init__(self, spec: dict, modules: nn.ModuleDict):
+        self.spec, self.modules = spec, modules.eval()
+
+    @property
+    def pair(self) -> str:
+        return self.spec["pair"]
+
+    @property
+    def info(self) -> dict[str, Any]:
+        return self.spec["info"]
+
+    def _apply(self, array: np.ndarray, dim: int, what: str, fn) -> np.ndarray:
+        array = np.asarray(array, dtype=np.float32)
+        single = array.ndim == 1
+        batch = array[None] if single else array
+        if batch.ndim != 2 or batch.shape[1] != dim:
+            raise ValueError(f"{what} must have shape (N, {dim}) or ({dim},), got {array.shape}")
+        with torch.no_grad():
+            out = fn(torch.as_tensor(batch)).numpy()
+        return out[0] if single else out
+
+    def map_states(self, obs_x: np.ndarray) -> np.ndarray:
+        m = self.modules
+        return self._apply(obs_x, self.spec["self"]["obs_dim"], "self observations",
+                           lambda t: m["y_obs"].denormalize(m["f"](m["x_obs"].normalize(t))))  # fmt: skip
+
+    def map_actions(self, act_y: np.ndarray) -> np.ndarray:
+        m = self.modules
+        return self._apply(act_y, self.spec["expert"]["act_dim"], "expert actions",
+                           lambda t: m["x_act"].denormalize(m["g"](m["y_act"].normalize(t))))  # fmt: skip
+
+    def inverse_map_states(self, obs_y: np.ndarray) -> np.ndarray:
+        m = self.modules
+        return self._apply(obs_y, self.spec["expert"]["obs_dim"], "expert observations",
+                           lambda t: m["x_obs"].denormalize(m["f_inv"](m["y_obs"].normalize(t))))  # fmt: skip
+
+    def save(self, directory: str | os.PathLike) -> None:
+        """Write ``alignment.json`` (layout, config, record) and ``alignment.pt`` (weights), each atomically."""
+        directory = Path(directory)
+        directory.mkdir(parents=True, exist_ok=True)
+        atomic_write(directory / "alignment.pt", lambda p: torch.save(self.modules.state_dict(), p))
+        atomic_write(directory / "alignment.json", lambda p: Path(p).write_text(json.dumps(self.spec, indent=2)))
+
+    @classmethod
+    def load(cls, directory: str | os.PathLike) -> Alignment:
+        """Read an alignment written by :meth:`save` (or by a finished :func:`align` run directory)."""
+        directory = Path(directory)
+        spec_path, weights_path = directory / "alignment.json", directory / "alignment.pt"
+        for path in (spec_path, weights_path):
+            if not path.is_file():
+                raise CheckpointError(f"{path} is missing: {directory} holds no saved alignment (did the run finish?)")
+        try:
+            spec = json.loads(spec_path.read_text())
+            modules = alignment_modules(spec)
+            modules.load_state_dict(torch.load(weights_path, weights_only=True))
+        except Exception as exc:  # json, torch.load and load_state_dict raise many types on a damaged file
+            raise CheckpointError(f"cannot load the alignment in {directory}: {type(exc).__name__}: {exc}") from exc
+        if spec.get("format") != ALIGNMENT_FORMAT:
+            raise CheckpointError(f"{spec_path} has format {spec.get('format')!r}, expected {ALIGNMENT_FORMAT!r}")
+        return cls(spec, modules)
