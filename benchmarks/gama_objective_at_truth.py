@@ -83,7 +83,7 @@ def compare_losses(run: Run, learned: nn.ModuleDict, held_out: dict[str, tuple] 
             row = []
             for maps in (learned, ground_truth):
                 fake, ux_hat = run.fake(i, run.eval_idx[i], None, maps)
-                row.append((F.mse_loss(ux_hat, ux).item(), run._generator_loss(i, fake).item()))
+                row.append((F.mse_loss(ux_hat, ux).item(), run.generator_loss(i, fake).item()))
             rows.append([row[0][0], row[1][0], row[0][1], row[1][1]])
             if held_out is not None:
                 zx = run.maps["x_obs"].normalize(torch.as_tensor(held_out[task][0]))
@@ -123,10 +123,10 @@ def align_from_truth(run: Run, finished: Run, warmup: int, X: np.ndarray, fit_st
     def error() -> float:
         return state_map_error(Alignment(run.spec, run.averaged).map_states, pair, X)
 
-    run.step = config.model_steps + config.pretrain_steps
-    run._set_trainable("align")
-    for k in range(warmup):  # discriminator warm-up: full alignment steps, the maps' side then undone
-        run._align_step(k)
+    run.step = align_start = config.model_steps + config.pretrain_steps
+    for _ in range(warmup):  # discriminator warm-up: full alignment steps, the maps' side then undone
+        run.train_step()
+    run.step = align_start
     run.maps.load_state_dict(at_truth)
     run.averaged.load_state_dict(at_truth)
     run.optimizers["maps"] = torch.optim.Adam([*f.parameters(), *g.parameters()], lr=config.map_lr, foreach=True)

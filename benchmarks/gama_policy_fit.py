@@ -79,7 +79,6 @@ def distill(run: Run, targets: list[tuple[torch.Tensor, torch.Tensor]], seed: in
             opt.zero_grad()
             loss.backward()
             opt.step()
-    run._trainable_stage = None  # the next stage freezes the policies again
 
 
 def main() -> None:

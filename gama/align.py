@@ -382,7 +382,7 @@ class Run:
         opt.step()
 
         D.requires_grad_(False)
-        gen = self._generator_loss(i, fake)
+        gen = self.generator_loss(i, fake)
         bc = F.mse_loss(ux_hat, ux)
         opt = self.optimizers["maps"]
         opt.zero_grad()
@@ -395,7 +395,7 @@ class Run:
                         avg.lerp_(new, 1.0 - c.map_average)
         return {"bc": bc.item(), "discriminator": d_loss.item(), "generator": gen.item()}
 
-    def _generator_loss(self, i: int, fake: torch.Tensor) -> torch.Tensor:
+    def generator_loss(self, i: int, fake: torch.Tensor) -> torch.Tensor:
         logits = self.discriminators[i](fake)
         return F.binary_cross_entropy_with_logits(logits, torch.ones_like(logits))
 
@@ -415,7 +415,7 @@ class Run:
             fake, ux_hat = self.fake(i, self.eval_idx[i], None, self.averaged)
             ux = d[1][self.eval_idx[i]]
             total += (
-                F.mse_loss(ux_hat, ux).item() + self.config.adversarial_weight * self._generator_loss(i, fake).item()
+                F.mse_loss(ux_hat, ux).item() + self.config.adversarial_weight * self.generator_loss(i, fake).item()
             )
         return total / len(self.tasks)
 

@@ -293,6 +293,7 @@ def write_tables(results: dict[str, Any], config: Table1Config, out: Path) -> st
     import csv
 
     rows = summarise(results, config)
+
     def write_csv(tmp: Path) -> None:
         with tmp.open("w", newline="") as handle:
             fields = ["pair", "method", "mean", "std", "mean_sym", "std_sym", "mean_held", "std_held", "seeds", "paper"]

@@ -388,6 +388,12 @@ def test_objective_at_truth_benchmark_compares_the_terms(task_set, data_root, tm
     printed = capsys.readouterr().out
     assert "held-out BC, ground truth |" in printed and printed.count("| swingup") == 2
     assert "held-out BC error is the higher in" in printed
+    # --from-truth: the maps regressed onto the ground truth, then the alignment stage run from there
+    monkeypatch.setattr(sys, "argv", ["bench", str(tmp_path), "--root", str(data_root), "--table1", "--from-truth",
+                                      "--warmup", "10"])  # fmt: skip
+    gama_objective_at_truth.main()
+    printed = capsys.readouterr().out
+    assert "fitted to the ground truth" in printed and "selected step" in printed
 
 
 def test_policy_fit_benchmark_rows(task_set, data_root, monkeypatch, capsys):
