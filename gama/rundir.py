@@ -13,6 +13,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+__all__ = ["LOG_COLUMNS", "CheckpointError", "RunLog", "atomic_write", "check_tensorboard", "run_lock"]
+
 LOG_COLUMNS = ("step", "stage", "policy", "dynamics", "bc", "discriminator", "generator", "gama", "inverse",
                "truth_error", "seconds")  # fmt: skip
 
