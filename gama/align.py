@@ -50,7 +50,7 @@ from gama.domains import get_domain, get_pair
 from gama.networks import Affine, TaskInput, mlp
 from gama.rundir import CheckpointError, RunLog, atomic_write, check_tensorboard, run_lock
 
-# the public names: GAMA's entry point and what it takes and returns (defined in gama.config, gama.alignment)
+# the public names: GAMA's entry point, its run, and what it takes and returns (from gama.config, gama.alignment, gama.rundir)
 __all__ = ["GamaConfig", "PAIR_DEFAULTS", "Alignment", "CheckpointError", "MeanMap", "Run", "align"]
 
 CHECKPOINT_FORMAT = "gama-checkpoint/1"
