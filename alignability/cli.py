@@ -14,10 +14,11 @@ import itertools
 import json
 import sys
 from collections.abc import Iterable, Sequence
+from pathlib import Path
 from typing import Any
 
 from .examples import figure2, joint_example
-from .mdp import FiniteMDP, InvalidMDP, load
+from .mdp import FiniteMDP, InvalidMDP, dump, load
 from .rationals import fraction_to_json
 from .reductions import (
     InvalidReduction,
@@ -234,6 +235,13 @@ def cmd_demo(args: argparse.Namespace) -> int:
         "figure2": {"reductions": [_as_json(r) for r in found], "paper": _as_json(fig)},
         "joint": {"counts": counts, "shared": [_as_json(r) for r in shared]},
     }
+    if args.save is not None:
+        args.save.mkdir(parents=True, exist_ok=True)
+        files = {"figure2_x": mx, "figure2_y": my, "figure2_wait_x": pairs[1][0], "figure2_wait_y": pairs[1][1]}
+        for name, m in files.items():
+            dump(m, args.save / f"{name}.json")
+        data["saved"] = [str(args.save / f"{name}.json") for name in files]
+        text += "\n\nwrote " + ", ".join(data["saved"]) + f" (try: alignability solve {data['saved'][0]})"
     _emit(args, data, text)
     return 0
 
@@ -279,7 +287,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = command("alignable", cmd_alignable, "are X and Y alignable (X >= Y or Y >= X)? prints a witness")
     p.add_argument("x", help="MDP JSON file")
     p.add_argument("y", help="MDP JSON file")
-    command("demo", cmd_demo, "the reductions of the paper's Figure 2 and a joint-alignment example")
+    p = command("demo", cmd_demo, "the reductions of the paper's Figure 2 and a joint-alignment example")
+    p.add_argument("--save", type=Path, metavar="DIR",
+                   help="also write the example's MDPs (Figure 2's pair and the second task's) as JSON files to DIR")
     for name in COMMAND_MODULES:
         importlib.import_module(name).register(sub)
     return parser

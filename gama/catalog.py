@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from gama.domains import Domain, Pair, domains, get_domain, pairs
+from gama.errors import UnknownName
 
 __all__ = ["describe_domain", "describe_pair", "shared_tasks", "catalog", "register"]
 
@@ -92,7 +93,7 @@ def catalog(names: list[str] | None = None) -> dict[str, list[dict[str, Any]]]:
     registered = domains()
     unknown = sorted(set(names or ()) - set(registered))
     if unknown:
-        raise KeyError(f"unknown domain(s) {', '.join(unknown)}; known domains: {', '.join(sorted(registered))}")
+        raise UnknownName(f"unknown domain(s) {', '.join(unknown)}; known domains: {', '.join(sorted(registered))}")
     chosen = names or sorted(registered)
     unique_pairs = {pair.name: pair for pair in pairs().values()}
     return {
@@ -135,10 +136,7 @@ def _format_text(data: dict[str, list[dict[str, Any]]]) -> str:
 
 
 def _run(args: argparse.Namespace) -> int:
-    try:
-        data = catalog(args.domains)
-    except KeyError as error:
-        raise SystemExit(f"gama envs: {error.args[0]}") from None
+    data = catalog(args.domains)
     print(json.dumps(data, indent=2) if args.json else _format_text(data), end="" if not args.json else "\n")
     return 0
 

@@ -1,18 +1,34 @@
 """The ``gama`` command line. Each sub-command lives in the module that does the work: the module
-defines ``register(subparsers)``, which adds its parser and sets ``func`` to the handler."""
+defines ``register(subparsers)``, which adds its parser and sets ``func`` to the handler.
+
+A mistake the user can fix (an unknown pair, a missing or damaged dataset or run, a bad number, an
+unwritable output) prints one line naming it and the fix, on stderr, with exit status 2; Ctrl-C prints
+what was kept and exits with 130. Anything else is a bug and shows its traceback.
+"""
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
+
+from gama.errors import UnknownName, UsageError
+from gama.rundir import CheckpointError
 
 # Modules that contribute sub-commands, in the order `gama --help` lists them.
 COMMAND_MODULES: tuple[str, ...] = ("gama.catalog", "gama.data_cli", "gama.train_cli", "gama.table1")
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse, with a usage error in one line (the sub-commands' usage runs to many lines)."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="gama",
         description="Domain-adaptive imitation on continuous control pairs: environments, expert "
         "demonstrations, GAMA alignment, baselines and the paper's tables.",
@@ -23,13 +39,35 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _user_errors() -> tuple[type[BaseException], ...]:
+    from gama.demos import DatasetError
+
+    return (UsageError, UnknownName, CheckpointError, DatasetError, FileExistsError)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
-    return int(args.func(args) or 0)
+    prog = " ".join(["gama", args.command, getattr(args, "data_command", None) or ""]).rstrip()
+    try:
+        return int(args.func(args) or 0)
+    except BrokenPipeError:  # the reader left (`gama envs | head`): not an error of ours
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted; {getattr(args, 'interrupted', 'nothing was written')}", file=sys.stderr)
+        return 130
+    except _user_errors() as err:
+        print(f"{prog}: error: {err.args[0] if isinstance(err, KeyError) and err.args else err}", file=sys.stderr)
+        return 2
+    except OSError as err:
+        if err.filename is None:  # not about a path the user named: a bug
+            raise
+        print(f"{prog}: error: cannot use {err.filename}: {err.strerror or err}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -11,7 +11,7 @@ from typing import Any
 
 from gama.domains import get_pair
 
-__all__ = ["GamaConfig", "PAIR_DEFAULTS"]
+__all__ = ["GamaConfig", "PAIR_DEFAULTS", "QUICK_GAMA"]
 
 # Per-pair departures from GamaConfig's defaults, each measured (docs/gama.md, "Stability"): the reachers'
 # discriminators (8-dim states, 12 tasks) saturate without an R1 penalty, which slows the pendulums; their 12 expert
@@ -146,3 +146,9 @@ class GamaConfig:
 def trained_config(config: dict[str, Any]) -> dict[str, Any]:
     """A config dict without the fields that only say how restarts are combined (:meth:`GamaConfig.trained_dict`)."""
     return {k: v for k, v in config.items() if k not in _RESTART_FIELDS}
+
+
+# A short run to try GAMA out (`gama align --quick`, and `gama table1 --quick` without f^-1): about a minute on
+# pen<->pen's quick task set on a 2-core CPU, far from Table 1's accuracy.
+QUICK_GAMA: dict[str, Any] = {"model_steps": 1000, "pretrain_steps": 500, "align_steps": 3000, "inverse_steps": 500,
+                              "restarts": 1, "discriminator_steps": 1}  # fmt: skip

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
+from typing import Any
 
 from gama import demos
+from gama.argtypes import at_least
 from gama.domains import pairs
+from gama.errors import UsageError
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -31,18 +33,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "interrupted run leaves nothing behind.",
     )
     make.add_argument("pair", metavar="PAIR", help="a registered pair (see `gama data list --pairs`)")
-    make.add_argument("--tasks", type=int, default=None, metavar="N", help="use the first N alignment tasks (all)")
+    make.add_argument("--tasks", type=at_least(1), default=None, metavar="N", help="use the first N alignment tasks (all)")
     count = make.add_mutually_exclusive_group()
     count.add_argument(
         "--episodes",
-        type=int,
+        type=at_least(1),
         default=None,
         metavar="K",
         help=f"episodes per task and domain (default {demos.DEFAULT_EPISODES}, a quick set)",
     )
     count.add_argument(
         "--transitions",
-        type=int,
+        type=at_least(1),
         default=None,
         metavar="T",
         help=f"choose K so each domain's alignment set has about T transitions ({demos.FULL_TRANSITIONS} for "
@@ -50,7 +52,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     count.add_argument("--full", action="store_true", help=f"same as --transitions {demos.FULL_TRANSITIONS}")
     make.add_argument(
-        "--target-episodes", type=int, default=None, metavar="K", help="per target task and domain (default: K)"
+        "--target-episodes", type=at_least(0), default=None, metavar="K", help="per target task and domain (default: K)"
     )
     make.add_argument(
         "--plain",
@@ -62,52 +64,54 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     make.add_argument("--root", default=None, help="datasets root (default: $MINARI_DATASETS_PATH, else ./datasets)")
     make.add_argument("--force", action="store_true", help="replace an existing task set of this pair")
     make.add_argument("--no-progress", action="store_true", help="no progress bar")
-    make.set_defaults(func=_make)
+    make.add_argument("--json", action="store_true", help="print the summary as JSON")
+    make.set_defaults(func=_make, interrupted="nothing was written")
 
     info = sub.add_parser("info", help="summarise a task set", description="Check and summarise a task set.")
     info.add_argument(
         "task_set", metavar="DATASET_DIR_OR_PAIR", help="a pair name, a task-set directory or one dataset's directory"
     )
     info.add_argument("--root", default=None, help="datasets root directory (for a pair name)")
+    info.add_argument("--json", action="store_true", help="print the summary as JSON")
     info.set_defaults(func=_info)
 
     listing = sub.add_parser("list", help="list the task sets on disk", description="List task sets and pairs.")
     listing.add_argument("--root", default=None, help="datasets root (default: $MINARI_DATASETS_PATH, else ./datasets)")
     listing.add_argument("--pairs", action="store_true", help="also list the registered pairs that can be made")
+    listing.add_argument("--json", action="store_true", help="print the listing as JSON")
     listing.set_defaults(func=_list)
 
 
-def _print_summary(task_set: demos.TaskSet, only: str | None = None) -> None:
+_COLUMNS = ("split", "task", "side", "episodes", "transitions", "length", "effort", "holds", "ended_early",
+            "mean_return")  # fmt: skip
+
+
+def _summary(task_set: demos.TaskSet, only: str | None = None) -> dict[str, Any]:
+    """What ``gama data make`` and ``gama data info`` print: the set's provenance, a row per dataset, totals."""
     meta = task_set.metadata
+    rows = [r for r in demos.summary(task_set)
+            if only is None or demos.dataset_id(task_set.pair, r["task"], r["side"]) == only]  # fmt: skip
+    totals = {side: sum(len(e) for sides in task_set.alignment.values() for e in sides[i])
+              for i, side in enumerate(demos.SIDES)}  # fmt: skip
+    return {"pair": task_set.pair, "self_domain": meta["self_domain"], "expert_domain": meta["expert_domain"],
+            "seed": meta["seed"], "format_version": meta["format_version"], "created": meta.get("created"),
+            "datasets": rows, "alignment_transitions": None if only else totals}  # fmt: skip
+
+
+def _print_summary(data: dict[str, Any], as_json: bool) -> None:
+    if as_json:
+        print(json.dumps(data, indent=2))
+        return
     print(
-        f"pair {task_set.pair}: {meta['self_domain']} (self) <- {meta['expert_domain']} (expert); seed "
-        f"{meta['seed']}, generator v{meta['format_version']}, made {meta.get('created', '?')}"
+        f"pair {data['pair']}: {data['self_domain']} (self) <- {data['expert_domain']} (expert); seed "
+        f"{data['seed']}, generator v{data['format_version']}, made {data['created'] or '?'}"
     )
-    rows = [
-        r
-        for r in demos.summary(task_set)
-        if only is None or demos.dataset_id(task_set.pair, r["task"], r["side"]) == only
-    ]
-    header = (
-        "split",
-        "task",
-        "side",
-        "episodes",
-        "transitions",
-        "length",
-        "effort",
-        "holds",
-        "ended_early",
-        "mean_return",
-    )
-    table = [header] + [tuple(f"{r[h]:.2f}" if isinstance(r[h], float) else str(r[h]) for h in header) for r in rows]
-    widths = [max(len(row[i]) for row in table) for i in range(len(header))]
+    table = [_COLUMNS] + [tuple(f"{r[h]:.2f}" if isinstance(r[h], float) else str(r[h]) for h in _COLUMNS)
+                          for r in data["datasets"]]  # fmt: skip
+    widths = [max(len(row[i]) for row in table) for i in range(len(_COLUMNS))]
     for row in table:
         print("  ".join(cell.ljust(w) for cell, w in zip(row, widths)))
-    if only is not None:
-        return
-    for side_index, side in enumerate(demos.SIDES):
-        total = sum(len(e) for sides in task_set.alignment.values() for e in sides[side_index])
+    for side, total in (data["alignment_transitions"] or {}).items():
         print(f"alignment transitions ({side}): {total}")
 
 
@@ -132,14 +136,11 @@ def _make(args: argparse.Namespace) -> int:
             target_episodes=args.target_episodes,
             variation=variation,
         )
-    except (KeyError, ValueError, FileExistsError, demos.DatasetError) as err:
-        print(f"gama data make: {err.args[0] if isinstance(err, KeyError) else err}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print("gama data make: interrupted; nothing was written", file=sys.stderr)
-        return 130
-    print(f"wrote {demos.task_set_dir(task_set.pair, args.root)}")
-    _print_summary(task_set)
+    except ValueError as err:  # an argument the set cannot be made with (e.g. more tasks than the pair has)
+        raise UsageError(str(err)) from None
+    if not args.json:
+        print(f"wrote {demos.task_set_dir(task_set.pair, args.root)}")
+    _print_summary(_summary(task_set), args.json)
     return 0
 
 
@@ -148,35 +149,45 @@ def _info(args: argparse.Namespace) -> int:
     if (Path(target) / "data" / "metadata.json").is_file():  # one dataset: check its whole task set
         only = json.loads((Path(target) / "data" / "metadata.json").read_text()).get("dataset_id")
         target = str(Path(target).parent)
-    try:
-        task_set = demos.load_task_set(target, root=args.root)
-    except demos.DatasetError as err:
-        print(f"gama data info: {err}", file=sys.stderr)
-        return 1
-    _print_summary(task_set, only)
+    _print_summary(_summary(demos.load_task_set(target, root=args.root), only), args.json)
     return 0
 
 
 def _list(args: argparse.Namespace) -> int:
-    found = demos.local_task_sets(args.root)
-    print(f"task sets under {demos.datasets_root(args.root) / demos.NAMESPACE}: {len(found)}")
-    for directory in found:
+    listing: dict[str, Any] = {"root": str(demos.datasets_root(args.root) / demos.NAMESPACE), "task_sets": []}
+    for directory in demos.local_task_sets(args.root):
         try:
             manifest = demos.read_manifest(directory, directory.name)
         except demos.DatasetError as err:
-            print(f"  {directory.name}: {err}")
+            listing["task_sets"].append({"pair": directory.name, "error": str(err)})
             continue
         n_self = sum(
             d["steps"] for d in manifest["datasets"].values() if d["split"] == "alignment" and d["side"] == "self"
         )
-        print(
-            f"  {manifest['pair']}: {len(manifest['alignment_tasks'])} alignment tasks, "
-            f"{len(manifest['target_tasks'])} target tasks, {manifest['episodes']} episodes each, "
-            f"{n_self} self transitions, seed {manifest['seed']}"
-        )
+        listing["task_sets"].append({"pair": manifest["pair"], "alignment_tasks": len(manifest["alignment_tasks"]),
+                                     "target_tasks": len(manifest["target_tasks"]), "episodes": manifest["episodes"],
+                                     "self_transitions": n_self, "seed": manifest["seed"]})  # fmt: skip
     if args.pairs:
         registered = {p.name: p for p in pairs().values()}
-        print(f"registered pairs: {len(registered)}")
-        for name, p in sorted(registered.items()):
-            print(f"  {name}: {p.self_domain} (self) <- {p.expert_domain} (expert)  {p.description}")
+        listing["pairs"] = [{"name": name, "self": p.self_domain, "expert": p.expert_domain,
+                             "description": p.description} for name, p in sorted(registered.items())]  # fmt: skip
+    if args.json:
+        print(json.dumps(listing, indent=2))
+        return 0
+    print(f"task sets under {listing['root']}: {len(listing['task_sets'])}")
+    for t in listing["task_sets"]:
+        if "error" in t:
+            print(f"  {t['pair']}: {t['error']}")
+            continue
+        print(f"  {t['pair']}: {_count(t['alignment_tasks'], 'alignment task')}, "
+              f"{_count(t['target_tasks'], 'target task')}, {_count(t['episodes'], 'episode')} each, "
+              f"{t['self_transitions']} self transitions, seed {t['seed']}")  # fmt: skip
+    if args.pairs:
+        print(f"registered pairs: {len(listing['pairs'])}")
+        for p in listing["pairs"]:
+            print(f"  {p['name']}: {p['self']} (self) <- {p['expert']} (expert)  {p['description']}")
     return 0
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}{'' if n == 1 else 's'}"

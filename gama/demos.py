@@ -287,10 +287,10 @@ def dataset_id(pair: str, task: str, side: str) -> str:
 
 
 def datasets_root(root: os.PathLike | str | None = None) -> Path:
-    """``root`` if given, else ``$MINARI_DATASETS_PATH`` if set, else ``./datasets``."""
-    if root is not None:
-        return Path(root)
-    return Path(os.environ.get("MINARI_DATASETS_PATH") or "datasets")
+    """``root`` if given, else ``$MINARI_DATASETS_PATH`` if set, else ``./datasets``, made absolute against the
+    current directory (Minari 0.5 doubles a relative dataset path, so nothing below may see one)."""
+    chosen = root if root is not None else os.environ.get("MINARI_DATASETS_PATH") or "datasets"
+    return Path(chosen).expanduser().absolute()
 
 
 def task_set_dir(pair: str, root: os.PathLike | str | None = None) -> Path:
@@ -686,7 +686,7 @@ def load_task_set(pair: str, root: os.PathLike | str | None = None) -> TaskSet:
     missing, truncated, changed, or not the pair asked for.
     """
     if root is None and (os.sep in pair or Path(pair).is_dir()):  # a directory (pair names have no "/")
-        directory = Path(pair)
+        directory = Path(pair).absolute()
         pair = read_manifest(directory, directory.name)["pair"]
     else:
         directory = task_set_dir(pair, root)

@@ -19,6 +19,8 @@ from typing import Any, Protocol
 import gymnasium as gym
 import numpy as np
 
+from gama.errors import UnknownName
+
 __all__ = [
     "Policy",
     "Domain",
@@ -79,7 +81,7 @@ class Domain:
         """``gymnasium.make`` for one task of this domain."""
         tasks = self.tasks
         if task not in tasks:
-            raise KeyError(f"domain {self.name!r} has no task {task!r}; choose one of: {', '.join(tasks)}")
+            raise UnknownName(f"domain {self.name!r} has no task {task!r}; choose one of: {', '.join(tasks)}")
         return gym.make(self.env_id, **{**tasks[task], **overrides})
 
 
@@ -159,12 +161,12 @@ def pairs() -> dict[str, Pair]:
 def get_domain(name: str) -> Domain:
     _load()
     if name not in _DOMAINS:
-        raise KeyError(f"unknown domain {name!r}; known domains: {', '.join(sorted(_DOMAINS)) or 'none'}")
+        raise UnknownName(f"unknown domain {name!r}; known domains: {', '.join(sorted(_DOMAINS)) or 'none'}")
     return _DOMAINS[name]
 
 
 def get_pair(name: str) -> Pair:
     _load()
     if name not in _PAIRS:
-        raise KeyError(f"unknown pair {name!r}; known pairs: {', '.join(sorted(_PAIRS)) or 'none'}")
+        raise UnknownName(f"unknown pair {name!r}; known pairs: {', '.join(sorted(_PAIRS)) or 'none'}")
     return _PAIRS[name]

@@ -24,6 +24,10 @@ from typing import Any
 
 import numpy as np
 
+from gama.argtypes import at_least
+from gama.config import QUICK_GAMA
+from gama.domains import get_domain, get_pair
+from gama.errors import UsageError
 from gama.rundir import atomic_write
 
 __all__ = [
@@ -101,8 +105,7 @@ def quick_config(**overrides: Any) -> Table1Config:
     quick = {
         "seeds": 2,
         "episodes": 10,
-        "gama": {"model_steps": 1000, "pretrain_steps": 500, "align_steps": 3000, "inverse_steps": 0, "restarts": 1,
-                 "discriminator_steps": 1},
+        "gama": {**QUICK_GAMA, "inverse_steps": 0},
         "hyper": {"if": {"rounds": 2, "steps_per_round": 600}, "ifo": {"steps": 1500}, "gw": {"n_points": 300}},
     }
     return Table1Config(**{**quick, **overrides})
@@ -269,7 +272,6 @@ def _cell(row: dict[str, Any], suffix: str = "") -> str:
 def format_table(rows: Sequence[dict[str, Any]]) -> str:
     """The table as Markdown: per pair, measured mean ± std on the expert's rollouts, the same up to the mirror
     where the pair has one, on the held-out demonstrations, and the paper's numbers."""
-    from gama.domains import get_pair
 
     methods = [m for m in METHODS if any(r["method"] == m for r in rows)]
     pairs = list(dict.fromkeys(r["pair"] for r in rows))
@@ -316,8 +318,6 @@ def plot_maps(out: Path, pairs: Sequence[str], path: Path, max_points: int = 150
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from gama.domains import get_domain, get_pair
 
     def saved(pair: str, method: str) -> Path:
         return out / "maps" / f"{pair}-{method}.npz"
@@ -380,17 +380,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS), metavar="METHOD",
                    help=f"methods (default: all of {' '.join(METHODS)})")  # fmt: skip
-    p.add_argument("--seeds", type=int, default=None, help="seeds per method (default 5; 2 with --quick)")
+    p.add_argument("--seeds", type=at_least(1), default=None, help="seeds per method (default 5; 2 with --quick)")
     p.add_argument("--quick", action="store_true", help="a few-minute run: 2 seeds, 10-episode task sets, short "
                    "training (GAMA: 1000 model, 500 pretrain, 3000 alignment steps, one restart, one-step "
                    "discriminators)")  # fmt: skip
-    p.add_argument("--episodes", type=int, default=None, metavar="K",
+    p.add_argument("--episodes", type=at_least(2), default=None, metavar="K",
                    help="episodes per task and side when a task set must be generated (default: about 1e5 "
                    "transitions per domain; 10 with --quick)")  # fmt: skip
     p.add_argument("--root", default=None, help="datasets root (default: $MINARI_DATASETS_PATH, else ./datasets)")
     p.add_argument("--out", type=Path, default=None,
                    help="output directory (default results/table1, or results/table1-quick with --quick)")  # fmt: skip
     p.add_argument("--no-progress", action="store_true", help="hide progress bars")
+    p.add_argument("--json", action="store_true", help="print the table's rows as JSON (what table1.csv holds)")
     p.set_defaults(func=_main)
 
 
@@ -400,13 +401,23 @@ def _main(args: argparse.Namespace) -> int:
         overrides["seeds"] = args.seeds
     if args.episodes is not None:
         overrides["episodes"] = args.episodes
-    config = (quick_config if args.quick else full_config)(**overrides)
+    try:
+        config = (quick_config if args.quick else full_config)(**overrides)
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+    for pair in config.pairs:
+        get_pair(pair)  # an unknown name fails here, before anything runs
     out = args.out or Path("results/table1-quick" if args.quick else "results/table1")
+    args.interrupted = f"every finished fit is kept in {out / 'results.json'}: rerun the same command to resume"
     results = run(config, out, args.root, progress=not args.no_progress)
-    print(write_tables(results, config, out))
+    table = write_tables(results, config, out)
+    figure = plot_maps(out, config.pairs, out / "table1-maps.png")
+    if args.json:
+        print(json.dumps({"rows": summarise(results, config), "data": results["data"]}, indent=2))
+        return 0
+    print(table)
     for pair, info in results["data"].items():
         print(f"{pair}: {info['tasks']} alignment tasks, {info['self_episodes']} self episodes "
               f"({info['self_transitions']} transitions), {info['expert_episodes']} expert episodes")  # fmt: skip
-    figure = plot_maps(out, config.pairs, out / "table1-maps.png")
     print(f"wrote {out / 'table1.csv'}, {out / 'table1.md'}" + (f", {figure}" if figure else ""))
     return 0

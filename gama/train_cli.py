@@ -8,11 +8,15 @@ import json
 from pathlib import Path
 from typing import Any
 
+from gama.argtypes import at_least, sizes
+from gama.errors import UsageError
+
 __all__ = ["register", "evaluate"]
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     from gama.align import GamaConfig
+    from gama.config import QUICK_GAMA
 
     p = subparsers.add_parser(
         "align",
@@ -20,17 +24,25 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Learn an MDP alignment (f, g, f^-1) from the pair's alignment task set by GAMA. The run "
         "directory receives checkpoint.pt (resumable: rerun the same command after an interruption), "
         "log.csv (and with --tensorboard the same numbers for TensorBoard), and when done the alignment "
-        "(alignment.json, alignment.pt) for `gama evaluate`. "
+        "(alignment.json, alignment.pt) for `gama evaluate`. A full run takes 5-15 minutes on a 2-core CPU; "
+        "--quick takes about a minute. "
         "Every GamaConfig field can be overridden. The defaults are the paper's where they worked and measured "
-        "departures where they did not; each pair adds its own measured settings (gama.align.PAIR_DEFAULTS: the "
+        "departures where they did not; each pair adds its own measured settings (gama.config.PAIR_DEFAULTS: the "
         "discriminators compare windows of the demonstrations themselves, the reachers' take a gradient penalty). "
         "See docs/gama.md.",
     )
     p.add_argument("pair", help="a registered pair, e.g. pen-pen (see `gama envs`)")
     p.add_argument("--seed", type=int, default=0, help="random seed (same seed and data: same result)")
     p.add_argument("--out", required=True, type=Path, help="run directory (created; resumed if it holds a checkpoint)")
-    p.add_argument("--data", type=Path, default=None, help="demonstration root (default: the data module's default)")
-    p.add_argument("--max-steps", type=int, default=None, help="stop after this many steps (resume later)")
+    _root_argument(p)
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="a short run to try things out (about a minute on pen-pen; far from Table 1's accuracy): "
+        + ", ".join(f"{k.replace('_', '-')} {v}" for k, v in QUICK_GAMA.items())
+        + "; flags given explicitly still win",
+    )
+    p.add_argument("--max-steps", type=at_least(0), default=None, help="stop after this many steps (resume later)")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.add_argument(
         "--tensorboard",
@@ -46,7 +58,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                 flag, action=argparse.BooleanOptionalAction, default=None, help=f"default {field.default}"
             )
         elif isinstance(field.default, tuple):
-            config.add_argument(flag, type=_sizes, default=None, metavar="N,N", help=f"default {_fmt(field.default)}")
+            config.add_argument(flag, type=sizes, default=None, metavar="N,N", help=f"default {_fmt(field.default)}")
         else:
             config.add_argument(flag, type=type(field.default), default=None, help=f"default {field.default}")
     p.set_defaults(func=_align_command)
@@ -55,25 +67,29 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "evaluate",
         help="score a learned alignment: Table 1's state-map error and zero-shot GAMA-PA returns",
         description="Evaluate the alignment in DIR: (1) Table 1's metric, the mean l2 distance between f and the "
-        "pair's ground-truth state map on self-domain states from fresh expert rollouts (not used in training); "
+        "pair's ground-truth state map on self-domain states from fresh expert rollouts (not used in training), "
+        "where the pair has a ground truth; "
         "(2) zero-shot GAMA-PA on each target task: fit pi_y,T by behavioural cloning on the expert's target "
         "demonstrations and run g . pi_y,T . f in the self domain (mean undiscounted return over the rollouts), "
         "next to the self expert's return. Writes DIR/evaluation.json.",
     )
     p.add_argument("dir", type=Path, help="a finished `gama align` run directory (or a saved Alignment)")
-    p.add_argument("--data", type=Path, default=None, help="demonstration root (default: the data module's default)")
-    p.add_argument("--rollouts", type=int, default=5, help="GAMA-PA rollouts per target task (paper: 5)")
-    p.add_argument("--state-episodes", type=int, default=5, help="expert episodes per alignment task for the metric")
-    p.add_argument("--bc-steps", type=int, default=3000, help="behavioural-cloning steps for each pi_y,T")
+    _root_argument(p)
+    p.add_argument("--rollouts", type=at_least(1), default=5, help="GAMA-PA rollouts per target task (paper: 5)")
+    p.add_argument("--state-episodes", type=at_least(1), default=5,
+                   help="expert episodes per alignment task for the metric")  # fmt: skip
+    p.add_argument("--bc-steps", type=at_least(1), default=3000, help="behavioural-cloning steps for each pi_y,T")
     p.add_argument("--seed", type=int, default=0, help="seed of the behavioural cloning")
-    p.set_defaults(func=_evaluate_command)
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.add_argument("--json", action="store_true", help="print the result as JSON (what evaluation.json holds)")
+    p.set_defaults(func=_evaluate_command, interrupted="nothing was written")
 
 
-def _sizes(text: str) -> tuple[int, ...]:
-    try:
-        return tuple(int(v) for v in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected comma-separated layer sizes like 200,200, got {text!r}") from None
+def _root_argument(parser: argparse.ArgumentParser) -> None:
+    """``--root``, the datasets root, as every command names it (``--data`` is its old name, still accepted)."""
+    parser.add_argument("--root", type=Path, default=None,
+                        help="datasets root (default: $MINARI_DATASETS_PATH, else ./datasets)")  # fmt: skip
+    parser.add_argument("--data", dest="root", type=Path, help=argparse.SUPPRESS)
 
 
 def _fmt(sizes: tuple[int, ...]) -> str:
@@ -82,25 +98,34 @@ def _fmt(sizes: tuple[int, ...]) -> str:
 
 def _align_command(args: argparse.Namespace) -> int:
     from gama.align import GamaConfig, align
+    from gama.config import QUICK_GAMA
     from gama.demos import load_task_set
 
     overrides = {
         f.name: getattr(args, f.name) for f in dataclasses.fields(GamaConfig) if getattr(args, f.name) is not None
     }
-    config = GamaConfig.for_pair(args.pair, **overrides)
-    task_set = load_task_set(args.pair, root=args.data)
+    try:
+        config = GamaConfig.for_pair(args.pair, **{**(QUICK_GAMA if args.quick else {}), **overrides})
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+    task_set = load_task_set(args.pair, root=args.root)
+    args.interrupted = (f"the run is kept in {args.out} up to its last checkpoint (every {config.checkpoint_every} "
+                        "steps): rerun the same command to resume")  # fmt: skip
     alignment = align(task_set, seed=args.seed, config=config, out=args.out, progress=not args.no_progress,
                       max_steps=args.max_steps, tensorboard=args.tensorboard)  # fmt: skip
     info = alignment.info
-    state = "finished" if info["complete"] else f"stopped at step {info['step']} (rerun to resume)"
+    if not info["complete"]:
+        print(f"{args.pair} seed {args.seed}: stopped at step {info['step']} of {sum(config.stage_steps.values())}; "
+              f"rerun without --max-steps to resume from {args.out}")  # fmt: skip
+        return 0
     kept = ""
     if "restart_gama_losses" in info:
         kept = f" (restart {info['restart']} of {config.restarts}; losses {info['restart_gama_losses']})"
         if len(info["averaged_restarts"]) > 1:
             kept = (f" (mean of restarts {info['averaged_restarts']} of {config.restarts}; losses "
                     f"{info['restart_gama_losses']}; lowest loss: restart {info['restart']})")
-    print(f"{args.pair} seed {args.seed}: {state}; best GAMA loss {info['gama_loss']} at step {info['best_step']}"
-          + kept)
+    print(f"{args.pair} seed {args.seed}: finished; best GAMA loss {info['gama_loss']:.4g} at step "
+          f"{info['best_step']}{kept}; wrote {args.out}")  # fmt: skip
     return 0
 
 
@@ -111,16 +136,27 @@ def evaluate(
     state_episodes: int = 5,
     bc_steps: int = 3000,
     seed: int = 0,
+    progress: bool = False,
 ) -> dict[str, Any]:
     """The numbers ``gama evaluate`` prints, as a dict (also written to ``directory/evaluation.json``)."""
+    from tqdm.auto import tqdm
+
     from gama.adapt import adapt_policy, behavioral_cloning, mean_return
     from gama.align import Alignment
+    from gama.demos import load_task_set, transitions
     from gama.domains import get_domain, get_pair
     from gama.metrics import EVAL_SEED, expert_states, state_map_error
+    from gama.rundir import atomic_write
 
+    if rollouts < 1 or state_episodes < 1 or bc_steps < 1:
+        raise UsageError(f"rollouts, state_episodes and bc_steps must be >= 1, got {rollouts}, {state_episodes}, "
+                         f"{bc_steps}")  # fmt: skip
     alignment = Alignment.load(directory)
     pair = get_pair(alignment.pair)
     x, y = get_domain(pair.self_domain), get_domain(pair.expert_domain)
+    task_set = load_task_set(pair.name, root=data_root) if x.target_tasks else None
+    targets = list(task_set.target) if task_set is not None else []
+    bar = tqdm(total=(pair.ground_truth is not None) + len(targets), desc=f"evaluate {pair.name}", disable=not progress)
     result: dict[str, Any] = {"pair": pair.name, "alignment": alignment.info}
     if pair.ground_truth is not None:
         # The tasks the alignment was trained on (pen<->cart aligns on one of the pendulum's five).
@@ -130,13 +166,11 @@ def evaluate(
             result["state_map_error_up_to_symmetry"] = state_map_error(
                 alignment.map_states, pair, states, up_to_symmetry=True
             )
-    if x.target_tasks:
-        from gama.demos import load_task_set, transitions
-
-        task_set = load_task_set(pair.name, root=data_root)
+        bar.update()
+    if targets:
         seeds = [EVAL_SEED + 7919 + k for k in range(rollouts)]
         result["target"] = {}
-        for task in task_set.target:
+        for task in targets:
             obs, act, _ = transitions(task_set.target[task][1])
             expert_policy = behavioral_cloning(obs, act, seed=seed, steps=bc_steps)
             env = x.make(task)
@@ -146,21 +180,28 @@ def evaluate(
                 "self_expert": mean_return(env, x.expert(task), seeds),
             }
             env.close()
-    Path(directory, "evaluation.json").write_text(json.dumps(result, indent=2))
+            bar.update()
+    bar.close()
+    text = json.dumps(result, indent=2, allow_nan=False)
+    atomic_write(Path(directory, "evaluation.json"), lambda tmp: tmp.write_text(text))
     return result
 
 
 def _evaluate_command(args: argparse.Namespace) -> int:
-    result = evaluate(args.dir, args.data, args.rollouts, args.state_episodes, args.bc_steps, args.seed)
-    print(
-        f"pair {result['pair']}  (alignment seed {result['alignment']['seed']}, best step {result['alignment']['best_step']})"
-    )
+    result = evaluate(args.dir, args.root, args.rollouts, args.state_episodes, args.bc_steps, args.seed,
+                      progress=not args.no_progress)  # fmt: skip
+    if args.json:
+        print(json.dumps(result, indent=2))
+        return 0
+    info = result["alignment"]
+    print(f"pair {result['pair']}  (alignment seed {info['seed']}, best step {info['best_step']})")
     if "state_map_error" in result:
-        print(f"Table 1 state-map error (mean l2 to the ground truth): {result['state_map_error']:.4f}")
+        print(f"state-map error (Table 1's metric: mean l2 to the ground truth): {result['state_map_error']:.4f}")
     if "state_map_error_up_to_symmetry" in result:
         print(f"  up to the domains' mirror: {result['state_map_error_up_to_symmetry']:.4f}")
     if result.get("target"):
         print(f"{'target task':<24}{'GAMA-PA':>12}{'g.pi*_y.f':>12}{'self expert':>14}")
         for task, r in result["target"].items():
             print(f"{task:<24}{r['gama_pa']:>12.2f}{r['gama_true_expert']:>12.2f}{r['self_expert']:>14.2f}")
+    print(f"wrote {Path(args.dir, 'evaluation.json')}")
     return 0

@@ -435,5 +435,5 @@ def test_cli_make_info_list(tmp_path, capsys):
     assert "expert" in out and " self " not in out
     assert cli.main(["data", "list", "--root", root]) == 0
     assert PAIR in capsys.readouterr().out
-    assert cli.main(["data", "info", "test-pen-other-pair", "--root", root]) == 1
+    assert cli.main(["data", "info", "test-pen-other-pair", "--root", root]) == 2
     assert "gama data make test-pen-other-pair" in capsys.readouterr().err

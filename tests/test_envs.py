@@ -132,5 +132,5 @@ def test_gama_envs_lists_every_domain_and_pair(capsys):
     assert main(["envs", "--domains", "pen", "cart"]) == 0
     text = capsys.readouterr().out
     assert "pair pen-cart" in text and "pen-perm" not in text
-    with pytest.raises(SystemExit, match="unknown domain"):
-        main(["envs", "--domains", "no-such-domain"])
+    assert main(["envs", "--domains", "no-such-domain"]) == 2
+    assert "gama envs: error: unknown domain(s) no-such-domain; known domains:" in capsys.readouterr().err

@@ -583,7 +583,7 @@ def test_cli_align_then_evaluate(data_root, tmp_path, capsys):
     ]
     assert main(args) == 0
     printed = capsys.readouterr().out
-    assert "Table 1 state-map error" in printed and "swingup+0.3" in printed and "swingup-0.3" in printed
+    assert "state-map error (Table 1's metric" in printed and "swingup+0.3" in printed and "swingup-0.3" in printed
     assert "up to the domains' mirror" in printed
     saved = json.loads((out / "evaluation.json").read_text())
     assert saved["state_map_error_up_to_symmetry"] <= saved["state_map_error"]

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from gama.baselines.common import StateMap
+from gama.errors import UnknownName
 
 __all__ = ["BASELINES", "StateMap", "fitter"]
 
@@ -36,6 +37,6 @@ BASELINES: dict[str, str] = {
 def fitter(name: str) -> Callable[..., StateMap]:
     """The ``fit`` function of baseline ``name`` (one of :data:`BASELINES`)."""
     if name not in BASELINES:
-        raise KeyError(f"unknown baseline {name!r}; choose one of: {', '.join(BASELINES)}")
+        raise UnknownName(f"unknown baseline {name!r}; choose one of: {', '.join(BASELINES)}")
     fit: Callable[[Any, np.random.Generator], StateMap] = importlib.import_module(BASELINES[name]).fit
     return fit

@@ -16,21 +16,16 @@ other one (swing transitions no pendulum torque produces; docs/gama.md). Not in 
 
 from __future__ import annotations
 
-import gymnasium as gym
 import numpy as np
 
 from gama.domains import Domain, GroundTruth, Pair, Policy, register_domain, register_pair
 from gama.envs import cartpole, pendulum
 from gama.envs.wrappers import LinearMap, permutation_matrix
+from gama.errors import UnknownName
 from gama.experts.cartpole import TIME_MATCHED_GAINS, CartpoleExpert
 from gama.experts.pendulum import PendulumExpert, permuted_pendulum_expert
 
 __all__ = ["PENDULUM_ALIGNMENT_TASKS", "PENDULUM_TARGET_TASKS", "CARTPOLE_ALIGNMENT_TASKS", "CARTPOLE_TARGET_TASKS"]
-
-
-def _register_env(env_id: str, entry_point: str, max_episode_steps: int, **kwargs: float) -> None:
-    if env_id not in gym.registry:
-        gym.register(env_id, entry_point=entry_point, max_episode_steps=max_episode_steps, kwargs=kwargs)
 
 
 def _target_tasks(prefix: str, targets: tuple[float, ...]) -> dict[str, dict[str, float]]:
@@ -42,15 +37,10 @@ PENDULUM_TARGET_TASKS = _target_tasks("swingup", (0.3, -0.3))
 CARTPOLE_ALIGNMENT_TASKS = _target_tasks("swingup-x", (0.0, 0.5, -0.5))
 CARTPOLE_TARGET_TASKS = _target_tasks("swingup-x", (1.0, -1.0))
 
-_register_env("dail/Pendulum-v0", "gama.envs.pendulum:PendulumEnv", 200)
-_register_env("dail/PermutedPendulum-v0", "gama.envs.pendulum:make_permuted_pendulum", 200)
-_register_env("dail/CartpoleSwingup-v0", "gama.envs.cartpole:CartpoleSwingupEnv", 200)
-_register_env("dail/CartpoleSwingup50-v0", "gama.envs.cartpole:CartpoleSwingupEnv", 200, tau=0.05)
-
 
 def _task(tasks: dict[str, dict[str, float]], task: str) -> dict[str, float]:
     if task not in tasks:
-        raise KeyError(f"no task {task!r}; choose one of: {', '.join(tasks)}")
+        raise UnknownName(f"no task {task!r}; choose one of: {', '.join(tasks)}")
     return tasks[task]
 
 

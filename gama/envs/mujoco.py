@@ -1,4 +1,5 @@
-"""Registers the MuJoCo domains (reachers, snakes) and their pairs with gymnasium and :mod:`gama.domains`.
+"""Registers the MuJoCo domains (reachers, snakes) and their pairs with :mod:`gama.domains` (their gymnasium ids
+are registered by :mod:`gama.envs`).
 
 Domains: reach2, reach3, reach2-tp1, reach2-tp2, reach2-noisy, snake3, snake4. Pairs (self first, then
 expert): reach2-reach2tp1, reach2-reach2tp2 and reach2-dyn with exact linear ground truths on the agent
@@ -7,23 +8,20 @@ dims (the goal is passed through), reach2-reach3 and snake4-snake3 with none (we
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 
 from gama.domains import Domain, GroundTruth, Pair, register_domain, register_pair
+from gama.envs import DYNAMICS_NOISE, ENVIRONMENTS
 from gama.envs.reacher import ARMS, corner_goals, third_person_matrix, wall_goals
+from gama.errors import UnknownName
 from gama.experts.reacher import reacher_expert
 from gama.experts.snake import snake_expert
 
-__all__ = ["REACHER_HORIZON", "TASK_HORIZON", "SNAKE_HORIZON", "DYNAMICS_NOISE", "reacher_tasks"]
+__all__ = ["TASK_HORIZON", "reacher_tasks"]
 
-REACHER_HORIZON = 60
 TASK_HORIZON = 500  # push and write
-DYNAMICS_NOISE = 0.5  # rad/s per step on the expert's joint velocities (reach2-noisy)
-SNAKE_HORIZON = 1000
 
 
 def reacher_tasks() -> tuple[dict[str, dict[str, Any]], dict[str, dict[str, Any]]]:
@@ -44,19 +42,16 @@ def _reacher_labels(k: int) -> tuple[str, ...]:
 def _register_reacher(
     name: str,
     env_id: str,
-    entry_point: str,
-    kwargs: Mapping[str, Any],
     description: str,
     observation_matrix: np.ndarray | None = None,
 ) -> None:
-    k = kwargs["n_links"]
-    gym.register(env_id, entry_point=entry_point, max_episode_steps=REACHER_HORIZON, kwargs=dict(kwargs))
+    k = ENVIRONMENTS[env_id][2]["n_links"]
     alignment, target = reacher_tasks()
     tasks = {**alignment, **target}
 
     def expert(task: str):
         if task not in tasks:
-            raise KeyError(f"domain {name!r} has no task {task!r}; choose one of: {', '.join(tasks)}")
+            raise UnknownName(f"domain {name!r} has no task {task!r}; choose one of: {', '.join(tasks)}")
         return reacher_expert(tasks[task], k, observation_matrix)
 
     register_domain(
@@ -96,44 +91,31 @@ def _linear_ground_truth(matrix: np.ndarray, note: str) -> GroundTruth:
     return GroundTruth(state_map, tuple(range(n)), action_map, matrix, note)
 
 
-REACHER_ENTRY = "gama.envs.reacher:ReacherEnv"
-THIRD_PERSON_ENTRY = "gama.envs.reacher:make_third_person_reacher"
-
 _register_reacher(
     "reach2",
     "dail/Reacher2-v0",
-    REACHER_ENTRY,
-    {"n_links": 2},
     "2-link reacher (joint coordinates, no fingertip-goal vector)",
 )
 _register_reacher(
     "reach3",
     "dail/Reacher3-v0",
-    REACHER_ENTRY,
-    {"n_links": 3},
     "3-link reacher (joint coordinates, no fingertip-goal vector)",
 )
 _register_reacher(
     "reach2-tp1",
     "dail/Reacher2ThirdPerson1-v0",
-    THIRD_PERSON_ENTRY,
-    {"view": "tp1", "n_links": 2},
     "reach2 seen from a viewing plane tilted 30 degrees: (x, y) -> (x, y cos 30)",
     third_person_matrix("tp1", 2),
 )
 _register_reacher(
     "reach2-tp2",
     "dail/Reacher2ThirdPerson2-v0",
-    THIRD_PERSON_ENTRY,
-    {"view": "tp2", "n_links": 2},
     "reach2 seen with a 180 degree axial offset: (x, y) -> (-x, -y)",
     third_person_matrix("tp2", 2),
 )
 _register_reacher(
     "reach2-noisy",
     "dail/Reacher2Noisy-v0",
-    REACHER_ENTRY,
-    {"n_links": 2, "dynamics_noise": DYNAMICS_NOISE},
     f"reach2 with isotropic Gaussian noise (std {DYNAMICS_NOISE} rad/s) on the joint velocities every step",
 )
 
@@ -179,16 +161,13 @@ register_pair(
 
 def _register_snake(n_pods: int) -> None:
     name, env_id = f"snake{n_pods}", f"dail/Snake{n_pods}-v0"
-    gym.register(
-        env_id, entry_point="gama.envs.snake:SnakeEnv", max_episode_steps=SNAKE_HORIZON, kwargs={"n_pods": n_pods}
-    )
     alignment = {"forward": {"direction": 1}}
     target = {"backward": {"direction": -1}}
     tasks = {**alignment, **target}
 
     def expert(task: str):
         if task not in tasks:
-            raise KeyError(f"domain {name!r} has no task {task!r}; choose one of: {', '.join(tasks)}")
+            raise UnknownName(f"domain {name!r} has no task {task!r}; choose one of: {', '.join(tasks)}")
         return snake_expert(tasks[task], n_pods)
 
     n = 2 * n_pods + 2
