@@ -1,0 +1,173 @@
+"""The ``gama`` command line as a user meets it: every mistake one line on stderr with exit status 2 (never a
+traceback), Ctrl-C one line with 130, ``--json`` valid JSON on every command that prints a table, and ``import
+gama`` enough for ``gymnasium.make``."""
+
+from __future__ import annotations
+
+import importlib
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from gama import cli
+from gama.demos import make_task_set
+
+TINY = ["--map-hidden", "16", "--dynamics-hidden", "16", "--discriminator-hidden", "16", "--policy-hidden", "16",
+        "--batch-size", "32", "--model-steps", "10", "--pretrain-steps", "5", "--align-steps", "10",
+        "--inverse-steps", "5", "--eval-every", "5", "--eval-size", "32", "--no-progress"]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def root(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("datasets")
+    make_task_set("pen-pen", n_tasks=1, episodes=2, target_episodes=1, root=root, progress=False)
+    return root
+
+
+@pytest.fixture(scope="module")
+def run(root: Path, tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("runs") / "pen-pen"
+    assert cli.main(["align", "pen-pen", "--out", str(out), "--root", str(root), *TINY]) == 0
+    return out
+
+
+def _refused(capsys, argv: list[str], *needles: str) -> str:
+    """Run ``gama argv``; it must exit 2 with exactly one line on stderr that names every needle."""
+    try:
+        status = cli.main(argv)
+    except SystemExit as stop:  # argparse's own refusals
+        status = stop.code
+    err = capsys.readouterr().err
+    assert status == 2, (argv, status, err)
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+    assert err.startswith("gama ") and ": error: " in err, err
+    for needle in needles:
+        assert needle in err, (needle, err)
+    return err
+
+
+@pytest.mark.parametrize(
+    ("argv", "needles"),
+    [
+        (["data", "make", "nopair"], ["unknown pair 'nopair'", "pen-pen"]),
+        (["align", "nopair", "--out", "x"], ["unknown pair 'nopair'"]),
+        (["table1", "--pairs", "nopair"], ["unknown pair 'nopair'"]),
+        (["envs", "--domains", "nodomain"], ["unknown domain(s) nodomain", "reach2"]),
+        (["table1", "--methods", "nomethod"], ["--methods", "invalid choice: 'nomethod'"]),
+        (["data", "make", "pen-pen", "--transitions", "-5"], ["--transitions", ">= 1"]),
+        (["data", "make", "pen-pen", "--transitions", "0"], ["--transitions", ">= 1"]),
+        (["data", "make", "pen-pen", "--episodes", "x"], ["--episodes", "expected an integer"]),
+        (["align", "pen-pen", "--out", "x", "--max-steps", "-1"], ["--max-steps", ">= 0"]),
+        (["align", "pen-pen", "--out", "x", "--align-steps", "-3"], ["align_steps", ">= 0"]),
+        (["align", "pen-pen", "--out", "x", "--map-hidden", "0,4"], ["--map-hidden", ">= 1"]),
+        (["evaluate", "x", "--rollouts", "0"], ["--rollouts", ">= 1"]),
+        (["evaluate", "x", "--bc-steps", "-5"], ["--bc-steps", ">= 1"]),
+        (["table1", "--seeds", "0"], ["--seeds", ">= 1"]),
+        (["evaluate", "no/such/run"], ["no/such/run", "alignment"]),
+    ],
+)
+def test_a_mistake_is_one_line_and_exit_2(capsys, argv, needles):
+    _refused(capsys, argv, *needles)
+
+
+def test_missing_and_damaged_data_and_runs(capsys, root: Path, run: Path, tmp_path: Path):
+    empty = tmp_path / "empty"
+    _refused(capsys, ["align", "pen-pen", "--out", str(tmp_path / "a"), "--root", str(empty)], "pen-pen",
+             "gama data make pen-pen")  # fmt: skip
+    _refused(capsys, ["data", "info", "pen-pen", "--root", str(empty)], "gama data make pen-pen")
+    damaged = tmp_path / "damaged"
+    (damaged / "dail" / "pen-pen").mkdir(parents=True)
+    (damaged / "dail" / "pen-pen" / "namespace_metadata.json").write_text("{not json")
+    _refused(capsys, ["data", "info", "pen-pen", "--root", str(damaged)], "pen-pen")
+    broken = tmp_path / "broken-run"
+    broken.mkdir()
+    shutil.copy(run / "alignment.pt", broken / "alignment.pt")
+    (broken / "alignment.json").write_text((run / "alignment.json").read_text()[:40])
+    _refused(capsys, ["evaluate", str(broken), "--root", str(root)], "broken-run")
+    # --data, the old name of --root, still works
+    assert cli.main(["align", "pen-pen", "--out", str(tmp_path / "old"), "--data", str(root), "--max-steps", "0",
+                     *TINY]) == 0  # fmt: skip
+    assert "stopped at step 0" in capsys.readouterr().out
+
+
+def test_an_unwritable_output_is_one_line(capsys, root: Path, tmp_path: Path):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    _refused(capsys, ["align", "pen-pen", "--out", str(blocker / "run"), "--root", str(root), *TINY], str(blocker))
+    _refused(capsys, ["data", "make", "pen-pen", "--episodes", "2", "--root", str(blocker), "--no-progress"],
+             str(blocker))  # fmt: skip
+
+
+def test_ctrl_c_says_what_was_kept(capsys, monkeypatch, root: Path, tmp_path: Path):
+    module = importlib.import_module("gama.align")  # the module (``gama.align`` is the function)
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(module, "align", interrupted)
+    assert cli.main(["align", "pen-pen", "--out", str(tmp_path / "r"), "--root", str(root), *TINY]) == 130
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "interrupted" in err and "rerun the same command to resume" in err
+
+
+def test_stopped_run_says_how_to_resume(capsys, root: Path, tmp_path: Path):
+    out = tmp_path / "stopped"
+    assert cli.main(["align", "pen-pen", "--out", str(out), "--root", str(root), "--max-steps", "3", *TINY]) == 0
+    printed = capsys.readouterr().out
+    assert "stopped at step 3 of 30" in printed and "None" not in printed and "-1" not in printed
+    assert cli.main(["align", "pen-pen", "--out", str(out), "--root", str(root), *TINY]) == 0
+    assert "finished; best GAMA loss" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["envs", "--domains", "pen"],
+        ["data", "info", "pen-pen"],
+        ["data", "list", "--pairs"],
+        ["evaluate", "RUN", "--rollouts", "1", "--state-episodes", "1", "--bc-steps", "5", "--no-progress"],
+    ],
+)
+def test_json_is_valid(capsys, root: Path, run: Path, argv: list[str]):
+    argv = [str(run) if a == "RUN" else a for a in argv]
+    assert cli.main([*argv, "--root", str(root), "--json"] if argv[0] != "envs" else [*argv, "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert isinstance(data, dict) and data
+
+
+def test_table1_json_is_valid(capsys, root: Path, tmp_path: Path):
+    argv = ["table1", "--quick", "--pairs", "pen-pen", "--methods", "random", "--seeds", "1", "--root", str(root),
+            "--out", str(tmp_path / "t1"), "--no-progress", "--json"]  # fmt: skip
+    assert cli.main(argv) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert [(r["pair"], r["method"]) for r in data["rows"]] == [("pen-pen", "random")]
+
+
+def test_import_gama_registers_the_environments_without_torch():
+    code = (
+        "import sys, gymnasium as gym\n"
+        "env = gym.make('gama:dail/Pendulum-v0'); env.reset(seed=0)\n"  # gymnasium's module:id form
+        "assert 'gama' in sys.modules\n"
+        "import gama\n"
+        "for env_id in ('dail/Pendulum-v0', 'dail/Reacher2-v0', 'dail/Snake3-v0', 'dail/CartpoleSwingup50-v0'):\n"
+        "    gym.make(env_id).reset(seed=0)\n"
+        "assert 'torch' not in sys.modules, 'import gama pulled in torch'\n"
+        "assert not any(m.startswith('gama.experts') for m in sys.modules), 'import gama pulled in the experts'\n"
+        "from gama import align\n"
+        "import gama.align as module\n"
+        "assert callable(align) and module is align and gama.align is align, (align, module)\n"
+        "from gama import Alignment\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
+    assert done.returncode == 0, done.stderr
+
+
+def test_every_registered_environment_is_a_domain():
+    from gama.domains import domains
+    from gama.envs import ENVIRONMENTS
+
+    assert {d.env_id for d in domains().values()} == set(ENVIRONMENTS)
