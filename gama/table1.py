@@ -281,7 +281,8 @@ def format_table(rows: Sequence[dict[str, Any]]) -> str:
         seeds = max(cells[pair, m]["seeds"] for m in methods if (pair, m) in cells)
         measured = [_cell(cells[pair, m]) if (pair, m) in cells else "pending" for m in methods]
         paper = [cells[pair, m]["paper"] if (pair, m) in cells else "" for m in methods]
-        lines.append(f"| {pair} | expert rollouts ({seeds} seeds) | " + " | ".join(measured) + " |")
+        lines.append(f"| {pair} | expert rollouts ({seeds} seed{'' if seeds == 1 else 's'}) | " + " | ".join(measured)
+                     + " |")  # fmt: skip
         extra = [("_sym", "up to the mirror")] if get_pair(pair).ground_truth.symmetries else []
         for suffix, label in [*extra, ("_held", "held-out demonstrations")]:
             cells_row = [_cell(cells[pair, m], suffix) if (pair, m) in cells else "pending" for m in methods]
