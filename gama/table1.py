@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import json
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -28,6 +29,7 @@ from gama.argtypes import at_least
 from gama.config import QUICK_GAMA
 from gama.domains import get_domain, get_pair
 from gama.errors import UsageError
+from gama.grid import Job, run_grid
 from gama.rundir import atomic_write
 
 __all__ = [
@@ -182,21 +184,25 @@ def _atomic_json(path: Path, obj: Any) -> None:
     atomic_write(path, lambda tmp: tmp.write_text(json.dumps(obj, indent=1)))
 
 
-def run(config: Table1Config, out: Path, root: str | None = None, progress: bool = True) -> dict[str, Any]:
+def run(
+    config: Table1Config,
+    out: Path,
+    root: str | None = None,
+    progress: bool = True,
+    workers: int = 1,
+    address: str | None = None,
+) -> dict[str, Any]:
     """Fit and score every (pair, method, seed) of ``config`` not already in ``out/results.json``; return the
     results: ``{"settings", "data": {pair: {...}}, "errors": {pair: {method: {seed: error}}},
     "errors_up_to_symmetry": {...}, "errors_held_out": {...}}``: the error on the expert's rollouts, the same
     against the nearest of the ground truth and its symmetries, and the error on the held-out demonstrations.
     Pairs, methods and seeds may be added between runs into the same ``out``; the fitting
-    settings may not.
+    settings may not. The fits run on ``workers`` processes (or the Ray cluster at ``address``, see
+    :func:`gama.grid.run_grid`); each finished one is saved at once, and the numbers do not depend on how many.
 
     Seed 0's predictions on the expert's rollouts by :data:`FIGURE_METHODS` are kept in ``out/maps/`` for
     :func:`plot_maps`.
     """
-    from tqdm.auto import tqdm
-
-    from gama.metrics import expert_states, state_map_error
-
     out.mkdir(parents=True, exist_ok=True)
     (out / "maps").mkdir(exist_ok=True)
     path = out / "results.json"
@@ -212,34 +218,60 @@ def run(config: Table1Config, out: Path, root: str | None = None, progress: bool
             _check_gama_config(results, pair, config.gama, path)
     jobs = [(p, m, s) for p in config.pairs for m in config.methods for s in range(config.seeds)]
     todo = [(p, m, s) for p, m, s in jobs if str(s) not in results["errors"].get(p, {}).get(m, {})]
-    task_sets: dict[str, Any] = {}
-    eval_states: dict[str, np.ndarray] = {}
-    with tqdm(total=len(jobs), initial=len(jobs) - len(todo), desc="table1", disable=not progress) as bar:
-        for pair, method, seed in todo:
-            bar.set_postfix_str(f"{pair} {method} seed {seed}")
-            if pair not in task_sets:
-                task_sets[pair] = _task_set(pair, root, config.episodes, progress)
-                ts = task_sets[pair]
-                results["data"][pair] = {
-                    "tasks": len(ts.alignment),
-                    "self_episodes": sum(len(x) for x, _ in ts.alignment.values()),
-                    "expert_episodes": sum(len(y) for _, y in ts.alignment.values()),
-                    "self_transitions": sum(len(e) for x, _ in ts.alignment.values() for e in x),
-                }
-                eval_states[pair] = expert_states(pair, list(ts.alignment), config.eval_episodes)
-            train_set, held_out = held_out_split(task_sets[pair], np.random.default_rng([seed, 0]))
-            state_map = _fitter(method, config, out, progress)(train_set, seed)
-            for key, states, up_to_symmetry in (("errors", eval_states[pair], False),
-                                                ("errors_up_to_symmetry", eval_states[pair], True),
-                                                ("errors_held_out", held_out, False)):  # fmt: skip
-                error = state_map_error(state_map.map_states, pair, states, up_to_symmetry=up_to_symmetry)
-                results.setdefault(key, {}).setdefault(pair, {}).setdefault(method, {})[str(seed)] = error
-            if seed == 0 and method in FIGURE_METHODS:
-                obs = eval_states[pair]
-                np.savez(out / "maps" / f"{pair}-{method}.npz", obs=obs, predicted=state_map.map_states(obs))
-            _atomic_json(path, results)
-            bar.update(1)
+    for pair in dict.fromkeys(p for p, _, _ in todo):  # made here, once, before any worker needs them
+        ts = _task_set(pair, root, config.episodes, progress)
+        results["data"][pair] = {
+            "tasks": len(ts.alignment),
+            "self_episodes": sum(len(x) for x, _ in ts.alignment.values()),
+            "expert_episodes": sum(len(y) for _, y in ts.alignment.values()),
+            "self_transitions": sum(len(e) for x, _ in ts.alignment.values() for e in x),
+        }
+
+    def record(job: Job, errors: dict[str, float]) -> None:
+        pair, method, seed = job.args[3:6]
+        for key, error in errors.items():
+            results.setdefault(key, {}).setdefault(pair, {}).setdefault(method, {})[str(seed)] = error
+        _atomic_json(path, results)
+
+    grid = [Job(f"{p} {m} seed {s}", fit_and_score, (config, out, root, p, m, s, progress and workers == 1))
+            for p, m, s in todo]  # fmt: skip
+    run_grid(grid, record, workers=workers, address=address, progress=progress, desc="table1")
     return results
+
+
+@functools.lru_cache(maxsize=8)
+def _scoring_data(pair: str, root: str | None, episodes: int | None, eval_episodes: int) -> tuple[Any, np.ndarray]:
+    """The pair's task set and the expert-rollout states its maps are scored on (once per process)."""
+    from gama.metrics import expert_states
+
+    task_set = _task_set(pair, root, episodes, False)
+    return task_set, expert_states(pair, list(task_set.alignment), eval_episodes)
+
+
+def fit_and_score(
+    config: Table1Config, out: Path, root: str | None, pair: str, method: str, seed: int, progress: bool = False
+) -> dict[str, float]:
+    """One job of Table 1: fit ``method`` on ``pair``'s training split for ``seed`` and score its state map on the
+    expert's rollouts (``errors``, and ``errors_up_to_symmetry``) and on the held-out demonstrations."""
+    from gama.metrics import state_map_error
+
+    task_set, eval_states = _scoring_data(pair, None if root is None else str(root), config.episodes,
+                                          config.eval_episodes)  # fmt: skip
+    train_set, held_out = held_out_split(task_set, np.random.default_rng([seed, 0]))
+    state_map = _fitter(method, config, out, progress)(train_set, seed)
+    errors = {key: state_map_error(state_map.map_states, pair, states, up_to_symmetry=up_to_symmetry)
+              for key, states, up_to_symmetry in (("errors", eval_states, False),
+                                                  ("errors_up_to_symmetry", eval_states, True),
+                                                  ("errors_held_out", held_out, False))}  # fmt: skip
+    if seed == 0 and method in FIGURE_METHODS:
+        predicted = state_map.map_states(eval_states)
+
+        def write(tmp: Path) -> None:
+            with tmp.open("wb") as handle:
+                np.savez(handle, obs=eval_states, predicted=predicted)
+
+        atomic_write(out / "maps" / f"{pair}-{method}.npz", write)
+    return errors
 
 
 def summarise(results: dict[str, Any], config: Table1Config) -> list[dict[str, Any]]:
@@ -391,6 +423,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--root", default=None, help="datasets root (default: $MINARI_DATASETS_PATH, else ./datasets)")
     p.add_argument("--out", type=Path, default=None,
                    help="output directory (default results/table1, or results/table1-quick with --quick)")  # fmt: skip
+    p.add_argument("--workers", type=at_least(1), default=1,
+                   help="fit this many jobs at a time, on Ray when it is installed (pip install -e '.[cluster]'), "
+                   "else on a local process pool; the numbers do not depend on it (default 1: in this process)")
+    p.add_argument("--address", default=None,
+                   help="run the jobs on the Ray cluster at this address (e.g. 10.0.0.1:6379) instead of a local one")
     p.add_argument("--no-progress", action="store_true", help="hide progress bars")
     p.add_argument("--json", action="store_true", help="print the table's rows as JSON (what table1.csv holds)")
     p.set_defaults(func=_main)
@@ -410,7 +447,7 @@ def _main(args: argparse.Namespace) -> int:
         get_pair(pair)  # an unknown name fails here, before anything runs
     out = args.out or Path("results/table1-quick" if args.quick else "results/table1")
     args.interrupted = f"every finished fit is kept in {out / 'results.json'}: rerun the same command to resume"
-    results = run(config, out, args.root, progress=not args.no_progress)
+    results = run(config, out, args.root, progress=not args.no_progress, workers=args.workers, address=args.address)
     table = write_tables(results, config, out)
     figure = plot_maps(out, config.pairs, out / "table1-maps.png")
     if args.json:

@@ -136,7 +136,7 @@ def test_cli_prints_the_table_and_writes_the_files(root, tmp_path, capsys):
                  "--out", str(out), "--no-progress"])  # fmt: skip
     printed = capsys.readouterr().out
     assert code == 0
-    assert "| pen-pen | expert rollouts (1 seeds) |" in printed and "pen-pen: 1 alignment tasks" in printed
+    assert "| pen-pen | expert rollouts (1 seed) |" in printed and "pen-pen: 1 alignment tasks" in printed
     assert {"results.json", "table1.csv", "table1.md", "table1-maps.png"} <= {p.name for p in out.iterdir()}
     with pytest.raises(SystemExit):
         main(["table1", "--methods", "tpil"])
