@@ -48,12 +48,17 @@ from gama.config import PAIR_DEFAULTS, GamaConfig, trained_config
 from gama.demos import transitions
 from gama.domains import get_domain, get_pair
 from gama.networks import Affine, TaskInput, mlp
-from gama.rundir import CheckpointError, RunLog, atomic_write, check_tensorboard, run_lock
+from gama.rundir import CheckpointError, RunLog, atomic_write, check_sha256, check_tensorboard, content_sha256, run_lock
 
 # the public names: GAMA's entry point, its run, and what it takes and returns (from gama.config, gama.alignment, gama.rundir)
-__all__ = ["GamaConfig", "PAIR_DEFAULTS", "Alignment", "CheckpointError", "MeanMap", "Run", "align"]
+__all__ = ["GamaConfig", "PAIR_DEFAULTS", "Alignment", "CheckpointError", "MeanMap", "NonFiniteLossError", "Run", "align"]
 
 CHECKPOINT_FORMAT = "gama-checkpoint/1"
+
+
+class NonFiniteLossError(FloatingPointError, ValueError):
+    """A loss became NaN or infinite: :func:`align` stopped before checkpointing that step, so the run
+    directory keeps its last good checkpoint. A ``ValueError`` too: the cause is the settings or the data."""
 
 
 def cosine_rate(optimizer: torch.optim.Optimizer, rate: float, k: int, steps: int) -> None:
@@ -457,7 +462,8 @@ class Run:
     # ------------------------------------------------------------------ checkpoints
 
     def state(self) -> dict[str, Any]:
-        return {
+        """Everything :meth:`restore` needs, with its SHA-256 (``"sha256"``, checked on restore)."""
+        state = {
             "format": CHECKPOINT_FORMAT,
             "fingerprint": self.fingerprint,
             "step": self.step,
@@ -469,6 +475,7 @@ class Run:
             "rng": {"numpy": json.dumps(self.rng.bit_generator.state), "torch": self.noise.get_state()},
             "best": self.best,
         }
+        return {**state, "sha256": content_sha256(state)}
 
     def restore(self, path: Path) -> None:
         try:
@@ -481,6 +488,8 @@ class Run:
             raise CheckpointError(
                 f"{path} is corrupt or truncated ({type(exc).__name__}: {exc}); delete it to start over"
             ) from exc
+        check_sha256({k: v for k, v in state.items() if k != "sha256"}, state.get("sha256"), path,
+                     "delete it to start the run over, or put back a copy")  # fmt: skip
         for key, value in self.fingerprint.items():
             saved = state["fingerprint"].get(key)
             if key == "config":
@@ -549,7 +558,10 @@ def align(
     mean of the restarts whose ``f`` agrees with the kept one's; the result is saved in ``out``. ``max_steps``
     then counts each restart's steps, and an unfinished restart's alignment is returned (marked incomplete).
     The restarts' run directories do not depend on ``restarts`` or ``average_restarts_within``: changing
-    either reuses the restarts already trained.
+    either reuses the restarts already trained (a one-restart run's files move to ``out/restart-0`` when
+    ``restarts`` is raised, and with ``restart-0`` present ``restarts = 1`` keeps restart 0 from there).
+
+    A NaN or infinite loss stops the run with :class:`NonFiniteLossError` before that step is checkpointed.
     """
     config = GamaConfig.for_pair(task_set.pair) if config is None else config
     out = Path(out) if out is not None else None
@@ -565,8 +577,10 @@ def align(
 
 
 def _align(task_set, seed, config, out, progress, max_steps, tensorboard) -> Alignment:
-    if config.restarts == 1:
+    if config.restarts == 1 and (out is None or not (out / "restart-0").is_dir()):
         return _align_once(task_set, seed, config, 0, out, progress, max_steps, tensorboard)[0]
+    if out is not None:
+        _adopt_plain_run(out)
     candidates, models = [], None
     for r in range(config.restarts):
         sub = out / f"restart-{r}" if out is not None else None
@@ -581,6 +595,22 @@ def _align(task_set, seed, config, out, progress, max_steps, tensorboard) -> Ali
     if out is not None:
         result.save(out)
     return result
+
+
+# what a run with one restart keeps in its directory; the checkpoint last, so that a move cut short is taken up again
+_RUN_FILES = ("log.csv", "tensorboard", "alignment.pt", "alignment.json", "checkpoint.pt")
+
+
+def _adopt_plain_run(out: Path) -> None:
+    """Move a one-restart run's files in ``out`` to ``out/restart-0``, where a run of several restarts keeps
+    restart 0 (the same run: its fingerprint leaves out the restart fields), so raising ``restarts`` resumes it
+    instead of starting over."""
+    if not (out / "checkpoint.pt").is_file() or (out / "restart-0" / "checkpoint.pt").exists():
+        return
+    (out / "restart-0").mkdir(exist_ok=True)
+    for name in _RUN_FILES:
+        if (out / name).exists():
+            os.replace(out / name, out / "restart-0" / name)
 
 
 def _combine_restarts(run: Run, candidates: list[Alignment], kept: int) -> Alignment:
@@ -615,6 +645,24 @@ def _combine_restarts(run: Run, candidates: list[Alignment], kept: int) -> Align
     return Alignment(spec, modules)
 
 
+def _check_finite(losses: dict[str, Any], step: int, stage: str, checkpoint: Path | None, saved: int | None) -> None:
+    """Stop a run whose loss is NaN or infinite (:class:`NonFiniteLossError`) before that step is checkpointed."""
+    for name, value in losses.items():
+        if name != "truth_error" and isinstance(value, float) and not math.isfinite(value):
+            if checkpoint is None:
+                kept = "nothing was saved (no run directory)"
+            elif saved is None:
+                kept = f"no checkpoint had been written to {checkpoint.parent} yet"
+            else:
+                kept = (f"the last good checkpoint, {checkpoint} (step {saved}), was kept: the same command resumes "
+                        "from it but, runs being deterministic, meets the same loss again")  # fmt: skip
+            raise NonFiniteLossError(
+                f"the {name} loss is {value} at step {step} ({stage} stage), so training stopped; {kept}. Change the "
+                "settings (e.g. a lower map_lr or discriminator_lr, a grad_penalty, another seed) in a new output "
+                "directory, or check the demonstrations for non-finite values"
+            )
+
+
 def _align_once(
     task_set, seed, config, restart, out, progress, max_steps, tensorboard, models=None
 ) -> tuple[Alignment, Run]:
@@ -633,7 +681,7 @@ def _align_once(
         run.step = config.model_steps
     log = RunLog(out / "log.csv" if out is not None else None, run.step, tensorboard)
     stop = run.total_steps if max_steps is None else min(run.total_steps, max_steps)
-    started = time.perf_counter()
+    started, saved = time.perf_counter(), run.step if checkpoint is not None and checkpoint.exists() else None
     name = "GAMA" if config.restarts == 1 else f"GAMA {restart + 1}/{config.restarts}"
     bar = tqdm(total=run.total_steps, initial=run.step, desc=name, disable=not progress, dynamic_ncols=True)
     with bar, contextlib.closing(log):
@@ -642,10 +690,12 @@ def _align_once(
             if stage == "align" and (done % config.eval_every == 0 or done == config.align_steps):
                 row["gama"] = run.consider_best(done)
                 row["truth_error"] = run.truth_error()
+            _check_finite(row, run.step, stage, checkpoint, saved)
             if run.step % config.log_every == 0:
                 log.write({"step": run.step, "stage": stage, "seconds": round(time.perf_counter() - started, 2), **row})
             if checkpoint is not None and (run.step % config.checkpoint_every == 0 or run.step == stop):
                 atomic_write(checkpoint, lambda p: torch.save(run.state(), p))
+                saved = run.step
             bar.set_description(f"{name} [{stage}]")
             bar.set_postfix({k: f"{v:.4g}" for k, v in row.items() if isinstance(v, float)}, refresh=False)
             bar.update(1)

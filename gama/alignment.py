@@ -1,7 +1,7 @@
 """A learned alignment ``(f, g, f^-1)`` as a saved, loadable object (:class:`Alignment`) and its networks.
 
 An :class:`Alignment` maps raw numpy observations and actions; its directory holds ``alignment.json``
-(layout, config, the run's record) and ``alignment.pt`` (weights). :func:`gama.align.align` makes one.
+(layout, config, the run's record, the weights' SHA-256) and ``alignment.pt`` (weights). :func:`gama.align.align` makes one.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import torch
 from torch import nn
 
 from gama.networks import Affine, mlp
-from gama.rundir import CheckpointError, atomic_write
+from gama.rundir import CheckpointError, atomic_write, check_sha256, content_sha256
 
 __all__ = ["ALIGNMENT_FORMAT", "Alignment", "MeanMap", "StateMap", "alignment_modules"]
 
@@ -132,15 +132,20 @@ class Alignment:
                            lambda t: m["x_obs"].denormalize(m["f_inv"](m["y_obs"].normalize(t))))  # fmt: skip
 
     def save(self, directory: str | os.PathLike) -> None:
-        """Write ``alignment.json`` (layout, config, record) and ``alignment.pt`` (weights), each atomically."""
+        """Write ``alignment.pt`` (weights) and ``alignment.json`` (layout, config, record and the weights'
+        SHA-256, checked by :meth:`load`), each atomically."""
         directory = Path(directory)
         directory.mkdir(parents=True, exist_ok=True)
-        atomic_write(directory / "alignment.pt", lambda p: torch.save(self.modules.state_dict(), p))
-        atomic_write(directory / "alignment.json", lambda p: Path(p).write_text(json.dumps(self.spec, indent=2)))
+        weights = self.modules.state_dict()
+        spec = {**self.spec, "weights_sha256": content_sha256(weights)}
+        atomic_write(directory / "alignment.pt", lambda p: torch.save(weights, p))
+        atomic_write(directory / "alignment.json", lambda p: Path(p).write_text(json.dumps(spec, indent=2)))
 
     @classmethod
     def load(cls, directory: str | os.PathLike) -> Alignment:
-        """Read an alignment written by :meth:`save` (or by a finished :func:`align` run directory)."""
+        """Read an alignment written by :meth:`save` (or by a finished :func:`align` run directory); weights
+        that do not match their recorded SHA-256 are refused (:class:`CheckpointError`), and an alignment saved
+        before checksums were recorded loads with a warning."""
         directory = Path(directory)
         spec_path, weights_path = directory / "alignment.json", directory / "alignment.pt"
         for path in (spec_path, weights_path):
@@ -148,8 +153,13 @@ class Alignment:
                 raise CheckpointError(f"{path} is missing: {directory} holds no saved alignment (did the run finish?)")
         try:
             spec = json.loads(spec_path.read_text())
+            weights = torch.load(weights_path, weights_only=True)
+            check_sha256(weights, spec.pop("weights_sha256", None), weights_path,
+                         "rerun the `gama align` command that made it (it saves it again from its checkpoint) or restore a copy")  # fmt: skip
             modules = alignment_modules(spec)
-            modules.load_state_dict(torch.load(weights_path, weights_only=True))
+            modules.load_state_dict(weights)
+        except CheckpointError:
+            raise
         except Exception as exc:  # json, torch.load and load_state_dict raise many types on a damaged file
             raise CheckpointError(f"cannot load the alignment in {directory}: {type(exc).__name__}: {exc}") from exc
         if spec.get("format") != ALIGNMENT_FORMAT:

@@ -34,7 +34,9 @@ PAIR_DEFAULTS: dict[str, dict[str, Any]] = {"pen-pen": {**_DEMO_WINDOWS, **_SCAL
 # What a run saved before a field existed did, where that is not the field's default: such a run is not
 # mistaken for one made with the new default (a resumed checkpoint or a Table 1 cache would mix the two).
 _BEFORE_FIELD: dict[str, Any] = {"model_lr_decay": False}
-_RESTART_FIELDS = ("restarts", "average_restarts_within")
+# Fields that change no restart's training: how restarts are combined, and how often a run logs and checkpoints
+# (a resumed run's weights do not depend on where it was checkpointed). A run directory stays resumable when they change.
+_UNTRAINED_FIELDS = ("restarts", "average_restarts_within", "log_every", "checkpoint_every")
 
 
 @dataclass(frozen=True)
@@ -92,6 +94,12 @@ class GamaConfig:
             elif field.name in ("map_average", "select_after"):
                 if not 0.0 <= value < 1.0:
                     raise ValueError(f"GamaConfig.{field.name} must be in [0, 1), got {value}")
+            elif field.name == "align_steps":
+                if int(value) < 1:
+                    raise ValueError(
+                        f"GamaConfig.align_steps must be >= 1, got {value}: the result is the align stage's "
+                        "lowest-GAMA-loss alignment, so a run without that stage has none"
+                    )
             elif field.name.endswith("_steps"):
                 if int(value) < 0:
                     raise ValueError(f"GamaConfig.{field.name} must be >= 0, got {value}")
@@ -133,8 +141,8 @@ class GamaConfig:
         return saved
 
     def trained_dict(self) -> dict[str, Any]:
-        """:meth:`to_dict` without the fields that only say how restarts are combined: one restart's training
-        does not depend on them, so a run directory's restarts stay usable when they change."""
+        """:meth:`to_dict` without the fields that change no restart's training (how restarts are combined, how
+        often the run logs and checkpoints), so a run directory stays usable when they change."""
         return trained_config(self.to_dict())
 
     @property
@@ -144,5 +152,5 @@ class GamaConfig:
 
 
 def trained_config(config: dict[str, Any]) -> dict[str, Any]:
-    """A config dict without the fields that only say how restarts are combined (:meth:`GamaConfig.trained_dict`)."""
-    return {k: v for k, v in config.items() if k not in _RESTART_FIELDS}
+    """A config dict without the fields that change no restart's training (:meth:`GamaConfig.trained_dict`)."""
+    return {k: v for k, v in config.items() if k not in _UNTRAINED_FIELDS}

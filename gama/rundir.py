@@ -8,12 +8,16 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import fcntl
+import hashlib
 import os
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-__all__ = ["LOG_COLUMNS", "CheckpointError", "RunLog", "atomic_write", "check_tensorboard", "run_lock"]
+__all__ = ["LOG_COLUMNS", "CheckpointError", "RunLog", "atomic_write", "check_sha256", "check_tensorboard",
+           "content_sha256", "run_lock"]
 
 LOG_COLUMNS = ("step", "stage", "policy", "dynamics", "bc", "discriminator", "generator", "gama", "inverse",
                "truth_error", "seconds")  # fmt: skip
@@ -37,47 +41,77 @@ def atomic_write(path: Path, write: Callable[[Path], Any]) -> None:
 
 @contextlib.contextmanager
 def run_lock(out: Path | None):
-    """Hold ``out/run.lock`` (the holder's process id) while a run trains there: a second process in the same
-    directory would interleave its checkpoints and log with the first's. A lock whose process is gone (a
-    crash, a killed job) is taken over."""
+    """Hold ``out/run.lock`` while a run trains there: a second process in the same directory would interleave
+    its checkpoints and log with the first's. The lock is the operating system's (``fcntl.flock``), so exactly
+    one of several processes holds it, and it is released when its process ends however it ends (a crash, a
+    killed job): a lock file left behind is free. The file holds the holder's process id, for the message."""
     if out is None:
         yield
         return
     out.mkdir(parents=True, exist_ok=True)
-    lock, mine = out / "run.lock", out / f"run.lock.{os.getpid()}"
-    mine.write_text(str(os.getpid()))
-    try:
-        while True:
-            try:
-                os.link(mine, lock)  # atomic: fails if the lock exists, never leaves it half written
+    path = out / "run.lock"
+    while True:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 32, 0).decode(errors="replace").strip()
+            os.close(fd)
+            raise CheckpointError(
+                f"{out} is in use by another GAMA run (process {holder or 'unknown'}); wait for it to finish or "
+                "choose another output directory"
+            ) from None
+        # a holder that released meanwhile removed the file we opened: a lock on it would lock nothing
+        with contextlib.suppress(FileNotFoundError):
+            if os.path.samestat(os.fstat(fd), os.stat(path)):
                 break
-            except FileExistsError:
-                try:
-                    holder = int(lock.read_text())
-                except (OSError, ValueError):  # removed meanwhile, or not a lock of ours: try again / take over
-                    holder = 0
-                if holder and _process_alive(holder):
-                    raise CheckpointError(
-                        f"{out} is in use by another GAMA run (process {holder}); wait for it to finish or choose "
-                        f"another output directory (if no such run exists, delete {lock})"
-                    ) from None
-                lock.unlink(missing_ok=True)
-    finally:
-        mine.unlink(missing_ok=True)
+        os.close(fd)
     try:
+        os.ftruncate(fd, 0)
+        os.write(fd, str(os.getpid()).encode())
         yield
     finally:
-        lock.unlink(missing_ok=True)
+        path.unlink(missing_ok=True)  # while still held, so no other process can be holding this file
+        os.close(fd)
 
 
-def _process_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # exists, owned by someone else
-        return True
-    return True
+def content_sha256(obj: Any) -> str:
+    """The SHA-256 of a saved structure (dicts, lists, tensors, plain values): a checkpoint's or an alignment's
+    content, recorded at save time and checked on load (:func:`check_sha256`), so that a flipped bit in a
+    weight is refused instead of trained on or evaluated."""
+    import torch  # here, so that the task-set tools (which write through this module) do not load torch
+
+    digest = hashlib.sha256()
+
+    def feed(value: Any) -> None:
+        if isinstance(value, torch.Tensor):
+            t = value.detach().cpu().contiguous().reshape(-1)
+            digest.update(f"tensor {t.dtype} {tuple(value.shape)}\n".encode())
+            digest.update(t.view(torch.uint8).numpy().tobytes())
+        elif isinstance(value, dict):
+            digest.update(f"dict {len(value)}\n".encode())
+            for key, item in value.items():
+                feed(key)
+                feed(item)
+        elif isinstance(value, (list, tuple)):
+            digest.update(f"{type(value).__name__} {len(value)}\n".encode())
+            for item in value:
+                feed(item)
+        else:
+            digest.update(f"{type(value).__name__} {value!r}\n".encode())
+
+    feed(obj)
+    return digest.hexdigest()
+
+
+def check_sha256(obj: Any, recorded: Any, path: Path, remedy: str) -> None:
+    """Refuse ``obj`` loaded from ``path`` unless its :func:`content_sha256` is the one ``recorded`` at save time.
+    A file saved before checksums were recorded (``recorded`` None) loads unverified, with a warning."""
+    if recorded is None:
+        warnings.warn(f"{path} has no recorded checksum (saved by an earlier version): loaded unverified", stacklevel=3)
+    elif recorded != content_sha256(obj):
+        raise CheckpointError(f"{path} is damaged: its content does not match the checksum recorded when it was saved; "
+                              f"{remedy}")  # fmt: skip
 
 
 def check_tensorboard(out: Path | None) -> None:

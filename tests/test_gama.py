@@ -3,6 +3,7 @@
 import csv
 import dataclasses
 import json
+import math
 import os
 import shutil
 import subprocess
@@ -14,12 +15,13 @@ import pytest
 import torch
 
 from gama.adapt import adapt_demonstrations, adapt_policy, behavioral_cloning, mean_return, rollout
-from gama.align import Alignment, CheckpointError, GamaConfig, Run, _window_starts, align
+from gama.align import Alignment, CheckpointError, GamaConfig, NonFiniteLossError, Run, _window_starts, align
 from gama.cli import main
 from gama.demos import load_task_set, make_task_set, transitions
 from gama.domains import get_domain
 from gama.metrics import expert_states, state_map_error
 from gama.networks import TaskInput, mlp
+from gama.rundir import run_lock
 
 SMALL = dict(map_hidden=(32, 32), dynamics_hidden=(32, 32), discriminator_hidden=(32, 32), policy_hidden=(32, 32))
 TINY = GamaConfig(**SMALL, batch_size=64, model_steps=40, pretrain_steps=20, align_steps=40, inverse_steps=20,
@@ -85,7 +87,7 @@ def test_run_directory_holds_log_checkpoint_and_alignment(tiny_run):
 
 def test_training_lowers_the_losses(task_set, tmp_path):
     config = dataclasses.replace(
-        TINY, model_steps=300, pretrain_steps=200, align_steps=0, inverse_steps=200, log_every=1, map_lr=1e-3
+        TINY, model_steps=300, pretrain_steps=200, align_steps=1, inverse_steps=200, log_every=1, map_lr=1e-3
     )
     align(task_set, seed=0, config=config, out=tmp_path, progress=False)
     rows = _log(tmp_path / "log.csv")
@@ -304,19 +306,22 @@ def test_interrupted_run_resumes_to_the_uninterrupted_result(task_set, tiny_run,
     assert _log(tmp_path / "log.csv") == _log(reference_dir / "log.csv")
 
 
+@pytest.mark.filterwarnings("ignore:.*no recorded checksum")
 def test_run_from_before_an_option_existed_resumes_and_an_unknown_option_is_refused(task_set, tiny_run, tmp_path):
     reference, _ = tiny_run
     align(task_set, seed=3, config=TINY, out=tmp_path, progress=False, max_steps=75)
     state = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
     del state["fingerprint"]["config"]["shared_discriminator"]  # as saved by a version without the option
+    del state["sha256"]  # nor the checksum: such a checkpoint loads unverified, with a warning
     torch.save(state, tmp_path / "checkpoint.pt")
-    assert _same(align(task_set, seed=3, config=TINY, out=tmp_path, progress=False), reference)
+    with pytest.warns(UserWarning, match="no recorded checksum"):
+        assert _same(align(task_set, seed=3, config=TINY, out=tmp_path, progress=False), reference)
     # a run from before model_lr_decay fitted its models at a constant rate: not the new default's run
     before = tmp_path / "before"
     constant = dataclasses.replace(TINY, model_lr_decay=False)
     align(task_set, seed=3, config=constant, out=before, progress=False, max_steps=75)
     state = torch.load(before / "checkpoint.pt", weights_only=True)
-    del state["fingerprint"]["config"]["model_lr_decay"]
+    del state["fingerprint"]["config"]["model_lr_decay"], state["sha256"]
     torch.save(state, before / "checkpoint.pt")
     with pytest.raises(CheckpointError, match="model_lr_decay"):
         align(task_set, seed=3, config=TINY, out=before, progress=False)
@@ -325,6 +330,7 @@ def test_run_from_before_an_option_existed_resumes_and_an_unknown_option_is_refu
     align(task_set, seed=3, config=TINY, out=other, progress=False, max_steps=75)
     state = torch.load(other / "checkpoint.pt", weights_only=True)
     state["fingerprint"]["config"]["option_from_the_future"] = 1
+    del state["sha256"]
     torch.save(state, other / "checkpoint.pt")
     with pytest.raises(CheckpointError, match="its config does not match"):
         align(task_set, seed=3, config=TINY, out=other, progress=False)
@@ -464,8 +470,7 @@ def test_saved_alignment_round_trips(tiny_run, tmp_path, task_set):
 
 
 def test_a_run_directory_in_use_is_refused_and_a_stale_lock_taken_over(task_set, tmp_path):
-    (tmp_path / "run.lock").write_text(str(os.getpid()))  # held by a live process: this one
-    with pytest.raises(CheckpointError, match="in use by another GAMA run"):
+    with run_lock(tmp_path), pytest.raises(CheckpointError, match=f"in use by another GAMA run \\(process {os.getpid()}"):
         align(task_set, seed=3, config=TINY, out=tmp_path, progress=False)
     assert not (tmp_path / "checkpoint.pt").exists()
     finished = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
@@ -603,3 +608,96 @@ def test_pair_defaults_apply_before_overrides():
     assert reacher.grad_penalty == 10.0 and reacher.discriminator_lr == 1e-3
     assert reacher.demo_discriminator and reacher.transition_features and reacher.discriminator_steps == 1
     assert GamaConfig.for_pair("reach2-reach2tp2", grad_penalty=0.0).grad_penalty == 0.0
+
+
+def _flip_bit(path, tensor: torch.Tensor) -> None:
+    """Flip one exponent bit of ``tensor``'s first entry where the file stores it (as a disk or copy error would)."""
+    data = bytearray(path.read_bytes())
+    at = data.find(tensor.numpy().tobytes())
+    assert at >= 0, "the tensor's bytes are stored as they are"
+    data[at + 3] ^= 0x40
+    path.write_bytes(data)
+
+
+def test_a_flipped_bit_in_a_checkpoint_or_saved_alignment_is_refused(task_set, tiny_run, tmp_path):
+    alignment, _ = tiny_run
+    align(task_set, seed=3, config=TINY, out=tmp_path / "run", progress=False, max_steps=75)
+    checkpoint = tmp_path / "run" / "checkpoint.pt"
+    _flip_bit(checkpoint, torch.load(checkpoint, weights_only=True)["modules"]["maps"]["f.net.0.weight"])
+    with pytest.raises(CheckpointError, match="checkpoint.pt is damaged.*checksum.*delete it"):
+        align(task_set, seed=3, config=TINY, out=tmp_path / "run", progress=False)
+    alignment.save(tmp_path / "saved")
+    _flip_bit(tmp_path / "saved" / "alignment.pt", alignment.modules["f"].net[0].weight.detach())
+    with pytest.raises(CheckpointError, match="alignment.pt is damaged"):
+        Alignment.load(tmp_path / "saved")
+
+
+def test_an_alignment_saved_without_a_checksum_loads_with_a_warning(tiny_run, tmp_path):
+    alignment, _ = tiny_run
+    alignment.save(tmp_path)
+    spec = json.loads((tmp_path / "alignment.json").read_text())
+    del spec["weights_sha256"]  # as saved before checksums were recorded
+    (tmp_path / "alignment.json").write_text(json.dumps(spec))
+    with pytest.warns(UserWarning, match="alignment.pt has no recorded checksum"):
+        loaded = Alignment.load(tmp_path)
+    assert _same(loaded, alignment) and loaded.spec == alignment.spec
+
+
+def test_a_non_finite_loss_stops_the_run_and_keeps_the_last_good_checkpoint(task_set, tiny_run, tmp_path, monkeypatch):
+    reference, _ = tiny_run
+    assert math.isfinite(reference.info["gama_loss"]) and reference.info["best_step"] >= 0
+    align(task_set, seed=3, config=TINY, out=tmp_path, progress=False, max_steps=60)  # checkpoints at 30 and 60
+    good = (tmp_path / "checkpoint.pt").read_bytes()
+    step = Run._align_step
+
+    def diverging(self, k):  # the generator loss is NaN from the 71st step on
+        return {**step(self, k), "generator": math.nan} if self.step >= 70 else step(self, k)
+
+    monkeypatch.setattr(Run, "_align_step", diverging)
+    with pytest.raises(NonFiniteLossError, match=r"generator loss is nan at step 71 \(align stage\).*checkpoint.pt "
+                                                 r"\(step 60\), was kept.*Change the settings") as err:  # fmt: skip
+        align(task_set, seed=3, config=TINY, out=tmp_path, progress=False)
+    assert isinstance(err.value, FloatingPointError) and isinstance(err.value, ValueError)
+    assert (tmp_path / "checkpoint.pt").read_bytes() == good and not (tmp_path / "alignment.json").exists()
+    with pytest.raises(NonFiniteLossError, match="nothing was saved"):
+        align(task_set, seed=3, config=TINY, progress=False)
+    monkeypatch.undo()
+    assert _same(align(task_set, seed=3, config=TINY, out=tmp_path, progress=False), reference)
+
+
+def test_an_empty_run_is_refused():
+    with pytest.raises(ValueError, match="align_steps must be >= 1, got 0"):
+        GamaConfig(model_steps=0, pretrain_steps=0, align_steps=0, inverse_steps=0)
+
+
+def _count_steps(monkeypatch) -> list[int]:
+    steps, step = [], Run.train_step
+
+    def counted(self):
+        steps.append(self.step)
+        return step(self)
+
+    monkeypatch.setattr(Run, "train_step", counted)
+    return steps
+
+
+def test_raising_restarts_resumes_the_partial_run_and_lowering_them_keeps_restart_0(task_set, tiny_run, tmp_path,
+                                                                                   monkeypatch):  # fmt: skip
+    reference, _ = tiny_run
+    align(task_set, seed=3, config=TINY, out=tmp_path, progress=False, max_steps=75)
+    steps = _count_steps(monkeypatch)
+    two = align(task_set, seed=3, config=dataclasses.replace(TINY, restarts=2), out=tmp_path, progress=False)
+    total = TINY.model_steps + TINY.pretrain_steps + TINY.align_steps + TINY.inverse_steps
+    assert len(steps) == (total - 75) + (total - TINY.model_steps)  # restart 0 resumed at 75, restart 1 whole
+    assert not (tmp_path / "checkpoint.pt").exists() and _same(Alignment.load(tmp_path / "restart-0"), reference)
+    assert _same(Alignment.load(tmp_path), two)
+    steps.clear()
+    one = align(task_set, seed=3, config=TINY, out=tmp_path, progress=False)  # back to one: restart 0, no training
+    assert steps == [] and _same(one, reference) and _same(Alignment.load(tmp_path), reference)
+
+
+def test_changing_how_often_a_run_logs_or_checkpoints_resumes_it(task_set, tiny_run, tmp_path):
+    reference, _ = tiny_run
+    align(task_set, seed=3, config=TINY, out=tmp_path, progress=False, max_steps=75)
+    config = dataclasses.replace(TINY, log_every=7, checkpoint_every=11)
+    assert _same(align(task_set, seed=3, config=config, out=tmp_path, progress=False), reference)
