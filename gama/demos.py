@@ -575,43 +575,112 @@ def make_task_set(
     return load_task_set(p.name, root)
 
 
-def _remake(pair: str) -> str:
-    return f"Rebuild it with `gama data make {pair} --force` (or make_task_set({pair!r}, overwrite=True))"
+def _make_command(pair: str, directory: Path, force: bool) -> str:
+    """The ``gama data make`` line that (re)makes the task set of ``pair`` in ``directory``."""
+    root = f" --root {directory.parent.parent}" if directory.parent.name == NAMESPACE else ""
+    return f"`gama data make {pair}{' --force' if force else ''}{root}`"
+
+
+def _remake(pair: str, directory: Path) -> str:
+    return f"Rebuild it with {_make_command(pair, directory, True)} (or make_task_set({pair!r}, overwrite=True))"
+
+
+def _is_name(value: Any) -> bool:
+    return isinstance(value, str) and value != ""
+
+
+def _is_count(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and value >= 0
+
+
+def _is_names(value: Any) -> bool:
+    return isinstance(value, list) and all(map(_is_name, value)) and len(set(value)) == len(value)
+
+
+# What the loader and `gama data list` read from a manifest, each with what it must be
+_MANIFEST_FIELDS: dict[str, tuple[Any, str]] = {
+    "pair": (_is_name, "a pair name"),
+    "self_domain": (_is_name, "a domain name"),
+    "expert_domain": (_is_name, "a domain name"),
+    "seed": (lambda v: isinstance(v, int) and not isinstance(v, bool), "an integer"),
+    "episodes": (_is_count, "a count, an integer >= 0"),
+    "alignment_tasks": (lambda v: _is_names(v) and len(v) > 0, "a non-empty list of distinct task names"),
+    "target_tasks": (_is_names, "a list of distinct task names"),
+    "datasets": (lambda v: isinstance(v, dict), "an object of dataset entries"),
+}
+_ENTRY_FIELDS: dict[str, tuple[Any, str]] = {
+    "split": (lambda v: isinstance(v, str) and v in SPLITS, f"one of {list(SPLITS)}"),
+    "task": (_is_name, "a task name"),
+    "side": (lambda v: isinstance(v, str) and v in SIDES, f"one of {list(SIDES)}"),
+    "domain": (_is_name, "a domain name"),
+    "episodes": (_is_count, "a count, an integer >= 0"),
+    "steps": (_is_count, "a count, an integer >= 0"),
+    "sha256": (lambda v: isinstance(v, str) and re.fullmatch("[0-9a-f]{64}", v) is not None, "64 hexadecimal digits"),
+}
+
+
+def _check_fields(obj: dict[str, Any], fields: dict[str, tuple[Any, str]], where: str, path: Path, pair: str) -> None:
+    for key, (valid, what) in fields.items():
+        if key not in obj:
+            raise DatasetError(path, f"the manifest has no field {where}{key!r} ({what})", _remake(pair, path.parent))
+        if not valid(obj[key]):
+            shown = json.dumps(obj[key])
+            shown = shown if len(shown) <= 60 else shown[:57] + "..."
+            raise DatasetError(
+                path, f"the manifest's field {where}{key!r} is {shown}, not {what}", _remake(pair, path.parent)
+            )
+
+
+def _regular_file(path: Path, what: str, remedy: str) -> None:
+    """Refuse ``path`` unless it is a regular file, without opening it (a FIFO would block the reader)."""
+    if not path.exists():
+        raise DatasetError(path, f"{what} is missing", remedy)
+    if not path.is_file():
+        raise DatasetError(path, f"{what} is not a regular file (a directory, FIFO or device)", remedy)
 
 
 def read_manifest(directory: Path, pair: str) -> dict[str, Any]:
+    """The manifest of the task set in ``directory``, its structure checked: every field the loader reads is
+    there with the right type (:class:`DatasetError` naming the field otherwise)."""
     path = directory / MANIFEST
+    if not directory.exists():
+        raise DatasetError(directory, f"no task set for pair {pair!r} under {directory.parent.parent}",
+                           f"Make one with {_make_command(pair, directory, False)}")  # fmt: skip
     if not path.exists():
-        if directory.exists():
-            problem = "is not a complete task set (no manifest)"
-        else:
-            problem = f"no task set for pair {pair!r} here"
-        raise DatasetError(path if directory.exists() else directory, problem, _remake(pair).replace(" --force", ""))
+        raise DatasetError(path, "is not a complete task set (no manifest)", _remake(pair, directory))
+    _regular_file(path, "the manifest", _remake(pair, directory))
     try:
         manifest = json.loads(path.read_text())
-    except (OSError, ValueError) as err:
-        raise DatasetError(path, f"unreadable manifest ({err})", _remake(pair)) from err
-    if not isinstance(manifest, dict) or "datasets" not in manifest or "pair" not in manifest:
-        raise DatasetError(path, "not a task-set manifest (no 'pair' / 'datasets')", _remake(pair))
+    except (OSError, ValueError, RecursionError) as err:
+        raise DatasetError(path, f"unreadable manifest ({type(err).__name__}: {err})", _remake(pair, directory)) from err
+    if not isinstance(manifest, dict):
+        raise DatasetError(path, "not a task-set manifest (not a JSON object)", _remake(pair, directory))
+    if manifest.get("format_version") != FORMAT_VERSION:  # first: another version may have another structure
+        raise DatasetError(
+            path,
+            f"made by generator version {manifest.get('format_version')}, this code reads version {FORMAT_VERSION}",
+            _remake(pair, directory),
+        )
+    _check_fields(manifest, _MANIFEST_FIELDS, "", path, pair)
+    for ds_id, entry in manifest["datasets"].items():
+        if not isinstance(entry, dict):
+            raise DatasetError(path, f"the manifest's entry for {ds_id!r} is {json.dumps(entry)[:60]}, not an object",
+                               _remake(pair, directory))  # fmt: skip
+        _check_fields(entry, _ENTRY_FIELDS, f"datasets[{ds_id!r}].", path, pair)
     return manifest
 
 
 def _check_manifest(manifest: dict[str, Any], path: Path, pair: str) -> None:
+    directory = path.parent
     if manifest["pair"] != pair:
-        raise DatasetError(path, f"holds the task set of pair {manifest['pair']!r}, not {pair!r}", _remake(pair))
-    if manifest.get("format_version") != FORMAT_VERSION:
-        raise DatasetError(
-            path,
-            f"made by generator version {manifest.get('format_version')}, this code reads version {FORMAT_VERSION}",
-            _remake(pair),
-        )
+        raise DatasetError(path, f"holds the task set of pair {manifest['pair']!r}, not {pair!r}", _remake(pair, directory))
     registered = pairs().get(pair)
     if registered is not None:
         expected = (registered.self_domain, registered.expert_domain)
         found = (manifest.get("self_domain"), manifest.get("expert_domain"))
         if found != expected:
             raise DatasetError(
-                path, f"domains {found} do not match the registered pair's (self, expert) = {expected}", _remake(pair)
+                path, f"domains {found} do not match the registered pair's (self, expert) = {expected}", _remake(pair, directory)
             )
 
 
@@ -633,25 +702,25 @@ def _load_dataset(
 
     data = directory / ds_id.rsplit("/", 1)[1] / "data"
     h5 = data / "main_data.hdf5"
-    if not h5.exists():
-        raise DatasetError(h5, f"dataset {ds_id} listed in the manifest is missing", _remake(pair))
+    _regular_file(h5, f"dataset {ds_id} listed in the manifest", _remake(pair, directory))
+    _regular_file(data / "metadata.json", f"the metadata of dataset {ds_id}", _remake(pair, directory))
     try:
         dataset = MinariDataset(data)
         raw = list(dataset.iterate_episodes())
     except Exception as err:  # h5py/json errors of a file cut short or corrupted
         raise DatasetError(
-            h5, f"dataset {ds_id} is unreadable, probably truncated ({type(err).__name__}: {err})", _remake(pair)
+            h5, f"dataset {ds_id} is unreadable, probably truncated ({type(err).__name__}: {err})", _remake(pair, directory)
         ) from err
     meta = dataset.storage.metadata.get("dail")
     if not isinstance(meta, dict):
-        raise DatasetError(data / "metadata.json", f"dataset {ds_id} has no 'dail' metadata", _remake(pair))
+        raise DatasetError(data / "metadata.json", f"dataset {ds_id} has no 'dail' metadata", _remake(pair, directory))
     for key in ("pair", "split", "task", "side", "domain"):
         if meta.get(key) != (pair if key == "pair" else entry[key]):
             raise DatasetError(
                 data / "metadata.json",
                 f"dataset {ds_id} metadata says {key}={meta.get(key)!r}, the manifest says "
                 f"{pair if key == 'pair' else entry[key]!r}",
-                _remake(pair),
+                _remake(pair, directory),
             )
     stored = (dataset.observation_space.shape, dataset.action_space.shape)
     registered = _registered_shapes(entry["domain"], entry["task"], shapes)
@@ -660,7 +729,7 @@ def _load_dataset(
             data / "metadata.json",
             f"dataset {ds_id} has observation/action shapes {stored}, the registered domain {entry['domain']!r} "
             f"now has {registered}: its environment changed since the data was made",
-            _remake(pair),
+            _remake(pair, directory),
         )
     steps = sum(len(e.actions) for e in raw)
     if (len(raw), steps) != (entry["episodes"], entry["steps"]) or len(meta.get("episodes", ())) != len(raw):
@@ -668,10 +737,10 @@ def _load_dataset(
             h5,
             f"dataset {ds_id} holds {len(raw)} episodes / {steps} steps, the manifest says "
             f"{entry['episodes']} / {entry['steps']} (episodes removed or file cut short)",
-            _remake(pair),
+            _remake(pair, directory),
         )
     if _sha256(h5) != entry["sha256"]:
-        raise DatasetError(h5, f"dataset {ds_id} was modified after it was made (checksum differs)", _remake(pair))
+        raise DatasetError(h5, f"dataset {ds_id} was modified after it was made (checksum differs)", _remake(pair, directory))
     return [
         Episode(e.observations, e.actions, e.rewards, bool(e.terminations[-1]), info)
         for e, info in zip(raw, meta["episodes"])
@@ -701,8 +770,11 @@ def load_task_set(pair: str, root: os.PathLike | str | None = None) -> TaskSet:
                 ds_id = dataset_id(pair, task, side)
                 if ds_id not in manifest["datasets"]:
                     raise DatasetError(
-                        directory / MANIFEST, f"manifest lists task {task!r} without {ds_id}", _remake(pair)
+                        directory / MANIFEST, f"manifest lists task {task!r} without {ds_id}", _remake(pair, directory)
                     )
+                if manifest["datasets"][ds_id]["split"] != split:
+                    raise DatasetError(directory / MANIFEST, f"manifest lists task {task!r} in {key}, but {ds_id} is "
+                                       f"a {manifest['datasets'][ds_id]['split']} dataset", _remake(pair, directory))  # fmt: skip
                 sides.append(_load_dataset(directory, ds_id, manifest["datasets"][ds_id], pair, shapes))
             splits[split][task] = (sides[0], sides[1])
     return TaskSet(pair, splits["alignment"], splits["target"], manifest)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import shutil
 
 import gymnasium as gym
@@ -222,9 +223,11 @@ def test_deterministic_under_seed(made, tmp_path):
 
 
 def test_missing_task_set(tmp_path):
-    with pytest.raises(DatasetError, match=r"no task set for pair .*gama data make test-pen-heavy-pair") as err:
+    with pytest.raises(DatasetError) as err:
         load_task_set(PAIR, root=tmp_path)
     assert err.value.path == tmp_path / "dail" / PAIR
+    assert str(err.value) == (f"{tmp_path / 'dail' / PAIR}: no task set for pair {PAIR!r} under {tmp_path}. "
+                              f"Make one with `gama data make {PAIR} --root {tmp_path}`")  # fmt: skip
 
 
 def test_truncated_file(copy_root):
@@ -346,9 +349,65 @@ def test_killed_make_leftovers_are_ignored_then_removed(copy_root):
 
 def test_directory_without_manifest(tmp_path):
     (tmp_path / "half").mkdir()
-    with pytest.raises(DatasetError, match="not a complete task set") as err:
+    with pytest.raises(DatasetError, match="not a complete task set.*Rebuild it with `gama data make half --force`") as err:
         load_task_set(str(tmp_path / "half"))
     assert err.value.path == tmp_path / "half" / demos.MANIFEST
+    (tmp_path / "dail" / PAIR).mkdir(parents=True)  # under a root: the command names it
+    with pytest.raises(DatasetError, match=f"gama data make {PAIR} --force --root {tmp_path}`"):
+        load_task_set(PAIR, root=tmp_path)
+
+
+def _manifest(root) -> dict:
+    return json.loads((root / demos.MANIFEST).read_text())
+
+
+def _write_manifest(root, manifest) -> None:
+    (root / demos.MANIFEST).write_text(json.dumps(manifest))
+
+
+_G9_SELF = demos.dataset_id(PAIR, "g9", "self")
+
+
+@pytest.mark.parametrize(
+    ("damage", "message"),
+    [
+        (lambda m: m.pop("alignment_tasks"), "has no field 'alignment_tasks' \\(a non-empty list of distinct task"),
+        (lambda m: m.update(alignment_tasks=[]), "field 'alignment_tasks' is \\[\\], not a non-empty list"),
+        (lambda m: m.update(alignment_tasks=["g9", "g9"]), "'alignment_tasks' is \\[\"g9\", \"g9\"\\], not a non-empty list of distinct"),
+        (lambda m: m.update(datasets=list(m["datasets"])), "field 'datasets' is \\[.*\\.\\.\\., not an object"),
+        (lambda m: m["datasets"].update({_G9_SELF: None}), f"entry for '{_G9_SELF}' is null, not an object"),
+        (lambda m: m["datasets"][_G9_SELF].pop("sha256"), f"no field datasets\\['{_G9_SELF}'\\].'sha256'"),
+        (lambda m: m["datasets"][_G9_SELF].update(steps="12"), f"datasets\\['{_G9_SELF}'\\].'steps' is \"12\", not a count"),
+        (lambda m: m["datasets"][_G9_SELF].update(episodes=True), "'episodes' is true, not a count"),
+        (lambda m: m.update(target_tasks=["g9"]), "lists task 'g9' in target_tasks, but .* is a alignment dataset"),
+        (lambda m: m.update(seed=None), "field 'seed' is null, not an integer"),
+        (lambda m: m.update(format_version="0"), "made by generator version 0, this code reads version 0"),
+    ],
+)
+def test_a_manifest_of_the_wrong_structure_names_the_field(copy_root, damage, message):
+    directory = demos.task_set_dir(PAIR, copy_root)
+    manifest = _manifest(directory)
+    damage(manifest)
+    _write_manifest(directory, manifest)
+    with pytest.raises(DatasetError, match=message) as err:
+        load_task_set(PAIR, root=copy_root)
+    assert err.value.path == directory / demos.MANIFEST and "Rebuild it with" in str(err.value)
+
+
+@pytest.mark.parametrize("where", [demos.MANIFEST, f"{_G9_SELF.rsplit('/', 1)[1]}/data/main_data.hdf5",
+                                   f"{_G9_SELF.rsplit('/', 1)[1]}/data/metadata.json"])  # fmt: skip
+@pytest.mark.timeout(60)
+def test_a_fifo_or_directory_in_place_of_a_file_is_refused_without_opening_it(copy_root, where):
+    path = demos.task_set_dir(PAIR, copy_root) / where
+    path.unlink()
+    os.mkfifo(path)  # opening it to read would wait for a writer forever
+    with pytest.raises(DatasetError, match="is not a regular file") as err:
+        load_task_set(PAIR, root=copy_root)
+    assert err.value.path == path
+    path.unlink()
+    path.mkdir()
+    with pytest.raises(DatasetError, match="is not a regular file"):
+        load_task_set(PAIR, root=copy_root)
 
 
 def test_bad_arguments(tmp_path):
@@ -437,3 +496,84 @@ def test_cli_make_info_list(tmp_path, capsys):
     assert PAIR in capsys.readouterr().out
     assert cli.main(["data", "info", "test-pen-other-pair", "--root", root]) == 1
     assert "gama data make test-pen-other-pair" in capsys.readouterr().err
+
+
+_JSON = st.recursive(
+    st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=8),
+    lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=6), inner, max_size=3),
+    max_leaves=6,
+)
+
+
+@st.composite
+def _fuzzed_manifest(draw, manifest: dict) -> tuple[str, bool]:
+    """The made set's manifest under a few random edits, as JSON text (sometimes not JSON at all), and whether
+    every edit was one the loader ignores (a field it does not read, an extra field)."""
+    if draw(st.integers(0, 19)) == 0:  # a file that is not a manifest at all
+        return draw(st.text(max_size=30) | _JSON.map(json.dumps)), False
+    manifest = json.loads(json.dumps(manifest))
+    harmless = True
+    for _ in range(draw(st.integers(0, 3))):
+        entries = list(manifest["datasets"].values()) if isinstance(manifest.get("datasets"), dict) else []
+        target = draw(st.sampled_from([manifest, *[e for e in entries if isinstance(e, dict)]]))
+        kind = draw(st.sampled_from(["unread", "extra", "delete", "replace", "replace"]))
+        if kind in ("unread", "extra"):  # a field the loader does not read, or one of its own
+            read = demos._MANIFEST_FIELDS if target is manifest else demos._ENTRY_FIELDS
+            key = draw(st.sampled_from(["description", "created", "variation", "toolkit_version"])
+                       if kind == "unread" and target is manifest else st.text(min_size=1, max_size=6))  # fmt: skip
+            if key in read or key == "format_version":
+                continue
+            target[key] = draw(_JSON)
+        elif target:
+            key = draw(st.sampled_from(sorted(target)))
+            harmless &= key not in {*demos._MANIFEST_FIELDS, *demos._ENTRY_FIELDS, "format_version"}
+            if kind == "delete":
+                del target[key]
+            else:
+                target[key] = draw(_JSON | st.integers(0, 40) | st.sampled_from(["g9", "alignment", "expert", PAIR]))
+    return json.dumps(manifest), harmless
+
+
+@pytest.fixture(scope="module")
+def one_task_set(tmp_path_factory):
+    """A task set of two small datasets, fast to load again and again."""
+    root = tmp_path_factory.mktemp("fuzz")
+    make_task_set(PAIR, n_tasks=1, episodes=2, target_episodes=0, seed=5, root=root, progress=False)
+    return root
+
+
+def _alarm(signum, frame):
+    raise TimeoutError("load_task_set took more than 5 s on one manifest")
+
+
+def test_fuzzed_manifests_load_or_raise_dataset_error(one_task_set):
+    import signal
+
+    path = demos.task_set_dir(PAIR, one_task_set) / demos.MANIFEST
+    original = path.read_text()
+    outcomes = {"loaded": 0, "refused": 0, "harmless refused": 0}
+
+    @settings(max_examples=150, derandomize=True, deadline=None, database=None)
+    @given(_fuzzed_manifest(json.loads(original)))
+    def check(case):
+        text, harmless = case
+        path.write_text(text)
+        previous = signal.signal(signal.SIGALRM, _alarm)
+        signal.alarm(5)  # a per-input bound: a hang fails the test instead of stalling it
+        try:
+            task_set = load_task_set(PAIR, root=one_task_set)
+            assert task_set.metadata == json.loads(text) and task_set.tasks == ["g9"]
+            outcomes["loaded"] += 1
+        except DatasetError:
+            outcomes["refused"] += 1
+            outcomes["harmless refused"] += harmless
+        finally:
+            signal.alarm(0)
+            signal.signal(signal.SIGALRM, previous)
+
+    try:
+        check()
+    finally:
+        path.write_text(original)
+    assert outcomes["harmless refused"] == 0, outcomes  # what the loader does not read does not stop it
+    assert min(outcomes["loaded"], outcomes["refused"]) >= 30, outcomes  # both outcomes, often
