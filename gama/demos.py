@@ -773,8 +773,8 @@ def load_task_set(pair: str, root: os.PathLike | str | None = None) -> TaskSet:
                         directory / MANIFEST, f"manifest lists task {task!r} without {ds_id}", _remake(pair, directory)
                     )
                 if manifest["datasets"][ds_id]["split"] != split:
-                    raise DatasetError(directory / MANIFEST, f"manifest lists task {task!r} in {key}, but {ds_id} is "
-                                       f"a {manifest['datasets'][ds_id]['split']} dataset", _remake(pair, directory))  # fmt: skip
+                    raise DatasetError(directory / MANIFEST, f"manifest lists task {task!r} in {key}, but {ds_id} is in "
+                                       f"the {manifest['datasets'][ds_id]['split']} split", _remake(pair, directory))  # fmt: skip
                 sides.append(_load_dataset(directory, ds_id, manifest["datasets"][ds_id], pair, shapes))
             splits[split][task] = (sides[0], sides[1])
     return TaskSet(pair, splits["alignment"], splits["target"], manifest)

@@ -379,7 +379,7 @@ _G9_SELF = demos.dataset_id(PAIR, "g9", "self")
         (lambda m: m["datasets"][_G9_SELF].pop("sha256"), f"no field datasets\\['{_G9_SELF}'\\].'sha256'"),
         (lambda m: m["datasets"][_G9_SELF].update(steps="12"), f"datasets\\['{_G9_SELF}'\\].'steps' is \"12\", not a count"),
         (lambda m: m["datasets"][_G9_SELF].update(episodes=True), "'episodes' is true, not a count"),
-        (lambda m: m.update(target_tasks=["g9"]), "lists task 'g9' in target_tasks, but .* is a alignment dataset"),
+        (lambda m: m.update(target_tasks=["g9"]), "lists task 'g9' in target_tasks, but .* is in the alignment split"),
         (lambda m: m.update(seed=None), "field 'seed' is null, not an integer"),
         (lambda m: m.update(format_version="0"), "made by generator version 0, this code reads version 0"),
     ],
