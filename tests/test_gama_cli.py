@@ -62,7 +62,7 @@ def _refused(capsys, argv: list[str], *needles: str) -> str:
         (["data", "make", "pen-pen", "--transitions", "0"], ["--transitions", ">= 1"]),
         (["data", "make", "pen-pen", "--episodes", "x"], ["--episodes", "expected an integer"]),
         (["align", "pen-pen", "--out", "x", "--max-steps", "-1"], ["--max-steps", ">= 0"]),
-        (["align", "pen-pen", "--out", "x", "--align-steps", "-3"], ["align_steps", ">= 0"]),
+        (["align", "pen-pen", "--out", "x", "--align-steps", "-3"], ["align_steps", ">= 1"]),
         (["align", "pen-pen", "--out", "x", "--map-hidden", "0,4"], ["--map-hidden", ">= 1"]),
         (["evaluate", "x", "--rollouts", "0"], ["--rollouts", ">= 1"]),
         (["evaluate", "x", "--bc-steps", "-5"], ["--bc-steps", ">= 1"]),
