@@ -8,7 +8,9 @@ actions ``0..A-1`` (every state has the same ``A`` actions), ``transitions[s][a]
 from __future__ import annotations
 
 import json
+import math
 import os
+import unicodedata
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
@@ -19,12 +21,15 @@ from typing import Any
 import networkx as nx
 import numpy as np
 
-from .rationals import fraction_to_json, to_fraction
+from .rationals import fraction_to_json, short_str, shown, to_fraction
 
 __all__ = ["FiniteMDP", "InvalidMDP", "load", "dump"]
 
 DICT_KEYS = ("transitions", "rewards", "initial", "gamma")
 OPTIONAL_KEYS = ("states", "actions")
+# Unicode categories refused in names: control characters (NUL, tab, newline...), lone surrogates (not
+# encodable as UTF-8) and line/paragraph separators; each would break a one-line table cell.
+BAD_NAME_CATEGORIES = ("Cc", "Cs", "Zl", "Zp")
 
 
 class InvalidMDP(ValueError):
@@ -44,7 +49,7 @@ def _table(value: Any, field: str) -> list[list[Any]]:
         if isinstance(row, np.ndarray):
             row = row.tolist()
         if isinstance(row, (str, bytes)) or not isinstance(row, Sequence):
-            raise InvalidMDP(f"{field}[{s}]: expected a list with one entry per action, got {row!r:.80}")
+            raise InvalidMDP(f"{field}[{s}]: expected a list with one entry per action, got {shown(row)}")
         rows.append(list(row))
     width = len(rows[0])
     if width == 0:
@@ -66,16 +71,27 @@ def _names(value: Any, count: int, field: str) -> tuple[str, ...] | None:
     names = tuple(value)
     for i, name in enumerate(names):
         if not isinstance(name, str):
-            raise InvalidMDP(f"{field}[{i}]: {name!r:.80} is not a string; names are strings")
+            raise InvalidMDP(f"{field}[{i}]: {shown(name)} is not a string; names are strings")
+        if not name:
+            raise InvalidMDP(f"{field}[{i}]: is empty; give every name at least one character")
+        bad = next((c for c in name if unicodedata.category(c) in BAD_NAME_CATEGORIES), None)
+        if bad is not None:
+            raise InvalidMDP(
+                f"{field}[{i}]: {shown(name)} contains {bad!r} (a control character, line break or lone "
+                "surrogate); a name is one line of printable text"
+            )
     if len(names) != count:
         raise InvalidMDP(f"{field}: has {len(names)} names but the MDP has {count}; give one name each")
     seen: dict[str, int] = {}
     for i, name in enumerate(names):
-        if name in seen:
+        key = unicodedata.normalize("NFC", name)  # names that differ only in how an accent is encoded look alike
+        if key in seen:
+            j = seen[key]
+            how = "" if names[j] == name else ", equal after Unicode NFC normalisation"
             raise InvalidMDP(
-                f"{field}[{i}]: duplicate name {name!r} (also at index {seen[name]}); names must be unique"
+                f"{field}[{i}]: duplicate name {shown(name)} (also at index {j}{how}); names must be unique"
             )
-        seen[name] = i
+        seen[key] = i
     return names
 
 
@@ -115,10 +131,10 @@ class FiniteMDP:
             out = []
             for a, nxt in enumerate(row):
                 if isinstance(nxt, (bool, float)) or not isinstance(nxt, (int, np.integer)):
-                    raise InvalidMDP(f"transitions[{s}][{a}]: {nxt!r:.80} is not a state index; write an int")
+                    raise InvalidMDP(f"transitions[{s}][{a}]: {shown(nxt)} is not a state index; write an int")
                 if not 0 <= int(nxt) < n_states:
                     raise InvalidMDP(
-                        f"transitions[{s}][{a}]: next state {int(nxt)} is out of range; states are 0..{n_states - 1}"
+                        f"transitions[{s}][{a}]: next state {short_str(Fraction(int(nxt)))} is out of range; states are 0..{n_states - 1}"
                     )
                 out.append(int(nxt))
             trans.append(tuple(out))
@@ -143,13 +159,15 @@ class FiniteMDP:
         init = tuple(to_fraction(p, f"initial[{s}]", InvalidMDP) for s, p in enumerate(initial))
         for s, p in enumerate(init):
             if p < 0:
-                raise InvalidMDP(f"initial[{s}]: {p} is negative; probabilities must be >= 0")
+                raise InvalidMDP(f"initial[{s}]: {short_str(p)} is negative; probabilities must be >= 0")
         if sum(init) != 1:
-            raise InvalidMDP(f"initial: sums to {sum(init)}, not 1; normalise it (exactly, e.g. '1/3' not 0.333)")
+            raise InvalidMDP(
+                f"initial: sums to {short_str(sum(init))}, not 1; normalise it (exactly, e.g. '1/3' not 0.333)"
+            )
 
         disc = to_fraction(gamma, "gamma", InvalidMDP)
         if not 0 < disc < 1:
-            raise InvalidMDP(f"gamma: {disc} is outside (0, 1); use a discount such as '9/10'")
+            raise InvalidMDP(f"gamma: {short_str(disc)} is outside (0, 1); use a discount such as '9/10'")
 
         object.__setattr__(self, "transitions", tuple(trans))
         object.__setattr__(self, "rewards", rew)
@@ -181,11 +199,11 @@ class FiniteMDP:
         return self.action_names[a] if self.action_names else str(a)
 
     def __repr__(self) -> str:
-        return f"FiniteMDP(n_states={self.n_states}, n_actions={self.n_actions}, gamma={self.gamma})"
+        return f"FiniteMDP(n_states={self.n_states}, n_actions={self.n_actions}, gamma={short_str(self.gamma)})"
 
     # -- dict / JSON -----------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
-        """The JSON-ready dict: rationals as ints or ``"p/q"`` strings."""
+        """The JSON-ready dict: rationals as ints or exact ``"p/q"`` strings (any size, see ``fraction_to_json``)."""
         d: dict[str, Any] = {
             "transitions": [list(row) for row in self.transitions],
             "rewards": [[fraction_to_json(r) for r in row] for row in self.rewards],
@@ -206,10 +224,10 @@ class FiniteMDP:
         missing = [k for k in DICT_KEYS if k not in d]
         if missing:
             raise InvalidMDP(f"missing key(s) {', '.join(missing)}; an MDP needs {', '.join(DICT_KEYS)}")
-        unknown = sorted(set(d) - set(DICT_KEYS) - set(OPTIONAL_KEYS), key=repr)
+        unknown = sorted(map(shown, set(d) - set(DICT_KEYS) - set(OPTIONAL_KEYS)))
         if unknown:
             raise InvalidMDP(
-                f"unknown key(s) {', '.join(map(repr, unknown))}; allowed: {', '.join(DICT_KEYS + OPTIONAL_KEYS)}"
+                f"unknown key(s) {', '.join(unknown)}; allowed: {', '.join(DICT_KEYS + OPTIONAL_KEYS)}"
             )
         return cls(d["transitions"], d["rewards"], d["initial"], d["gamma"], d.get("states"), d.get("actions"))
 
@@ -245,7 +263,7 @@ class FiniteMDP:
                 raise InvalidMDP(f"graph edge {u}->{v}: needs attributes 'action' (index) and 'reward'")
             a = data["action"]
             if isinstance(a, bool) or not isinstance(a, (int, np.integer)):
-                raise InvalidMDP(f"graph edge {u}->{v}: action {a!r:.80} is not an action index; write an int")
+                raise InvalidMDP(f"graph edge {u}->{v}: action {shown(a)} is not an action index; write an int")
             if a in transitions[u]:
                 raise InvalidMDP(
                     f"graph edge {u}->{v}: action {a} leaves state {u} twice; dynamics must be deterministic"
@@ -269,8 +287,41 @@ class FiniteMDP:
         )
 
 
+def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    """A JSON object's dict, refusing a repeated key (``json`` would silently keep the last value)."""
+    d: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in d:
+            raise InvalidMDP(f"duplicate key {shown(key)} in a JSON object; give each key once")
+        d[key] = value
+    return d
+
+
+def _json_int(text: str) -> int:
+    """A JSON integer literal, within the same digit bound as every other number (``MAX_DIGITS``)."""
+    return to_fraction(text, "a JSON integer", InvalidMDP).numerator
+
+
+def _json_float(text: str) -> float:
+    """A JSON number with a fraction or exponent: a float, refused where the float would not be its value."""
+    value = float(text)
+    if not math.isfinite(value):
+        how = "overflows"
+    elif value == 0 and any(c in "123456789" for c in text.lower().partition("e")[0]):
+        how = "underflows to 0"
+    else:
+        return value
+    raise InvalidMDP(
+        f"the JSON number {text:.40} {how} as a float; write it as a string, e.g. \"{text:.40}\", for its exact value"
+    )
+
+
 def load(path: str | os.PathLike[str]) -> FiniteMDP:
-    """Read a FiniteMDP from a JSON file (format: :meth:`FiniteMDP.to_dict`)."""
+    """Read a FiniteMDP from a JSON file (format: :meth:`FiniteMDP.to_dict`).
+
+    Stricter than ``json.loads``: a repeated key, a float literal that overflows or underflows, and an
+    integer literal past ``MAX_DIGITS`` digits are refused (as ``InvalidMDP``), not silently changed.
+    """
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -281,13 +332,13 @@ def load(path: str | os.PathLike[str]) -> FiniteMDP:
     except UnicodeDecodeError:
         raise InvalidMDP(f"{path}: is not UTF-8 text; an MDP file is JSON") from None
     try:
-        data = json.loads(text)
+        data = json.loads(text, object_pairs_hook=_unique_keys, parse_int=_json_int, parse_float=_json_float)
+    except InvalidMDP as err:
+        raise InvalidMDP(f"{path}: {err}") from None
     except json.JSONDecodeError as err:
         raise InvalidMDP(f"{path}: not valid JSON ({err.msg} at line {err.lineno}, column {err.colno})") from None
     except RecursionError:
         raise InvalidMDP(f"{path}: JSON nested too deeply; an MDP file nests lists at most two deep") from None
-    except ValueError as err:  # e.g. an integer literal longer than Python's int conversion limit
-        raise InvalidMDP(f"{path}: cannot be parsed as JSON ({err})") from None
     try:
         return FiniteMDP.from_dict(data)
     except InvalidMDP as err:

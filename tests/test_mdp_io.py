@@ -1,6 +1,7 @@
 import json
 import math
 import os
+import re
 import tempfile
 from collections import Counter
 from fractions import Fraction
@@ -13,6 +14,7 @@ from hypothesis import strategies as st
 from mdp_strategies import mdps
 
 from alignability import FiniteMDP, InvalidMDP, dump, load
+from alignability.rationals import MAX_DIGITS, approximate, short_str, to_fraction
 
 SETTINGS = settings(max_examples=200, derandomize=True, deadline=None)
 
@@ -166,8 +168,8 @@ def test_load_reports_unreadable_files_clearly(tmp_path):
     (tmp_path / "deep.json").write_text("[" * 100_000 + "]" * 100_000)
     with pytest.raises(InvalidMDP, match="nested too deeply"):
         load(tmp_path / "deep.json")
-    (tmp_path / "long.json").write_text("[" + "1" * 5000 + "]")
-    with pytest.raises(InvalidMDP, match="cannot be parsed as JSON"):
+    (tmp_path / "long.json").write_text("[" + "1" * (MAX_DIGITS + 1) + "]")
+    with pytest.raises(InvalidMDP, match=f"long.json: a JSON integer: .* more than {MAX_DIGITS} digits"):
         load(tmp_path / "long.json")
     (tmp_path / "bad.json").write_text('{"transitions": [[0]], "rewards": [[0]], "initial": [1], "gamma": 2}')
     with pytest.raises(InvalidMDP, match=r"bad.json: gamma: 2 is outside"):
@@ -222,3 +224,150 @@ def test_from_networkx_errors():
     bad.remove_edge(1, 0, key=1)
     with pytest.raises(InvalidMDP, match=r"graph node 1: has actions \[0\], expected 0..1"):
         FiniteMDP.from_networkx(bad)
+
+
+# -- integrity: the size bound, exact output at every accepted size, the strict grammar (issue 18) -----
+
+HUGE = [
+    "1e100000000",
+    "-1e-100000000",
+    "1e10000",
+    "1e-10000",
+    "1" * 10_001,
+    "1/1" + "0" * 10_000,
+    "1" + "0" * 10_000 + ".5",
+]
+
+
+def short_id(value) -> str:
+    return value if len(value) < 20 else f"{value[:6]}..({len(value)} chars)"
+
+
+@pytest.mark.parametrize("text", HUGE, ids=short_id)
+@pytest.mark.parametrize("field", ["rewards[2][0]", "initial[1]", "gamma"])
+def test_a_number_past_the_digit_bound_is_refused_naming_field_and_bound(text, field):
+    d = {"transitions": [[0], [1], [2]], "rewards": [[0], [0], [0]], "initial": [1, 0, 0], "gamma": "1/2"}
+    if field == "gamma":
+        d["gamma"] = text
+    elif field == "initial[1]":
+        d["initial"][1] = text
+    else:
+        d["rewards"][2][0] = text
+    with pytest.raises(InvalidMDP, match=rf"^{re.escape(field)}: .* more than {MAX_DIGITS} digits"):
+        FiniteMDP.from_dict(d)
+
+
+@pytest.mark.parametrize(
+    "value", [10**MAX_DIGITS, Fraction(1, 10**MAX_DIGITS), -(10**MAX_DIGITS)], ids=["10**N", "1/10**N", "-10**N"]
+)
+def test_python_numbers_obey_the_same_bound(value):
+    with pytest.raises(InvalidMDP, match=rf"rewards\[0\]\[0\]: ~.* more than {MAX_DIGITS} digits"):
+        FiniteMDP.from_dict(replaced(rewards=[[value, 0], [0, 0]]))
+    assert to_fraction(value // 10 if isinstance(value, int) else value * 10, "x") == (
+        value // 10 if isinstance(value, int) else value * 10
+    )  # one digit fewer is accepted
+
+
+EXTREMES = [  # text, exact value, approximate()
+    ("1e400", Fraction(10**400), "1e+400"),
+    ("-1e5000", Fraction(-(10**5000)), "-1e+5000"),
+    ("1e-9999", Fraction(1, 10**9999), "1e-9999"),
+    ("1e9999", Fraction(10**9999), "1e+9999"),
+    ("-7/" + "3" * MAX_DIGITS, Fraction(-21, 10**MAX_DIGITS - 1), "-2.1e-9999"),
+    ("0." + "0" * 9_998 + "1", Fraction(1, 10**9999), "1e-9999"),
+]
+DENSE_GAMMA = "9" * 9_999 + "/1" + "0" * 9_999  # 1 - 10**-9999: as close to 1 as the bound allows
+
+
+@pytest.mark.parametrize("text, value, approx", EXTREMES, ids=[short_id(e[0]) for e in EXTREMES])
+def test_numbers_within_the_bound_round_trip_and_print(tmp_path, text, value, approx):
+    m = FiniteMDP.from_dict(replaced(rewards=[[text, 0], [0, text]], gamma=DENSE_GAMMA))
+    assert m.rewards[0][0] == m.rewards[1][1] == value and m.gamma == 1 - Fraction(1, 10**9999)
+    assert FiniteMDP.from_dict(m.to_dict()) == m
+    assert FiniteMDP.from_dict(json.loads(json.dumps(m.to_dict()))) == m
+    dump(m, tmp_path / "m.json")
+    assert load(tmp_path / "m.json") == m
+    assert str(m) == "FiniteMDP(n_states=2, n_actions=2, gamma=~1)"
+    assert approximate(value) == approx and short_str(value) == f"~{approx}"
+
+
+@pytest.mark.parametrize(
+    "value, text",
+    [
+        (Fraction(1, 3), "0.333333"),
+        (Fraction(2, 3), "0.666667"),
+        (Fraction(10), "10"),
+        (Fraction(-5, 2), "-2.5"),
+        (Fraction(1234567), "1.23457e+06"),
+        (Fraction(1, 100000), "1e-05"),
+        (Fraction(0), "0"),
+        (Fraction(1, 10**4), "0.0001"),
+    ],
+)
+def test_approximate_prints_like_percent_g_where_a_float_can(value, text):
+    assert approximate(value) == text == f"{float(value):.6g}"
+
+
+@pytest.mark.parametrize(
+    "text", ["１/３", "1_000", "٣", "1\u00a0", "\u20073", "1/３", "0x10", "1e", "--1", "1/-3", "1.5/2", "1/0"]
+)
+def test_the_rational_grammar_is_ascii_and_strict(text):
+    with pytest.raises(InvalidMDP, match=r"rewards\[0\]\[1\]: cannot read .*ASCII digits only"):
+        FiniteMDP.from_dict(replaced(rewards=[[0, text], [0, 0]]))
+
+
+@pytest.mark.parametrize(
+    "text, value",
+    [
+        (" 2 ", 2),
+        ("+3", 3),
+        ("5.", 5),
+        (".5", Fraction(1, 2)),
+        ("5.E-1", Fraction(1, 2)),
+        ("-0/7", 0),
+        ("007/003", Fraction(7, 3)),
+        ("0e99999999999", 0),
+    ],
+)
+def test_the_rational_grammar_keeps_every_documented_spelling(text, value):
+    assert to_fraction(text, "x") == value
+
+
+def test_load_refuses_duplicate_keys_and_floats_that_are_not_their_literal(tmp_path):
+    path = tmp_path / "m.json"
+    path.write_text(json.dumps(VALID)[:-1] + ', "gamma": "1/2"}')
+    with pytest.raises(InvalidMDP, match="m.json: duplicate key 'gamma' in a JSON object"):
+        load(path)
+    for literal, how in [("1e-400", "underflows to 0"), ("1e400", "overflows"), ("-2.5e999", "overflows")]:
+        path.write_text(json.dumps(replaced(rewards=[[0, 0], [0, 0]])).replace("[0, 0]]", f"[0, {literal}]]"))
+        with pytest.raises(
+            InvalidMDP, match=f"m.json: the JSON number {re.escape(literal)} {how} as a float; write it as a string"
+        ):
+            load(path)
+    path.write_text(json.dumps(replaced(rewards=[[0, 0], [0, 0]])).replace("[0, 0]]", "[0, 0.0e-400]]"))
+    assert load(path).rewards[1][1] == 0  # a zero written small is still zero
+    path.write_text(json.dumps(replaced(rewards=[[0, 0], [0, 7]])).replace("7]]", f"1{'0' * 4999}]]"))  # > 4300 digits
+    assert load(path).rewards[1][1] == 10**4999
+
+
+@pytest.mark.parametrize(
+    "names, needle",
+    [
+        (["a", ""], r"states\[1\]: is empty"),
+        (["a\x00", "b"], r"states\[0\]: 'a\\x00' contains '\\x00'"),
+        (["a", "b\nc"], r"states\[1\]: .* contains '\\n'"),
+        (["\ud800", "b"], r"states\[0\]: .* contains '\\ud800'"),
+        (["a\u2028", "b"], r"states\[0\]: .* contains"),
+        (
+            ["\u00e9", "e\u0301"],
+            r"states\[1\]: duplicate name .* \(also at index 0, equal after Unicode NFC normalisation\)",
+        ),
+    ],
+)
+def test_names_are_nonempty_printable_lines_unique_after_nfc(names, needle):
+    with pytest.raises(InvalidMDP, match=needle):
+        FiniteMDP.from_dict(replaced(states=names))
+    assert FiniteMDP.from_dict(replaced(states=["\u00e9", "e"], actions=["\u2192", "\U0001f600"])).state_names == (
+        "é",
+        "e",
+    )
