@@ -30,6 +30,7 @@ from typing import Any
 
 from tqdm import tqdm
 
+from . import cli
 from .chains import stochastic_policy
 from .mdp import FiniteMDP
 from .predicates import covering_policy
@@ -507,11 +508,13 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
             "admits any MDP; re-check the stored minimal counterexamples. Exact arithmetic throughout."
         ),
     )
-    p.add_argument("--max-states", type=int, default=2, help="largest number of states swept (default 2)")
-    p.add_argument("--max-actions", type=int, default=2, help="largest number of actions swept (default 2)")
-    p.add_argument("--census-states", type=int, default=3, help="largest state count for the Assumption 1 test")
-    p.add_argument("--census-actions", type=int, default=2, help="largest action count for the Assumption 1 test")
-    p.add_argument("--keep", type=int, default=1, help="counterexamples kept per statement (default 1)")
+    p.add_argument("--max-states", type=cli.at_least(1), default=2, help="largest number of states swept (default 2)")
+    p.add_argument("--max-actions", type=cli.at_least(1), default=2, help="largest number of actions swept (default 2)")
+    p.add_argument("--census-states", type=cli.at_least(1), default=3, help="largest state count for the Assumption 1 test")
+    p.add_argument(
+        "--census-actions", type=cli.at_least(1), default=2, help="largest action count for the Assumption 1 test"
+    )
+    p.add_argument("--keep", type=cli.at_least(0), default=1, help="counterexamples kept per statement (default 1)")
     p.add_argument(
         "--drop-one",
         action="store_true",
@@ -523,9 +526,6 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
 
 
 def _command(args: argparse.Namespace) -> int:
-    for name in ("max_states", "max_actions", "census_states", "census_actions"):
-        if getattr(args, name) < 1:
-            raise SystemExit(f"--{name.replace('_', '-')}: must be at least 1")
     data = run_audit(
         args.max_states,
         args.max_actions,
@@ -544,11 +544,8 @@ def _command(args: argparse.Namespace) -> int:
 
 
 def main(argv: Iterable[str] | None = None) -> int:
-    """Run ``audit`` on its own (``python -m alignability.audit``)."""
-    parser = argparse.ArgumentParser(prog="alignability")
-    register(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(["audit", *(argv if argv is not None else sys.argv[1:])])
-    return args.func(args)
+    """Run ``audit`` on its own (``python -m alignability.audit``), as ``alignability audit``."""
+    return cli.main(["audit", *(argv if argv is not None else sys.argv[1:])])
 
 
 if __name__ == "__main__":

@@ -2,8 +2,9 @@
 
 MDP files are JSON in the format of ``FiniteMDP.to_dict`` (see ``alignability/data/`` for examples).
 Every command prints a readable table, or JSON with ``--json``. Bad input prints one line and exits
-with status 2; ``check`` exits with 1 when the maps are not a reduction. Extra sub-commands come from
-the modules in ``COMMAND_MODULES`` (each defines ``register(subparsers)``).
+with status 2 (a bad option value too: see :func:`at_least`); ``check`` exits with 1 when the maps are
+not a reduction; Ctrl-C prints one line and exits with 130. Extra sub-commands come from the modules in
+``COMMAND_MODULES`` (each defines ``register(subparsers)``).
 """
 
 from __future__ import annotations
@@ -12,13 +13,14 @@ import argparse
 import importlib
 import itertools
 import json
+import re
 import sys
-from collections.abc import Iterable, Sequence
-from typing import Any
+from collections.abc import Callable, Iterable, Sequence
+from typing import Any, NoReturn
 
 from .examples import figure2, joint_example
 from .mdp import FiniteMDP, InvalidMDP, load
-from .rationals import fraction_to_json
+from .rationals import approximate, fraction_to_json, short_str
 from .reductions import (
     InvalidReduction,
     Reduction,
@@ -40,6 +42,28 @@ COMMAND_MODULES: tuple[str, ...] = ("alignability.audit",)
 
 class CliError(ValueError):
     """A user error the command line reports in one line."""
+
+
+class Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose usage errors are one line on stderr with exit status 2, like every other
+    error of the command line (argparse's own prints the usage first). Sub-parsers inherit the class."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def at_least(minimum: int) -> Callable[[str], int]:
+    """An argparse ``type``: a plain ASCII integer >= ``minimum`` (``int()`` alone also takes ``'1_000'``
+    and full-width digits, and any sign)."""
+
+    def parse(text: str) -> int:
+        if not re.fullmatch("[+-]?[0-9]{1,18}", text):
+            raise argparse.ArgumentTypeError(f"expected a whole number >= {minimum}, got {text!r:.40}")
+        if int(text) < minimum:
+            raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {int(text)}")
+        return int(text)
+
+    return parse
 
 
 # -- formatting ----------------------------------------------------------------------------------
@@ -94,7 +118,7 @@ def _parse_map(text: str, labels: Sequence[str], size: int, field: str, what: st
     for i, tok in enumerate(tokens):
         if tok in labels:
             out.append(labels.index(tok))
-        elif tok.lstrip("-").isdigit():
+        elif re.fullmatch("-?[0-9]{1,18}", tok):
             out.append(int(tok))
         else:
             raise CliError(f"{field}[{i}]: {tok!r} is neither an index nor a {what} name of M_y ({', '.join(labels)})")
@@ -110,14 +134,14 @@ def cmd_solve(args: argparse.Namespace) -> int:
     rows = [
         [
             m.state_label(s),
-            str(v[s]),
-            f"{float(v[s]):.6g}",
+            short_str(v[s]),
+            approximate(v[s]),
             " ".join(m.action_label(a) for a in range(m.n_actions) if opt[s, a]),
             " ".join(m.action_label(a) for a in range(m.n_actions) if o[s, a]) or "-",
         ]
         for s in range(m.n_states)
     ]
-    text = f"{_describe(m, args.file)}, gamma = {m.gamma}\n" + _table(
+    text = f"{_describe(m, args.file)}, gamma = {short_str(m.gamma)}\n" + _table(
         ["state", "V*", "(float)", "optimal actions", "O_M = 1 for"], rows
     )
     data = {
@@ -242,7 +266,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="alignability",
         description="Exact MDP alignability (Kim et al., ICML 2020, section 'Alignable MDPs'): optimal values, "
         "the optimality function O_M, and MDP reductions (phi, psi) between finite deterministic MDPs "
@@ -275,7 +299,7 @@ def build_parser() -> argparse.ArgumentParser:
         else:
             p.add_argument("files", nargs="+", metavar="FILE", help="MDP JSON files, in pairs X Y")
         p.add_argument("--count", action="store_true", help="print the number only (counts without listing)")
-        p.add_argument("--limit", type=int, metavar="N", help="list at most N")
+        p.add_argument("--limit", type=at_least(0), metavar="N", help="list at most N")
     p = command("alignable", cmd_alignable, "are X and Y alignable (X >= Y or Y >= X)? prints a witness")
     p.add_argument("x", help="MDP JSON file")
     p.add_argument("y", help="MDP JSON file")
@@ -286,13 +310,23 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the command line on ``argv``; the exit status: 0 done, 1 ``check`` found no reduction, 2 bad
+    input, 130 interrupted (Ctrl-C)."""
+    try:
+        return _run(argv)
+    except KeyboardInterrupt:  # the commands write no file and print only once done
+        print("alignability: interrupted; nothing was printed or saved", file=sys.stderr)
+        return 130
+
+
+def _run(argv: list[str] | None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as done:  # --help, or a usage error already printed in one line
+        return int(done.code or 0)
     if not getattr(args, "func", None):
         parser.print_help()
-        return 2
-    if getattr(args, "limit", None) is not None and args.limit < 0:
-        print("alignability: error: --limit: must be >= 0", file=sys.stderr)
         return 2
     try:
         return int(args.func(args) or 0)
