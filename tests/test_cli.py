@@ -107,3 +107,118 @@ def test_python_dash_m_runs_the_cli():
 
     done = subprocess.run([sys.executable, "-m", "alignability", "--help"], capture_output=True, text=True, check=False)
     assert done.returncode == 0 and "reductions" in done.stdout
+
+
+# -- integrity (issue 18): option values, numbers of any accepted size, Ctrl-C -------------------------
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["audit", "--keep", "-5"], "argument --keep: must be >= 0, got -5"),
+        (["audit", "--max-states", "0"], "argument --max-states: must be >= 1, got 0"),
+        (["audit", "--census-states", "-1"], "argument --census-states: must be >= 1"),
+        (["audit", "--census-actions", "two"], "argument --census-actions: expected a whole number >= 1, got 'two'"),
+        (["audit", "--max-actions", "1e3"], "argument --max-actions: expected a whole number"),
+        (["reductions", X, Y, "--limit", "1_000"], "argument --limit: expected a whole number >= 0, got '1_000'"),
+        (["joint", X, Y, "--limit", "\uff15"], "argument --limit: expected a whole number"),  # a full-width 5
+        (["joint", X, Y, "--limit", "9" * 5000], "argument --limit: expected a whole number"),
+        (["check", X, Y, "--phi", "0,0,1,\uff12", "--psi", "0,0,1"], "--phi[3]: '\uff12' is neither an index"),
+        (["solve"], "the following arguments are required: file"),
+    ],
+)
+def test_bad_option_values_are_one_line_with_exit_2(capsys, argv, message):
+    code, out, err = run(capsys, *argv)
+    assert code == 2 and message in err and err.count("\n") == 1 and "Traceback" not in err and not out
+
+
+def test_audit_accepts_keep_zero(capsys):
+    code, out, _ = run(
+        capsys, "audit", "--max-states", "1", "--max-actions", "1", "--census-states", "1", "--keep", "0"
+    )
+    assert code == 0 and "Assumption 1" in out
+
+
+def mdp_file(tmp_path, name, rewards, gamma) -> str:
+    """A file of self-loops with one action: state s earns rewards[s] forever, so V*(s) = rewards[s] / (1 - gamma)."""
+    path = tmp_path / name
+    path.write_text(
+        json.dumps(
+            {
+                "transitions": [[s] for s in range(len(rewards))],
+                "rewards": [[r] for r in rewards],
+                "initial": [1] + [0] * (len(rewards) - 1),
+                "gamma": gamma,
+            }
+        )
+    )
+    return str(path)
+
+
+def test_solve_prints_values_of_any_accepted_size(tmp_path, capsys):
+    path = mdp_file(tmp_path, "big.json", ["1e400", "1e-9999", "-3"], "1/2")
+    code, out, _ = run(capsys, "solve", path)
+    lines = out.splitlines()
+    assert code == 0 and lines[0].endswith("gamma = 1/2")
+    assert lines[2].split()[:3] == ["0", "~2e+400", "2e+400"]
+    assert lines[3].split()[:3] == ["1", "~2e-9999", "2e-9999"]
+    assert lines[4].split()[:3] == ["2", "-6", "-6"]
+    code, out, _ = run(capsys, "solve", path, "--json")
+    values = json.loads(out)["values"]
+    assert values[0] == 2 * 10**400 and values[2] == -6
+    assert values[1] == "1/5" + "0" * 9998  # exact: 2 / 10**9999
+
+    dense = "9" * 9_999 + "/1" + "0" * 9_999  # 1 - 10**-9999
+    path = mdp_file(tmp_path, "dense.json", ["1"], dense)
+    code, out, _ = run(capsys, "solve", path)
+    assert code == 0 and "gamma = ~1\n" in out and out.splitlines()[2].split()[:3] == ["0", "~1e+9999", "1e+9999"]
+    code, out, _ = run(capsys, "solve", path, "--json")
+    assert json.loads(out)["values"] == ["1" + "0" * 9_999]  # 10**9999: a string past 640 digits
+
+
+def test_a_twelve_byte_number_is_refused_at_once(tmp_path):
+    import subprocess
+    import sys
+
+    path = mdp_file(tmp_path, "hostile.json", ["0", "0", "1e100000000"], "1/2")
+    done = subprocess.run(
+        [sys.executable, "-m", "alignability", "solve", path], capture_output=True, text=True, timeout=60, check=False
+    )
+    assert done.returncode == 2 and done.stderr.count("\n") == 1
+    assert "rewards[2][0]: '1e100000000' has more than 10000 digits" in done.stderr
+
+
+READY = "import sys; from alignability.cli import main; print('ready', flush=True); sys.exit(main(sys.argv[1:]))"
+
+
+@pytest.mark.parametrize("command", ["reductions", "audit"])
+def test_ctrl_c_prints_one_line_and_exits_130(tmp_path, command):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    if command == "reductions":  # 12 states, 3 actions, every pair optimal: 12! * 3! reductions to list
+        path = tmp_path / "loops.json"
+        path.write_text(
+            json.dumps(
+                {
+                    "transitions": [[s] * 3 for s in range(12)],
+                    "rewards": [[0] * 3] * 12,
+                    "initial": [1] + [0] * 11,
+                    "gamma": "1/2",
+                }
+            )
+        )
+        argv = ["reductions", str(path), str(path)]
+    else:
+        argv = ["audit", "--max-states", "4", "--max-actions", "3"]
+    proc = subprocess.Popen(
+        [sys.executable, "-c", READY, *argv], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    assert proc.stdout.readline() == "ready\n"
+    time.sleep(1)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, (proc.returncode, err)
+    assert err == "alignability: interrupted; nothing was printed or saved\n" and not out

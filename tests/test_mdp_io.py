@@ -257,15 +257,18 @@ def test_a_number_past_the_digit_bound_is_refused_naming_field_and_bound(text, f
         FiniteMDP.from_dict(d)
 
 
+N = MAX_DIGITS
+
+
 @pytest.mark.parametrize(
-    "value", [10**MAX_DIGITS, Fraction(1, 10**MAX_DIGITS), -(10**MAX_DIGITS)], ids=["10**N", "1/10**N", "-10**N"]
+    "too_big, within",
+    [(10**N, 10**N - 1), (Fraction(1, 10**N), Fraction(1, 10**N - 1)), (-(10**N), 1 - 10**N)],
+    ids=["10**N", "1/10**N", "-10**N"],
 )
-def test_python_numbers_obey_the_same_bound(value):
-    with pytest.raises(InvalidMDP, match=rf"rewards\[0\]\[0\]: ~.* more than {MAX_DIGITS} digits"):
-        FiniteMDP.from_dict(replaced(rewards=[[value, 0], [0, 0]]))
-    assert to_fraction(value // 10 if isinstance(value, int) else value * 10, "x") == (
-        value // 10 if isinstance(value, int) else value * 10
-    )  # one digit fewer is accepted
+def test_python_numbers_obey_the_same_bound(too_big, within):
+    with pytest.raises(InvalidMDP, match=rf"rewards\[0\]\[0\]: ~.* more than {N} digits"):
+        FiniteMDP.from_dict(replaced(rewards=[[too_big, 0], [0, 0]]))
+    assert FiniteMDP.from_dict(replaced(rewards=[[within, 0], [0, 0]])).rewards[0][0] == within  # N digits
 
 
 EXTREMES = [  # text, exact value, approximate()
