@@ -226,9 +226,7 @@ class FiniteMDP:
             raise InvalidMDP(f"missing key(s) {', '.join(missing)}; an MDP needs {', '.join(DICT_KEYS)}")
         unknown = sorted(map(shown, set(d) - set(DICT_KEYS) - set(OPTIONAL_KEYS)))
         if unknown:
-            raise InvalidMDP(
-                f"unknown key(s) {', '.join(unknown)}; allowed: {', '.join(DICT_KEYS + OPTIONAL_KEYS)}"
-            )
+            raise InvalidMDP(f"unknown key(s) {', '.join(unknown)}; allowed: {', '.join(DICT_KEYS + OPTIONAL_KEYS)}")
         return cls(d["transitions"], d["rewards"], d["initial"], d["gamma"], d.get("states"), d.get("actions"))
 
     # -- networkx --------------------------------------------------------------------------------
@@ -312,7 +310,7 @@ def _json_float(text: str) -> float:
     else:
         return value
     raise InvalidMDP(
-        f"the JSON number {text:.40} {how} as a float; write it as a string, e.g. \"{text:.40}\", for its exact value"
+        f'the JSON number {text:.40} {how} as a float; write it as a string, e.g. "{text:.40}", for its exact value'
     )
 
 

@@ -134,9 +134,9 @@ def approximate(value: Fraction, digits: int = 6) -> str:
     return f"{'-' if sign else ''}{mantissa}e{exponent:+03d}"
 
 
-def short_str(value: Fraction, width: int = 40) -> str:
+def short_str(value: Fraction, width: int = 100) -> str:
     """The exact value when it fits in ``width`` characters, else ``"~"`` and :func:`approximate`:
-    for tables and messages, where a 10,000-digit number would bury the rest."""
+    for tables and messages, where a 10,000-digit number would bury the rest (``--json`` has it exact)."""
     if value.numerator.bit_length() + value.denominator.bit_length() <= 4 * width:
         text = exact_str(value)
         if len(text) <= width:

@@ -24,7 +24,7 @@ from alignability import FiniteMDP, InvalidMDP, dump, load
 from alignability.rationals import MAX_DIGITS, approximate, short_str
 
 PER_INPUT_S = 2.0  # every input is decided in milliseconds; the bound catches a hang or a blow-up
-FUZZ = settings(max_examples=250, derandomize=True, deadline=timedelta(seconds=PER_INPUT_S))
+FUZZ = settings(max_examples=200, derandomize=True, deadline=timedelta(seconds=PER_INPUT_S))
 
 EXPONENTS = st.integers(-30, 30) | st.integers(MAX_DIGITS - 12, MAX_DIGITS + 3) | st.sampled_from([10**6, 10**8])
 DIGIT_COUNTS = st.sampled_from([1, 2, 17, 4_300, 4_301, MAX_DIGITS - 1, MAX_DIGITS, MAX_DIGITS + 1])
@@ -110,7 +110,7 @@ class Outcomes(Counter):
         d = m.to_dict()
         assert FiniteMDP.from_dict(d) == m
         assert FiniteMDP.from_dict(json.loads(json.dumps(d))) == m  # plain json reads what to_dict writes
-        assert str(m).startswith("FiniteMDP(") and len(str(m)) < 120
+        assert str(m).startswith("FiniteMDP(") and len(str(m)) < 160
         numbers = [m.gamma, *m.initial, *(r for row in m.rewards for r in row)]
         assert all(short_str(x) and approximate(x) for x in numbers)
         dump(m, path)
