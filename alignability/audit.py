@@ -521,6 +521,7 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
         help="also sweep each weakened statement with one hypothesis false (shows which are needed; ~3x slower)",
     )
     p.add_argument("--json", action="store_true", help="print the results as JSON instead of text")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar (shown on a terminal)")
     p.set_defaults(func=_command)
     return p
 
@@ -533,7 +534,7 @@ def _command(args: argparse.Namespace) -> int:
         census_actions=args.census_actions,
         keep=args.keep,
         drop_one=args.drop_one,
-        progress=not args.json and sys.stderr.isatty(),
+        progress=not (args.json or args.no_progress) and sys.stderr.isatty(),
     )
     if args.json:
         json.dump(data, sys.stdout, indent=1)

@@ -192,12 +192,13 @@ def cmd_check(args: argparse.Namespace) -> int:
 def _listing(args, mx, my, found, count_fn, what: str, source: str) -> int:
     if args.count:
         n = count_fn()
-        _emit(args, {"count": n}, f"{n:,} {what} {source}")
+        _emit(args, {"count": n}, f"{n:,} {what}{'' if n == 1 else 's'} {source}")
         return 0
     listed = list(itertools.islice(found, args.limit)) if args.limit is not None else list(found)
     header, rows = _reduction_rows(mx, my, listed)
     more = " (limit reached)" if args.limit is not None and len(listed) == args.limit else ""
-    text = f"{len(listed)} {what} {source}{more}" + (("\n" + _table(header, rows)) if rows else "")
+    plural = "" if len(listed) == 1 else "s"
+    text = f"{len(listed)} {what}{plural} {source}{more}" + (("\n" + _table(header, rows)) if rows else "")
     _emit(args, {"reductions": [_as_json(r) for r in listed], "limit_reached": bool(more)}, text)
     return 0
 
@@ -206,8 +207,8 @@ def cmd_reductions(args: argparse.Namespace) -> int:
     mx, my = _load(args.x), _load(args.y)
     source = f"from {_describe(mx, args.x)} to {_describe(my, args.y)}"
     if args.permutations:
-        return _listing(args, mx, my, permutations(mx, my), lambda: count_permutations(mx, my), "permutations", source)
-    return _listing(args, mx, my, reductions(mx, my), lambda: count_reductions(mx, my), "reductions", source)
+        return _listing(args, mx, my, permutations(mx, my), lambda: count_permutations(mx, my), "permutation", source)
+    return _listing(args, mx, my, reductions(mx, my), lambda: count_reductions(mx, my), "reduction", source)
 
 
 def cmd_joint(args: argparse.Namespace) -> int:
@@ -216,7 +217,7 @@ def cmd_joint(args: argparse.Namespace) -> int:
     pairs = [(_load(x), _load(y)) for x, y in zip(args.files[::2], args.files[1::2])]
     source = f"shared by {len(pairs)} pairs"
     mx, my = pairs[0]
-    return _listing(args, mx, my, joint_reductions(pairs), lambda: count_joint_reductions(pairs), "reductions", source)
+    return _listing(args, mx, my, joint_reductions(pairs), lambda: count_joint_reductions(pairs), "reduction", source)
 
 
 def cmd_alignable(args: argparse.Namespace) -> int:

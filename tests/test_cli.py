@@ -64,6 +64,8 @@ def test_reductions_list_count_limit(capsys):
 def test_joint_and_alignable(capsys):
     code, out, _ = run(capsys, "joint", X, Y, WX, WY, "--json")
     assert json.loads(out)["reductions"] == [{"phi": [0, 0, 1, 2], "psi": [0, 0, 1]}]
+    code, out, _ = run(capsys, "joint", X, Y, WX, WY)
+    assert out.startswith("1 reduction shared by 2 pairs\n")  # one, not "1 reductions"
     code, out, _ = run(capsys, "alignable", Y, X, "--json")
     data = json.loads(out)
     assert data["alignable"] and data["direction"] == "y>=x"
