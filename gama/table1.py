@@ -14,7 +14,6 @@ written from it at the end.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import functools
 import json
@@ -25,10 +24,8 @@ from typing import Any
 
 import numpy as np
 
-from gama.argtypes import at_least
 from gama.config import QUICK_GAMA
 from gama.domains import get_domain, get_pair
-from gama.errors import UsageError
 from gama.grid import Job, run_grid
 from gama.rundir import atomic_write
 
@@ -44,7 +41,7 @@ __all__ = [
     "summarise",
     "write_tables",
     "plot_maps",
-    "register",
+    "fit_and_score",
 ]
 
 # The paper's Table 1 (mean +- std over 5 seeds; ">100" where it gives no number). Its reach2<->reach2-tp row
@@ -392,70 +389,3 @@ def plot_maps(out: Path, pairs: Sequence[str], path: Path, max_points: int = 150
     atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
     plt.close(fig)
     return path
-
-
-def register(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser(
-        "table1",
-        help="the paper's Table 1: GAMA and the baselines' state-map error on pen-pen, pen-cart, reach2-tp",
-        description="Fit GAMA and every baseline (CCA, UMA, IF, IfO, Random, and a Gromov-Wasserstein coupling the "
-        "paper did not have) on each pair's alignment task set, score each learned state map by Table 1's metric "
-        "(mean l2 distance to the ground truth on its covered dims) on states no fit has seen: the self expert's "
-        "own rollouts (the main row, as `gama evaluate`) and the held-out demonstrations (harder: the "
-        "demonstrator's variations reach more of the state space), and print mean ± std over seeds beside the "
-        "paper's numbers. Writes results.json (resumable: rerun the same command), "
-        "table1.csv, table1.md and table1-maps.png (learned maps against the ground truth) to --out. Missing task "
-        "sets are generated under --root. reach2-reach2tp2 (180 degrees) stands for the paper's reach2-tp row; "
-        "pass --pairs ... reach2-reach2tp1 for the 30-degree variant. See docs/table1.md.",
-    )
-    p.add_argument(
-        "--pairs", nargs="+", default=list(PAIRS), metavar="PAIR", help=f"pairs (default: {' '.join(PAIRS)})"
-    )
-    p.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS), metavar="METHOD",
-                   help=f"methods (default: all of {' '.join(METHODS)})")  # fmt: skip
-    p.add_argument("--seeds", type=at_least(1), default=None, help="seeds per method (default 5; 2 with --quick)")
-    p.add_argument("--quick", action="store_true", help="a few-minute run: 2 seeds, 10-episode task sets, short "
-                   "training (GAMA: 1000 model, 500 pretrain, 3000 alignment steps, one restart, one-step "
-                   "discriminators)")  # fmt: skip
-    p.add_argument("--episodes", type=at_least(2), default=None, metavar="K",
-                   help="episodes per task and side when a task set must be generated (default: about 1e5 "
-                   "transitions per domain; 10 with --quick)")  # fmt: skip
-    p.add_argument("--root", default=None, help="datasets root (default: $MINARI_DATASETS_PATH, else ./datasets)")
-    p.add_argument("--out", type=Path, default=None,
-                   help="output directory (default results/table1, or results/table1-quick with --quick)")  # fmt: skip
-    p.add_argument("--workers", type=at_least(1), default=1,
-                   help="fit this many jobs at a time, on Ray when it is installed (pip install -e '.[cluster]'), "
-                   "else on a local process pool; the numbers do not depend on it (default 1: in this process)")
-    p.add_argument("--address", default=None,
-                   help="run the jobs on the Ray cluster at this address (e.g. 10.0.0.1:6379) instead of a local one")
-    p.add_argument("--no-progress", action="store_true", help="hide progress bars")
-    p.add_argument("--json", action="store_true", help="print the table's rows as JSON (what table1.csv holds)")
-    p.set_defaults(func=_main)
-
-
-def _main(args: argparse.Namespace) -> int:
-    overrides: dict[str, Any] = {"pairs": tuple(args.pairs), "methods": tuple(args.methods)}
-    if args.seeds is not None:
-        overrides["seeds"] = args.seeds
-    if args.episodes is not None:
-        overrides["episodes"] = args.episodes
-    try:
-        config = (quick_config if args.quick else full_config)(**overrides)
-    except ValueError as err:
-        raise UsageError(str(err)) from None
-    for pair in config.pairs:
-        get_pair(pair)  # an unknown name fails here, before anything runs
-    out = args.out or Path("results/table1-quick" if args.quick else "results/table1")
-    args.interrupted = f"every finished fit is kept in {out / 'results.json'}: rerun the same command to resume"
-    results = run(config, out, args.root, progress=not args.no_progress, workers=args.workers, address=args.address)
-    table = write_tables(results, config, out)
-    figure = plot_maps(out, config.pairs, out / "table1-maps.png")
-    if args.json:
-        print(json.dumps({"rows": summarise(results, config), "data": results["data"]}, indent=2))
-        return 0
-    print(table)
-    for pair, info in results["data"].items():
-        print(f"{pair}: {info['tasks']} alignment tasks, {info['self_episodes']} self episodes "
-              f"({info['self_transitions']} transitions), {info['expert_episodes']} expert episodes")  # fmt: skip
-    print(f"wrote {out / 'table1.csv'}, {out / 'table1.md'}" + (f", {figure}" if figure else ""))
-    return 0

@@ -1,4 +1,4 @@
-"""GAMA (gama.align, gama.adapt, gama.train_cli): API and shapes, learning, checkpoints and resume, errors."""
+"""GAMA (gama.align, gama.adapt, gama.evaluate): API and shapes, learning, checkpoints and resume, errors."""
 
 import csv
 import dataclasses

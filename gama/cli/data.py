@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from gama import demos
-from gama.argtypes import at_least
+from gama.cli.args import at_least, root_argument
 from gama.domains import pairs
 from gama.errors import UsageError
 
@@ -61,7 +61,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "tasks' own starts, full length, full effort, a decision every step (gama.demos.TARGET_VARIATION)",
     )
     make.add_argument("--seed", type=int, default=0, help="generator seed (default 0)")
-    make.add_argument("--root", default=None, help="datasets root (default: $MINARI_DATASETS_PATH, else ./datasets)")
+    root_argument(make)
     make.add_argument("--force", action="store_true", help="replace an existing task set of this pair")
     make.add_argument("--no-progress", action="store_true", help="no progress bar")
     make.add_argument("--json", action="store_true", help="print the summary as JSON")
@@ -71,12 +71,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     info.add_argument(
         "task_set", metavar="DATASET_DIR_OR_PAIR", help="a pair name, a task-set directory or one dataset's directory"
     )
-    info.add_argument("--root", default=None, help="datasets root directory (for a pair name)")
+    root_argument(info)
     info.add_argument("--json", action="store_true", help="print the summary as JSON")
     info.set_defaults(func=_info)
 
     listing = sub.add_parser("list", help="list the task sets on disk", description="List task sets and pairs.")
-    listing.add_argument("--root", default=None, help="datasets root (default: $MINARI_DATASETS_PATH, else ./datasets)")
+    root_argument(listing)
     listing.add_argument("--pairs", action="store_true", help="also list the registered pairs that can be made")
     listing.add_argument("--json", action="store_true", help="print the listing as JSON")
     listing.set_defaults(func=_list)

@@ -1,11 +1,12 @@
-"""argparse value types shared by the ``gama`` sub-commands: a bad value is refused by the parser, in one line."""
+"""What the ``gama`` sub-commands' parsers share: value types that refuse a bad value in one line, and ``--root``."""
 
 from __future__ import annotations
 
 import argparse
 from collections.abc import Callable
+from pathlib import Path
 
-__all__ = ["at_least", "sizes"]
+__all__ = ["at_least", "sizes", "root_argument"]
 
 
 def at_least(low: int) -> Callable[[str], int]:
@@ -33,3 +34,12 @@ def sizes(text: str) -> tuple[int, ...]:
     if any(v < 1 for v in values):
         raise argparse.ArgumentTypeError(f"layer sizes must be >= 1, got {text!r}")
     return values
+
+
+def root_argument(parser: argparse.ArgumentParser, old_name: bool = False) -> None:
+    """``--root``, the datasets root, as every command names it; ``old_name`` also accepts ``--data``, its name
+    on ``gama align`` and ``gama evaluate`` before, hidden from ``--help``."""
+    parser.add_argument("--root", type=Path, default=None,
+                        help="datasets root (default: $MINARI_DATASETS_PATH, else ./datasets)")  # fmt: skip
+    if old_name:
+        parser.add_argument("--data", dest="root", type=Path, help=argparse.SUPPRESS)

@@ -1,5 +1,6 @@
-"""The ``gama`` command line. Each sub-command lives in the module that does the work: the module
-defines ``register(subparsers)``, which adds its parser and sets ``func`` to the handler.
+"""The ``gama`` command line: all of the package's argparse lives in this package, one module per sub-command
+(each defines ``register(subparsers)``, which adds its parser and sets ``func`` to the handler); the work is
+done by the library modules they call.
 
 A mistake the user can fix (an unknown pair, a missing or damaged dataset or run, a bad number, an
 unwritable output) prints one line naming it and the fix, on stderr, with exit status 2; Ctrl-C prints
@@ -17,7 +18,7 @@ from gama.errors import UnknownName, UsageError
 from gama.rundir import CheckpointError
 
 # Modules that contribute sub-commands, in the order `gama --help` lists them.
-COMMAND_MODULES: tuple[str, ...] = ("gama.catalog", "gama.data_cli", "gama.train_cli", "gama.table1")
+COMMAND_MODULES: tuple[str, ...] = ("gama.cli.envs", "gama.cli.data", "gama.cli.train", "gama.cli.table1")
 
 
 class Parser(argparse.ArgumentParser):
@@ -70,7 +71,3 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"{prog}: error: cannot use {err.filename}: {err.strerror or err}", file=sys.stderr)
         return 2
-
-
-if __name__ == "__main__":
-    sys.exit(main())
