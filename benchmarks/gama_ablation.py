@@ -22,9 +22,9 @@ import time
 import numpy as np
 
 from gama.align import GamaConfig, align
-from gama.demos import load_task_set
+from gama.datasets import load_task_set
+from gama.demos import held_out_split
 from gama.metrics import expert_states, state_map_error
-from gama.table1 import held_out_split
 
 PAPER = {"adversarial_weight": 1e-3, "discriminator_lr": 1e-5, "map_lr": 1e-4, "align_steps": 8000,
          "map_average": 0.0, "lr_decay": False, "select_after": 0.0, "grad_penalty": 0.0,

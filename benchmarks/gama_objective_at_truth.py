@@ -33,10 +33,10 @@ import torch.nn.functional as F
 from torch import nn
 
 from gama.align import Alignment, GamaConfig, Run
-from gama.demos import load_task_set, transitions
+from gama.datasets import load_task_set
+from gama.demos import held_out_split, transitions
 from gama.domains import get_pair
 from gama.metrics import expert_states, state_map_error
-from gama.table1 import held_out_split
 
 
 class _Normalised(nn.Module):

@@ -31,10 +31,10 @@ import torch
 import torch.nn.functional as F
 
 from gama.align import GamaConfig, Run, cosine_rate
-from gama.demos import load_task_set
+from gama.datasets import load_task_set
+from gama.demos import held_out_split
 from gama.domains import get_domain, get_pair
 from gama.metrics import expert_states, state_map_error
-from gama.table1 import held_out_split
 
 ROWS = {
     "constant": {"model_steps": 20000, "model_lr_decay": False},

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from gama.align import Alignment
-from gama.demos import load_task_set
+from gama.datasets import load_task_set
 from gama.metrics import matching_distance
 from gama.table1 import PAPER, PAPER_ROW
 

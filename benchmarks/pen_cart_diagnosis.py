@@ -19,7 +19,8 @@ import argparse
 import numpy as np
 
 from gama.align import Alignment
-from gama.demos import load_task_set, transitions
+from gama.datasets import load_task_set
+from gama.demos import transitions
 from gama.domains import get_domain, get_pair
 from gama.envs.pendulum import PendulumEnv
 from gama.metrics import expert_states, state_map_error

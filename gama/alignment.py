@@ -19,12 +19,12 @@ from torch import nn
 from gama.networks import Affine, mlp
 from gama.rundir import CheckpointError, atomic_write, check_sha256, content_sha256
 
-__all__ = ["ALIGNMENT_FORMAT", "Alignment", "MeanMap", "StateMap", "alignment_modules"]
+__all__ = ["ALIGNMENT_FORMAT", "Alignment", "MeanMap", "StateMapNet", "alignment_modules"]
 
 ALIGNMENT_FORMAT = "gama-alignment/1"
 
 
-class StateMap(nn.Module):
+class StateMapNet(nn.Module):
     """Normalised observations of one domain -> normalised observations of another.
 
     A perceptron maps the agent entries; the goal entries are copied (in raw units), as the paper's
@@ -77,9 +77,9 @@ def alignment_modules(spec: dict, norms: dict[str, Affine] | None = None) -> nn.
     return nn.ModuleDict(
         {
             **norms,
-            "f": maps(lambda: StateMap(x, y, norms["x_obs"], norms["y_obs"], hidden)),
+            "f": maps(lambda: StateMapNet(x, y, norms["x_obs"], norms["y_obs"], hidden)),
             "g": maps(lambda: mlp(y["act_dim"], x["act_dim"], hidden, squash=True)),
-            "f_inv": StateMap(y, x, norms["y_obs"], norms["x_obs"], hidden),
+            "f_inv": StateMapNet(y, x, norms["y_obs"], norms["x_obs"], hidden),
         }
     )
 

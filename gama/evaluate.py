@@ -11,7 +11,8 @@ from tqdm.auto import tqdm
 
 from gama.adapt import adapt_policy, behavioral_cloning, mean_return
 from gama.alignment import Alignment
-from gama.demos import load_task_set, transitions
+from gama.datasets import load_task_set
+from gama.demos import transitions
 from gama.domains import get_domain, get_pair
 from gama.errors import UsageError
 from gama.metrics import EVAL_SEED, expert_states, state_map_error

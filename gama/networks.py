@@ -18,11 +18,17 @@ __all__ = ["mlp", "Affine", "TaskInput"]
 
 
 def mlp(
-    in_dim: int, out_dim: int, hidden: Sequence[int], squash: bool = False, spectral_norm: bool = False
+    in_dim: int,
+    out_dim: int,
+    hidden: Sequence[int],
+    squash: bool = False,
+    spectral_norm: bool = False,
+    slope: float = 0.2,
 ) -> nn.Sequential:
     """A leaky-ReLU perceptron ``in_dim -> hidden... -> out_dim``; ``squash`` ends with tanh (outputs in [-1, 1]).
 
-    ``spectral_norm`` wraps every linear layer in spectral normalisation (a 1-Lipschitz discriminator).
+    ``spectral_norm`` wraps every linear layer in spectral normalisation (a 1-Lipschitz discriminator). ``slope`` is
+    the leaky ReLU's negative slope: 0.2 for GAMA's networks, torch's default 0.01 for the neural baselines'.
     """
     sizes = [in_dim, *hidden, out_dim]
     layers: list[nn.Module] = []
@@ -30,7 +36,7 @@ def mlp(
         linear = nn.Linear(a, b)
         layers.append(nn.utils.parametrizations.spectral_norm(linear) if spectral_norm else linear)
         if i < len(sizes) - 2:
-            layers.append(nn.LeakyReLU(0.2))
+            layers.append(nn.LeakyReLU(slope))
     if squash:
         layers.append(nn.Tanh())
     return nn.Sequential(*layers)

@@ -24,7 +24,9 @@ from typing import Any
 
 import numpy as np
 
+from gama import datasets
 from gama.config import QUICK_GAMA
+from gama.demos import held_out_split
 from gama.domains import get_domain, get_pair
 from gama.grid import Job, run_grid
 from gama.rundir import atomic_write
@@ -36,7 +38,6 @@ __all__ = [
     "Table1Config",
     "quick_config",
     "full_config",
-    "held_out_split",
     "run",
     "summarise",
     "write_tables",
@@ -62,7 +63,6 @@ PAIRS: tuple[str, ...] = ("pen-pen", "pen-cart", "reach2-reach2tp2")
 METHODS: dict[str, str] = {"gama": "GAMA", "cca": "CCA", "uma": "UMA", "if": "IF", "ifo": "IfO", "random": "Random",
                            "gw": "GW (not in paper)"}  # fmt: skip
 FIGURE_METHODS: tuple[str, ...] = ("gama", "cca", "if")  # as the paper's Figure 3
-HELD_OUT = 0.2
 
 
 @dataclass(frozen=True)
@@ -77,7 +77,7 @@ class Table1Config:
     methods: tuple[str, ...] = tuple(METHODS)
     gama: dict[str, Any] = field(default_factory=dict)  # GamaConfig overrides
     hyper: dict[str, dict[str, Any]] = field(default_factory=dict)  # baseline name -> fit keyword arguments
-    episodes: int | None = None  # None: about 1e5 transitions per domain (gama.demos.episodes_for_transitions)
+    episodes: int | None = None  # None: about 1e5 transitions per domain (gama.datasets.episodes_for_transitions)
     eval_episodes: int = 5  # expert rollouts per alignment task for the main row (gama.metrics.expert_states)
 
     def __post_init__(self) -> None:
@@ -108,23 +108,6 @@ def quick_config(**overrides: Any) -> Table1Config:
         "hyper": {"if": {"rounds": 2, "steps_per_round": 600}, "ifo": {"steps": 1500}, "gw": {"n_points": 300}},
     }
     return Table1Config(**{**quick, **overrides})
-
-
-def held_out_split(task_set: Any, rng: np.random.Generator, fraction: float = HELD_OUT) -> tuple[Any, np.ndarray]:
-    """(training task set, held-out self observations): per alignment task, ``fraction`` of the self episodes
-    (at least one, and at least one left to train on) are held out; expert episodes all stay."""
-    alignment, held = {}, []
-    for task, (self_eps, expert_eps) in task_set.alignment.items():
-        if len(self_eps) < 2:
-            raise ValueError(
-                f"pair {task_set.pair!r}, task {task!r}: Table 1 holds out self episodes, so it needs at least 2 "
-                f"per task (has {len(self_eps)}); regenerate the task set with more episodes (gama data make)"
-            )
-        order = rng.permutation(len(self_eps))
-        n_held = min(len(self_eps) - 1, max(1, round(fraction * len(self_eps))))
-        held += [self_eps[i].observations for i in order[:n_held]]
-        alignment[task] = ([self_eps[i] for i in sorted(order[n_held:])], expert_eps)
-    return dataclasses.replace(task_set, alignment=alignment), np.concatenate(held)
 
 
 def _fitter(method: str, config: Table1Config, run_dir: Path, progress: bool) -> Callable[[Any, int], Any]:
@@ -168,13 +151,11 @@ def _check_gama_config(results: dict[str, Any], pair: str, overrides: dict[str, 
 
 def _task_set(pair: str, root: str | None, episodes: int | None, progress: bool) -> Any:
     """The pair's task set under ``root``, generated first (``episodes`` per task and side) if there is none."""
-    from gama import demos
-
-    if not demos.task_set_dir(pair, root).exists():
-        n = episodes if episodes is not None else demos.episodes_for_transitions(pair)
+    if not datasets.task_set_dir(pair, root).exists():
+        n = episodes if episodes is not None else datasets.episodes_for_transitions(pair)
         print(f"table1: generating the {pair} task set ({n} episodes per task and side)")
-        return demos.make_task_set(pair, episodes=n, root=root, progress=progress)
-    return demos.load_task_set(pair, root)
+        return datasets.make_task_set(pair, episodes=n, root=root, progress=progress)
+    return datasets.load_task_set(pair, root)
 
 
 def _atomic_json(path: Path, obj: Any) -> None:

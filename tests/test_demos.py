@@ -20,8 +20,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gama import demos
-from gama.demos import DatasetError, Episode, TaskSet, Variation, load_task_set, make_task_set, transitions
+from gama import datasets, demos
+from gama.datasets import DatasetError, load_task_set, make_task_set
+from gama.demos import Episode, TaskSet, Variation, transitions
 from gama.domains import Domain, Pair, register_domain, register_pair
 
 
@@ -100,14 +101,14 @@ def test_round_trip(made):
         assert [len(eps) for eps in loaded.alignment[task]] == [EPISODES, EPISODES]
     assert [len(eps) for eps in loaded.target["g11"]] == [2, 2]
     # the directory path loads the same set; the datasets are plain Minari datasets with our metadata
-    assert _episodes(load_task_set(str(demos.task_set_dir(PAIR, root)))) == _episodes(task_set)
+    assert _episodes(load_task_set(str(datasets.task_set_dir(PAIR, root)))) == _episodes(task_set)
     from minari.dataset.minari_dataset import MinariDataset
 
-    ds_id = demos.dataset_id(PAIR, "g9", "expert")
+    ds_id = datasets.dataset_id(PAIR, "g9", "expert")
     data = MinariDataset(root / ds_id / "data")
     meta = data.storage.metadata["dail"]
     assert (meta["domain"], meta["task"], meta["side"], meta["seed"]) == ("test-pen-heavy", "g9", "expert", 3)
-    assert meta["expert"].endswith("EnergyPendulumExpert") and meta["format_version"] == demos.FORMAT_VERSION
+    assert meta["expert"].endswith("EnergyPendulumExpert") and meta["format_version"] == datasets.FORMAT_VERSION
     assert data.total_episodes == EPISODES and data.spec.env_spec.kwargs == {"g": 9.5}
 
 
@@ -176,7 +177,7 @@ def test_rollout_respects_its_variation():
     )
     def check(noise, effort, holds, min_length, warmup, seed):
         var = Variation(noise_std=noise, effort=effort, holds=holds, min_length=min_length, warmup=warmup)
-        e = demos.rollout(_SHORT_ENV, EnergyPendulumExpert(), np.random.default_rng(seed), horizon, var)
+        e = demos.demonstrate(_SHORT_ENV, EnergyPendulumExpert(), np.random.default_rng(seed), horizon, var)
         assert np.ceil(min_length * horizon) <= len(e) == e.info["horizon"] <= horizon  # the pendulum never ends
         assert effort[0] <= e.info["effort"] <= effort[1] and e.info["hold"] in holds
         assert 0 <= e.info["warmup"] <= int(warmup * horizon)
@@ -201,7 +202,7 @@ def test_execution_rate_changes_the_time_to_solve():
         var = Variation(effort=(effort, effort), holds=(hold,), min_length=1.0, warmup=0.0)
         times = []
         for seed in range(10):
-            e = demos.rollout(env, EnergyPendulumExpert(), np.random.default_rng(seed), 200, var)
+            e = demos.demonstrate(env, EnergyPendulumExpert(), np.random.default_rng(seed), 200, var)
             upright = np.flatnonzero(e.observations[:, 0] > 0.95)
             times.append(upright[0] if len(upright) else 200)
         return float(np.mean(times))
@@ -231,7 +232,7 @@ def test_missing_task_set(tmp_path):
 
 
 def test_truncated_file(copy_root):
-    h5 = copy_root / demos.dataset_id(PAIR, "g10", "self") / "data" / "main_data.hdf5"
+    h5 = copy_root / datasets.dataset_id(PAIR, "g10", "self") / "data" / "main_data.hdf5"
     h5.write_bytes(h5.read_bytes()[: h5.stat().st_size // 2])
     with pytest.raises(DatasetError, match="unreadable, probably truncated") as err:
         load_task_set(PAIR, root=copy_root)
@@ -239,7 +240,7 @@ def test_truncated_file(copy_root):
 
 
 def test_episode_removed(copy_root):
-    data = copy_root / demos.dataset_id(PAIR, "g9", "expert") / "data"
+    data = copy_root / datasets.dataset_id(PAIR, "g9", "expert") / "data"
     with h5py.File(data / "main_data.hdf5", "a") as f:
         del f[f"episode_{EPISODES - 1}"]
     meta = json.loads((data / "metadata.json").read_text())  # a consistent Minari edit: counts updated too
@@ -251,13 +252,13 @@ def test_episode_removed(copy_root):
 
 
 def test_dataset_deleted(copy_root):
-    shutil.rmtree(copy_root / demos.dataset_id(PAIR, "g11", "expert"))
+    shutil.rmtree(copy_root / datasets.dataset_id(PAIR, "g11", "expert"))
     with pytest.raises(DatasetError, match="listed in the manifest is missing"):
         load_task_set(PAIR, root=copy_root)
 
 
 def test_modified_file(copy_root):
-    h5 = copy_root / demos.dataset_id(PAIR, "g9", "self") / "data" / "main_data.hdf5"
+    h5 = copy_root / datasets.dataset_id(PAIR, "g9", "self") / "data" / "main_data.hdf5"
     with h5py.File(h5, "a") as f:
         f["episode_0/rewards"][0] += 1.0
     with pytest.raises(DatasetError, match="modified after it was made"):
@@ -268,20 +269,20 @@ def test_mismatched_pair_and_metadata(copy_root):
     shutil.copytree(copy_root / "dail" / PAIR, copy_root / "dail" / OTHER_PAIR)
     with pytest.raises(DatasetError, match=f"holds the task set of pair '{PAIR}', not '{OTHER_PAIR}'"):
         load_task_set(OTHER_PAIR, root=copy_root)
-    meta_path = copy_root / demos.dataset_id(PAIR, "g10", "expert") / "data" / "metadata.json"
+    meta_path = copy_root / datasets.dataset_id(PAIR, "g10", "expert") / "data" / "metadata.json"
     meta = json.loads(meta_path.read_text())
     meta["dail"]["domain"] = "test-pen"
     meta_path.write_text(json.dumps(meta))
     with pytest.raises(DatasetError, match="metadata says domain='test-pen', the manifest says 'test-pen-heavy'") as e:
         load_task_set(PAIR, root=copy_root)
     assert e.value.path == meta_path
-    manifest_path = copy_root / "dail" / PAIR / demos.MANIFEST
+    manifest_path = copy_root / "dail" / PAIR / datasets.MANIFEST
     manifest = json.loads(manifest_path.read_text())
-    manifest["format_version"] = demos.FORMAT_VERSION + 1
+    manifest["format_version"] = datasets.FORMAT_VERSION + 1
     manifest_path.write_text(json.dumps(manifest))
     with pytest.raises(DatasetError, match="generator version"):
         load_task_set(PAIR, root=copy_root)
-    manifest.update(format_version=demos.FORMAT_VERSION, expert_domain="test-pen")
+    manifest.update(format_version=datasets.FORMAT_VERSION, expert_domain="test-pen")
     manifest_path.write_text(json.dumps(manifest))
     with pytest.raises(DatasetError, match="do not match the registered pair"):
         load_task_set(PAIR, root=copy_root)
@@ -311,7 +312,7 @@ class _FourObs(gym.ObservationWrapper):
 def test_interrupted_make_leaves_nothing(made, copy_root, monkeypatch):
     before = _episodes(load_task_set(PAIR, root=copy_root))
     calls = {"n": 0}
-    original = demos.rollout
+    original = demos.demonstrate
 
     def interrupted(*args, **kwargs):
         calls["n"] += 1
@@ -319,17 +320,17 @@ def test_interrupted_make_leaves_nothing(made, copy_root, monkeypatch):
             raise KeyboardInterrupt
         return original(*args, **kwargs)
 
-    monkeypatch.setattr(demos, "rollout", interrupted)
+    monkeypatch.setattr(datasets, "demonstrate", interrupted)  # where make_task_set finds it
     with pytest.raises(KeyboardInterrupt):
         make_task_set(PAIR, episodes=3, seed=9, root=copy_root, progress=False, overwrite=True)
     assert calls["n"] == 8
-    assert sorted(p.name for p in (copy_root / "dail").iterdir()) == sorted([PAIR, demos.MANIFEST])
+    assert sorted(p.name for p in (copy_root / "dail").iterdir()) == sorted([PAIR, datasets.MANIFEST])
     assert _episodes(load_task_set(PAIR, root=copy_root)) == before  # the old set is untouched
     fresh = copy_root / "fresh"
     calls["n"] = 0
     with pytest.raises(KeyboardInterrupt):
         make_task_set(PAIR, episodes=3, root=fresh, progress=False)
-    assert [p.name for p in (fresh / "dail").iterdir()] == [demos.MANIFEST]
+    assert [p.name for p in (fresh / "dail").iterdir()] == [datasets.MANIFEST]
     with pytest.raises(FileExistsError, match="--force"):
         make_task_set(PAIR, episodes=1, root=copy_root, progress=False)
 
@@ -342,7 +343,7 @@ def test_killed_make_leftovers_are_ignored_then_removed(copy_root):
     dead.wait()
     leftover = copy_root / "dail" / f".{PAIR}.partial-{dead.pid}"
     shutil.copytree(copy_root / "dail" / PAIR, leftover)
-    assert [p.name for p in demos.local_task_sets(copy_root)] == [PAIR]
+    assert [p.name for p in datasets.local_task_sets(copy_root)] == [PAIR]
     make_task_set(PAIR, n_tasks=1, episodes=1, target_episodes=0, root=copy_root, progress=False, overwrite=True)
     assert not leftover.exists()
 
@@ -351,21 +352,21 @@ def test_directory_without_manifest(tmp_path):
     (tmp_path / "half").mkdir()
     with pytest.raises(DatasetError, match="not a complete task set.*Rebuild it with `gama data make half --force`") as err:
         load_task_set(str(tmp_path / "half"))
-    assert err.value.path == tmp_path / "half" / demos.MANIFEST
+    assert err.value.path == tmp_path / "half" / datasets.MANIFEST
     (tmp_path / "dail" / PAIR).mkdir(parents=True)  # under a root: the command names it
     with pytest.raises(DatasetError, match=f"gama data make {PAIR} --force --root {tmp_path}`"):
         load_task_set(PAIR, root=tmp_path)
 
 
 def _manifest(root) -> dict:
-    return json.loads((root / demos.MANIFEST).read_text())
+    return json.loads((root / datasets.MANIFEST).read_text())
 
 
 def _write_manifest(root, manifest) -> None:
-    (root / demos.MANIFEST).write_text(json.dumps(manifest))
+    (root / datasets.MANIFEST).write_text(json.dumps(manifest))
 
 
-_G9_SELF = demos.dataset_id(PAIR, "g9", "self")
+_G9_SELF = datasets.dataset_id(PAIR, "g9", "self")
 
 
 @pytest.mark.parametrize(
@@ -385,20 +386,20 @@ _G9_SELF = demos.dataset_id(PAIR, "g9", "self")
     ],
 )
 def test_a_manifest_of_the_wrong_structure_names_the_field(copy_root, damage, message):
-    directory = demos.task_set_dir(PAIR, copy_root)
+    directory = datasets.task_set_dir(PAIR, copy_root)
     manifest = _manifest(directory)
     damage(manifest)
     _write_manifest(directory, manifest)
     with pytest.raises(DatasetError, match=message) as err:
         load_task_set(PAIR, root=copy_root)
-    assert err.value.path == directory / demos.MANIFEST and "Rebuild it with" in str(err.value)
+    assert err.value.path == directory / datasets.MANIFEST and "Rebuild it with" in str(err.value)
 
 
-@pytest.mark.parametrize("where", [demos.MANIFEST, f"{_G9_SELF.rsplit('/', 1)[1]}/data/main_data.hdf5",
+@pytest.mark.parametrize("where", [datasets.MANIFEST, f"{_G9_SELF.rsplit('/', 1)[1]}/data/main_data.hdf5",
                                    f"{_G9_SELF.rsplit('/', 1)[1]}/data/metadata.json"])  # fmt: skip
 @pytest.mark.timeout(60)
 def test_a_fifo_or_directory_in_place_of_a_file_is_refused_without_opening_it(copy_root, where):
-    path = demos.task_set_dir(PAIR, copy_root) / where
+    path = datasets.task_set_dir(PAIR, copy_root) / where
     path.unlink()
     os.mkfifo(path)  # opening it to read would wait for a writer forever
     with pytest.raises(DatasetError, match="is not a regular file") as err:
@@ -441,10 +442,10 @@ def test_project_pendulum_pair(tmp_path):
 
 def test_episodes_for_transitions():
     # 2 tasks, mean length (100 + 200) / 2 = 150: 1e5 transitions need 334 episodes per task and side
-    assert demos.episodes_for_transitions(PAIR) == 334
-    assert demos.episodes_for_transitions(PAIR, n_tasks=1, transitions=1500) == 10
+    assert datasets.episodes_for_transitions(PAIR) == 334
+    assert datasets.episodes_for_transitions(PAIR, n_tasks=1, transitions=1500) == 10
     # plain demonstrations run the whole horizon: 1e5 / (2 * 200)
-    assert demos.episodes_for_transitions(PAIR, variation=demos.TARGET_VARIATION) == 250
+    assert datasets.episodes_for_transitions(PAIR, variation=demos.TARGET_VARIATION) == 250
 
 
 def test_cli_make_plain_has_only_the_noise(tmp_path, capsys):
@@ -454,7 +455,7 @@ def test_cli_make_plain_has_only_the_noise(tmp_path, capsys):
     assert cli.main([*args, "--root", str(tmp_path / "plain"), "--plain"]) == 0
     assert cli.main([*args, "--root", str(tmp_path / "varied")]) == 0
     capsys.readouterr()
-    plain, varied = (demos.load_task_set(PAIR, root=tmp_path / k) for k in ("plain", "varied"))
+    plain, varied = (datasets.load_task_set(PAIR, root=tmp_path / k) for k in ("plain", "varied"))
     assert plain.metadata["variation"] == json.loads(json.dumps(dataclasses.asdict(demos.TARGET_VARIATION)))
     for task_set, full_length in ((plain, True), (varied, False)):
         lengths = {len(e) for sides in task_set.alignment.values() for side in sides for e in side}
@@ -488,7 +489,7 @@ def test_cli_make_info_list(tmp_path, capsys):
     assert "g9" in out and "expert" in out and "transitions" in out
     assert cli.main(["data", "info", PAIR, "--root", root]) == 0
     assert "test-pen-heavy" in capsys.readouterr().out
-    one = tmp_path / demos.dataset_id(PAIR, "g9", "expert")
+    one = tmp_path / datasets.dataset_id(PAIR, "g9", "expert")
     assert cli.main(["data", "info", str(one)]) == 0
     out = capsys.readouterr().out
     assert "expert" in out and " self " not in out
@@ -518,7 +519,7 @@ def _fuzzed_manifest(draw, manifest: dict) -> tuple[str, bool]:
         target = draw(st.sampled_from([manifest, *[e for e in entries if isinstance(e, dict)]]))
         kind = draw(st.sampled_from(["unread", "extra", "delete", "replace", "replace"]))
         if kind in ("unread", "extra"):  # a field the loader does not read, or one of its own
-            read = demos._MANIFEST_FIELDS if target is manifest else demos._ENTRY_FIELDS
+            read = datasets._MANIFEST_FIELDS if target is manifest else datasets._ENTRY_FIELDS
             key = draw(st.sampled_from(["description", "created", "variation", "toolkit_version"])
                        if kind == "unread" and target is manifest else st.text(min_size=1, max_size=6))  # fmt: skip
             if key in read or key == "format_version":
@@ -526,7 +527,7 @@ def _fuzzed_manifest(draw, manifest: dict) -> tuple[str, bool]:
             target[key] = draw(_JSON)
         elif target:
             key = draw(st.sampled_from(sorted(target)))
-            harmless &= key not in {*demos._MANIFEST_FIELDS, *demos._ENTRY_FIELDS, "format_version"}
+            harmless &= key not in {*datasets._MANIFEST_FIELDS, *datasets._ENTRY_FIELDS, "format_version"}
             if kind == "delete":
                 del target[key]
             else:
@@ -549,7 +550,7 @@ def _alarm(signum, frame):
 def test_fuzzed_manifests_load_or_raise_dataset_error(one_task_set):
     import signal
 
-    path = demos.task_set_dir(PAIR, one_task_set) / demos.MANIFEST
+    path = datasets.task_set_dir(PAIR, one_task_set) / datasets.MANIFEST
     original = path.read_text()
     outcomes = {"loaded": 0, "refused": 0, "harmless refused": 0}
 

@@ -17,7 +17,8 @@ import torch
 from gama.adapt import adapt_demonstrations, adapt_policy, behavioral_cloning, mean_return, rollout
 from gama.align import Alignment, CheckpointError, GamaConfig, NonFiniteLossError, Run, _window_starts, align
 from gama.cli import main
-from gama.demos import load_task_set, make_task_set, transitions
+from gama.datasets import load_task_set, make_task_set
+from gama.demos import transitions
 from gama.domains import get_domain
 from gama.metrics import expert_states, state_map_error
 from gama.networks import TaskInput, mlp
@@ -385,7 +386,7 @@ def test_tensorboard_needs_a_run_directory_and_the_package(task_set, tmp_path, m
 
 def test_objective_at_truth_benchmark_compares_the_terms(task_set, data_root, tmp_path, monkeypatch, capsys):
     from benchmarks import gama_objective_at_truth
-    from gama.table1 import held_out_split
+    from gama.demos import held_out_split
 
     train, _ = held_out_split(task_set, np.random.default_rng([3, 0]))  # the split --table1 rebuilds
     align(train, seed=3, config=TINY, out=tmp_path, progress=False)
@@ -407,7 +408,7 @@ def test_policy_fit_benchmark_rows(task_set, data_root, monkeypatch, capsys):
     first row's ratio 1, distillation on the expert's own decisions lowers the policies' error, and with
     ``--gama`` a row's map is the one ``align`` gives with that config."""
     from benchmarks import gama_policy_fit
-    from gama.table1 import held_out_split
+    from gama.demos import held_out_split
 
     rows = {"constant": {"model_steps": 60, "model_lr_decay": False}, "cosine": {"model_steps": 60},
             "cosine-40k": {"model_steps": 120}, "distilled": {"model_steps": 120}}  # fmt: skip

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from gama import cli
-from gama.demos import make_task_set
+from gama.datasets import make_task_set
 
 TINY = ["--map-hidden", "16", "--dynamics-hidden", "16", "--discriminator-hidden", "16", "--policy-hidden", "16",
         "--batch-size", "32", "--model-steps", "10", "--pretrain-steps", "5", "--align-steps", "10",

@@ -77,7 +77,7 @@ def test_ray_backend_when_installed(tmp_path):
 def test_table1_on_two_workers_equals_one_process(tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)
     from gama import table1
-    from gama.demos import make_task_set
+    from gama.datasets import make_task_set
 
     root = tmp_path / "datasets"
     make_task_set("pen-pen", n_tasks=2, episodes=3, target_episodes=1, root=root, progress=False)

@@ -16,7 +16,7 @@ import pytest
 from gama import table1
 from gama.baselines import fitter
 from gama.cli import main
-from gama.demos import load_task_set, make_task_set
+from gama.datasets import load_task_set, make_task_set
 
 TINY_GAMA = {"model_steps": 20, "pretrain_steps": 10, "align_steps": 20, "inverse_steps": 0, "eval_every": 10,
              "eval_size": 64, "batch_size": 32}  # fmt: skip

@@ -65,7 +65,7 @@ def alignment_data(task_set: Any) -> AlignmentData:
         if not self_eps or not expert_eps:
             raise ValueError(
                 f"task set {task_set.pair!r}, alignment task {name!r}: needs at least one self and one expert "
-                f"episode (has {len(self_eps)} and {len(expert_eps)}); regenerate it with gama.demos.make_task_set"
+                f"episode (has {len(self_eps)} and {len(expert_eps)}); regenerate it with gama.datasets.make_task_set"
             )
         obs_dims = self_eps[0].observations.shape[1], expert_eps[0].observations.shape[1]
         tasks[name] = (

@@ -19,8 +19,9 @@ import numpy as np
 import torch
 
 from gama.baselines.common import FunctionStateMap, Standardizer, alignment_data
-from gama.baselines.nets import mlp, predict, seed_torch, train
+from gama.baselines.nets import BASELINE_SLOPE, predict, seed_torch, train
 from gama.baselines.pairing import dtw_pairs, episode_pairs
+from gama.networks import mlp
 
 __all__ = ["fit"]
 
@@ -53,7 +54,7 @@ def fit(
     x = torch.as_tensor(np.concatenate(inputs), dtype=torch.float32)
     y = torch.as_tensor(np.concatenate(targets), dtype=torch.float32)
     generator = seed_torch(rng)
-    net = mlp(dim_x + dim_y, dim_y, hidden)
+    net = mlp(dim_x + dim_y, dim_y, hidden, slope=BASELINE_SLOPE)
     train(
         list(net.parameters()),
         lambda index: ((net(x[index]) - y[index]) ** 2).sum(1).mean(),

@@ -20,8 +20,9 @@ import numpy as np
 import torch
 
 from gama.baselines.common import FunctionStateMap, Standardizer, alignment_data
-from gama.baselines.nets import mlp, predict, seed_torch, train
+from gama.baselines.nets import BASELINE_SLOPE, predict, seed_torch, train
 from gama.baselines.pairing import dtw_pairs, episode_pairs, time_pairs
+from gama.networks import mlp
 
 __all__ = ["fit"]
 
@@ -43,8 +44,11 @@ def fit(
     pairs = [(scale_x(a), scale_y(b)) for a, b in episode_pairs(data, rng)]
     dim_x, dim_y = pairs[0][0].shape[1], pairs[0][1].shape[1]
     generator = seed_torch(rng)
-    enc_x, enc_y = mlp(dim_x, feature_dim, hidden), mlp(dim_y, feature_dim, hidden)
-    dec_x, dec_y = mlp(feature_dim, dim_x, hidden), mlp(feature_dim, dim_y, hidden)
+    def net(n_in: int, n_out: int) -> torch.nn.Sequential:
+        return mlp(n_in, n_out, hidden, slope=BASELINE_SLOPE)
+
+    enc_x, enc_y = net(dim_x, feature_dim), net(dim_y, feature_dim)
+    dec_x, dec_y = net(feature_dim, dim_x), net(feature_dim, dim_y)
     params = [p for net in (enc_x, enc_y, dec_x, dec_y) for p in net.parameters()]
     for round_ in range(rounds):
         if round_ == 0:

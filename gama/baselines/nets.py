@@ -1,4 +1,5 @@
-"""Small torch pieces the neural baselines share: an MLP and a minibatch Adam loop."""
+"""Small torch pieces the neural baselines share: a seeded torch generator and a minibatch Adam loop (their networks
+are :func:`gama.networks.mlp` with torch's default slope, :data:`BASELINE_SLOPE`)."""
 
 from __future__ import annotations
 
@@ -8,17 +9,9 @@ import numpy as np
 import torch
 from torch import nn
 
-__all__ = ["mlp", "seed_torch", "train", "predict"]
+__all__ = ["BASELINE_SLOPE", "seed_torch", "train", "predict"]
 
-
-def mlp(n_in: int, n_out: int, hidden: Sequence[int]) -> nn.Sequential:
-    """Fully connected net with leaky-ReLU hidden layers (the paper's maps use (200, 200))."""
-    layers: list[nn.Module] = []
-    for width in hidden:
-        layers += [nn.Linear(n_in, width), nn.LeakyReLU()]
-        n_in = width
-    layers.append(nn.Linear(n_in, n_out))
-    return nn.Sequential(*layers)
+BASELINE_SLOPE = 0.01  # nn.LeakyReLU's default, which the baselines were fitted with
 
 
 def seed_torch(rng: np.random.Generator) -> torch.Generator:

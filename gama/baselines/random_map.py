@@ -10,7 +10,8 @@ from typing import Any
 import numpy as np
 
 from gama.baselines.common import FunctionStateMap, alignment_data
-from gama.baselines.nets import mlp, predict, seed_torch
+from gama.baselines.nets import BASELINE_SLOPE, predict, seed_torch
+from gama.networks import mlp
 
 __all__ = ["fit"]
 
@@ -19,5 +20,5 @@ def fit(task_set: Any, rng: np.random.Generator, *, hidden: Sequence[int] = (200
     """A randomly initialised map; ``task_set`` only fixes the input and output widths."""
     data = alignment_data(task_set)
     seed_torch(rng)
-    net = mlp(len(data.self_agent_dims), len(data.expert_agent_dims), hidden)
+    net = mlp(len(data.self_agent_dims), len(data.expert_agent_dims), hidden, slope=BASELINE_SLOPE)
     return FunctionStateMap(data, lambda obs: predict(net, obs), "Random")

@@ -43,7 +43,7 @@ def build_parser() -> argparse.ArgumentParser:
 def _user_errors() -> tuple[type[BaseException], ...]:
     """Evaluated only when a command fails, so that ``gama envs`` need not import torch."""
     from gama.align import NonFiniteLossError
-    from gama.demos import DatasetError
+    from gama.datasets import DatasetError
 
     return (UsageError, UnknownName, CheckpointError, DatasetError, NonFiniteLossError, FileExistsError)
 

@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from gama import demos
+from gama import datasets, demos
 from gama.cli.args import at_least, root_argument
 from gama.domains import pairs
 from gama.errors import UsageError
@@ -40,17 +40,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=at_least(1),
         default=None,
         metavar="K",
-        help=f"episodes per task and domain (default {demos.DEFAULT_EPISODES}, a quick set)",
+        help=f"episodes per task and domain (default {datasets.DEFAULT_EPISODES}, a quick set)",
     )
     count.add_argument(
         "--transitions",
         type=at_least(1),
         default=None,
         metavar="T",
-        help=f"choose K so each domain's alignment set has about T transitions ({demos.FULL_TRANSITIONS} for "
+        help=f"choose K so each domain's alignment set has about T transitions ({datasets.FULL_TRANSITIONS} for "
         "a full run, as in the paper's code)",
     )
-    count.add_argument("--full", action="store_true", help=f"same as --transitions {demos.FULL_TRANSITIONS}")
+    count.add_argument("--full", action="store_true", help=f"same as --transitions {datasets.FULL_TRANSITIONS}")
     make.add_argument(
         "--target-episodes", type=at_least(0), default=None, metavar="K", help="per target task and domain (default: K)"
     )
@@ -89,8 +89,8 @@ _COLUMNS = ("split", "task", "side", "episodes", "transitions", "length", "effor
 def _summary(task_set: demos.TaskSet, only: str | None = None) -> dict[str, Any]:
     """What ``gama data make`` and ``gama data info`` print: the set's provenance, a row per dataset, totals."""
     meta = task_set.metadata
-    rows = [r for r in demos.summary(task_set)
-            if only is None or demos.dataset_id(task_set.pair, r["task"], r["side"]) == only]  # fmt: skip
+    rows = [r for r in datasets.summary(task_set)
+            if only is None or datasets.dataset_id(task_set.pair, r["task"], r["side"]) == only]  # fmt: skip
     totals = {side: sum(len(e) for sides in task_set.alignment.values() for e in sides[i])
               for i, side in enumerate(demos.SIDES)}  # fmt: skip
     return {"pair": task_set.pair, "self_domain": meta["self_domain"], "expert_domain": meta["expert_domain"],
@@ -121,11 +121,11 @@ def _make(args: argparse.Namespace) -> int:
         if args.episodes is not None:
             episodes = args.episodes
         elif args.transitions is not None or args.full:
-            target = args.transitions or demos.FULL_TRANSITIONS
-            episodes = demos.episodes_for_transitions(args.pair, args.tasks, target, variation)
+            target = args.transitions or datasets.FULL_TRANSITIONS
+            episodes = datasets.episodes_for_transitions(args.pair, args.tasks, target, variation)
         else:
-            episodes = demos.DEFAULT_EPISODES
-        task_set = demos.make_task_set(
+            episodes = datasets.DEFAULT_EPISODES
+        task_set = datasets.make_task_set(
             args.pair,
             n_tasks=args.tasks,
             episodes=episodes,
@@ -139,7 +139,7 @@ def _make(args: argparse.Namespace) -> int:
     except ValueError as err:  # an argument the set cannot be made with (e.g. more tasks than the pair has)
         raise UsageError(str(err)) from None
     if not args.json:
-        print(f"wrote {demos.task_set_dir(task_set.pair, args.root)}")
+        print(f"wrote {datasets.task_set_dir(task_set.pair, args.root)}")
     _print_summary(_summary(task_set), args.json)
     return 0
 
@@ -149,16 +149,16 @@ def _info(args: argparse.Namespace) -> int:
     if (Path(target) / "data" / "metadata.json").is_file():  # one dataset: check its whole task set
         only = json.loads((Path(target) / "data" / "metadata.json").read_text()).get("dataset_id")
         target = str(Path(target).parent)
-    _print_summary(_summary(demos.load_task_set(target, root=args.root), only), args.json)
+    _print_summary(_summary(datasets.load_task_set(target, root=args.root), only), args.json)
     return 0
 
 
 def _list(args: argparse.Namespace) -> int:
-    listing: dict[str, Any] = {"root": str(demos.datasets_root(args.root) / demos.NAMESPACE), "task_sets": []}
-    for directory in demos.local_task_sets(args.root):
+    listing: dict[str, Any] = {"root": str(datasets.datasets_root(args.root) / datasets.NAMESPACE), "task_sets": []}
+    for directory in datasets.local_task_sets(args.root):
         try:
-            manifest = demos.read_manifest(directory, directory.name)
-        except demos.DatasetError as err:
+            manifest = datasets.read_manifest(directory, directory.name)
+        except datasets.DatasetError as err:
             listing["task_sets"].append({"pair": directory.name, "error": str(err)})
             continue
         n_self = sum(

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from gama.cli.args import at_least, root_argument, sizes
 from gama.config import QUICK_GAMA, GamaConfig
-from gama.demos import load_task_set
+from gama.datasets import load_task_set
 from gama.errors import UsageError
 
 __all__ = ["register"]
