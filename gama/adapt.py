@@ -5,8 +5,6 @@
 - **GAMA-DA** (demonstration adaptation): carry the expert demonstrations into the self domain with
   ``(f^-1, g)`` and behaviourally clone a self policy on them (:func:`adapt_demonstrations`, then
   :func:`behavioral_cloning`).
-
-:func:`rollout` runs any :class:`~gama.domains.Policy` for one episode (evaluation, held-out states).
 """
 
 from __future__ import annotations
@@ -14,47 +12,17 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
-import gymnasium as gym
 import numpy as np
 import torch
-from torch import nn
 from tqdm.auto import tqdm
 
-from gama.domains import Policy
-from gama.networks import Affine, mlp
+from gama.networks import Affine, BCPolicy
+from gama.rollouts import Policy
 
 if TYPE_CHECKING:
-    from gama.align import Alignment
+    from gama.alignment import Alignment
 
-__all__ = ["BCPolicy", "behavioral_cloning", "adapt_policy", "adapt_demonstrations", "rollout", "mean_return"]
-
-
-class BCPolicy(nn.Module):
-    """A deterministic policy ``obs -> action``: a tanh-squashed perceptron between normalised coordinates.
-
-    ``forward`` works on normalised tensors (differentiable, used inside GAMA's generator);
-    ``act`` on one raw numpy observation (the :class:`~gama.domains.Policy` protocol).
-    """
-
-    def __init__(self, obs_norm: Affine, act_norm: Affine, hidden: Sequence[int] = (300, 200)):
-        super().__init__()
-        self.obs_norm, self.act_norm = obs_norm, act_norm
-        self.net = mlp(len(obs_norm.shift), len(act_norm.shift), hidden, squash=True)
-
-    def forward(self, z_obs: torch.Tensor) -> torch.Tensor:
-        return self.net(z_obs)
-
-    def loss(self, z_obs: torch.Tensor, u_act: torch.Tensor) -> torch.Tensor:
-        """The behavioural-cloning loss: mean squared error in normalised action units."""
-        return ((self(z_obs) - u_act) ** 2).mean()
-
-    def reset(self, seed: int | None = None) -> None:
-        pass
-
-    @torch.no_grad()
-    def act(self, observation: np.ndarray) -> np.ndarray:
-        z = self.obs_norm.normalize(torch.as_tensor(np.asarray(observation, dtype=np.float32)))
-        return self.act_norm.denormalize(self(z)).numpy()
+__all__ = ["behavioral_cloning", "adapt_policy", "adapt_demonstrations"]
 
 
 def behavioral_cloning(
@@ -121,22 +89,12 @@ def adapt_demonstrations(
     return alignment.inverse_map_states(observations), alignment.map_actions(actions)
 
 
-def rollout(env: gym.Env, policy: Policy, seed: int) -> dict[str, Any]:
-    """One episode of ``policy`` in ``env`` from ``reset(seed=seed)``: observations (T+1, d), actions, return."""
-    policy.reset(seed)
-    obs, _ = env.reset(seed=seed)
-    observations, actions, total = [obs], [], 0.0
-    done = False
-    while not done:
-        action = np.asarray(policy.act(obs), dtype=np.float32)
-        obs, reward, terminated, truncated, _ = env.step(action)
-        observations.append(obs)
-        actions.append(action)
-        total += float(reward)
-        done = terminated or truncated
-    return {"observations": np.asarray(observations), "actions": np.asarray(actions), "return": total}
+def __getattr__(name: str) -> Any:
+    if name in ("rollout", "mean_return"):  # moved to gama.rollouts
+        import warnings
 
+        from gama import rollouts
 
-def mean_return(env: gym.Env, policy: Policy, seeds: Sequence[int]) -> float:
-    """The mean undiscounted return of ``policy`` over one episode per seed (GAMA-PA's evaluation: 5 seeds)."""
-    return float(np.mean([rollout(env, policy, int(s))["return"] for s in seeds]))
+        warnings.warn(f"gama.adapt.{name} moved: use gama.rollouts.{name}", DeprecationWarning, stacklevel=2)
+        return getattr(rollouts, name)
+    raise AttributeError(f"module 'gama.adapt' has no attribute {name!r}")

@@ -42,12 +42,11 @@ import torch.nn.functional as F
 from torch import nn
 from tqdm.auto import tqdm
 
-from gama.adapt import BCPolicy
 from gama.alignment import ALIGNMENT_FORMAT, Alignment, MeanMap, alignment_modules
 from gama.config import PAIR_DEFAULTS, GamaConfig, trained_config
 from gama.demos import transitions
 from gama.domains import get_domain, get_pair
-from gama.networks import Affine, TaskInput, mlp
+from gama.networks import Affine, BCPolicy, TaskInput, mlp
 from gama.rundir import CheckpointError, RunLog, atomic_write, check_sha256, check_tensorboard, content_sha256, run_lock
 
 # the public names: GAMA's entry point, its run, and what it takes and returns (from gama.config, gama.alignment, gama.rundir)

@@ -14,15 +14,15 @@ from __future__ import annotations
 import importlib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
 from gama.errors import UnknownName
+from gama.rollouts import Policy
 
 __all__ = [
-    "Policy",
     "Domain",
     "GroundTruth",
     "Pair",
@@ -36,14 +36,6 @@ __all__ = [
 
 # Modules whose import registers domains and pairs (each calls register_domain / register_pair).
 ENV_MODULES: tuple[str, ...] = ("gama.envs.classic", "gama.envs.mujoco")
-
-
-class Policy(Protocol):
-    """A (possibly stateful) controller: ``reset`` at the start of an episode, then ``act``."""
-
-    def reset(self, seed: int | None = None) -> None: ...
-
-    def act(self, observation: np.ndarray) -> np.ndarray: ...
 
 
 @dataclass(frozen=True)

@@ -9,13 +9,14 @@ from typing import Any
 
 from tqdm.auto import tqdm
 
-from gama.adapt import adapt_policy, behavioral_cloning, mean_return
+from gama.adapt import adapt_policy, behavioral_cloning
 from gama.alignment import Alignment
 from gama.datasets import load_task_set
 from gama.demos import transitions
 from gama.domains import get_domain, get_pair
 from gama.errors import UsageError
 from gama.metrics import EVAL_SEED, expert_states, state_map_error
+from gama.rollouts import mean_return
 from gama.rundir import atomic_write
 
 __all__ = ["evaluate"]

@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from gama.domains import Pair, get_pair
+from gama.rollouts import rollout
 
 if TYPE_CHECKING:
     from gama.demos import TaskSet
@@ -46,7 +47,6 @@ def expert_states(pair: str | Pair, tasks: Sequence[str] | None = None, episodes
     episode ``k`` starts from ``reset(seed=EVAL_SEED + 1000 * t + k)``, so every call, seed and method
     sees the same states.
     """
-    from gama.adapt import rollout
     from gama.domains import get_domain
 
     pair = get_pair(pair) if isinstance(pair, str) else pair

@@ -14,7 +14,7 @@ import numpy as np
 import torch
 from torch import nn
 
-__all__ = ["mlp", "Affine", "TaskInput"]
+__all__ = ["mlp", "Affine", "TaskInput", "BCPolicy"]
 
 
 def mlp(
@@ -91,3 +91,31 @@ class Affine(nn.Module):
 
     def denormalize(self, z: torch.Tensor) -> torch.Tensor:
         return z * self.scale + self.shift
+
+
+class BCPolicy(nn.Module):
+    """A deterministic policy ``obs -> action``: a tanh-squashed perceptron between normalised coordinates.
+
+    ``forward`` works on normalised tensors (differentiable, used inside GAMA's generator);
+    ``act`` on one raw numpy observation (the :class:`~gama.domains.Policy` protocol).
+    """
+
+    def __init__(self, obs_norm: Affine, act_norm: Affine, hidden: Sequence[int] = (300, 200)):
+        super().__init__()
+        self.obs_norm, self.act_norm = obs_norm, act_norm
+        self.net = mlp(len(obs_norm.shift), len(act_norm.shift), hidden, squash=True)
+
+    def forward(self, z_obs: torch.Tensor) -> torch.Tensor:
+        return self.net(z_obs)
+
+    def loss(self, z_obs: torch.Tensor, u_act: torch.Tensor) -> torch.Tensor:
+        """The behavioural-cloning loss: mean squared error in normalised action units."""
+        return ((self(z_obs) - u_act) ** 2).mean()
+
+    def reset(self, seed: int | None = None) -> None:
+        pass
+
+    @torch.no_grad()
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        z = self.obs_norm.normalize(torch.as_tensor(np.asarray(observation, dtype=np.float32)))
+        return self.act_norm.denormalize(self(z)).numpy()

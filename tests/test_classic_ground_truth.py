@@ -7,7 +7,8 @@ import pytest
 from gama.domains import get_domain, get_pair
 from gama.envs.cartpole import CartpoleSwingupEnv
 from gama.envs.pendulum import PendulumEnv
-from gama.envs.wrappers import LinearMap, LinearObservation, LinearObservationPolicy, PermuteObservation
+from gama.envs.wrappers import LinearMap, LinearObservation, PermuteObservation
+from gama.experts.linear import LinearObservationPolicy
 
 P = np.array([[0, 0, 1], [1, 0, 0], [0, 1, 0]], dtype=float)
 

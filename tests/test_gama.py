@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import torch
 
-from gama.adapt import adapt_demonstrations, adapt_policy, behavioral_cloning, mean_return, rollout
+from gama.adapt import adapt_demonstrations, adapt_policy, behavioral_cloning
 from gama.align import Alignment, CheckpointError, GamaConfig, NonFiniteLossError, Run, _window_starts, align
 from gama.cli import main
 from gama.datasets import load_task_set, make_task_set
@@ -22,6 +22,7 @@ from gama.demos import transitions
 from gama.domains import get_domain
 from gama.metrics import expert_states, state_map_error
 from gama.networks import TaskInput, mlp
+from gama.rollouts import mean_return, rollout
 from gama.rundir import run_lock
 
 SMALL = dict(map_hidden=(32, 32), dynamics_hidden=(32, 32), discriminator_hidden=(32, 32), policy_hidden=(32, 32))

@@ -18,12 +18,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from gama.domains import Domain, GroundTruth, Pair, Policy, register_domain, register_pair
+from gama.domains import Domain, GroundTruth, Pair, register_domain, register_pair
 from gama.envs import cartpole, pendulum
 from gama.envs.wrappers import LinearMap, permutation_matrix
 from gama.errors import UnknownName
 from gama.experts.cartpole import TIME_MATCHED_GAINS, CartpoleExpert
 from gama.experts.pendulum import PendulumExpert, permuted_pendulum_expert
+from gama.rollouts import Policy
 
 __all__ = ["PENDULUM_ALIGNMENT_TASKS", "PENDULUM_TARGET_TASKS", "CARTPOLE_ALIGNMENT_TASKS", "CARTPOLE_TARGET_TASKS"]
 

@@ -4,20 +4,19 @@ A domain that differs from another only by a linear change of observation coordi
 pendulum, a third-person view of a reacher) is the other domain seen through a :class:`LinearObservation`.
 The wrapper keeps its matrix, so the ground-truth state map of such a pair is read off the wrapper
 instead of being written down twice, and a controller written for the base observation is reused via
-:class:`LinearObservationPolicy`.
+:class:`gama.experts.linear.LinearObservationPolicy`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-from gama.domains import Policy
-
-__all__ = ["LinearMap", "LinearObservation", "PermuteObservation", "permutation_matrix", "LinearObservationPolicy"]
+__all__ = ["LinearMap", "LinearObservation", "PermuteObservation", "permutation_matrix"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -111,22 +110,13 @@ class PermuteObservation(LinearObservation):
         return np.asarray(observation)[list(self.order)].astype(self.observation_space.dtype)
 
 
-@dataclass
-class LinearObservationPolicy:
-    """A controller written for observations ``o`` acting on ``matrix @ o + offset`` (what
-    :class:`LinearObservation` with the same matrix and offset shows): it undoes the map, then calls ``policy``."""
+def __getattr__(name: str) -> Any:
+    if name == "LinearObservationPolicy":  # a policy, not a wrapper: moved to gama.experts.linear
+        import warnings
 
-    policy: Policy
-    matrix: np.ndarray
-    offset: np.ndarray | None = None
+        from gama.experts.linear import LinearObservationPolicy
 
-    def __post_init__(self) -> None:
-        self._undo = LinearMap(
-            np.linalg.inv(self.matrix), None if self.offset is None else -np.linalg.solve(self.matrix, self.offset)
-        )
-
-    def reset(self, seed: int | None = None) -> None:
-        self.policy.reset(seed)
-
-    def act(self, observation: np.ndarray) -> np.ndarray:
-        return self.policy.act(self._undo(observation).astype(np.float32))
+        warnings.warn("gama.envs.wrappers.LinearObservationPolicy moved: use gama.experts.linear", DeprecationWarning,
+                      stacklevel=2)  # fmt: skip
+        return LinearObservationPolicy
+    raise AttributeError(f"module 'gama.envs.wrappers' has no attribute {name!r}")

@@ -17,7 +17,8 @@ import functools
 import numpy as np
 
 from gama.envs.pendulum import PERMUTATION, PendulumEnv
-from gama.envs.wrappers import LinearObservationPolicy, permutation_matrix
+from gama.envs.wrappers import permutation_matrix
+from gama.experts.linear import LinearObservationPolicy
 
 __all__ = ["PendulumValueTable", "PendulumExpert", "permuted_pendulum_expert"]
 
