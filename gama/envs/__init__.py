@@ -15,7 +15,7 @@ import gymnasium as gym
 __all__ = ["ENVIRONMENTS", "CLASSIC_HORIZON", "REACHER_HORIZON", "SNAKE_HORIZON", "DYNAMICS_NOISE"]
 
 CLASSIC_HORIZON = 200  # pendulum and cart-pole (the released code's episode length)
-REACHER_HORIZON = 60  # reach tasks; push and write set their own (gama.envs.mujoco.TASK_HORIZON)
+REACHER_HORIZON = 60  # reach tasks; push and write set their own (gama.domains.mujoco.TASK_HORIZON)
 SNAKE_HORIZON = 1000
 DYNAMICS_NOISE = 0.5  # rad/s per step on the expert's joint velocities (reach2-noisy)
 

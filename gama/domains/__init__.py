@@ -5,8 +5,10 @@ environment plus what the evaluation needs to know about its observation layout.
 set of keyword arguments for that environment (a goal, say). A *pair* names a self domain ``x``
 and an expert domain ``y`` and, where one exists, the ground-truth correspondence between them.
 
-Environment modules register their domains and pairs on import (:func:`register_domain`,
-:func:`register_pair`); :func:`get_domain` and :func:`get_pair` import them on first use.
+The modules of this package register their domains and pairs on import (:func:`register_domain`,
+:func:`register_pair`): :mod:`gama.domains.classic` (pendulum, cart-pole) and :mod:`gama.domains.mujoco` (reachers,
+snakes); :func:`get_domain` and :func:`get_pair` import them on first use. The environments themselves are in
+:mod:`gama.envs`, the experts in :mod:`gama.experts`; this package ties the two together.
 """
 
 from __future__ import annotations
@@ -35,7 +37,7 @@ __all__ = [
 ]
 
 # Modules whose import registers domains and pairs (each calls register_domain / register_pair).
-ENV_MODULES: tuple[str, ...] = ("gama.envs.classic", "gama.envs.mujoco")
+ENV_MODULES: tuple[str, ...] = ("gama.domains.classic", "gama.domains.mujoco")
 
 
 @dataclass(frozen=True)
