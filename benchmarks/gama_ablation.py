@@ -21,7 +21,8 @@ import time
 
 import numpy as np
 
-from gama.align import GamaConfig, align
+from gama.align import align
+from gama.config import GamaConfig
 from gama.datasets import load_task_set
 from gama.demos import held_out_split
 from gama.metrics import expert_states, state_map_error

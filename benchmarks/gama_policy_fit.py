@@ -30,7 +30,8 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from gama.align import GamaConfig, Run, cosine_rate
+from gama.align import Run, cosine_rate
+from gama.config import GamaConfig
 from gama.datasets import load_task_set
 from gama.demos import held_out_split
 from gama.domains import get_domain, get_pair

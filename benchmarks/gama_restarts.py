@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gama.align import Alignment
+from gama.alignment import Alignment
 from gama.metrics import expert_states, state_map_error
 
 

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gama.align import Alignment
+from gama.alignment import Alignment
 from gama.datasets import load_task_set
 from gama.metrics import matching_distance
 from gama.table1 import PAPER, PAPER_ROW

@@ -18,7 +18,7 @@ import argparse
 
 import numpy as np
 
-from gama.align import Alignment
+from gama.alignment import Alignment
 from gama.datasets import load_task_set
 from gama.demos import transitions
 from gama.domains import get_domain, get_pair

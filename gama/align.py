@@ -19,8 +19,8 @@ atomically), ``log.csv`` and, when done, the :class:`Alignment` (``alignment.jso
 The alignment kept is the one with the lowest GAMA loss (BC + weighted generator loss on a fixed
 evaluation batch), as in the released code. See docs/gama.md for defaults and departures.
 
-The hyperparameters are in :mod:`gama.config`, the saved result in :mod:`gama.alignment`, the run directory's
-files in :mod:`gama.rundir`; the names a user needs are importable from here.
+The hyperparameters are in :mod:`gama.config` (``GamaConfig``), the saved result in :mod:`gama.alignment`
+(``Alignment``), the run directory's files in :mod:`gama.rundir` (``CheckpointError``): import them from there.
 """
 
 from __future__ import annotations
@@ -43,14 +43,13 @@ from torch import nn
 from tqdm.auto import tqdm
 
 from gama.alignment import ALIGNMENT_FORMAT, Alignment, MeanMap, alignment_modules
-from gama.config import PAIR_DEFAULTS, GamaConfig, trained_config
+from gama.config import GamaConfig, trained_config
 from gama.demos import transitions
 from gama.domains import get_domain, get_pair
 from gama.networks import Affine, BCPolicy, TaskInput, mlp
 from gama.rundir import CheckpointError, RunLog, atomic_write, check_sha256, check_tensorboard, content_sha256, run_lock
 
-# the public names: GAMA's entry point, its run, and what it takes and returns (from gama.config, gama.alignment, gama.rundir)
-__all__ = ["GamaConfig", "PAIR_DEFAULTS", "Alignment", "CheckpointError", "MeanMap", "NonFiniteLossError", "Run", "align"]
+__all__ = ["align", "Run", "NonFiniteLossError", "cosine_rate"]
 
 CHECKPOINT_FORMAT = "gama-checkpoint/1"
 

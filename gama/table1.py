@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from gama import datasets
-from gama.config import QUICK_GAMA
+from gama.config import QUICK_GAMA, GamaConfig
 from gama.demos import held_out_split
 from gama.domains import get_domain, get_pair
 from gama.grid import Job, run_grid
@@ -113,7 +113,7 @@ def quick_config(**overrides: Any) -> Table1Config:
 def _fitter(method: str, config: Table1Config, run_dir: Path, progress: bool) -> Callable[[Any, int], Any]:
     """``fit(task_set, seed) -> state map`` for a method of the table."""
     if method == "gama":
-        from gama.align import GamaConfig, align
+        from gama.align import align  # torch, only when GAMA is fitted
 
         def fit_gama(task_set: Any, seed: int) -> Any:
             return align(task_set, seed=seed, config=GamaConfig.for_pair(task_set.pair, **config.gama),
@@ -130,8 +130,6 @@ def _check_gama_config(results: dict[str, Any], pair: str, overrides: dict[str, 
     """Record the pair's resolved :class:`GamaConfig` in ``results``, or refuse GAMA results fitted under another
     one (``GamaConfig`` defaults and ``PAIR_DEFAULTS`` change between versions, ``settings`` only holds the
     overrides). Options added since the results were fitted take their defaults."""
-    from gama.align import GamaConfig
-
     now = GamaConfig.for_pair(pair, **overrides).to_dict()
     recorded = results.setdefault("gama_config", {})
     saved = recorded.get(pair)

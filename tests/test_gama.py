@@ -15,15 +15,17 @@ import pytest
 import torch
 
 from gama.adapt import adapt_demonstrations, adapt_policy, behavioral_cloning
-from gama.align import Alignment, CheckpointError, GamaConfig, NonFiniteLossError, Run, _window_starts, align
+from gama.align import NonFiniteLossError, Run, _window_starts, align
+from gama.alignment import Alignment
 from gama.cli import main
+from gama.config import GamaConfig
 from gama.datasets import load_task_set, make_task_set
 from gama.demos import transitions
 from gama.domains import get_domain
 from gama.metrics import expert_states, state_map_error
 from gama.networks import TaskInput, mlp
 from gama.rollouts import mean_return, rollout
-from gama.rundir import run_lock
+from gama.rundir import CheckpointError, run_lock
 
 SMALL = dict(map_hidden=(32, 32), dynamics_hidden=(32, 32), discriminator_hidden=(32, 32), policy_hidden=(32, 32))
 TINY = GamaConfig(**SMALL, batch_size=64, model_steps=40, pretrain_steps=20, align_steps=40, inverse_steps=20,

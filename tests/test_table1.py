@@ -120,7 +120,7 @@ def test_tables_and_figure_are_written_from_the_results(root, tmp_path):
 
 
 def test_quick_presets_are_valid_settings():
-    from gama.align import GamaConfig
+    from gama.config import GamaConfig
 
     quick = table1.quick_config()
     GamaConfig(**quick.gama)

@@ -1,0 +1,81 @@
+"""The packages' layout: data flows down, no module imports one that (directly or not) imports it back.
+
+Every import counts, at module level or inside a function (a function-level import hides a circle, it does not
+remove it), except the forwarding of a moved name in a module's ``__getattr__`` (a deprecation, pointing at the
+new home). ``from pkg import sub`` counts as an import of ``pkg.sub``, not of ``pkg`` (a package is always loaded
+before its modules).
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import networkx as nx
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _module_name(path: Path) -> str:
+    parts = path.relative_to(ROOT).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _imports(tree: ast.Module, module: str, is_package: bool, known: set[str]) -> set[str]:
+    """The project modules that ``module`` imports anywhere but in a module-level ``__getattr__``."""
+    found: set[str] = set()
+    package = module if is_package else module.rpartition(".")[0]
+    for node in tree.body:
+        if isinstance(node, ast.FunctionDef) and node.name == "__getattr__":
+            continue
+        for child in ast.walk(node):
+            if isinstance(child, ast.Import):
+                found |= {alias.name for alias in child.names}
+            elif isinstance(child, ast.ImportFrom):
+                base = child.module or ""
+                if child.level:
+                    parts = package.split(".")[: len(package.split(".")) - child.level + 1]
+                    base = ".".join(parts + ([base] if base else []))
+                submodules = {f"{base}.{alias.name}" for alias in child.names} & known
+                found |= submodules or {base}
+    return found & known
+
+
+def import_graph(package: str) -> nx.DiGraph:
+    files = sorted((ROOT / package).rglob("*.py"))
+    modules = {_module_name(p): p for p in files}
+    graph = nx.DiGraph()
+    graph.add_nodes_from(modules)
+    for name, path in modules.items():
+        tree = ast.parse(path.read_text())
+        for target in _imports(tree, name, path.name == "__init__.py", set(modules)):
+            if target != name:
+                graph.add_edge(name, target)
+    return graph
+
+
+@pytest.mark.parametrize("package", ["alignability", "gama"])
+def test_no_import_circle(package: str):
+    graph = import_graph(package)
+    assert graph.number_of_edges() > graph.number_of_nodes() / 2  # the walk does find the imports
+    cycles = list(nx.simple_cycles(graph))
+    assert not cycles, f"import circles in {package}: {cycles}"
+
+
+def test_the_check_sees_a_circle(tmp_path: Path):
+    """The walk on a made-up circle: a imports b, b imports a in a function; c only forwards a moved name."""
+    graph = nx.DiGraph()
+    modules = {"pkg.a": "from pkg import b\n", "pkg.b": "def f():\n    import pkg.a\n",
+               "pkg.c": "def __getattr__(name):\n    import pkg.a\n"}  # fmt: skip
+    for name, text in modules.items():
+        for target in _imports(ast.parse(text), name, False, set(modules)):
+            graph.add_edge(name, target)
+    assert list(nx.simple_cycles(graph)) and not graph.has_edge("pkg.c", "pkg.a")
+
+
+def test_alignability_never_imports_gama():
+    graph = import_graph("alignability")
+    for path in (ROOT / "alignability").rglob("*.py"):
+        assert "import gama" not in path.read_text() and "from gama" not in path.read_text(), path
+    assert graph.number_of_nodes() > 5
