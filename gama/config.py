@@ -53,7 +53,7 @@ class GamaConfig:
     dynamics_hidden: tuple[int, ...] = (200, 200)  # P_x (appendix)
     discriminator_hidden: tuple[int, ...] = (200, 200)  # D_i (appendix; the released code had (64, 64))
     policy_hidden: tuple[int, ...] = (300, 200)  # pi_y,Ti (appendix)
-    batch_size: int = 256
+    batch_size: int = 256  # transitions per minibatch, each domain (the released code's 256)
     map_lr: float = 3e-4  # departure (appendix: 1e-4; released code: 1e-5), see docs
     discriminator_lr: float = 3e-4  # departure (appendix: 1e-5), see docs
     model_lr: float = 1e-3  # pi_y,Ti and P_x (the released code's dynamics rate; departure, see docs)
@@ -71,14 +71,14 @@ class GamaConfig:
     demo_discriminator: bool = False  # option: D compares f(self demo states s_0..s_k) with expert demo states
     restarts: int = 1  # independent runs (derived seeds); the one with the lowest GAMA loss is kept, see docs
     average_restarts_within: float = 0.0  # restarts whose f is this near the kept one's are averaged with it, see docs
-    model_steps: int = 3000
-    pretrain_steps: int = 1000
-    align_steps: int = 20000
-    inverse_steps: int = 2000
-    eval_every: int = 100
-    eval_size: int = 1024
-    checkpoint_every: int = 500
-    log_every: int = 50
+    model_steps: int = 3000  # stage "models": BC updates of the expert policies pi_y,Ti (and of P_x), task k mod N
+    pretrain_steps: int = 1000  # stage "pretrain": updates of (f, g) by the BC term alone, before any discriminator
+    align_steps: int = 20000  # stage "align": discriminator-then-map updates (Algorithm 1's loop); >= 1
+    inverse_steps: int = 2000  # stage "inverse": updates of f^-1 towards the selected f (for GAMA-DA; 0: none)
+    eval_every: int = 100  # steps between GAMA-loss evaluations on the fixed batch (selection and the log)
+    eval_size: int = 1024  # self states per task in that fixed evaluation batch
+    checkpoint_every: int = 500  # steps between checkpoints (changes no result, so not in the fingerprint)
+    log_every: int = 50  # steps between rows of log.csv (changes no result)
 
     def __post_init__(self) -> None:
         for field in dataclasses.fields(self):
