@@ -79,3 +79,22 @@ def test_alignability_never_imports_gama():
     for path in (ROOT / "alignability").rglob("*.py"):
         assert "import gama" not in path.read_text() and "from gama" not in path.read_text(), path
     assert graph.number_of_nodes() > 5
+
+
+@pytest.mark.parametrize(
+    ("old", "name", "new"),
+    [
+        ("gama.demos", "load_task_set", "gama.datasets"),
+        ("gama.demos", "DatasetError", "gama.datasets"),
+        ("gama.adapt", "rollout", "gama.rollouts"),
+        ("gama.adapt", "mean_return", "gama.rollouts"),
+        ("gama.train_cli", "evaluate", "gama.evaluate"),
+        ("gama.envs.wrappers", "LinearObservationPolicy", "gama.experts.linear"),
+    ],
+)
+def test_a_moved_name_still_works_and_says_where_it_went(old: str, name: str, new: str):
+    import importlib
+
+    with pytest.warns(DeprecationWarning, match=f"use {new}"):
+        found = getattr(importlib.import_module(old), name)
+    assert found is getattr(importlib.import_module(new), name)
