@@ -37,9 +37,9 @@ from .predicates import covering_policy
 from .solve import optimal_actions
 from .theorems import (
     STATEMENTS,
+    Case,
     TheoremCheck,
     Variant,
-    _Case,
     alignment_from_reduction,
     check_theorem1,
     check_theorem2_converse,
@@ -189,13 +189,13 @@ class Tally:
     counterexamples: list[dict[str, Any]] = field(default_factory=list)
 
 
-def _is_nontrivial(case: _Case) -> bool:
+def _is_nontrivial(case: Case) -> bool:
     """The state map merges states (the MDPs are not just relabelled copies)."""
     state_map = getattr(case, "phi", None) or case.f
     return len(set(state_map)) < len(state_map)
 
 
-def _walk(case: _Case, loops: list[tuple[str, list]], depth: int, alive: list[tuple[Tally, list]], keep: int):
+def _walk(case: Case, loops: list[tuple[str, list]], depth: int, alive: list[tuple[Tally, list]], keep: int):
     """Depth-first over the loops; a variant leaves ``alive`` at the first hypothesis that fails.
     ``alive`` pairs each tally with its hypotheses grouped by the depth they become computable."""
     still = []
@@ -221,7 +221,7 @@ def _walk(case: _Case, loops: list[tuple[str, list]], depth: int, alive: list[tu
         _walk(case.but(**dict(zip(fields.split(","), value))), loops, depth + 1, still, keep)
 
 
-def _loops(theorem: str, mx: FiniteMDP, my: FiniteMDP) -> tuple[_Case, list[tuple[str, list]]]:
+def _loops(theorem: str, mx: FiniteMDP, my: FiniteMDP) -> tuple[Case, list[tuple[str, list]]]:
     """The case skeleton for a pair and the loops over the theorem's maps and policies."""
     state_maps = list(product(range(my.n_states), repeat=mx.n_states))
     action_maps = list(product(range(my.n_actions), repeat=mx.n_actions))

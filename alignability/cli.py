@@ -19,7 +19,7 @@ from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
-from .examples import figure2, joint_example
+from .generators import figure2, joint_example
 from .mdp import FiniteMDP, InvalidMDP, dump, load
 from .rationals import approximate, fraction_to_json, short_str
 from .reductions import (

@@ -11,12 +11,12 @@ import json
 import math
 import os
 import unicodedata
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Hashable, Mapping, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
 from functools import cached_property
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import networkx as nx
 import numpy as np
@@ -30,6 +30,9 @@ OPTIONAL_KEYS = ("states", "actions")
 # Unicode categories refused in names: control characters (NUL, tab, newline...), lone surrogates (not
 # encodable as UTF-8) and line/paragraph separators; each would break a one-line table cell.
 BAD_NAME_CATEGORIES = ("Cc", "Cs", "Zl", "Zp")
+
+
+T = TypeVar("T")
 
 
 class InvalidMDP(ValueError):
@@ -197,6 +200,14 @@ class FiniteMDP:
 
     def action_label(self, a: int) -> str:
         return self.action_names[a] if self.action_names else str(a)
+
+    def memo(self, key: Hashable, compute: Callable[[], T]) -> T:
+        """The fact ``key`` derived from this (immutable) MDP, computed once by ``compute``: the one cache that
+        every module (solving, reductions, the theorems' chain quantities) keeps on an MDP."""
+        table = self.__dict__.setdefault("_memo", {})
+        if key not in table:
+            table[key] = compute()
+        return table[key]
 
     def __repr__(self) -> str:
         return f"FiniteMDP(n_states={self.n_states}, n_actions={self.n_actions}, gamma={short_str(self.gamma)})"

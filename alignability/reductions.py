@@ -54,12 +54,12 @@ __all__ = [
 
 def optimality(m: FiniteMDP) -> np.ndarray:
     """``O_M`` (:func:`alignability.solve.optimality`), read-only and cached on the (immutable) MDP."""
-    cached = m.__dict__.get("_alignability_optimality")
-    if cached is None:
-        cached = _solve_optimality(m)
-        cached.setflags(write=False)
-        m.__dict__["_alignability_optimality"] = cached
-    return cached
+    def compute() -> np.ndarray:
+        table = _solve_optimality(m)
+        table.setflags(write=False)
+        return table
+
+    return m.memo(("reductions", "optimality"), compute)
 
 
 class Reduction(NamedTuple):

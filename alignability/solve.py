@@ -60,11 +60,8 @@ TINY = 1e-300  # absolute slack for underflow
 
 
 def _cached(m: FiniteMDP, key: str, compute: Callable[[], T]) -> T:
-    """Memoise on the (immutable) MDP instance."""
-    cache = m.__dict__.setdefault("_alignability_cache", {})
-    if key not in cache:
-        cache[key] = compute()
-    return cache[key]
+    """The solver's facts, in the MDP's memo (:meth:`FiniteMDP.memo`)."""
+    return m.memo(("solve", key), compute)
 
 
 def policy_values(m: FiniteMDP, policy: Sequence[int]) -> tuple[Fraction, ...]:

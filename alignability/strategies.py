@@ -25,13 +25,15 @@ Every strategy *builds* its cases to meet the stated properties (nothing is filt
 
 from __future__ import annotations
 
+import itertools
+from collections.abc import Iterator
 from fractions import Fraction
 from typing import NamedTuple
 
 import numpy as np
 from hypothesis import strategies as st
 
-from .examples import lift, relabel
+from .generators import lift, relabel
 from .mdp import FiniteMDP
 from .reductions import Reduction
 from .solve import optimality
@@ -49,6 +51,7 @@ __all__ = [
     "lifts",
     "alignable_pairs",
     "policies",
+    "deterministic_policies",
     "optimal_on_reachable_policies",
     "covering_policies",
     "theorem1_cases",
@@ -184,7 +187,7 @@ def lifts(
     max_action_copies: int = 2,
 ) -> PairWithReduction:
     """``(M_x, M_y, projection)``: every state of ``M_y`` split into copies and every action too
-    (:func:`alignability.examples.lift`, successors drawn at random), started on every copy of every
+    (:func:`alignability.generators.lift`, successors drawn at random), started on every copy of every
     optimally reachable state of ``M_y``, so that the projection is a reduction. It merges states
     whenever a state has two copies: those come first, so that hypothesis (which favours and shrinks toward
     the first choice) mostly draws merging lifts, whatever its version."""
@@ -206,6 +209,11 @@ def policies(draw: st.DrawFn, m: FiniteMDP) -> Policy:
     return tuple(
         tuple(_distribution(draw, m.n_actions, _subset(draw, list(range(m.n_actions))))) for _ in range(m.n_states)
     )
+
+
+def deterministic_policies(m: FiniteMDP) -> Iterator[tuple[int, ...]]:
+    """Every deterministic policy of ``m`` (``A^S`` of them), an action per state: brute force for reference answers."""
+    return itertools.product(range(m.n_actions), repeat=m.n_states)
 
 
 def _rows(draw: st.DrawFn, m: FiniteMDP, on_reachable: str) -> Policy:

@@ -49,6 +49,7 @@ __all__ = [
     "Triple",
     "Objectives",
     "TheoremCheck",
+    "Case",
     "STATEMENTS",
     "composite_policy",
     "state_distribution",
@@ -121,11 +122,8 @@ def composite_policy(
 
 
 def _memo(m: FiniteMDP, name: str, key: Any, compute: Callable[[], Any]) -> Any:
-    """Per-MDP memo (FiniteMDP is immutable), so sweeps compute each chain quantity once."""
-    table = m.__dict__.setdefault("_alignability_memo", {})
-    if (name, key) not in table:
-        table[name, key] = compute()
-    return table[name, key]
+    """The theorems' chain quantities, in the MDP's memo (:meth:`FiniteMDP.memo`): a sweep computes each once."""
+    return m.memo(("theorems", name, key), compute)
 
 
 def _mu(m: FiniteMDP, policy: Policy) -> tuple[Fraction, ...]:
@@ -322,8 +320,9 @@ def _optimal_recurrent_classes(m: FiniteMDP, pi: Policy) -> list[frozenset[int]]
     return _memo(m, "classes", pi, lambda: [c for c in recurrent_classes(policy_chain(m, pi)) if c <= reach])
 
 
-class _Case:
-    """Lazily evaluated hypotheses and conclusions, shared by the three checkers."""
+class Case:
+    """Lazily evaluated hypotheses and conclusions of one instance, shared by the three checkers and the audit's
+    sweeps (:mod:`alignability.audit`); :func:`theorem1_case` and friends build one."""
 
     def __init__(self, mx: FiniteMDP, my: FiniteMDP) -> None:
         self.mx, self.my = mx, my
@@ -334,7 +333,7 @@ class _Case:
             return not self.value(name[4:])
         return bool(getattr(self, name))
 
-    def but(self, **fields: Any) -> _Case:
+    def but(self, **fields: Any) -> Case:
         """A copy with some objects replaced, keeping the values already computed (they must not
         depend on the replaced objects: the sweeps evaluate hypotheses level by level)."""
         out = object.__new__(type(self))
@@ -352,7 +351,7 @@ class _Case:
         return all(_memo(m, "unichain", None, lambda m=m: is_standard_unichain(m)) for m in (self.mx, self.my))
 
 
-class _ReductionCase(_Case):
+class _ReductionCase(Case):
     """A reduction ``(phi, psi)``, an action map ``g`` and an expert policy ``pi_y``."""
 
     def __init__(self, mx: FiniteMDP, my: FiniteMDP, reduction: Reduction, g: tuple[int, ...], pi_y: Policy):
@@ -449,7 +448,7 @@ class _ReductionCase(_Case):
         return _sigma_xy(self.mx, self.phi, self.g, self.pi_y) == _sigma_yy(self.my, self.pi_y)
 
 
-class _AlignmentCase(_Case):
+class _AlignmentCase(Case):
     """A state map ``f``, an action map ``g`` and an expert policy ``pi_y`` (Theorem 2, <=)."""
 
     def __init__(self, mx: FiniteMDP, my: FiniteMDP, f: tuple[int, ...], g: tuple[int, ...], pi_y: Policy):
@@ -717,7 +716,7 @@ def variants(theorem: str, drop_one: bool = True) -> dict[str, Variant]:
     return out
 
 
-def evaluate(case: _Case, theorem: str, variant: str) -> str:
+def evaluate(case: Case, theorem: str, variant: str) -> str:
     """The verdict of one variant, evaluating only what it needs (hypotheses first, lazily)."""
     v = variants(theorem)[variant]
     if not all(case.value(h) for h in v.hypotheses):
@@ -775,7 +774,7 @@ class TheoremCheck:
         return all(self.verdict(name) != "counterexample" for name in STATEMENTS[self.theorem])
 
 
-def _check(case: _Case, theorem: str, values: Callable[[], dict[str, Any]], witness: dict[str, Any]) -> TheoremCheck:
+def _check(case: Case, theorem: str, values: Callable[[], dict[str, Any]], witness: dict[str, Any]) -> TheoremCheck:
     names = {n for v in STATEMENTS[theorem].values() for n in v.hypotheses}
     names |= {n for v in variants(theorem).values() for n in v.hypotheses if not n.startswith("not ")}
     names.add("standard_unichain")

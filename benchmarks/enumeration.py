@@ -30,7 +30,7 @@ import numpy as np
 from networkx.algorithms import isomorphism as iso
 from ortools.sat.python import cp_model
 
-from alignability.examples import figure2, lift, random_mdp, relabel, star, torus
+from alignability.generators import figure2, lift, random_mdp, relabel, star, torus
 from alignability.mdp import FiniteMDP
 from alignability.reductions import (
     count_permutations,

@@ -98,3 +98,11 @@ def test_a_moved_name_still_works_and_says_where_it_went(old: str, name: str, ne
     with pytest.warns(DeprecationWarning, match=f"use {new}"):
         found = getattr(importlib.import_module(old), name)
     assert found is getattr(importlib.import_module(new), name)
+
+
+def test_alignability_examples_moved_to_generators():
+    import alignability.examples
+    import alignability.generators
+
+    with pytest.warns(DeprecationWarning, match="use alignability.generators.figure2"):
+        assert alignability.examples.figure2 is alignability.generators.figure2

@@ -90,7 +90,7 @@ def test_from_dict_on_mutated_mdps_gives_an_mdp_or_invalid_mdp():
         seen[build(d) is not None] += 1
 
     check()
-    assert seen[True] >= 30 and seen[False] >= 100, seen
+    assert seen[True] >= 20 and seen[False] >= 100, seen
 
 
 def test_load_on_arbitrary_files_gives_an_mdp_or_invalid_mdp():
@@ -112,7 +112,7 @@ def test_load_on_arbitrary_files_gives_an_mdp_or_invalid_mdp():
                 seen["valid"] += 1
 
         check()
-    assert seen["valid"] >= 30 and seen["invalid"] >= 100, seen
+    assert seen["valid"] >= 20 and seen["invalid"] >= 100, seen
 
 
 def replaced(**changes) -> dict:

@@ -41,7 +41,7 @@ def cycle_mdps(draw, max_states: int = 5) -> FiniteMDP:
     if draw(st.booleans()):
         s, a = draw(st.integers(0, n - 1)), draw(st.integers(0, k - 1))
         transitions[s][a] = draw(st.integers(0, n - 1))
-    rewards = [[draw(REWARDS) for _ in range(k)] for _ in range(n)]
+    rewards = [[draw(st.sampled_from(REWARDS)) for _ in range(k)] for _ in range(n)]
     return FiniteMDP(transitions, rewards, [1] + [0] * (n - 1), "9/10")
 
 

@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from alignability import FiniteMDP, is_optimal_policy, optimal_actions, optimal_values, optimality, policy_values
-from alignability.examples import figure2, joint_example, lift, random_mdp, relabel, star, torus
+from alignability.generators import figure2, joint_example, lift, random_mdp, relabel, star, torus
 from alignability.reductions import (
     InvalidReduction,
     Reduction,

@@ -9,7 +9,7 @@ from hypothesis import event, given, settings
 from hypothesis import strategies as st
 
 from alignability import FiniteMDP, check_reduction, is_optimal_policy, triple_distribution
-from alignability.examples import figure2
+from alignability.generators import figure2
 from alignability.predicates import covering_policy
 from alignability.strategies import mdps, policies, theorem1_cases, theorem2_converse_cases, theorem2_forward_cases
 from alignability.theorems import (

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from alignability import FiniteMDP, optimality
-from alignability.examples import figure2, figure2_wait, joint_example, lift, random_mdp, relabel, star, torus
+from alignability.generators import figure2, figure2_wait, joint_example, lift, random_mdp, relabel, star, torus
 from alignability.reductions import check_reduction, count_joint_reductions, count_reductions
 
 
