@@ -118,7 +118,8 @@ def test_stopped_run_says_how_to_resume(capsys, root: Path, tmp_path: Path):
     out = tmp_path / "stopped"
     assert cli.main(["align", "pen-pen", "--out", str(out), "--root", str(root), "--max-steps", "3", *TINY]) == 0
     printed = capsys.readouterr().out
-    assert "stopped at step 3 of 30" in printed and "None" not in printed and "-1" not in printed
+    message = printed.split(" from ")[0]  # the run directory's path may hold anything
+    assert "stopped at step 3 of 30" in message and "None" not in message and "step -1" not in message
     assert cli.main(["align", "pen-pen", "--out", str(out), "--root", str(root), *TINY]) == 0
     assert "finished; best GAMA loss" in capsys.readouterr().out
 
