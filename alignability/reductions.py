@@ -21,7 +21,7 @@ common domain, and the number of ways that also meet eq. 2 (or injectivity) is a
 from __future__ import annotations
 
 import math
-from collections import Counter, defaultdict
+from collections import defaultdict
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
@@ -31,6 +31,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .mdp import FiniteMDP
+from .refinement import refine
 from .solve import optimality as _solve_optimality
 
 __all__ = [
@@ -203,9 +204,31 @@ class _Compat:
     isomorphism invariants, where eq. 1 is an equality) must agree, and the optimal pairs of ``s_y``
     (through ``psi``, as a bit mask) must be optimal at ``s_x`` (eq. 1)."""
 
-    def __init__(self, x_sig: list[int], x_mask: list[int], y_sig: list[int], y_mask: list[int]) -> None:
-        self.x_sig, self.x_mask, self.y_sig, self.y_mask = x_sig, x_mask, y_sig, y_mask
+    def __init__(self, x_sig: np.ndarray, x_mask: list[int], y_sig: np.ndarray, y_mask: list[int]) -> None:
+        self.x_sig_arr, self.x_mask, self.y_sig_arr, self.y_mask = x_sig, x_mask, y_sig, y_mask
         self._pools: dict[tuple[int, int], list[int]] = {}
+
+    @cached_property
+    def x_sig(self) -> list[int]:
+        return self.x_sig_arr.tolist()
+
+    @cached_property
+    def y_sig(self) -> list[int]:
+        return self.y_sig_arr.tolist()
+
+    def matching(self) -> np.ndarray | None:
+        """Where every signature holds exactly one state of each side and no mask is set: the one
+        candidate ``phi`` (``phi[s_x]`` the ``s_y`` of the same signature); otherwise None."""
+        x, y = self.x_sig_arr, self.y_sig_arr
+        if len(x) != len(y) or any(self.x_mask) or any(self.y_mask):
+            return None
+        ox, oy = np.argsort(x, kind="stable"), np.argsort(y, kind="stable")
+        xs = x[ox]
+        if not np.array_equal(xs, y[oy]) or (xs[1:] == xs[:-1]).any():
+            return None
+        phi = np.empty(len(x), dtype=np.int64)
+        phi[ox] = oy
+        return phi
 
     @cached_property
     def groups(self) -> dict[int, dict[int, list[int]]]:
@@ -230,10 +253,10 @@ class _Compat:
         """Every ``s_x`` keeps a candidate; every required ``s_y`` (every one, for bijections) keeps a
         possible preimage; for bijections, signature classes have equal sizes on both sides."""
         if not any(self.x_mask) and not any(self.y_mask):  # signatures alone decide
-            xs, ys = Counter(self.x_sig), Counter(self.y_sig)
+            x, y = self.x_sig_arr, self.y_sig_arr
             if bijective:
-                return xs == ys
-            return all(g in ys for g in xs) and all(self.y_sig[t] in xs for t in range(len(is_req)) if is_req[t])
+                return len(x) == len(y) and np.array_equal(np.sort(x), np.sort(y))
+            return bool(np.isin(x, y).all() and np.isin(y[np.asarray(is_req, dtype=bool)], x).all())
         x_keys: dict[int, dict[int, int]] = defaultdict(lambda: defaultdict(int))
         for g, m in zip(self.x_sig, self.x_mask):
             x_keys[g][m] += 1
@@ -254,7 +277,7 @@ class _Compat:
 class _Problem:
     """The constraints of one or more MDP pairs on shared maps ``(phi, psi)`` (Γ of a set of pairs)."""
 
-    def __init__(self, pairs: Sequence[tuple[FiniteMDP, FiniteMDP]], bijective: bool) -> None:
+    def __init__(self, pairs: Sequence[tuple[FiniteMDP, FiniteMDP]], bijective: bool, refinement: bool = True) -> None:
         if len(pairs) == 0:
             raise ValueError("pairs: is empty; give at least one (M_x, M_y) pair")
         mx0, my0 = pairs[0]
@@ -266,15 +289,13 @@ class _Problem:
                     f"pairs[0] ({self.nx}x{self.ax} -> {self.ny}x{self.ay}); joint reductions share one state "
                     "and one action space per side"
                 )
-        self.bijective = bijective
+        self.bijective, self.refinement = bijective, refinement
         self.ox = [optimality(mx) for mx, _ in pairs]
         self.oy = [optimality(my) for _, my in pairs]
         self.px = [mx.transitions for mx, _ in pairs]
         self.py = [my.transitions for _, my in pairs]
         self.px_arr = [mx.next_state for mx, _ in pairs]
         self.py_arr = [my.next_state for _, my in pairs]
-        self.oxl = [o.tolist() for o in self.ox]
-        self.oyl = [o.tolist() for o in self.oy]
         self.req_states = np.zeros(self.ny, dtype=bool)
         self.req_actions = np.zeros(self.ay, dtype=bool)
         for o in self.oy:
@@ -285,14 +306,26 @@ class _Problem:
         # For bijections with |O_x| = |O_y| in a pair, eq. 1 is an equality: O_y(phi s, psi a) = O_x(s, a).
         self.equal = [bijective and int(a.sum()) == int(b.sum()) for a, b in zip(self.ox, self.oy)]
         self.feasible = not bijective or (self.nx == self.ny and self.ax == self.ay)
-        # optimal out-edges of M_x, per state: (pair, action, successor)
-        self.out_x = [
-            [(k, a, self.px[k][s][a]) for k in range(len(pairs)) for a in range(self.ax) if self.oxl[k][s][a]]
+
+    # Per-state Python lists, built only when the state-by-state search runs.
+    @cached_property
+    def oxl(self) -> list[list[list[bool]]]:
+        return [o.tolist() for o in self.ox]
+
+    @cached_property
+    def oyl(self) -> list[list[list[bool]]]:
+        return [o.tolist() for o in self.oy]
+
+    @cached_property
+    def out_x(self) -> list[list[tuple[int, int, int]]]:
+        """Optimal out-edges of M_x, per state: (pair, action, successor)."""
+        return [
+            [(k, a, self.px[k][s][a]) for k in range(len(self.px)) for a in range(self.ax) if self.oxl[k][s][a]]
             for s in range(self.nx)
         ]
-        self.order = self._static_order()
 
-    def _static_order(self) -> list[int]:
+    @cached_property
+    def order(self) -> list[int]:
         """States in BFS order over optimal edges (either direction), so most have an assigned neighbour."""
         adj: list[set[int]] = [set() for _ in range(self.nx)]
         for s, edges in enumerate(self.out_x):
@@ -330,18 +363,18 @@ class _Problem:
         inv_x = {k: _edge_invariants(self.ox[k], self.px_arr[k]) for k in eq_pairs}
         inv_y = {k: _edge_invariants(self.oy[k], self.py_arr[k]) for k in eq_pairs}
 
-        def components(o, inv, side_n, b):  # per state: O, self-loop and in-degree along b, one int per pair
-            codes = [(o[k][:, b] + 2 * inv[k][1][:, b] + 4 * inv[k][0][:, b]).tolist() for k in eq_pairs]
-            return list(zip(*codes)) if codes else [()] * side_n
+        def components(o, inv, b):  # per state: O, self-loop and in-degree along b, one column per pair
+            return [o[k][:, b] + 2 * inv[k][1][:, b] + 4 * inv[k][0][:, b] for k in eq_pairs]
 
-        comp_x = [components(self.ox, inv_x, self.nx, a) for a in range(self.ax)]
-        comp_y = [components(self.oy, inv_y, self.ny, b) for b in range(self.ay)]
-        ids: dict[tuple, int] = {}
+        comp_x = [components(self.ox, inv_x, a) for a in range(self.ax)]
+        comp_y = [components(self.oy, inv_y, b) for b in range(self.ay)]
 
         def extend(a, x_sig, x_mask, y_sig, y_mask, covered):
             if sum(req_a) - len(covered) > self.ax - a:
                 return
             if a == self.ax:
+                if eq_pairs and self.refinement:
+                    x_sig, y_sig = self._refined(tuple(psi), eq_pairs, x_sig, y_sig)
                 yield tuple(psi), _Compat(x_sig, x_mask, y_sig, y_mask)
                 return
             bits = [1 << (k * self.ax + a) for k in ne_pairs]
@@ -350,26 +383,35 @@ class _Problem:
                 if ne_pairs
                 else x_mask
             )
-            x_words = _word_codes(self.ox, self.px_arr, eq_pairs, list(range(a + 1)))
-            nx_sig = [ids.setdefault((g, c, w), len(ids)) for g, c, w in zip(x_sig, comp_x[a], x_words)]
+            x_cols = [x_sig, *comp_x[a], *_word_codes(self.ox, self.px_arr, eq_pairs, list(range(a + 1)))]
             for ay in range(self.ay):
                 if self.bijective and ay in psi[:a]:
                     continue
-                if any(inv_x[k][2][a] != inv_y[k][2][ay] for k in eq_pairs):
+                if any(not np.array_equal(inv_x[k][2][:, a], inv_y[k][2][:, ay]) for k in eq_pairs):
                     continue
                 ny_mask = (
                     [m | sum(b for b, k in zip(bits, ne_pairs) if self.oyl[k][t][ay]) for t, m in enumerate(y_mask)]
                     if ne_pairs
                     else y_mask
                 )
-                y_words = _word_codes(self.oy, self.py_arr, eq_pairs, [*psi[:a], ay])
-                ny_sig = [ids.setdefault((g, c, w), len(ids)) for g, c, w in zip(y_sig, comp_y[ay], y_words)]
+                y_cols = [y_sig, *comp_y[ay], *_word_codes(self.oy, self.py_arr, eq_pairs, [*psi[:a], ay])]
+                nx_sig, ny_sig = _joint_ids(x_cols, y_cols)
                 if not _Compat(nx_sig, nx_mask, ny_sig, ny_mask).feasible(self.is_req, self.bijective):
                     continue
                 psi[a] = ay
                 yield from extend(a + 1, nx_sig, nx_mask, ny_sig, ny_mask, covered | {ay} if req_a[ay] else covered)
 
-        yield from extend(0, [0] * self.nx, [0] * self.nx, [0] * self.ny, [0] * self.ny, frozenset())
+        zero_x, zero_y = np.zeros(self.nx, dtype=np.int64), np.zeros(self.ny, dtype=np.int64)
+        yield from extend(0, zero_x, [0] * self.nx, zero_y, [0] * self.ny, frozenset())
+
+    def _refined(self, psi, pairs, x_sig, y_sig) -> tuple[np.ndarray, np.ndarray]:
+        """The signatures refined to the stable colouring of both graphs of optimal edges, ``M_y``'s
+        actions read through ``psi`` (:mod:`alignability.refinement`; sound where eq. 1 is an equality)."""
+        cols = list(psi)
+        ok = [np.concatenate([self.ox[k], self.oy[k][:, cols]]) for k in pairs]
+        nxt = [np.concatenate([self.px_arr[k], self.py_arr[k][:, cols] + self.nx]) for k in pairs]
+        colours = refine(np.concatenate([x_sig, y_sig]), ok, nxt)
+        return colours[: self.nx], colours[self.nx :]
 
     # -- phi ---------------------------------------------------------------------------------
     def _forced(self, psi: tuple[int, ...]) -> list[list[tuple[int, int, int]]]:
@@ -389,6 +431,11 @@ class _Problem:
     ) -> Iterator[list[int]]:
         """Every ``phi`` completing ``psi`` (eq. 1-3, injective if bijective); ``free`` states stay -1
         and the surjectivity check is left to the caller when ``free`` is non-empty."""
+        only = compat.matching() if not free else None
+        if only is not None:  # one candidate per state: check it instead of searching
+            if self._is_solution(only, psi):
+                yield only.tolist()
+            return
         nx = self.nx
         ok, pool = compat.ok, compat.pool
         forced = self._forced(psi)
@@ -495,6 +542,15 @@ class _Problem:
             frames.append([nxt, candidates(order[nxt]), 0, len(trail)])
         undo(0)
 
+    def _is_solution(self, phi: np.ndarray, psi: tuple[int, ...]) -> bool:
+        """Eq. 1 and eq. 3 for a bijective ``phi`` (eq. 2 then holds: ``psi_maps`` covers the actions)."""
+        cols = list(psi)
+        for ox, oy, px, py in zip(self.ox, self.oy, self.px_arr, self.py_arr):
+            hit = oy[phi][:, cols]
+            if (hit & ~ox).any() or not (py[phi][:, cols] == phi[px])[hit].all():
+                return False
+        return True
+
     def solutions(self) -> Iterator[Reduction]:
         for psi, compat in self.psi_maps():
             for phi in self.phi_maps(psi, compat):
@@ -503,31 +559,29 @@ class _Problem:
     # -- counting ----------------------------------------------------------------------------
     def twin_classes(self) -> list[list[int]]:
         """Groups (size >= 2) of states with equal optimal rows and no optimal in-edge from another state."""
-        has_in = [False] * self.nx
-        for s, edges in enumerate(self.out_x):
-            for _, _, t in edges:
-                if t != s:
-                    has_in[t] = True
-        groups: dict[tuple, list[int]] = defaultdict(list)
-        for s in range(self.nx):
-            if has_in[s]:
-                continue
-            key = tuple(
-                tuple(
-                    ("self" if self.px[k][s][a] == s else self.px[k][s][a]) if self.oxl[k][s][a] else None
-                    for a in range(self.ax)
-                )
-                for k in range(len(self.px))
-            )
-            groups[key].append(s)
-        return [g for g in groups.values() if len(g) >= 2]
+        here = np.arange(self.nx)[:, None]
+        has_in = np.zeros(self.nx, dtype=bool)
+        rows = []
+        for o, p in zip(self.ox, self.px_arr):
+            has_in[p[o & (p != here)]] = True
+            rows.append(np.where(o, np.where(p == here, -1, p), -2))  # the successor, -1 itself, -2 not optimal
+        cand = np.flatnonzero(~has_in)
+        if len(cand) < 2:
+            return []
+        _, inverse, counts = np.unique(np.hstack(rows)[cand], axis=0, return_inverse=True, return_counts=True)
+        inverse = inverse.reshape(-1)
+        groups: dict[int, list[int]] = defaultdict(list)
+        for s, g in zip(cand.tolist(), inverse.tolist()):
+            if counts[g] >= 2:
+                groups[g].append(s)
+        return sorted(groups.values())
 
     def count(self, max_states: int = 200_000) -> int:
         classes = self.twin_classes()
         free = frozenset(s for c in classes for s in c)
         total = 0
         for psi, compat in self.psi_maps():
-            forced = self._forced(psi)
+            forced = self._forced(psi) if classes else []
             for phi in self.phi_maps(psi, compat, free):
                 ways = self._count_classes(phi, classes, compat, forced, max_states)
                 if ways is None:  # too many value groups to count in closed form: enumerate instead
@@ -602,7 +656,7 @@ class _Problem:
         return int(total)
 
 
-def _edge_invariants(o: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[tuple[int, ...]]]:
+def _edge_invariants(o: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per (state, action): in-degree along optimal edges of that action, optimal self-loop; per
     action: the sorted in-degrees. All are preserved by a permutation where ``O_y o r = O_x``."""
     n, na = o.shape
@@ -610,7 +664,7 @@ def _edge_invariants(o: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarr
     for a in range(na):
         np.add.at(indeg[:, a], p[o[:, a], a], 1)
     loop = o & (p == np.arange(n)[:, None])
-    return indeg, loop, [tuple(sorted(indeg[:, a].tolist())) for a in range(na)]
+    return indeg, loop, np.sort(indeg, axis=0)
 
 
 def _word(ok: np.ndarray, nxt: np.ndarray, first: int, second: int) -> tuple[np.ndarray, np.ndarray]:
@@ -619,12 +673,10 @@ def _word(ok: np.ndarray, nxt: np.ndarray, first: int, second: int) -> tuple[np.
     return ok[:, first] & ok[mid, second], nxt[mid, second]
 
 
-def _word_codes(o: list[np.ndarray], p: Sequence, pairs: list[int], actions: list[int]) -> list[tuple[int, ...]]:
+def _word_codes(o: list[np.ndarray], p: Sequence, pairs: list[int], actions: list[int]) -> list[np.ndarray]:
     """Per state, invariants of two-step words through the last action ``b = actions[-1]`` and each
     earlier ``c``: does ``c b`` (``b c``) lead back along optimal edges, do ``b c`` and ``c b`` meet.
     Preserved by a permutation where ``O_y o r = O_x`` (``actions`` given in the images' order)."""
-    if not pairs:
-        return [()] * o[0].shape[0]
     b = actions[-1]
     codes = []
     for k in pairs:
@@ -638,8 +690,23 @@ def _word_codes(o: list[np.ndarray], p: Sequence, pairs: list[int], actions: lis
             code |= (ok_cb & (end_cb == here)).astype(np.int64) << (3 * i)
             code |= (ok_bc & (end_bc == here)).astype(np.int64) << (3 * i + 1)
             code |= (ok_cb & ok_bc & (end_cb == end_bc)).astype(np.int64) << (3 * i + 2)
-        codes.append(code.tolist())
-    return list(zip(*codes))
+        codes.append(code)
+    return codes
+
+
+def _joint_ids(x_cols: list[np.ndarray], y_cols: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Ids of the rows of ``x_cols`` and ``y_cols`` (one column per invariant), equal exactly where
+    the rows are equal, on both sides alike."""
+    n = len(x_cols[0])
+    cols = [np.concatenate([x, y]) for x, y in zip(x_cols, y_cols)]
+    order = np.lexsort(cols[::-1])
+    change = np.zeros(len(order), dtype=bool)
+    for c in cols:
+        s = c[order]
+        change[1:] |= s[1:] != s[:-1]
+    ids = np.empty(len(order), dtype=np.int64)
+    ids[order] = np.cumsum(change)
+    return ids[:n], ids[n:]
 
 
 def _compositions(total: int, parts: int) -> Iterator[tuple[int, ...]]:

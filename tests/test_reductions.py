@@ -15,6 +15,7 @@ from alignability.examples import figure2, joint_example, lift, random_mdp, rela
 from alignability.reductions import (
     InvalidReduction,
     Reduction,
+    _Problem,
     action_section,
     adapt_policy,
     alignable,
@@ -27,6 +28,7 @@ from alignability.reductions import (
     reduces_to,
     reductions,
 )
+from alignability.refinement import refine
 
 # -- a literal reading of Definition 1, independent of the library's search ----------------------
 
@@ -204,6 +206,53 @@ def test_check_reduction_agrees_with_definition():
 
     check()
     assert stats[True] >= 10 and stats[False] >= 10, stats
+
+
+# -- colour refinement (the search's signatures where eq. 1 is an equality) -----------------------
+
+
+def test_refined_colours_are_preserved_by_a_relabelling():
+    stats = Counter()
+
+    @settings(max_examples=60, derandomize=True)
+    @given(st.integers(1, 40), st.integers(1, 3), st.integers(1, 3), st.integers(0, 2**32 - 1))
+    def check(n, a, levels, seed):
+        rng = np.random.default_rng(seed)
+        m = random_mdp(n, a, rng, reward_levels=levels)
+        sp, ap = rng.permutation(n), rng.permutation(a)
+        my = relabel(m, sp, ap)
+        ox, oy = optimality(m), optimality(my)
+        colours = refine(
+            np.zeros(2 * n, dtype=np.int64),
+            [np.concatenate([ox, oy[:, ap]])],
+            [np.concatenate([m.next_state, my.next_state[:, ap] + n])],
+        )
+        assert (colours[:n] == colours[n:][sp]).all()
+        stats["split"] += len(set(colours.tolist())) > 1
+
+    check()
+    assert stats["split"] >= 30, stats
+
+
+def test_refined_search_equals_state_by_state_search():
+    """The refined signatures (and the one-candidate check they allow) give the same permutations, in the
+    same order, and the same counts as the search without refinement; both kinds of case occur."""
+    stats = Counter()
+
+    @settings(max_examples=80, derandomize=True)
+    @given(st.integers(1, 30), st.integers(1, 3), st.integers(1, 3), st.integers(0, 2), st.integers(0, 2**32 - 1))
+    def check(n, a, levels, kind, seed):
+        rng = np.random.default_rng(seed)
+        m = torus(2 + n % 3, 2 + n % 2) if kind == 2 else random_mdp(n, a, rng, reward_levels=levels)
+        my = relabel(m, rng.permutation(m.n_states), rng.permutation(m.n_actions)) if kind else m
+        fast, plain = _Problem([(m, my)], True), _Problem([(m, my)], True, refinement=False)
+        assert list(fast.solutions()) == list(plain.solutions())
+        assert fast.count() == plain.count()
+        for _, compat in fast.psi_maps():
+            stats["one candidate" if compat.matching() is not None else "searched"] += 1
+
+    check()
+    assert stats["one candidate"] >= 20 and stats["searched"] >= 20, stats
 
 
 # -- counting interchangeable states in closed form ----------------------------------------------
