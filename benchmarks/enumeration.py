@@ -9,8 +9,10 @@ within one second. Counts must agree across methods.
 Baselines: brute force over all maps; networkx VF2 and python-igraph VF2 on a coloured-graph
 encoding (permutations only: a node per state, per action and per optimal pair (s, a), with arcs
 s -> (s, a) -> P(s, a) and (s, a) -> a); igraph's bliss automorphism count (permutations between
-isomorphic MDPs: their number is |Aut(M_x)|); OR-tools CP-SAT on a table model, enumerating every
-solution.
+isomorphic MDPs: their number is |Aut(M_x)|); igraph's bliss canonical forms of both graphs (the
+graphs built beforehand, outside the timing; permutations only: it answers whether one exists, with
+one, not how many); OR-tools CP-SAT on a table model, enumerating every solution. Brute force, networkx
+and CP-SAT are not run on the 10^4- and 10^5-state cases.
 
     python -m benchmarks.enumeration [--timeout 10] [--only NAME]
 """
@@ -43,16 +45,18 @@ from alignability.reductions import (
 # -- the cases -----------------------------------------------------------------------------------
 
 
-def relabelled(n: int, seed: int) -> tuple[FiniteMDP, FiniteMDP]:
+def relabelled(n: int, seed: int, reward_levels: int = 2) -> tuple[FiniteMDP, FiniteMDP]:
+    """A random MDP and a relabelling of it; with one reward level every pair is optimal, so a
+    permutation is an isomorphism of the whole coloured graph."""
     rng = np.random.default_rng(seed)
-    m = random_mdp(n, 4, rng, reward_levels=2)
+    m = random_mdp(n, 4, rng, reward_levels=reward_levels)
     return m, relabel(m, rng.permutation(n), rng.permutation(4))
 
 
-def lifted(n: int, seed: int, action_copies: int = 1) -> tuple[FiniteMDP, FiniteMDP]:
+def lifted(n: int, seed: int, action_copies: int = 1, state_copies: int = 3) -> tuple[FiniteMDP, FiniteMDP]:
     rng = np.random.default_rng(seed)
     base = random_mdp(n, 4, rng, reward_levels=3)
-    return lift(base, rng, 3, action_copies)[0], base
+    return lift(base, rng, state_copies, action_copies)[0], base
 
 
 CASES: list[tuple[str, str, Callable[[], tuple[FiniteMDP, FiniteMDP]]]] = [
@@ -65,7 +69,11 @@ CASES: list[tuple[str, str, Callable[[], tuple[FiniteMDP, FiniteMDP]]]] = [
     ("lifted 15 -> 5 states", "reductions", lambda: lifted(5, 4)),
     ("lifted 30 -> 10 states", "reductions", lambda: lifted(10, 5)),
     ("lifted 15 -> 5, 8 -> 4 actions", "reductions", lambda: lifted(5, 6, action_copies=2)),
+    ("relabelled random, all optimal, 10^4 states", "permutations", lambda: relabelled(10_000, 7, 1)),
+    ("relabelled random, all optimal, 10^5 states", "permutations", lambda: relabelled(100_000, 8, 1)),
+    ("lifted 10^4 -> 10^3 states", "reductions", lambda: lifted(1000, 9, state_copies=10)),
 ]
+LARGE = 1000  # states above which the slowest baselines are not run
 
 # -- the methods ---------------------------------------------------------------------------------
 
@@ -101,14 +109,13 @@ def brute_force(mx, my, kind):
 
 
 def coloured_graph(m: FiniteMDP) -> tuple[int, list[tuple[int, int]], list[int]]:
-    o = optimality(m)
+    """A node per state (colour 0), per action (1) and per optimal pair (2), the pair ``e = (s, a)``
+    with arcs ``s -> e -> P(s, a)`` and ``e -> a``."""
     n, na = m.n_states, m.n_actions
-    edges, colours = [], [0] * n + [1] * na
-    for s, a in zip(*np.nonzero(o)):
-        e = len(colours)
-        colours.append(2)
-        edges += [(int(s), e), (e, int(m.transitions[s][a])), (e, n + int(a))]
-    return len(colours), edges, colours
+    s, a = np.nonzero(optimality(m))
+    e = n + na + np.arange(len(s))
+    arcs = np.concatenate([np.stack([s, e], 1), np.stack([e, m.next_state[s, a]], 1), np.stack([e, n + a], 1)])
+    return n + na + len(s), arcs.tolist(), [0] * n + [1] * na + [2] * len(s)
 
 
 def networkx_vf2(mx, my, kind):
@@ -129,6 +136,33 @@ def igraph_graphs(mx, my):
         n, edges, colours = coloured_graph(m)
         out.append((ig.Graph(n=n, edges=edges, directed=True), colours))
     return out
+
+
+_PREBUILT: dict[tuple[int, int], list] = {}  # per case: (graph, colours, arcs) of both sides, built untimed
+
+
+def prebuild(mx: FiniteMDP, my: FiniteMDP) -> None:
+    _PREBUILT.clear()
+    sides = []
+    for m in (mx, my):
+        n, edges, colours = coloured_graph(m)
+        sides.append((ig.Graph(n=n, edges=edges, directed=True), np.array(colours), np.array(edges)))
+    _PREBUILT[id(mx), id(my)] = sides
+
+
+def igraph_canonical(mx, my, kind):
+    """1 if a permutation exists, else 0: bliss's canonical labellings of both graphs (built
+    beforehand), and the isomorphism they give checked on the arcs."""
+    (gx, cx, ax), (gy, cy, ay) = _PREBUILT[id(mx), id(my)]
+    if len(cx) != len(cy) or len(ax) != len(ay):
+        return 0
+    lx, ly = (np.array(g.canonical_permutation(color=c.tolist())) for g, c in ((gx, cx), (gy, cy)))
+    iso = ly[np.argsort(lx)]  # node v of x -> the node of y at its canonical position
+    n = len(cx)
+    same = (cx == cy[iso]).all() and np.array_equal(
+        np.sort(iso[ax[:, 0]] * n + iso[ax[:, 1]]), np.sort(ay[:, 0] * n + ay[:, 1])
+    )
+    return int(same)
 
 
 def igraph_vf2(mx, my, kind):
@@ -188,14 +222,15 @@ def cp_sat(mx, my, kind):
     return counter.count
 
 
-METHODS = [
-    ("ours: count", ours_count, None),
-    ("ours: list all", ours_list, None),
-    ("brute force", brute_force, None),
-    ("networkx VF2", networkx_vf2, "permutations"),
-    ("igraph VF2", igraph_vf2, "permutations"),
-    ("igraph bliss", igraph_bliss, "permutations"),
-    ("CP-SAT", cp_sat, None),
+METHODS = [  # (name, function, the only kind it answers, whether it runs on the large cases)
+    ("ours: count", ours_count, None, True),
+    ("ours: list all", ours_list, None, True),
+    ("brute force", brute_force, None, False),
+    ("networkx VF2", networkx_vf2, "permutations", False),
+    ("igraph VF2", igraph_vf2, "permutations", True),
+    ("igraph bliss", igraph_bliss, "permutations", True),
+    ("bliss canonical forms", igraph_canonical, "permutations", True),
+    ("CP-SAT", cp_sat, None, False),
 ]
 
 # -- running with a time limit -------------------------------------------------------------------
@@ -234,8 +269,11 @@ def main() -> None:
     parser.add_argument("--timeout", type=float, default=10.0, help="seconds per method and case (default 10)")
     parser.add_argument("--only", help="run only cases whose name contains this text")
     args = parser.parse_args()
-    names = [name for name, _, _ in METHODS]
-    header = f"| case | kind | count | {' | '.join(names)} | igraph VF2 / ours | fastest other / ours |"
+    names = [name for name, *_ in METHODS]
+    header = (
+        f"| case | kind | count | {' | '.join(names)} | igraph VF2 / ours | bliss canonical / ours "
+        "| fastest other / ours |"
+    )
     print(header)
     print("|" + "---|" * (header.count("|") - 1))
     for title, kind, make in CASES:
@@ -243,26 +281,37 @@ def main() -> None:
             continue
         mx, my = make()
         optimality(mx), optimality(my)  # solve once, before forking: every method reuses the exact solution
-        cells, counts, times = [], set(), {}
-        for name, fn, only_kind in METHODS:
+        large = max(mx.n_states, my.n_states) > LARGE
+        if kind == "permutations":
+            prebuild(mx, my)
+        cells, counts, exists, times = [], set(), set(), {}
+        for name, fn, only_kind, on_large in METHODS:
             if only_kind and only_kind != kind:
                 cells.append("n/a")
+                continue
+            if large and not on_large:
+                cells.append("not run")
                 continue
             count, seconds = timed(fn, mx, my, kind, args.timeout)
             if count is None:
                 cells.append(f"> {args.timeout:g} s")
                 continue
-            counts.add(count)
+            (exists if fn is igraph_canonical else counts).add(count)
             times[name] = seconds
             cells.append(f"{seconds * 1e3:.1f} ms" if seconds < 1 else f"{seconds:.2f} s")
         if len(counts) > 1:
             raise SystemExit(f"{title}: methods disagree on the count: {sorted(counts)}")
-        count = counts.pop() if counts else "?"
+        if counts and exists and exists != {int(min(counts) > 0)}:
+            raise SystemExit(f"{title}: bliss's canonical forms disagree with the count {sorted(counts)}")
+        count = f"{counts.pop():,}" if counts else "?"
         ours = times.get("ours: count")
         others = [t for n, t in times.items() if not n.startswith("ours")]
-        vf2 = f"{times['igraph VF2'] / ours:.2f}" if ours and "igraph VF2" in times else "-"
+        ratios = [
+            f"{times[n] / ours:.2f}" if ours and n in times else "-" for n in ("igraph VF2", "bliss canonical forms")
+        ]
         best = f"{min(others) / ours:.2f}" if ours and others else "-"
-        print(f"| {title} | {kind} | {count:,} | {' | '.join(cells)} | {vf2} | {best} |", flush=True)
+        row = [title, kind, count, *cells, *ratios, best]
+        print(f"| {' | '.join(row)} |", flush=True)
     print(f"\ncount of the 10-leaf star: 10! * 4! = {math.factorial(10) * math.factorial(4):,}")
 
 
