@@ -12,8 +12,10 @@ It is a *permutation* when ``phi`` and ``psi`` are bijections.
 The search chooses ``psi`` first (few actions), keeping a compatibility matrix ``C[s_x, s_y]`` (eq. 1
 for the actions chosen so far), then assigns ``phi`` state by state; every assignment propagates
 eq. 3 forwards (``phi(P_x(s, a))`` is forced) and candidates are filtered against assigned
-successors. Counting (:func:`count_reductions`) searches only the *core* states and counts the
-rest combinatorially: *twins* (states with identical optimal rows and no optimal in-edge from another
+successors. Where eq. 1 is an equality (permutations with ``|O_x| = |O_y|``), the signatures are
+refined to the stable colouring of both graphs (:mod:`alignability.refinement`); when that leaves
+one candidate per state, the map is checked on arrays instead of searched. Counting
+(:func:`count_reductions`) searches only the *core* states and counts the rest combinatorially: *twins* (states with identical optimal rows and no optimal in-edge from another
 state) are interchangeable, so given the core they choose their images independently from one
 common domain, and the number of ways that also meet eq. 2 (or injectivity) is a closed-form sum.
 """
