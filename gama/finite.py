@@ -85,8 +85,9 @@ class FiniteConfig:
 @dataclass(frozen=True)
 class FiniteAlignment:
     """The kept restart's soft maps ``f`` (|S_x| x |S_y|) and ``g`` (|A_y| x |A_x|), its final loss, and
-    the argmax read-off: ``phi(s_x) = argmax_y f[s_x]``, ``psi(a_x) = argmax_y g[:, a_x]`` (the expert
-    action most likely to produce ``a_x``)."""
+    the argmax read-off: ``phi(s_x) = argmax f[s_x]``; ``psi`` inverts ``g_hat(a_y) = argmax g[a_y]`` on
+    its image (so ``psi . g_hat = id`` where ``g_hat`` is injective, as Theorem 2's construction) and is
+    ``argmax g[:, a_x]`` (the expert action most likely to produce ``a_x``) elsewhere."""
 
     f: np.ndarray
     g: np.ndarray
@@ -95,7 +96,9 @@ class FiniteAlignment:
 
     @property
     def reduction(self) -> Reduction:
-        return Reduction(tuple(int(s) for s in self.f.argmax(1)), tuple(int(a) for a in self.g.argmax(0)))
+        g_hat = self.g.argmax(1)
+        image = self.g + (g_hat[:, None] == np.arange(self.g.shape[1]))  # preimages under g_hat first
+        return Reduction(tuple(int(s) for s in self.f.argmax(1)), tuple(int(a) for a in image.argmax(0)))
 
     def check(self, pairs: Sequence[tuple[FiniteMDP, FiniteMDP]]) -> list[ReductionCheck]:
         """:func:`~alignability.check_reduction` of the read-off on every pair (exact, with violations)."""
@@ -260,13 +263,17 @@ def exact_targets(tasks: Sequence[tuple[FiniteMDP, FiniteMDP]], sigma: str = "di
             triples = triple_distribution(my, pi)
         else:
             q = occupancy_measure(my, pi)
-            triples = {(s, a, my.transitions[s][a]): p * (1 - my.gamma) for s, row in enumerate(q) for a, p in enumerate(row)}
+            triples = {
+                (s, a, my.transitions[s][a]): p * (1 - my.gamma) for s, row in enumerate(q) for a, p in enumerate(row)
+            }
         for key, p in triples.items():
             target[(i, *key)] = float(p)
     return ExactTargets(
         pi_x=_floats([covering_policy(mx) for mx, _ in tasks]),
         pi_y=_floats([covering_policy(my) for _, my in tasks]),
-        d_x=_floats([[sum(row) * (1 - mx.gamma) for row in occupancy_measure(mx, covering_policy(mx))] for mx, _ in tasks]),
+        d_x=_floats(
+            [[sum(row) * (1 - mx.gamma) for row in occupancy_measure(mx, covering_policy(mx))] for mx, _ in tasks]
+        ),
         eta_x=_floats([mx.initial for mx, _ in tasks]),
         sigma_yy=target,
         successors=_successors(mx0),

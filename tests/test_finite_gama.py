@@ -1,0 +1,162 @@
+"""gama.finite: GAMA on finite MDPs against alignability's exact quantities, and the discrete experiment."""
+
+import csv
+import re
+from fractions import Fraction
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from alignability import (
+    FiniteMDP,
+    count_reductions,
+    occupancy_measure,
+    policy_chain,
+    stationary_distribution,
+    triple_distribution,
+)
+from alignability.examples import figure2, random_mdp, relabel
+from benchmarks import discrete_alignment
+from gama.finite import (
+    FiniteConfig,
+    align_exact,
+    cesaro_limit,
+    composite_policy,
+    exact_objective,
+    exact_targets,
+    occupancy,
+    triple,
+)
+from gama.finite import policy_chain as torch_chain
+
+DOCS = Path(__file__).resolve().parents[1] / "docs" / "finite-alignment.md"
+
+
+def _ring_with_goal() -> FiniteMDP:
+    """3 states on a ring (forward, stay); staying pays in states 1 and 2: no symmetry is left. (Not every
+    such ring is learned: docs/finite-alignment.md counts the local optima.)"""
+    return FiniteMDP([[1, 0], [2, 1], [0, 2]], [[0, 0], [0, 1], [0, 1]], [Fraction(1, 3)] * 3, Fraction(9, 10))
+
+
+@pytest.mark.parametrize("state_perm", [(0, 1, 2), (2, 0, 1), (1, 0, 2)])
+def test_exact_mode_recovers_the_planted_permutation(state_perm):
+    my = _ring_with_goal()
+    mx = relabel(my, state_perm, (1, 0))
+    assert count_reductions(mx, my) == 1  # the hypothesis: the planted map is the only reduction
+    planted = (tuple(int(i) for i in np.argsort(state_perm)), (1, 0))
+    learned = align_exact([(mx, my)], FiniteConfig(steps=100, restarts=4), seed=0)
+    assert learned.reduction == planted
+    assert all(learned.check([(mx, my)]))
+    assert learned.losses[-1] < learned.losses[0]
+
+
+def _exact_policy(m: FiniteMDP, rng: np.random.Generator) -> tuple[tuple[Fraction, ...], ...]:
+    """A random exact stochastic policy with some zeros (so chains have transient states and classes)."""
+    rows = []
+    for _ in range(m.n_states):
+        w = rng.integers(0, 3, size=m.n_actions)
+        w[rng.integers(m.n_actions)] += 1
+        rows.append(tuple(Fraction(int(x), int(w.sum())) for x in w))
+    return tuple(rows)
+
+
+def _successors(m: FiniteMDP) -> torch.Tensor:
+    return torch.nn.functional.one_hot(torch.tensor(m.next_state.tolist()), m.n_states).double()
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_occupancies_match_alignability(seed):
+    rng = np.random.default_rng(seed)
+    m = random_mdp(5, 3, rng) if seed % 2 else figure2()[0]
+    pi = _exact_policy(m, rng)
+    e, p = _successors(m), torch.tensor(np.array(pi, dtype=float))
+    eta = torch.tensor(np.array(m.initial, dtype=float))
+    q = occupancy(e, p, eta, float(m.gamma))
+    np.testing.assert_allclose(q.numpy(), np.array(occupancy_measure(m, pi), dtype=float), rtol=1e-12, atol=1e-12)
+    mu = cesaro_limit(torch_chain(e, p), eta)
+    exact_mu = stationary_distribution(policy_chain(m, pi), m.initial)
+    np.testing.assert_allclose(mu.numpy(), np.array(exact_mu, dtype=float), atol=1e-12)
+    # sigma_yy is the co-domain triple with identity maps
+    sigma = triple(mu, torch.eye(m.n_states).double(), p, torch.eye(m.n_actions).double(), e)
+    exact_sigma = np.zeros(sigma.shape)
+    for key, value in triple_distribution(m, pi).items():
+        exact_sigma[key] = float(value)
+    np.testing.assert_allclose(sigma.numpy(), exact_sigma, atol=1e-12)
+
+
+def test_cesaro_limit_covers_periodic_and_several_classes():
+    """The hypotheses of the comparison above held: a periodic chain and a chain with two classes."""
+    mx = figure2()[0]
+    periodic = ((1, 0, 0),) * 4  # always blue: 1 -> 3 -> 4 -> 1, period 3, state 2 transient
+    split = ((1, 0, 0), (0, 0, 1), (1, 0, 0), (Fraction(1, 2), 0, Fraction(1, 2)))
+    for pi, start in ((periodic, (1, 0, 0, 0)), (split, (0, 1, 0, 0))):
+        exact = stationary_distribution(policy_chain(mx, pi), start)
+        got = cesaro_limit(
+            torch_chain(_successors(mx), torch.tensor(pi, dtype=torch.float64)), torch.tensor(start).double()
+        )
+        np.testing.assert_allclose(got.numpy(), np.array(exact, dtype=float), atol=1e-12)
+    assert stationary_distribution(policy_chain(mx, periodic), 0) == (Fraction(1, 3), 0, Fraction(1, 3), Fraction(1, 3))
+    assert stationary_distribution(policy_chain(mx, split), 1)[1] == 1
+
+
+def test_occupancies_are_differentiable():
+    m = random_mdp(4, 2, np.random.default_rng(3))
+    e = _successors(m)
+    eta = torch.tensor(np.array(m.initial, dtype=float))
+    logits = torch.randn(4, 2, dtype=torch.float64, generator=torch.Generator().manual_seed(0), requires_grad=True)
+
+    def both(theta):
+        p = torch.softmax(theta, -1)
+        return occupancy(e, p, eta, 0.9), cesaro_limit(torch_chain(e, p), eta)
+
+    assert torch.autograd.gradcheck(both, (logits,))
+
+
+def test_objectives_vanish_at_a_reduction_and_not_elsewhere():
+    mx, my, (phi, psi) = figure2()
+    targets = exact_targets([(mx, my)])
+    scale = 30.0
+    f = torch.softmax(scale * torch.nn.functional.one_hot(torch.tensor(phi), 3).double(), -1)
+    g = torch.softmax(scale * torch.tensor([[1.0, 1.0, 0.0], [0.0, 0.0, 1.0]]).double(), -1)  # a section of psi
+    bc, js = exact_objective(targets, f, g)
+    assert float(bc.sum() + js.sum()) < 1e-9
+    wrong = torch.softmax(scale * torch.nn.functional.one_hot(torch.tensor((0, 1, 1, 2)), 3).double(), -1)
+    bc, js = exact_objective(targets, wrong, g)
+    assert float(js.sum()) > 1e-2
+    assert composite_policy(f, targets.pi_y[0], g).sum(-1).allclose(torch.ones(4).double())
+
+
+def test_config_errors_name_the_field():
+    with pytest.raises(ValueError, match="sigma"):
+        FiniteConfig(sigma="abel")
+    with pytest.raises(ValueError, match="restarts"):
+        FiniteConfig(restarts=0)
+
+
+def _documented_columns() -> list[str]:
+    section = DOCS.read_text().split("### The table's columns", 1)[1].split("\n## ", 1)[0]
+    return re.findall(r"^\| `(\w+)` \|", section, flags=re.M)
+
+
+def test_experiment_table_has_the_documented_columns(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert discrete_alignment.main(["--quick", "--episodes", "2", "--out", str(out)]) == 0
+    with open(out.with_suffix(".csv")) as fh:
+        rows = list(csv.DictReader(fh))
+    assert list(rows[0]) == _documented_columns() == list(discrete_alignment.COLUMNS)
+    assert {int(r["seed"]) for r in rows} == set(range(5))
+    assert {int(r["n_tasks"]) for r in rows} == set(discrete_alignment.N_VALUES)
+    assert {r["mode"] for r in rows} == {"exact", "sampled"}
+    for r in rows:  # the exact columns are consistent with each other
+        assert (r["subset"] == "True") == (r["gamma_n"] == r["gamma_n_and_target"])
+        assert (r["in_gamma_n"] == "True") == (r["n_violations"] == "0")
+    assert out.with_suffix(".png").stat().st_size > 0
+    assert "learned in Γ(N)" in capsys.readouterr().out
+
+
+def test_experiment_bad_option_is_one_line_and_exit_2(capsys):
+    assert discrete_alignment.main(["--instances", "0"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--instances" in err
