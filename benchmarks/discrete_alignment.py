@@ -40,7 +40,7 @@ from tqdm import tqdm
 
 from alignability import FiniteMDP, Reduction, check_reduction, count_joint_reductions, covering_policy
 from alignability.examples import lift, relabel
-from gama.finite import SIGMAS, FiniteConfig, align_exact, align_sampled, sample_demonstrations
+from gama.finite import SIGMAS, FiniteConfig, align_exact, align_exact_prefixes, align_sampled_prefixes, sample_demonstrations
 
 N_VALUES = (1, 2, 4, 8)
 HORIZON = 10
@@ -128,19 +128,21 @@ def run_instance(args: tuple[int, FiniteConfig, tuple[int, ...]]) -> list[dict]:
         ]
         for e in episodes
     }
+    sizes = (mx.n_states, mx.n_actions, my.n_states, my.n_actions)
+    exact_fits = align_exact_prefixes(inst.tasks[:-1], N_VALUES, config, seed)
+    sampled_fits = {e: align_sampled_prefixes(demos[e], N_VALUES, sizes, config, seed) for e in episodes}
     gamma_target = count_joint_reductions(inst.tasks[-1:])
     rows = []
-    for n in N_VALUES:
+    for k, n in enumerate(N_VALUES):
         gamma_n = count_joint_reductions(inst.tasks[:n])
         both = count_joint_reductions([*inst.tasks[:n], inst.tasks[-1]])
         exact = {**base, "n_tasks": n, "gamma_n": gamma_n, "gamma_target": gamma_target}
         exact.update(gamma_n_and_target=both, subset=both == gamma_n)
-        learned = align_exact(inst.tasks[:n], config, seed)
-        rows.append({**exact, "mode": "exact", "sigma": config.sigma, "episodes": "", **_outcome(inst, n, learned)})
-        sizes = (mx.n_states, mx.n_actions, my.n_states, my.n_actions)
+        fit = exact_fits[k]
+        rows.append({**exact, "mode": "exact", "sigma": config.sigma, "episodes": "", **_outcome(inst, n, fit)})
         for e in episodes:
-            learned = align_sampled(demos[e][:n], sizes, config, seed)
-            rows.append({**exact, "mode": "sampled", "sigma": "", "episodes": e, **_outcome(inst, n, learned)})
+            fit = sampled_fits[e][k]
+            rows.append({**exact, "mode": "sampled", "sigma": "", "episodes": e, **_outcome(inst, n, fit)})
     return rows
 
 

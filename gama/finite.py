@@ -49,8 +49,10 @@ __all__ = [
     "exact_targets",
     "exact_objective",
     "align_exact",
+    "align_exact_prefixes",
     "sample_demonstrations",
     "align_sampled",
+    "align_sampled_prefixes",
 ]
 
 #: Which long-run distribution objective 2 matches: the paper's Cesàro limit, or the normalised
@@ -182,8 +184,9 @@ def triple(
 ) -> torch.Tensor:
     """``sigma(s_y, a_y, s_y')``: the distribution of ``(f(s_x), a_y, f(P_x(s_x, g(a_y))))`` for ``s_x``
     drawn from ``state_dist``, ``a_y ~ pi_y(f(s_x))`` (Definition 4 with soft maps drawn independently
-    each step). With ``f``, ``g`` identities it is the expert's ``sigma_yy``."""
-    f_next = torch.einsum("sat,...ty->...say", successors, f)  # f(P_x(s_x, a_x))
+    each step). With ``f``, ``g`` identities it is the expert's ``sigma_yy``. ``successors`` may carry
+    leading batch axes (one dynamics model per batch element)."""
+    f_next = torch.einsum("...sat,...ty->...say", successors, f)  # f(P_x(s_x, a_x))
     after = torch.einsum("...ba,...say->...sby", g, f_next)
     return torch.einsum("...s,...sy,...yb,...sbt->...ybt", state_dist, f, pi_y, after)
 
@@ -219,20 +222,32 @@ def _check_tasks(tasks: Sequence[tuple[FiniteMDP, FiniteMDP]]) -> tuple[FiniteMD
     return mx0, my0
 
 
-def _maps(shapes, config: FiniteConfig, seed: int) -> list[torch.nn.Parameter]:
+def _prefix_mask(counts: Sequence[int], n_tasks: int) -> torch.Tensor:
+    """``mask[p, 0, i] = [i < counts[p]]``: problem ``p`` trains on the first ``counts[p]`` tasks."""
+    if len(counts) == 0 or not all(1 <= n <= n_tasks for n in counts):
+        raise ValueError(f"counts: {list(counts)} must be a non-empty list of task counts in 1..{n_tasks}")
+    return (torch.arange(n_tasks) < torch.tensor(list(counts))[:, None]).to(DTYPE)[:, None, :]
+
+
+def _maps(shapes, config: FiniteConfig, seed: int, problems: int) -> list[torch.nn.Parameter]:
+    """Logits for ``problems`` x ``config.restarts`` independent fits; every problem starts from the same
+    ``restarts`` draws of ``seed`` (so batching problems leaves each one's result unchanged: Adam is per
+    coordinate and the losses are summed over independent problems)."""
     gen = torch.Generator().manual_seed(seed)
-    return [
-        torch.nn.Parameter(config.init_scale * torch.randn(config.restarts, *s, generator=gen, dtype=DTYPE))
-        for s in shapes
-    ]
+    draws = [config.init_scale * torch.randn(config.restarts, *s, generator=gen, dtype=DTYPE) for s in shapes]
+    return [torch.nn.Parameter(d.expand(problems, *d.shape).clone()) for d in draws]
 
 
-def _finish(theta_f, theta_g, final: torch.Tensor, history: list[torch.Tensor]) -> FiniteAlignment:
-    best = int(torch.argmin(final))
+def _finish(theta_f, theta_g, final: torch.Tensor, history: list[torch.Tensor]) -> list[FiniteAlignment]:
+    """Per problem (first axis), the restart with the lowest final loss."""
+    history_ = torch.stack(history)
+    out = []
     with torch.no_grad():
-        f = torch.softmax(theta_f[best], -1).numpy()
-        g = torch.softmax(theta_g[best], -1).numpy()
-    return FiniteAlignment(f, g, float(final[best]), torch.stack(history)[:, best].numpy())
+        for p, best in enumerate(torch.argmin(final, -1).tolist()):
+            f = torch.softmax(theta_f[p, best], -1).numpy()
+            g = torch.softmax(theta_g[p, best], -1).numpy()
+            out.append(FiniteAlignment(f, g, float(final[p, best]), history_[:, p, best].numpy()))
+    return out
 
 
 @dataclass(frozen=True)
@@ -301,15 +316,28 @@ def align_exact(
     """Learn ``(f, g)`` for N tasks from exact occupancies (mode 1): minimise
     ``sum_i BC_i + lam * JS_i`` of :func:`exact_objective`, where ``sigma_xy`` is taken under the
     occupancy of ``pi_x`` itself (``config.sigma``: Cesàro, as Definition 4, or discounted)."""
+    return align_exact_prefixes(tasks, [len(tasks)], config, seed)[0]
+
+
+def align_exact_prefixes(
+    tasks: Sequence[tuple[FiniteMDP, FiniteMDP]],
+    counts: Sequence[int],
+    config: FiniteConfig | None = None,
+    seed: int = 0,
+) -> list[FiniteAlignment]:
+    """:func:`align_exact` on ``tasks[:n]`` for each ``n`` in ``counts``, trained as one batch (the same
+    result as separate calls, at the cost of about one)."""
     config = config or FiniteConfig()
     targets = exact_targets(tasks, config.sigma)
+    mask = _prefix_mask(counts, len(tasks))
     mx0, my0 = tasks[0]
-    theta_f, theta_g = _maps([(mx0.n_states, my0.n_states), (my0.n_actions, mx0.n_actions)], config, seed)
+    shapes = [(mx0.n_states, my0.n_states), (my0.n_actions, mx0.n_actions)]
+    theta_f, theta_g = _maps(shapes, config, seed, len(counts))
     opt = torch.optim.Adam([theta_f, theta_g], lr=config.lr)
 
     def loss() -> torch.Tensor:
         bc, js = exact_objective(targets, torch.softmax(theta_f, -1), torch.softmax(theta_g, -1))
-        return (bc + config.lam * js).sum(-1)
+        return ((bc + config.lam * js) * mask).sum(-1)
 
     history = []
     for _ in range(config.steps):
@@ -368,13 +396,26 @@ def align_sampled(
     ``s_x`` from ``D_x^i``) and then the maps on ``BC + lam * (-log D(fake))``, 1:1. The buffers are used
     whole (full batch) and the fake tuples' distribution given ``s_x`` is taken exactly, not sampled.
     """
-    config = config or FiniteConfig()
     if len(demos) == 0:
         raise ValueError("demos: is empty; give one (D_x, D_y) pair per alignment task")
+    return align_sampled_prefixes(demos, [len(demos)], sizes, config, seed)[0]
+
+
+def align_sampled_prefixes(
+    demos: Sequence[tuple[Demonstrations, Demonstrations]],
+    counts: Sequence[int],
+    sizes: tuple[int, int, int, int],
+    config: FiniteConfig | None = None,
+    seed: int = 0,
+) -> list[FiniteAlignment]:
+    """:func:`align_sampled` on ``demos[:n]`` for each ``n`` in ``counts``, trained as one batch (each
+    prefix with its own dynamics model, from its own tasks' ``D_x``)."""
+    config = config or FiniteConfig()
+    mask = _prefix_mask(counts, len(demos))
     nx_, ax, ny, ay = sizes
     cx = np.stack([dx.counts(nx_, ax) for dx, _ in demos])
     cy = np.stack([dy.counts(ny, ay) for _, dy in demos])
-    seen = cx.sum(0)  # one x dynamics for all tasks
+    seen = np.stack([cx[:n].sum(0) for n in counts])  # one x dynamics for all of a prefix's tasks
     model = np.where(seen.sum(-1, keepdims=True) > 0, seen / np.maximum(seen.sum(-1, keepdims=True), 1), 1 / nx_)
     sy = cy.sum(-1)
     pi_y = np.where(sy.sum(-1, keepdims=True) > 0, sy / np.maximum(sy.sum(-1, keepdims=True), 1), 1 / ay)
@@ -382,15 +423,17 @@ def align_sampled(
     px /= px.sum((-1, -2), keepdims=True)  # empirical (s_x, a_x) of D_x^i
     real = torch.tensor(cy / cy.sum((-1, -2, -3), keepdims=True), dtype=DTYPE)
     model, pi_y, px = (torch.tensor(v, dtype=DTYPE) for v in (model, pi_y, px))
+    model = model[:, None, None]  # (prefix, restart, task, S_x, A_x, S_x)
     state_x = px.sum(-1)
-    theta_f, theta_g, disc = _maps([(nx_, ny), (ay, ax), (len(demos), ny, ay, ny)], config, seed)
+    shapes = [(nx_, ny), (ay, ax), (len(demos), ny, ay, ny)]
+    theta_f, theta_g, disc = _maps(shapes, config, seed, len(counts))
     opt = torch.optim.Adam([theta_f, theta_g], lr=config.lr)
     opt_d = torch.optim.Adam([disc], lr=config.lr)
     logsig = torch.nn.functional.logsigmoid
 
     def fake_and_bc() -> tuple[torch.Tensor, torch.Tensor]:
-        f = torch.softmax(theta_f, -1)[:, None]
-        g = torch.softmax(theta_g, -1)[:, None]
+        f = torch.softmax(theta_f, -1)[..., None, :, :]
+        g = torch.softmax(theta_g, -1)[..., None, :, :]
         bc = -(px * torch.log(composite_policy(f, pi_y, g))).sum((-1, -2))
         return triple(state_x, f, pi_y, g, model), bc
 
@@ -399,14 +442,14 @@ def align_sampled(
         fake, bc = fake_and_bc()
         d_loss = -(real * logsig(disc)).sum((-1, -2, -3)) - (fake.detach() * logsig(-disc)).sum((-1, -2, -3))
         opt_d.zero_grad()
-        d_loss.sum().backward()
+        (d_loss * mask).sum().backward()
         opt_d.step()
-        value = (bc - config.lam * (fake * logsig(disc.detach())).sum((-1, -2, -3))).sum(-1)
+        value = ((bc - config.lam * (fake * logsig(disc.detach())).sum((-1, -2, -3))) * mask).sum(-1)
         history.append(value.detach())
         opt.zero_grad()
         value.sum().backward()
         opt.step()
     with torch.no_grad():
         fake, bc = fake_and_bc()
-        final = (bc + config.lam * _js(fake, real, 3)).sum(-1)  # kept by the objective, not the game's value
+        final = ((bc + config.lam * _js(fake, real, 3)) * mask).sum(-1)  # kept by the objective, not the game's
     return _finish(theta_f, theta_g, final, history)
