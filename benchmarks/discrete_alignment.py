@@ -15,13 +15,18 @@ held-out target. Per instance and N the table records, exactly:
   :func:`gama.finite.align_sampled` from ``episodes`` demonstrations per domain and task
   (``mode = sampled``): ``in_gamma_n`` (a reduction for every alignment task, by
   :func:`check_reduction`), ``on_target`` (a reduction for the held-out task), ``planted`` (equal to
-  the planted map), and the first violation ``check_reduction`` lists.
+  the planted map), the conditions violated and the first violation ``check_reduction`` lists.
+
+A learned map outside Γ(N) is counted a *tie* when its kept loss is below ``TIE_LOSS`` (both objectives
+about zero at a map that is not a reduction: the objectives cannot tell it from one), and a *local
+optimum* otherwise (every restart stopped at a positive loss).
 
     python -m benchmarks.discrete_alignment [--instances 100] [--first-seed 0] [--jobs 2] [--quick]
-        [--sigma discounted] [--episodes 2 8 32] [--out benchmarks/results/discrete_alignment]
+        [--sigma discounted] [--episodes 2 8 32] [--out benchmarks/results/discrete_alignment] [--plot PNG]
 
-writes ``<out>.csv`` (one row per instance, N, mode and demonstration count) and ``<out>.png``, and
-prints the summary table and the wall time.
+writes ``<out>.csv`` (one row per instance, N, mode and demonstration count, appended as each instance
+finishes, so an interrupted run keeps what it finished) and the plot (``<out>.png`` unless ``--plot``),
+and prints the summary table, the failures table and the wall time.
 """
 
 from __future__ import annotations
@@ -40,7 +45,14 @@ from tqdm import tqdm
 
 from alignability import FiniteMDP, Reduction, check_reduction, count_joint_reductions, covering_policy
 from alignability.examples import lift, relabel
-from gama.finite import SIGMAS, FiniteConfig, align_exact, align_exact_prefixes, align_sampled_prefixes, sample_demonstrations
+from gama.finite import (
+    SIGMAS,
+    FiniteConfig,
+    align_exact,
+    align_exact_prefixes,
+    align_sampled_prefixes,
+    sample_demonstrations,
+)
 
 N_VALUES = (1, 2, 4, 8)
 HORIZON = 10
@@ -50,8 +62,9 @@ COLUMNS = (
     "seed", "family", "n_states_x", "n_actions_x", "n_states_y", "n_actions_y", "n_tasks",
     "gamma_n", "gamma_target", "gamma_n_and_target", "subset",
     "mode", "sigma", "episodes", "loss", "phi", "psi", "in_gamma_n", "on_target", "planted",
-    "n_violations", "first_violation",
+    "n_violations", "violated", "first_violation",
 )  # fmt: skip
+TIE_LOSS = 0.01  # a failure whose kept loss is below this is a tie the objectives cannot break
 
 
 @dataclass(frozen=True)
@@ -104,15 +117,13 @@ def _outcome(inst: Instance, n_tasks: int, learned) -> dict:
         "on_target": bool(on_target),
         "planted": learned.reduction == inst.planted,
         "n_violations": sum(len(c.violations) for c in checks),
+        "violated": " ".join(sorted({v.condition for c in checks for v in c.violations})),
         "first_violation": first,
     }
 
 
 def run_instance(args: tuple[int, FiniteConfig, tuple[int, ...]]) -> list[dict]:
     """Every row of one instance (exact counts, then the learned maps per N and mode)."""
-    import torch
-
-    torch.set_num_threads(1)
     seed, config, episodes = args
     inst = instance(seed)
     mx, my = inst.tasks[0]
@@ -166,6 +177,31 @@ def summary(rows: list[dict]) -> list[dict]:
                 "learned on target": np.mean([r["on_target"] for r in sel]),
                 "on target | in Γ(N)": np.mean([r["on_target"] for r in in_n]) if in_n else float("nan"),
                 "planted": np.mean([r["planted"] for r in sel]),
+            }
+        )
+    return out
+
+
+def failures(rows: list[dict]) -> list[dict]:
+    """Per (mode, episodes, N): the learned maps outside Γ(N), split into ties (kept loss below
+    ``TIE_LOSS``) and local optima, and by the conditions ``check_reduction`` found violated."""
+    out = []
+    for line in summary(rows):
+        mode, _, episodes = line["mode"].partition(" (")
+        episodes = episodes.removesuffix(" ep)")
+        sel = [
+            r for r in rows
+            if r["mode"] == mode and str(r["episodes"]) == episodes and r["n_tasks"] == line["N"] and not r["in_gamma_n"]
+        ]  # fmt: skip
+        kinds = [set(r["violated"].split()) for r in sel]
+        out.append(
+            {
+                "mode": line["mode"],
+                "N": line["N"],
+                "outside Γ(N)": len(sel),
+                "ties": sum(float(r["loss"]) < TIE_LOSS for r in sel),
+                "local optima": sum(float(r["loss"]) >= TIE_LOSS for r in sel),
+                **{f"violate {c}": sum(c in k for k in kinds) for c in ("optimality", "surjectivity", "dynamics")},
             }
         )
     return out
@@ -308,11 +344,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--episodes", type=int, nargs="+", default=[2, 8, 32], help="demonstrations per domain and task"
     )
-    parser.add_argument("--steps", type=int, default=100)
+    parser.add_argument("--steps", type=int, default=300)
     parser.add_argument("--restarts", type=int, default=8)
     parser.add_argument(
         "--out", type=Path, default=Path("benchmarks/results/discrete_alignment"), help="CSV/PNG path stem"
     )
+    parser.add_argument("--plot", type=Path, help="the plot's path (default <out>.png)")
     parser.add_argument("--teaching", type=Path, help="instead: the docs' Figure 2 example, figures into this folder")
     args = parser.parse_args(argv)
     if args.teaching is not None:
@@ -331,21 +368,43 @@ def main(argv: list[str] | None = None) -> int:
     work = [(s, config, tuple(args.episodes)) for s in range(args.first_seed, args.first_seed + args.instances)]
     start = time.perf_counter()
     rows: list[dict] = []
-    with mp.get_context("spawn").Pool(args.jobs) if args.jobs > 1 else _Serial() as pool:
-        for found in tqdm(pool.imap(run_instance, work), total=len(work), desc="instances", file=sys.stderr):
-            rows.extend(found)
-    wall = time.perf_counter() - start
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    with open(args.out.with_suffix(".csv"), "w", newline="") as fh:
+    with open(args.out.with_suffix(".csv"), "w", newline="") as fh, _pool(args.jobs) as pool:
         writer = csv.DictWriter(fh, fieldnames=COLUMNS)
         writer.writeheader()
-        writer.writerows(rows)
+        progress = tqdm(total=len(work), desc="instances", file=sys.stderr, disable=not sys.stderr.isatty())
+        for found in pool.imap(run_instance, work):
+            rows.extend(found)
+            writer.writerows(found)
+            fh.flush()
+            progress.update()
+        progress.close()
+    wall = time.perf_counter() - start
     table = summary(rows)
-    plot(table, args.out.with_suffix(".png"))
+    plot(table, args.plot or args.out.with_suffix(".png"))
     print(format_table(table))
+    print()
+    print(format_table(failures(rows)))
     print(f"{args.instances} instances, {args.steps} steps x {args.restarts} restarts, sigma={args.sigma}, "
-          f"{args.jobs} job(s): wall time {wall:.0f} s; wrote {args.out.with_suffix('.csv')} and .png")  # fmt: skip
+          f"{args.jobs} job(s): wall time {wall:.0f} s; wrote {args.out.with_suffix('.csv')} and "
+          f"{args.plot or args.out.with_suffix('.png')}")  # fmt: skip
     return 0
+
+
+def _quiet_worker() -> None:
+    """Pool workers: one torch thread each (the pool is the parallelism) and no SIGINT of their own, so
+    an interrupt reaches the parent, which ends the pool, instead of killing workers mid-write."""
+    import signal
+
+    import torch
+
+    torch.set_num_threads(1)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _pool(jobs: int):
+    """``jobs`` spawned workers (torch is not fork-safe), or this process for ``--jobs 1``."""
+    return mp.get_context("spawn").Pool(jobs, initializer=_quiet_worker) if jobs > 1 else _Serial()
 
 
 class _Serial:
