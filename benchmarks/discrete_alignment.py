@@ -122,9 +122,9 @@ def _outcome(inst: Instance, n_tasks: int, learned) -> dict:
     }
 
 
-def run_instance(args: tuple[int, FiniteConfig, tuple[int, ...]]) -> list[dict]:
+def run_instance(args: tuple[int, FiniteConfig, FiniteConfig, tuple[int, ...]]) -> list[dict]:
     """Every row of one instance (exact counts, then the learned maps per N and mode)."""
-    seed, config, episodes = args
+    seed, config, sampled_config, episodes = args
     inst = instance(seed)
     mx, my = inst.tasks[0]
     base = {
@@ -141,7 +141,7 @@ def run_instance(args: tuple[int, FiniteConfig, tuple[int, ...]]) -> list[dict]:
     }
     sizes = (mx.n_states, mx.n_actions, my.n_states, my.n_actions)
     exact_fits = align_exact_prefixes(inst.tasks[:-1], N_VALUES, config, seed)
-    sampled_fits = {e: align_sampled_prefixes(demos[e], N_VALUES, sizes, config, seed) for e in episodes}
+    sampled_fits = {e: align_sampled_prefixes(demos[e], N_VALUES, sizes, sampled_config, seed) for e in episodes}
     gamma_target = count_joint_reductions(inst.tasks[-1:])
     rows = []
     for k, n in enumerate(N_VALUES):
@@ -339,13 +339,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--instances", type=int, default=100, help="seeded instances (default 100)")
     parser.add_argument("--first-seed", type=int, default=0, help="seeds first-seed .. first-seed + instances - 1")
     parser.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
-    parser.add_argument("--quick", action="store_true", help="a smoke run: 5 instances, 50 steps, 2 restarts")
+    parser.add_argument("--quick", action="store_true", help="a smoke run: 5 instances, 20 steps, 2 restarts")
     parser.add_argument("--sigma", choices=SIGMAS, default="discounted", help="objective 2's distribution (exact mode)")
     parser.add_argument(
         "--episodes", type=int, nargs="+", default=[2, 8, 32], help="demonstrations per domain and task"
     )
-    parser.add_argument("--steps", type=int, default=300)
-    parser.add_argument("--restarts", type=int, default=8)
+    parser.add_argument("--steps", type=int, default=300, help="exact mode's training steps (default 300)")
+    parser.add_argument("--restarts", type=int, default=8, help="exact mode's restarts (default 8)")
+    parser.add_argument("--sampled-steps", type=int, default=100, help="sampled mode's steps (default 100)")
+    parser.add_argument("--sampled-restarts", type=int, default=4, help="sampled mode's restarts (default 4)")
     parser.add_argument(
         "--out", type=Path, default=Path("benchmarks/results/discrete_alignment"), help="CSV/PNG path stem"
     )
@@ -356,8 +358,9 @@ def main(argv: list[str] | None = None) -> int:
         teaching(args.teaching, FiniteConfig(steps=300, restarts=8, sigma=args.sigma))
         return 0
     if args.quick:
-        args.instances, args.steps, args.restarts = min(args.instances, 5), 50, 2
-    for name in ("instances", "jobs", "steps", "restarts"):
+        args.instances, args.steps, args.restarts = min(args.instances, 5), 20, 2
+        args.sampled_steps, args.sampled_restarts = 20, 2
+    for name in ("instances", "jobs", "steps", "restarts", "sampled_steps", "sampled_restarts"):
         if getattr(args, name) < 1:
             print(f"error: --{name.replace('_', '-')} must be >= 1 (got {getattr(args, name)})", file=sys.stderr)
             return 2
@@ -365,7 +368,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: --episodes must be >= 1 (got {min(args.episodes)})", file=sys.stderr)
         return 2
     config = FiniteConfig(steps=args.steps, restarts=args.restarts, sigma=args.sigma)
-    work = [(s, config, tuple(args.episodes)) for s in range(args.first_seed, args.first_seed + args.instances)]
+    sampled = FiniteConfig(steps=args.sampled_steps, restarts=args.sampled_restarts)
+    seeds = range(args.first_seed, args.first_seed + args.instances)
+    work = [(s, config, sampled, tuple(args.episodes)) for s in seeds]
     start = time.perf_counter()
     rows: list[dict] = []
     args.out.parent.mkdir(parents=True, exist_ok=True)
@@ -385,7 +390,8 @@ def main(argv: list[str] | None = None) -> int:
     print(format_table(table))
     print()
     print(format_table(failures(rows)))
-    print(f"{args.instances} instances, {args.steps} steps x {args.restarts} restarts, sigma={args.sigma}, "
+    print(f"{args.instances} instances, exact {args.steps} steps x {args.restarts} restarts (sigma={args.sigma}), "
+          f"sampled {args.sampled_steps} x {args.sampled_restarts}, "
           f"{args.jobs} job(s): wall time {wall:.0f} s; wrote {args.out.with_suffix('.csv')} and "
           f"{args.plot or args.out.with_suffix('.png')}")  # fmt: skip
     return 0
