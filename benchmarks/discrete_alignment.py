@@ -34,6 +34,7 @@ from __future__ import annotations
 import argparse
 import csv
 import multiprocessing as mp
+import signal
 import sys
 import time
 from dataclasses import dataclass
@@ -400,8 +401,6 @@ def main(argv: list[str] | None = None) -> int:
 def _quiet_worker() -> None:
     """Pool workers: one torch thread each (the pool is the parallelism) and no SIGINT of their own, so
     an interrupt reaches the parent, which ends the pool, instead of killing workers mid-write."""
-    import signal
-
     import torch
 
     torch.set_num_threads(1)
@@ -409,8 +408,15 @@ def _quiet_worker() -> None:
 
 
 def _pool(jobs: int):
-    """``jobs`` spawned workers (torch is not fork-safe), or this process for ``--jobs 1``."""
-    return mp.get_context("spawn").Pool(jobs, initializer=_quiet_worker) if jobs > 1 else _Serial()
+    """``jobs`` spawned workers (torch is not fork-safe), or this process for ``--jobs 1``.
+
+    A SIGTERM to the parent becomes ``SystemExit``, so leaving the ``with`` block terminates the workers:
+    a parent killed outright leaves them running, and each then dies of a broken pipe when it sends its
+    result (the broken-pipe errors of a run whose parent was killed)."""
+    if jobs == 1:
+        return _Serial()
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(128 + signal.SIGTERM))
+    return mp.get_context("spawn").Pool(jobs, initializer=_quiet_worker)
 
 
 class _Serial:
