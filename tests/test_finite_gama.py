@@ -22,6 +22,7 @@ from benchmarks import discrete_alignment
 from gama.finite import (
     FiniteConfig,
     align_exact,
+    align_exact_prefixes,
     cesaro_limit,
     composite_policy,
     exact_objective,
@@ -50,6 +51,21 @@ def test_exact_mode_recovers_the_planted_permutation(state_perm):
     assert learned.reduction == planted
     assert all(learned.check([(mx, my)]))
     assert learned.losses[-1] < learned.losses[0]
+
+
+def test_prefixes_batch_equals_separate_fits():
+    """Training N = 1, 2 as one batch gives each the maps of its own call (the experiment relies on it)."""
+    my = _ring_with_goal()
+    other = FiniteMDP(my.transitions, [[1, 0], [0, 0], [0, 0]], my.initial, my.gamma)
+    tasks = [(relabel(m, (2, 0, 1), (1, 0)), m) for m in (my, other)]
+    config = FiniteConfig(steps=30, restarts=3)
+    batch = align_exact_prefixes(tasks, [1, 2], config, seed=5)
+    for n, fit in zip((1, 2), batch):
+        alone = align_exact(tasks[:n], config, seed=5)
+        np.testing.assert_allclose(fit.f, alone.f, atol=1e-12)
+        np.testing.assert_allclose(fit.g, alone.g, atol=1e-12)
+        np.testing.assert_allclose(fit.losses, alone.losses, rtol=1e-10)
+    assert not np.allclose(batch[0].f, batch[1].f)  # the two problems differ, so the check above can fail
 
 
 def _exact_policy(m: FiniteMDP, rng: np.random.Generator) -> tuple[tuple[Fraction, ...], ...]:
