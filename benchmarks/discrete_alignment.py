@@ -346,7 +346,7 @@ def main(argv: list[str] | None = None) -> int:
         "--episodes", type=int, nargs="+", default=[2, 8, 32], help="demonstrations per domain and task"
     )
     parser.add_argument("--steps", type=int, default=300, help="exact mode's training steps (default 300)")
-    parser.add_argument("--restarts", type=int, default=8, help="exact mode's restarts (default 8)")
+    parser.add_argument("--restarts", type=int, default=32, help="exact mode's restarts (default 32: the 95%% target at N >= 2 needs them; 8 gave 89%% at N = 2)")
     parser.add_argument("--sampled-steps", type=int, default=100, help="sampled mode's steps (default 100)")
     parser.add_argument("--sampled-restarts", type=int, default=4, help="sampled mode's restarts (default 4)")
     parser.add_argument(
