@@ -5,7 +5,7 @@ domain built once from the expert domain, the same for every task. Even seeds: t
 6-state ring (forward, back, stay; a symmetric domain, so one task leaves several alignments), each task
 rewards 2 random pairs, and the self domain is a relabelled copy. Odd seeds: a random 3-state, 2-action
 expert domain with random 0/1 rewards, lifted to 2 copies of every state and 1 or 2 of every action;
-both as :func:`alignability.examples.relabel` / :func:`~alignability.examples.lift`
+both as :func:`alignability.generators.relabel` / :func:`~alignability.generators.lift`
 (the constructions behind ``alignability.strategies``). Tasks 1..N are the alignment tasks, task 9 the
 held-out target. Per instance and N the table records, exactly:
 
@@ -45,7 +45,7 @@ import numpy as np
 from tqdm import tqdm
 
 from alignability import FiniteMDP, Reduction, check_reduction, count_joint_reductions, covering_policy
-from alignability.examples import lift, relabel
+from alignability.generators import lift, relabel
 from gama.finite import (
     SIGMAS,
     FiniteConfig,
@@ -271,7 +271,7 @@ def teaching(out_dir: Path, config: FiniteConfig) -> None:
     import matplotlib.pyplot as plt
 
     from alignability import joint_reductions
-    from alignability.examples import figure2, figure2_wait
+    from alignability.generators import figure2, figure2_wait
 
     mx, my, _ = figure2()
     wx, wy = figure2_wait()

@@ -17,7 +17,7 @@ from alignability import (
     stationary_distribution,
     triple_distribution,
 )
-from alignability.examples import figure2, random_mdp, relabel
+from alignability.generators import figure2, random_mdp, relabel
 from benchmarks import discrete_alignment
 from gama.finite import (
     FiniteConfig,
