@@ -12,6 +12,7 @@ from .chains import (
     transient_states,
     triple_distribution,
 )
+from .maps import InvalidReduction, Reduction
 from .mdp import FiniteMDP, InvalidMDP, dump, load
 from .predicates import (
     covering_policy,
@@ -23,8 +24,6 @@ from .predicates import (
     is_standard_unichain,
 )
 from .reductions import (
-    InvalidReduction,
-    Reduction,
     ReductionCheck,
     Violation,
     action_section,

@@ -20,22 +20,20 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from .generators import figure2, joint_example
+from .maps import InvalidReduction, Reduction
 from .mdp import FiniteMDP, InvalidMDP, dump, load
 from .rationals import approximate, fraction_to_json, short_str
 from .reductions import (
-    InvalidReduction,
-    Reduction,
     alignable,
     check_reduction,
     count_joint_reductions,
     count_permutations,
     count_reductions,
     joint_reductions,
-    optimality,
     permutations,
     reductions,
 )
-from .solve import optimal_actions, optimal_values
+from .solve import optimal_actions, optimal_values, optimality
 
 # Modules that contribute further sub-commands, in the order `alignability --help` lists them.
 COMMAND_MODULES: tuple[str, ...] = ("alignability.audit",)

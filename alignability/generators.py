@@ -12,8 +12,8 @@ from fractions import Fraction
 
 import numpy as np
 
+from .maps import Reduction
 from .mdp import FiniteMDP
-from .reductions import Reduction
 
 __all__ = ["figure2", "figure2_wait", "joint_example", "relabel", "lift", "torus", "star", "random_mdp"]
 

@@ -9,38 +9,26 @@ such that, with ``O`` the optimality function (:func:`alignability.solve.optimal
 
 It is a *permutation* when ``phi`` and ``psi`` are bijections.
 
-The search chooses ``psi`` first (few actions), keeping a compatibility matrix ``C[s_x, s_y]`` (eq. 1
-for the actions chosen so far), then assigns ``phi`` state by state; every assignment propagates
-eq. 3 forwards (``phi(P_x(s, a))`` is forced) and candidates are filtered against assigned
-successors. Where eq. 1 is an equality (permutations with ``|O_x| = |O_y|``), the signatures are
-refined to the stable colouring of both graphs (:mod:`alignability.refinement`); when that leaves
-one candidate per state, the map is checked on arrays instead of searched. Counting
-(:func:`count_reductions`) searches only the *core* states and counts the rest combinatorially: *twins* (states with identical optimal rows and no optimal in-edge from another
-state) are interchangeable, so given the core they choose their images independently from one
-common domain, and the number of ways that also meet eq. 2 (or injectivity) is a closed-form sum.
+The search engine is :mod:`alignability.search`; this module is the public face: checking a candidate with
+witnesses (:func:`check_reduction`), listing, counting, alignability.
 """
 
 from __future__ import annotations
 
-import math
-from collections import defaultdict
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
-from functools import cached_property
-from typing import NamedTuple
 
 import numpy as np
 
+from .maps import InvalidReduction, Reduction, validate_map
 from .mdp import FiniteMDP
-from .refinement import refine
-from .solve import optimality as _solve_optimality
+from .search import Problem
+from .solve import optimality
 
 __all__ = [
-    "Reduction",
     "Violation",
     "ReductionCheck",
-    "InvalidReduction",
     "check_reduction",
     "reductions",
     "count_reductions",
@@ -53,27 +41,6 @@ __all__ = [
     "action_section",
     "adapt_policy",
 ]
-
-
-def optimality(m: FiniteMDP) -> np.ndarray:
-    """``O_M`` (:func:`alignability.solve.optimality`), read-only and cached on the (immutable) MDP."""
-    def compute() -> np.ndarray:
-        table = _solve_optimality(m)
-        table.setflags(write=False)
-        return table
-
-    return m.memo(("reductions", "optimality"), compute)
-
-
-class Reduction(NamedTuple):
-    """A candidate reduction: ``phi[s_x]`` a state of ``M_y``, ``psi[a_x]`` an action of ``M_y``."""
-
-    phi: tuple[int, ...]
-    psi: tuple[int, ...]
-
-
-class InvalidReduction(ValueError):
-    """Raised for a malformed map (wrong length, out-of-range entry); the message names the field."""
 
 
 @dataclass(frozen=True)
@@ -124,27 +91,10 @@ class ReductionCheck:
         return "\n".join(str(v) for v in self.violations)
 
 
-def _validate_map(values: Sequence[int], size: int, target: int, field: str, what: str) -> tuple[int, ...]:
-    if isinstance(values, (str, bytes)) or not isinstance(values, Sequence | np.ndarray):
-        raise InvalidReduction(f"{field}: expected a list of {size} {what} indices, got {type(values).__name__}")
-    if len(values) != size:
-        raise InvalidReduction(
-            f"{field}: has {len(values)} entries but M_x has {size} {what}s; give one {what} of M_y for each"
-        )
-    out = []
-    for i, v in enumerate(values):
-        if isinstance(v, (bool, float)) or not isinstance(v, (int, np.integer)):
-            raise InvalidReduction(f"{field}[{i}]: {v!r} is not a {what} index; write an int")
-        if not 0 <= int(v) < target:
-            raise InvalidReduction(f"{field}[{i}]: {int(v)} is out of range; M_y has {what}s 0..{target - 1}")
-        out.append(int(v))
-    return tuple(out)
-
-
 def check_reduction(mx: FiniteMDP, my: FiniteMDP, phi: Sequence[int], psi: Sequence[int]) -> ReductionCheck:
     """Check Definition 1 for ``(phi, psi)``; the result lists every violation with its witness."""
-    phi = _validate_map(phi, mx.n_states, my.n_states, "phi", "state")
-    psi = _validate_map(psi, mx.n_actions, my.n_actions, "psi", "action")
+    phi = validate_map(phi, mx.n_states, my.n_states, "phi", "state")
+    psi = validate_map(psi, mx.n_actions, my.n_actions, "psi", "action")
     ox, oy = optimality(mx), optimality(my)
     found: list[Violation] = []
     for s in range(mx.n_states):
@@ -198,565 +148,38 @@ def check_reduction(mx: FiniteMDP, my: FiniteMDP, phi: Sequence[int], psi: Seque
     return ReductionCheck(Reduction(phi, psi), tuple(found), my.n_states, my.n_actions)
 
 
-# -- the search ----------------------------------------------------------------------------------
-
-
-class _Compat:
-    """Which ``s_y`` each ``s_x`` may map to, from exact state signatures: the signatures (ids of
-    isomorphism invariants, where eq. 1 is an equality) must agree, and the optimal pairs of ``s_y``
-    (through ``psi``, as a bit mask) must be optimal at ``s_x`` (eq. 1)."""
-
-    def __init__(self, x_sig: np.ndarray, x_mask: list[int], y_sig: np.ndarray, y_mask: list[int]) -> None:
-        self.x_sig_arr, self.x_mask, self.y_sig_arr, self.y_mask = x_sig, x_mask, y_sig, y_mask
-        self._pools: dict[tuple[int, int], list[int]] = {}
-
-    @cached_property
-    def x_sig(self) -> list[int]:
-        return self.x_sig_arr.tolist()
-
-    @cached_property
-    def y_sig(self) -> list[int]:
-        return self.y_sig_arr.tolist()
-
-    def matching(self) -> np.ndarray | None:
-        """Where every signature holds exactly one state of each side and no mask is set: the one
-        candidate ``phi`` (``phi[s_x]`` the ``s_y`` of the same signature); otherwise None."""
-        x, y = self.x_sig_arr, self.y_sig_arr
-        if len(x) != len(y) or any(self.x_mask) or any(self.y_mask):
-            return None
-        ox, oy = np.argsort(x, kind="stable"), np.argsort(y, kind="stable")
-        xs = x[ox]
-        if not np.array_equal(xs, y[oy]) or (xs[1:] == xs[:-1]).any():
-            return None
-        phi = np.empty(len(x), dtype=np.int64)
-        phi[ox] = oy
-        return phi
-
-    @cached_property
-    def groups(self) -> dict[int, dict[int, list[int]]]:
-        """``groups[signature][mask]``: the states of ``M_y`` with that signature and mask."""
-        groups: dict[int, dict[int, list[int]]] = defaultdict(lambda: defaultdict(list))
-        for t, (g, m) in enumerate(zip(self.y_sig, self.y_mask)):
-            groups[g][m].append(t)
-        return groups
-
-    def ok(self, s: int, t: int) -> bool:
-        return self.x_sig[s] == self.y_sig[t] and not self.y_mask[t] & ~self.x_mask[s]
-
-    def pool(self, s: int) -> list[int]:
-        key = (self.x_sig[s], self.x_mask[s])
-        found = self._pools.get(key)
-        if found is None:
-            masks = self.groups.get(key[0], {})
-            found = self._pools[key] = sorted(t for m, ts in masks.items() if not m & ~key[1] for t in ts)
-        return found
-
-    def feasible(self, is_req: list[bool], bijective: bool) -> bool:
-        """Every ``s_x`` keeps a candidate; every required ``s_y`` (every one, for bijections) keeps a
-        possible preimage; for bijections, signature classes have equal sizes on both sides."""
-        if not any(self.x_mask) and not any(self.y_mask):  # signatures alone decide
-            x, y = self.x_sig_arr, self.y_sig_arr
-            if bijective:
-                return len(x) == len(y) and np.array_equal(np.sort(x), np.sort(y))
-            return bool(np.isin(x, y).all() and np.isin(y[np.asarray(is_req, dtype=bool)], x).all())
-        x_keys: dict[int, dict[int, int]] = defaultdict(lambda: defaultdict(int))
-        for g, m in zip(self.x_sig, self.x_mask):
-            x_keys[g][m] += 1
-        for g, masks in x_keys.items():
-            ys = self.groups.get(g)
-            if ys is None or any(all(ym & ~xm for ym in ys) for xm in masks):
-                return False
-        for g, ys in self.groups.items():
-            xs = x_keys.get(g, {})
-            for ym, ts in ys.items():
-                if (bijective or any(is_req[t] for t in ts)) and all(ym & ~xm for xm in xs):
-                    return False
-            if bijective and len(ys) == 1 and len(xs) == 1 and sum(map(len, ys.values())) != sum(xs.values()):
-                return False
-        return True
-
-
-class _Problem:
-    """The constraints of one or more MDP pairs on shared maps ``(phi, psi)`` (Γ of a set of pairs)."""
-
-    def __init__(self, pairs: Sequence[tuple[FiniteMDP, FiniteMDP]], bijective: bool, refinement: bool = True) -> None:
-        if len(pairs) == 0:
-            raise ValueError("pairs: is empty; give at least one (M_x, M_y) pair")
-        mx0, my0 = pairs[0]
-        self.nx, self.ax, self.ny, self.ay = mx0.n_states, mx0.n_actions, my0.n_states, my0.n_actions
-        for i, (mx, my) in enumerate(pairs):
-            if (mx.n_states, mx.n_actions, my.n_states, my.n_actions) != (self.nx, self.ax, self.ny, self.ay):
-                raise ValueError(
-                    f"pairs[{i}]: sizes {mx.n_states}x{mx.n_actions} -> {my.n_states}x{my.n_actions} differ from "
-                    f"pairs[0] ({self.nx}x{self.ax} -> {self.ny}x{self.ay}); joint reductions share one state "
-                    "and one action space per side"
-                )
-        self.bijective, self.refinement = bijective, refinement
-        self.ox = [optimality(mx) for mx, _ in pairs]
-        self.oy = [optimality(my) for _, my in pairs]
-        self.px = [mx.transitions for mx, _ in pairs]
-        self.py = [my.transitions for _, my in pairs]
-        self.px_arr = [mx.next_state for mx, _ in pairs]
-        self.py_arr = [my.next_state for _, my in pairs]
-        self.req_states = np.zeros(self.ny, dtype=bool)
-        self.req_actions = np.zeros(self.ay, dtype=bool)
-        for o in self.oy:
-            self.req_states |= o.any(axis=1)
-            self.req_actions |= o.any(axis=0)
-        self.is_req = self.req_states.tolist()
-        self.n_req = int(self.req_states.sum())
-        # For bijections with |O_x| = |O_y| in a pair, eq. 1 is an equality: O_y(phi s, psi a) = O_x(s, a).
-        self.equal = [bijective and int(a.sum()) == int(b.sum()) for a, b in zip(self.ox, self.oy)]
-        self.feasible = not bijective or (self.nx == self.ny and self.ax == self.ay)
-
-    # Per-state Python lists, built only when the state-by-state search runs.
-    @cached_property
-    def oxl(self) -> list[list[list[bool]]]:
-        return [o.tolist() for o in self.ox]
-
-    @cached_property
-    def oyl(self) -> list[list[list[bool]]]:
-        return [o.tolist() for o in self.oy]
-
-    @cached_property
-    def out_x(self) -> list[list[tuple[int, int, int]]]:
-        """Optimal out-edges of M_x, per state: (pair, action, successor)."""
-        return [
-            [(k, a, self.px[k][s][a]) for k in range(len(self.px)) for a in range(self.ax) if self.oxl[k][s][a]]
-            for s in range(self.nx)
-        ]
-
-    @cached_property
-    def order(self) -> list[int]:
-        """States in BFS order over optimal edges (either direction), so most have an assigned neighbour."""
-        adj: list[set[int]] = [set() for _ in range(self.nx)]
-        for s, edges in enumerate(self.out_x):
-            for _, _, t in edges:
-                if t != s:
-                    adj[s].add(t)
-                    adj[t].add(s)
-        seen = [False] * self.nx
-        order: list[int] = []
-        for root in sorted(range(self.nx), key=lambda s: -len(self.out_x[s])):
-            if seen[root]:
-                continue
-            seen[root] = True
-            queue = [root]
-            for s in queue:
-                order.append(s)
-                for t in sorted(adj[s]):
-                    if not seen[t]:
-                        seen[t] = True
-                        queue.append(t)
-        return order
-
-    # -- psi ---------------------------------------------------------------------------------
-    def psi_maps(self) -> Iterator[tuple[tuple[int, ...], _Compat]]:
-        """Every ``psi`` meeting eq. 2 on actions with each state keeping a candidate, with its
-        compatibility (eq. 1 as state signatures)."""
-        if not self.feasible:
-            return
-        psi = [0] * self.ax
-        req_a = self.req_actions.tolist()
-        eq_pairs = [k for k, eq in enumerate(self.equal) if eq]
-        ne_pairs = [k for k, eq in enumerate(self.equal) if not eq]
-        # isomorphism invariants, used where eq. 1 is an equality: per action, the in-degree and
-        # self-loop of every state along optimal edges, and the sorted in-degrees (a profile)
-        inv_x = {k: _edge_invariants(self.ox[k], self.px_arr[k]) for k in eq_pairs}
-        inv_y = {k: _edge_invariants(self.oy[k], self.py_arr[k]) for k in eq_pairs}
-
-        def components(o, inv, b):  # per state: O, self-loop and in-degree along b, one column per pair
-            return [o[k][:, b] + 2 * inv[k][1][:, b] + 4 * inv[k][0][:, b] for k in eq_pairs]
-
-        comp_x = [components(self.ox, inv_x, a) for a in range(self.ax)]
-        comp_y = [components(self.oy, inv_y, b) for b in range(self.ay)]
-
-        def extend(a, x_sig, x_mask, y_sig, y_mask, covered):
-            if sum(req_a) - len(covered) > self.ax - a:
-                return
-            if a == self.ax:
-                if eq_pairs and self.refinement:
-                    x_sig, y_sig = self._refined(tuple(psi), eq_pairs, x_sig, y_sig)
-                yield tuple(psi), _Compat(x_sig, x_mask, y_sig, y_mask)
-                return
-            bits = [1 << (k * self.ax + a) for k in ne_pairs]
-            nx_mask = (
-                [m | sum(b for b, k in zip(bits, ne_pairs) if self.oxl[k][s][a]) for s, m in enumerate(x_mask)]
-                if ne_pairs
-                else x_mask
-            )
-            x_cols = [x_sig, *comp_x[a], *_word_codes(self.ox, self.px_arr, eq_pairs, list(range(a + 1)))]
-            for ay in range(self.ay):
-                if self.bijective and ay in psi[:a]:
-                    continue
-                if any(not np.array_equal(inv_x[k][2][:, a], inv_y[k][2][:, ay]) for k in eq_pairs):
-                    continue
-                ny_mask = (
-                    [m | sum(b for b, k in zip(bits, ne_pairs) if self.oyl[k][t][ay]) for t, m in enumerate(y_mask)]
-                    if ne_pairs
-                    else y_mask
-                )
-                y_cols = [y_sig, *comp_y[ay], *_word_codes(self.oy, self.py_arr, eq_pairs, [*psi[:a], ay])]
-                nx_sig, ny_sig = _joint_ids(x_cols, y_cols)
-                if not _Compat(nx_sig, nx_mask, ny_sig, ny_mask).feasible(self.is_req, self.bijective):
-                    continue
-                psi[a] = ay
-                yield from extend(a + 1, nx_sig, nx_mask, ny_sig, ny_mask, covered | {ay} if req_a[ay] else covered)
-
-        zero_x, zero_y = np.zeros(self.nx, dtype=np.int64), np.zeros(self.ny, dtype=np.int64)
-        yield from extend(0, zero_x, [0] * self.nx, zero_y, [0] * self.ny, frozenset())
-
-    def _refined(self, psi, pairs, x_sig, y_sig) -> tuple[np.ndarray, np.ndarray]:
-        """The signatures refined to the stable colouring of both graphs of optimal edges, ``M_y``'s
-        actions read through ``psi`` (:mod:`alignability.refinement`; sound where eq. 1 is an equality)."""
-        cols = list(psi)
-        ok = [np.concatenate([self.ox[k], self.oy[k][:, cols]]) for k in pairs]
-        nxt = [np.concatenate([self.px_arr[k], self.py_arr[k][:, cols] + self.nx]) for k in pairs]
-        colours = refine(np.concatenate([x_sig, y_sig]), ok, nxt)
-        return colours[: self.nx], colours[self.nx :]
-
-    # -- phi ---------------------------------------------------------------------------------
-    def _forced(self, psi: tuple[int, ...]) -> list[list[tuple[int, int, int]]]:
-        """``forced[t]``: the (pair, action_x, successor_y) with ``O_y(t, psi(a)) = 1`` (eq. 3 applies)."""
-        return [
-            [
-                (k, a, self.py[k][t][psi[a]])
-                for k in range(len(self.py))
-                for a in range(self.ax)
-                if self.oyl[k][t][psi[a]]
-            ]
-            for t in range(self.ny)
-        ]
-
-    def phi_maps(
-        self, psi: tuple[int, ...], compat: _Compat, free: frozenset[int] = frozenset()
-    ) -> Iterator[list[int]]:
-        """Every ``phi`` completing ``psi`` (eq. 1-3, injective if bijective); ``free`` states stay -1
-        and the surjectivity check is left to the caller when ``free`` is non-empty."""
-        only = compat.matching() if not free else None
-        if only is not None:  # one candidate per state: check it instead of searching
-            if self._is_solution(only, psi):
-                yield only.tolist()
-            return
-        nx = self.nx
-        ok, pool = compat.ok, compat.pool
-        forced = self._forced(psi)
-        # preds[k][(t', a_x)]: y-states t with O_y(t, psi a) and P_y(t, psi a) = t'
-        preds: list[dict[tuple[int, int], list[int]]] = [defaultdict(list) for _ in self.py]
-        for t in range(self.ny):
-            for k, a, nxt in forced[t]:
-                preds[k][(nxt, a)].append(t)
-        phi = [-1] * nx
-        used = [0] * self.ny
-        trail: list[int] = []
-        state = {"covered": 0}
-        is_req, bij, px = self.is_req, self.bijective, self.px
-
-        def assign(s0: int, t0: int) -> bool:
-            stack = [(s0, t0)]
-            while stack:
-                s, t = stack.pop()
-                cur = phi[s]
-                if cur >= 0:
-                    if cur != t:
-                        return False
-                    continue
-                if not ok(s, t) or (bij and used[t]):
-                    return False
-                phi[s] = t
-                if used[t] == 0 and is_req[t]:
-                    state["covered"] += 1
-                used[t] += 1
-                trail.append(s)
-                for k, a, nxt in forced[t]:
-                    succ = px[k][s][a]
-                    cur = phi[succ]
-                    if cur < 0:
-                        stack.append((succ, nxt))
-                    elif cur != nxt:
-                        return False
-            return True
-
-        def undo(mark: int) -> None:
-            while len(trail) > mark:
-                s = trail.pop()
-                t = phi[s]
-                phi[s] = -1
-                used[t] -= 1
-                if used[t] == 0 and is_req[t]:
-                    state["covered"] -= 1
-
-        def candidates(s: int) -> list[int]:
-            base = None
-            checks = []
-            for k, a, nxt in self.out_x[s]:
-                target = phi[nxt]
-                if target < 0:
-                    continue
-                if self.equal[k]:
-                    base = [t for t in preds[k].get((target, a), ()) if ok(s, t)]
-                checks.append((k, psi[a], target))
-            ts = pool(s) if base is None else base
-            oyl, py = self.oyl, self.py
-            return [
-                t
-                for t in ts
-                if not (bij and used[t]) and all(not oyl[k][t][ay] or py[k][t][ay] == tg for k, ay, tg in checks)
-            ]
-
-        order = [s for s in self.order if s not in free]
-        n_core = len(order)
-        check_cover = not free
-
-        def ok_cover() -> bool:
-            return self.n_req - state["covered"] <= nx - len(trail)
-
-        # iterative DFS: frames of (index in order, candidate list, next position, trail mark)
-        frames: list[list] = []
-        pos = 0
-
-        def next_unassigned(i: int) -> int:
-            while i < n_core and phi[order[i]] >= 0:
-                i += 1
-            return i
-
-        i = next_unassigned(pos)
-        if i == n_core:
-            if not check_cover or state["covered"] == self.n_req:
-                yield list(phi)
-            return
-        frames.append([i, candidates(order[i]), 0, len(trail)])
-        while frames:
-            frame = frames[-1]
-            i, cands, j, mark = frame
-            undo(mark)
-            if j >= len(cands):
-                frames.pop()
-                continue
-            frame[2] = j + 1
-            if not assign(order[i], cands[j]) or not ok_cover():
-                continue
-            nxt = next_unassigned(i + 1)
-            if nxt == n_core:
-                if not check_cover or state["covered"] == self.n_req:
-                    yield list(phi)
-                continue
-            frames.append([nxt, candidates(order[nxt]), 0, len(trail)])
-        undo(0)
-
-    def _is_solution(self, phi: np.ndarray, psi: tuple[int, ...]) -> bool:
-        """Eq. 1 and eq. 3 for a bijective ``phi`` (eq. 2 then holds: ``psi_maps`` covers the actions)."""
-        cols = list(psi)
-        for ox, oy, px, py in zip(self.ox, self.oy, self.px_arr, self.py_arr):
-            hit = oy[phi][:, cols]
-            if (hit & ~ox).any() or not (py[phi][:, cols] == phi[px])[hit].all():
-                return False
-        return True
-
-    def solutions(self) -> Iterator[Reduction]:
-        for psi, compat in self.psi_maps():
-            for phi in self.phi_maps(psi, compat):
-                yield Reduction(tuple(phi), psi)
-
-    # -- counting ----------------------------------------------------------------------------
-    def twin_classes(self) -> list[list[int]]:
-        """Groups (size >= 2) of states with equal optimal rows and no optimal in-edge from another state."""
-        here = np.arange(self.nx)[:, None]
-        has_in = np.zeros(self.nx, dtype=bool)
-        rows = []
-        for o, p in zip(self.ox, self.px_arr):
-            has_in[p[o & (p != here)]] = True
-            rows.append(np.where(o, np.where(p == here, -1, p), -2))  # the successor, -1 itself, -2 not optimal
-        cand = np.flatnonzero(~has_in)
-        if len(cand) < 2:
-            return []
-        _, inverse, counts = np.unique(np.hstack(rows)[cand], axis=0, return_inverse=True, return_counts=True)
-        inverse = inverse.reshape(-1)
-        groups: dict[int, list[int]] = defaultdict(list)
-        for s, g in zip(cand.tolist(), inverse.tolist()):
-            if counts[g] >= 2:
-                groups[g].append(s)
-        return sorted(groups.values())
-
-    def count(self, max_states: int = 200_000) -> int:
-        classes = self.twin_classes()
-        free = frozenset(s for c in classes for s in c)
-        total = 0
-        for psi, compat in self.psi_maps():
-            forced = self._forced(psi) if classes else []
-            for phi in self.phi_maps(psi, compat, free):
-                ways = self._count_classes(phi, classes, compat, forced, max_states)
-                if ways is None:  # too many value groups to count in closed form: enumerate instead
-                    return sum(1 for _ in self.solutions())
-                total += ways
-        return total
-
-    def _count_classes(self, phi, classes, compat, forced, max_states) -> int | None:
-        used = set(t for t in phi if t >= 0)
-        domains = []
-        for c in classes:
-            rep = c[0]
-            dom = []
-            for t in compat.pool(rep):
-                if self.bijective and t in used:
-                    continue
-                if all(nxt == (t if self.px[k][rep][a] == rep else phi[self.px[k][rep][a]]) for k, a, nxt in forced[t]):
-                    dom.append(t)
-            if not dom:
-                return 0
-            domains.append(set(dom))
-        if self.bijective:
-            required = set(range(self.ny)) - used
-        else:
-            required = {t for t in range(self.ny) if self.is_req[t]} - used
-        # group the values by (which class domains hold them, required?)
-        groups: dict[tuple, int] = defaultdict(int)
-        for t in set().union(*domains) | required:
-            sig = tuple(t in d for d in domains)
-            if not any(sig):
-                return 0  # a required value nobody can reach
-            groups[(sig, t in required)] += 1
-        keys = list(groups)
-        sizes = [groups[g] for g in keys]
-
-        def load_weight(g: int, m: int) -> int:
-            n, req = sizes[g], keys[g][1]
-            if self.bijective:
-                if req:
-                    return math.factorial(n) if m == n else 0
-                return math.perm(n, m)
-            if req:
-                return sum((-1) ** j * math.comb(n, j) * (n - j) ** m for j in range(n + 1))
-            return n**m
-
-        # DP over classes: state = members placed in each group; weight = prod_c k_c! / prod_g x_cg!
-        layer: dict[tuple[int, ...], Fraction] = {tuple(0 for _ in keys): Fraction(1)}
-        for ci, c in enumerate(classes):
-            k = len(c)
-            allowed = [g for g, key in enumerate(keys) if key[0][ci]]
-            if math.comb(k + len(allowed) - 1, len(allowed) - 1) * len(layer) > max_states:
-                return None
-            nxt: dict[tuple[int, ...], Fraction] = defaultdict(Fraction)
-            for load, w in layer.items():
-                for split in _compositions(k, len(allowed)):
-                    new = list(load)
-                    coef = Fraction(math.factorial(k))
-                    for g, x in zip(allowed, split):
-                        new[g] += x
-                        coef /= math.factorial(x)
-                    nxt[tuple(new)] += w * coef
-            layer = nxt
-        total = Fraction(0)
-        for load, w in layer.items():
-            prod = 1
-            for g, m in enumerate(load):
-                prod *= load_weight(g, m)
-                if prod == 0:
-                    break
-            total += w * prod
-        assert total.denominator == 1
-        return int(total)
-
-
-def _edge_invariants(o: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per (state, action): in-degree along optimal edges of that action, optimal self-loop; per
-    action: the sorted in-degrees. All are preserved by a permutation where ``O_y o r = O_x``."""
-    n, na = o.shape
-    indeg = np.zeros((n, na), dtype=np.int64)
-    for a in range(na):
-        np.add.at(indeg[:, a], p[o[:, a], a], 1)
-    loop = o & (p == np.arange(n)[:, None])
-    return indeg, loop, np.sort(indeg, axis=0)
-
-
-def _word(ok: np.ndarray, nxt: np.ndarray, first: int, second: int) -> tuple[np.ndarray, np.ndarray]:
-    """Where ``first`` then ``second`` runs along optimal edges, and where it ends."""
-    mid = nxt[:, first]
-    return ok[:, first] & ok[mid, second], nxt[mid, second]
-
-
-def _word_codes(o: list[np.ndarray], p: Sequence, pairs: list[int], actions: list[int]) -> list[np.ndarray]:
-    """Per state, invariants of two-step words through the last action ``b = actions[-1]`` and each
-    earlier ``c``: does ``c b`` (``b c``) lead back along optimal edges, do ``b c`` and ``c b`` meet.
-    Preserved by a permutation where ``O_y o r = O_x`` (``actions`` given in the images' order)."""
-    b = actions[-1]
-    codes = []
-    for k in pairs:
-        ok, nxt = o[k], p[k]
-        here = np.arange(ok.shape[0])
-
-        code = np.zeros(ok.shape[0], dtype=np.int64)
-        for i, c in enumerate(actions):
-            ok_cb, end_cb = _word(ok, nxt, c, b)
-            ok_bc, end_bc = _word(ok, nxt, b, c)
-            code |= (ok_cb & (end_cb == here)).astype(np.int64) << (3 * i)
-            code |= (ok_bc & (end_bc == here)).astype(np.int64) << (3 * i + 1)
-            code |= (ok_cb & ok_bc & (end_cb == end_bc)).astype(np.int64) << (3 * i + 2)
-        codes.append(code)
-    return codes
-
-
-def _joint_ids(x_cols: list[np.ndarray], y_cols: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """Ids of the rows of ``x_cols`` and ``y_cols`` (one column per invariant), equal exactly where
-    the rows are equal, on both sides alike."""
-    n = len(x_cols[0])
-    cols = [np.concatenate([x, y]) for x, y in zip(x_cols, y_cols)]
-    order = np.lexsort(cols[::-1])
-    change = np.zeros(len(order), dtype=bool)
-    for c in cols:
-        s = c[order]
-        change[1:] |= s[1:] != s[:-1]
-    ids = np.empty(len(order), dtype=np.int64)
-    ids[order] = np.cumsum(change)
-    return ids[:n], ids[n:]
-
-
-def _compositions(total: int, parts: int) -> Iterator[tuple[int, ...]]:
-    """All tuples of ``parts`` non-negative ints summing to ``total``."""
-    if parts == 0:
-        if total == 0:
-            yield ()
-        return
-    if parts == 1:
-        yield (total,)
-        return
-    for first in range(total + 1):
-        for rest in _compositions(total - first, parts - 1):
-            yield (first, *rest)
-
-
 # -- public API ----------------------------------------------------------------------------------
 
 
 def reductions(mx: FiniteMDP, my: FiniteMDP) -> Iterator[Reduction]:
     """Every reduction from ``mx`` to ``my`` (Γ(M_x, M_y)), each exactly once, lazily."""
-    return _Problem([(mx, my)], bijective=False).solutions()
+    return Problem([(mx, my)], bijective=False).solutions()
 
 
 def permutations(mx: FiniteMDP, my: FiniteMDP) -> Iterator[Reduction]:
     """Every MDP permutation (bijective reduction) from ``mx`` to ``my``, each exactly once, lazily."""
-    return _Problem([(mx, my)], bijective=True).solutions()
+    return Problem([(mx, my)], bijective=True).solutions()
 
 
 def count_reductions(mx: FiniteMDP, my: FiniteMDP) -> int:
     """``|Γ(M_x, M_y)|``, counting interchangeable (twin) states in closed form instead of listing."""
-    return _Problem([(mx, my)], bijective=False).count()
+    return Problem([(mx, my)], bijective=False).count()
 
 
 def count_permutations(mx: FiniteMDP, my: FiniteMDP) -> int:
     """The number of MDP permutations from ``mx`` to ``my`` (see :func:`count_reductions`)."""
-    return _Problem([(mx, my)], bijective=True).count()
+    return Problem([(mx, my)], bijective=True).count()
 
 
 def joint_reductions(pairs: Sequence[tuple[FiniteMDP, FiniteMDP]]) -> Iterator[Reduction]:
     """Γ of a set of pairs (paper, section 3): the maps that are reductions for every pair at once,
     found by one search under all pairs' constraints (not by intersecting lists)."""
-    return _Problem(list(pairs), bijective=False).solutions()
+    return Problem(list(pairs), bijective=False).solutions()
 
 
 def count_joint_reductions(pairs: Sequence[tuple[FiniteMDP, FiniteMDP]]) -> int:
     """``|Γ({(M_x^i, M_y^i)})|``."""
-    return _Problem(list(pairs), bijective=False).count()
+    return Problem(list(pairs), bijective=False).count()
 
 
 def reduces_to(mx: FiniteMDP, my: FiniteMDP) -> Reduction | None:

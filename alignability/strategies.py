@@ -34,8 +34,8 @@ import numpy as np
 from hypothesis import strategies as st
 
 from .generators import lift, relabel
+from .maps import Reduction
 from .mdp import FiniteMDP
-from .reductions import Reduction
 from .solve import optimality
 from .theorems import Policy, composite_policy, optimally_reachable, state_distribution
 

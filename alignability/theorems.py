@@ -30,6 +30,7 @@ from itertools import product
 from typing import Any
 
 from .chains import policy_chain, recurrent_classes, stationary_distribution, stochastic_policy, triple_distribution
+from .maps import Reduction
 from .mdp import FiniteMDP
 from .predicates import (
     covering_policy,
@@ -41,7 +42,7 @@ from .predicates import (
     is_standard_unichain,
 )
 from .rationals import fraction_to_json
-from .reductions import Reduction, action_section
+from .reductions import action_section
 from .solve import is_optimal_policy, optimal_actions, optimal_reachable_states, optimality
 
 __all__ = [

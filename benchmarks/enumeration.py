@@ -37,10 +37,10 @@ from alignability.mdp import FiniteMDP
 from alignability.reductions import (
     count_permutations,
     count_reductions,
-    optimality,  # O_M, cached on the MDP: every method reuses one exact solve
     permutations,
     reductions,
 )
+from alignability.solve import optimality  # O_M, cached on the MDP: every method reuses one exact solve
 
 # -- the cases -----------------------------------------------------------------------------------
 

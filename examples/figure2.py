@@ -21,7 +21,8 @@ from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import FancyBboxPatch  # noqa: E402
 
 from alignability.generators import figure2  # noqa: E402
-from alignability.reductions import check_reduction, optimality  # noqa: E402
+from alignability.reductions import check_reduction  # noqa: E402
+from alignability.solve import optimality  # noqa: E402
 
 COLOURS = {"blue": "tab:blue", "red": "tab:red", "green": "tab:green", "grey": "tab:gray"}
 

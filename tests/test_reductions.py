@@ -15,7 +15,6 @@ from alignability.generators import figure2, joint_example, lift, random_mdp, re
 from alignability.reductions import (
     InvalidReduction,
     Reduction,
-    _Problem,
     action_section,
     adapt_policy,
     alignable,
@@ -29,6 +28,7 @@ from alignability.reductions import (
     reductions,
 )
 from alignability.refinement import refine
+from alignability.search import Problem
 
 # -- a literal reading of Definition 1, independent of the library's search ----------------------
 
@@ -245,7 +245,7 @@ def test_refined_search_equals_state_by_state_search():
         rng = np.random.default_rng(seed)
         m = torus(2 + n % 3, 2 + n % 2) if kind == 2 else random_mdp(n, a, rng, reward_levels=levels)
         my = relabel(m, rng.permutation(m.n_states), rng.permutation(m.n_actions)) if kind else m
-        fast, plain = _Problem([(m, my)], True), _Problem([(m, my)], True, refinement=False)
+        fast, plain = Problem([(m, my)], True), Problem([(m, my)], True, refinement=False)
         assert list(fast.solutions()) == list(plain.solutions())
         assert fast.count() == plain.count()
         for _, compat in fast.psi_maps():
