@@ -42,6 +42,7 @@ import torch.nn.functional as F
 from torch import nn
 from tqdm.auto import tqdm
 
+from gama import batched_steps
 from gama.adapt import BCPolicy
 from gama.alignment import ALIGNMENT_FORMAT, Alignment, MeanMap, alignment_modules
 from gama.config import PAIR_DEFAULTS, GamaConfig, trained_config
@@ -203,6 +204,11 @@ class Run:
                 self.discriminators = nn.ModuleList(TaskInput(shared, i, n) for i in range(n))
             else:
                 self.discriminators = nn.ModuleList(mlp(d_in, 1, config.discriminator_hidden) for _ in range(n))
+        # with batched_tasks, the per-task networks are trained as stacked copies (gama.batched_steps); the
+        # per-task modules above keep the saved format and are synchronised with them (sync_tasks)
+        self.stacked = batched_steps.stacked_modules(self.policies, self.discriminators) if config.batched_tasks else None
+        self.batches = batched_steps.batches(self) if config.batched_tasks else None
+        per_task = self.stacked if self.stacked is not None else {"policies": self.policies, "discriminators": self.discriminators}
         f, g, f_inv = self.maps["f"], self.maps["g"], self.maps["f_inv"]
         # The exponential moving average of (f, g) (Yazici et al. 2019: averaging a GAN's generator damps the
         # oscillation around the equilibrium); with map_average = 0 it is the raw maps themselves. It starts
@@ -215,9 +221,9 @@ class Run:
         self.optimizers = {
             name: torch.optim.Adam(params, lr=lr, foreach=True)
             for name, params, lr in (
-                ("models", [*self.policies.parameters(), *self.dynamics.parameters()], config.model_lr),
+                ("models", [*per_task["policies"].parameters(), *self.dynamics.parameters()], config.model_lr),
                 ("maps", [*f.parameters(), *g.parameters()], config.map_lr),
-                ("discriminators", self.discriminators.parameters(), config.discriminator_lr),
+                ("discriminators", per_task["discriminators"].parameters(), config.discriminator_lr),
                 ("inverse", f_inv.parameters(), config.map_lr),
             )
         }
@@ -229,6 +235,15 @@ class Run:
         self.step = 0
         self._trainable_stage: str | None = None  # the stage whose modules are unfrozen (_set_trainable)
         self.best: dict[str, Any] = {"loss": math.inf, "step": -1, "f": None, "g": None}
+
+    def sync_tasks(self, to_stacked: bool = False) -> None:
+        """With ``batched_tasks``: copy the stacked networks' weights into the per-task modules (or, with
+        ``to_stacked``, back), so that what is saved, read or restored is the same either way."""
+        if self.stacked is None:
+            return
+        for name, modules in (("policies", [p.net for p in self.policies]), ("discriminators", self.discriminators)):
+            stacked = self.stacked[name]
+            stacked.stack_from(modules) if to_stacked else stacked.unstack_into(modules)
 
     # ------------------------------------------------------------------ schedule
 
@@ -309,7 +324,7 @@ class Run:
             if actions is not None:
                 parts.append(actions[t - 1])
             parts.append(states[t] if self.step_scale is None else (states[t] - states[t - 1]) / self.step_scale)
-        return torch.cat(parts, dim=1)
+        return torch.cat(parts, dim=-1)
 
     def _set_trainable(self, stage: str) -> None:
         """Freeze every module but the stage's (done once per stage: walking all parameters each step cost
@@ -321,14 +336,23 @@ class Run:
                            (self.maps["f"], stage in ("pretrain", "align")), (self.maps["g"], stage in ("pretrain", "align")),
                            (self.discriminators, False), (self.maps["f_inv"], stage == "inverse")):  # fmt: skip
             module.requires_grad_(on)
+        if self.stacked is not None:
+            self.stacked["policies"].requires_grad_(stage == "models")
+            self.stacked["discriminators"].requires_grad_(False)
 
     def train_step(self) -> tuple[str, int, dict[str, float]]:
-        """One update; returns the stage, how many of its steps are now done, and the losses."""
+        """One update; returns the stage, how many of its steps are now done, and the losses. With
+        ``batched_tasks`` a models, pretrain or align update is of every task and counts as N steps (fewer at the
+        stage's end, which it does not pass)."""
         stage, k = self.stage_at(self.step)
         self._set_trainable(stage)
-        losses = getattr(self, f"_{stage}_step")(k)
-        self.step += 1
-        return stage, k + 1, losses
+        if self.stacked is not None and stage != "inverse":
+            losses = getattr(batched_steps, f"{stage}_step")(self, k)
+            n = min(len(self.tasks), self.config.stage_steps[stage] - k)
+        else:
+            losses, n = getattr(self, f"_{stage}_step")(k), 1
+        self.step += n
+        return stage, k + n, losses
 
     def _models_step(self, k: int) -> dict[str, float]:
         """One BC update of ``pi_y,Ti`` and, when the fake tuples use it, one of ``P_x`` (the demonstration
@@ -393,12 +417,16 @@ class Run:
         opt.zero_grad()
         (c.adversarial_weight * gen + bc).backward()
         opt.step()
-        if c.map_average:
-            with torch.no_grad():
-                for name in ("f", "g"):
-                    for avg, new in zip(self.averaged[name].parameters(), self.maps[name].parameters()):
-                        avg.lerp_(new, 1.0 - c.map_average)
+        self._average_maps()
         return {"bc": bc.item(), "discriminator": d_loss.item(), "generator": gen.item()}
+
+    @torch.no_grad()
+    def _average_maps(self) -> None:
+        """One step of the maps' moving average (``map_average``), after an alignment update."""
+        if self.config.map_average:
+            for name in ("f", "g"):
+                for avg, new in zip(self.averaged[name].parameters(), self.maps[name].parameters()):
+                    avg.lerp_(new, 1.0 - self.config.map_average)
 
     def generator_loss(self, i: int, fake: torch.Tensor) -> torch.Tensor:
         logits = self.discriminators[i](fake)
@@ -415,6 +443,8 @@ class Run:
     @torch.no_grad()
     def gama_loss(self) -> float:
         """BC + lambda * generator loss, summed over tasks, on the fixed evaluation batch (model selection)."""
+        if self.stacked is not None:
+            return batched_steps.gama_loss(self)
         total = 0.0
         for i, d in enumerate(self.x_data):
             fake, ux_hat = self.fake(i, self.eval_idx[i], None, self.averaged)
@@ -463,6 +493,7 @@ class Run:
 
     def state(self) -> dict[str, Any]:
         """Everything :meth:`restore` needs, with its SHA-256 (``"sha256"``, checked on restore)."""
+        self.sync_tasks()
         state = {
             "format": CHECKPOINT_FORMAT,
             "fingerprint": self.fingerprint,
@@ -503,6 +534,7 @@ class Run:
                 )
         for name, module_state in state["modules"].items():
             getattr(self, name).load_state_dict(module_state)
+        self.sync_tasks(to_stacked=True)
         for name, opt_state in state["optimizers"].items():
             self.optimizers[name].load_state_dict(opt_state)
         self.rng.bit_generator.state = json.loads(state["rng"]["numpy"])
@@ -663,6 +695,11 @@ def _check_finite(losses: dict[str, Any], step: int, stage: str, checkpoint: Pat
             )
 
 
+def _passes(count: int, n: int, every: int) -> bool:
+    """Whether going from ``count - n`` to ``count`` passed a multiple of ``every`` (``count % every == 0`` for n = 1)."""
+    return count // every > (count - n) // every
+
+
 def _align_once(
     task_set, seed, config, restart, out, progress, max_steps, tensorboard, models=None
 ) -> tuple[Alignment, Run]:
@@ -678,6 +715,7 @@ def _align_once(
     elif models is not None:
         run.policies.load_state_dict(models["policies"])
         run.dynamics.load_state_dict(models["dynamics"])
+        run.sync_tasks(to_stacked=True)
         run.step = config.model_steps
     log = RunLog(out / "log.csv" if out is not None else None, run.step, tensorboard)
     stop = run.total_steps if max_steps is None else min(run.total_steps, max_steps)
@@ -686,19 +724,22 @@ def _align_once(
     bar = tqdm(total=run.total_steps, initial=run.step, desc=name, disable=not progress, dynamic_ncols=True)
     with bar, contextlib.closing(log):
         while run.step < stop:
+            before = run.step
             stage, done, row = run.train_step()
-            if stage == "align" and (done % config.eval_every == 0 or done == config.align_steps):
+            n = run.step - before  # 1, or N with batched_tasks: the checks below fire when a multiple is passed
+            if stage == "align" and (_passes(done, n, config.eval_every) or done == config.align_steps):
                 row["gama"] = run.consider_best(done)
                 row["truth_error"] = run.truth_error()
             _check_finite(row, run.step, stage, checkpoint, saved)
-            if run.step % config.log_every == 0:
+            if _passes(run.step, n, config.log_every):
                 log.write({"step": run.step, "stage": stage, "seconds": round(time.perf_counter() - started, 2), **row})
-            if checkpoint is not None and (run.step % config.checkpoint_every == 0 or run.step == stop):
+            if checkpoint is not None and (_passes(run.step, n, config.checkpoint_every) or run.step >= stop):
                 atomic_write(checkpoint, lambda p: torch.save(run.state(), p))
                 saved = run.step
             bar.set_description(f"{name} [{stage}]")
             bar.set_postfix({k: f"{v:.4g}" for k, v in row.items() if isinstance(v, float)}, refresh=False)
-            bar.update(1)
+            bar.update(n)
+    run.sync_tasks()
     complete = run.step >= run.total_steps
     alignment = run.alignment(complete)
     if out is not None and complete:

@@ -69,6 +69,10 @@ class GamaConfig:
     shared_policy: bool = False  # option: one fitted expert policy pi_y for all tasks, told the task (one-hot)
     discriminator_steps: int = 1  # option: D sees k consecutive steps (s_0, a_0, ..., s_k); 1: (s, a, s')
     demo_discriminator: bool = False  # option: D compares f(self demo states s_0..s_k) with expert demo states
+    # option: every step updates all N tasks at once (stacked networks, gama.batched_steps), a step counting as N of
+    # Algorithm 1's one-task steps, so each task gets the same number of updates and the maps N times fewer, on N
+    # times the data; a departure, see docs/gama.md ("Batched tasks")
+    batched_tasks: bool = False
     restarts: int = 1  # independent runs (derived seeds); the one with the lowest GAMA loss is kept, see docs
     average_restarts_within: float = 0.0  # restarts whose f is this near the kept one's are averaged with it, see docs
     model_steps: int = 3000
@@ -109,6 +113,11 @@ class GamaConfig:
                 object.__setattr__(self, field.name, float(value))
             elif value < 1:
                 raise ValueError(f"GamaConfig.{field.name} must be >= 1, got {value}")
+        if self.batched_tasks and (self.shared_policy or self.shared_discriminator):
+            raise ValueError(
+                "GamaConfig.batched_tasks stacks one network per task, which shared_policy and shared_discriminator "
+                "replace by one shared network: turn one of them off"
+            )
         if self.demo_discriminator and self.match_action_noise:
             raise ValueError(
                 "GamaConfig.match_action_noise needs fake actions, which demo_discriminator's tuples do not have: "
