@@ -1,0 +1,111 @@
+"""GAMA's training speed per seed: the one-task-per-step loop (Algorithm 1 as written) against ``batched_tasks``
+(every task in one step), per Table 1 pair, in one run on one machine.
+
+Each pair's seed is trained as ``gama align`` trains it (``GamaConfig.for_pair``, its restarts, f^-1 included) with
+every stage cut to ``--steps-fraction`` of its steps; the two loops alternate, ``--repeats`` times, and the fastest
+of each is kept (the machine is shared). Seconds per seed are the measured seconds over the fraction (linear in the
+steps: each stage keeps its per-step cost); steps are Algorithm 1's one-task steps, so both loops count the same.
+
+    python -m benchmarks.gama_speed --root DIR [--pairs pen-pen ...] [--steps-fraction 0.05] [--repeats 2]
+
+With ``--profile STEPS``, instead: per pair and stage, where ``STEPS`` steps of the loop spend their time
+(torch.profiler's operators by self CPU time), and the milliseconds of one GAMA loss and one truth error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import torch
+
+from gama.align import GamaConfig, Run, align
+from gama.demos import load_task_set
+
+PAIRS = ("pen-pen", "pen-cart", "reach2-reach2tp2")
+LOOPS = {"loop": False, "batched": True}
+
+
+def seed_steps(config: GamaConfig) -> int:
+    """One-task steps of a seed: the models stage once (restarts reuse it), the other stages per restart."""
+    return config.model_steps + config.restarts * (config.pretrain_steps + config.align_steps + config.inverse_steps)
+
+
+def scaled(config: GamaConfig, fraction: float) -> GamaConfig:
+    """``config`` with every stage at ``fraction`` of its steps (at least one)."""
+    return GamaConfig.from_dict({**config.to_dict(), **{f"{s}_steps": max(1, round(n * fraction))
+                                                        for s, n in (("model", config.model_steps),
+                                                                     ("pretrain", config.pretrain_steps),
+                                                                     ("align", config.align_steps),
+                                                                     ("inverse", config.inverse_steps))}})  # fmt: skip
+
+
+def time_seed(task_set, config: GamaConfig, seed: int) -> float:
+    """Seconds to train one seed under ``config`` (no run directory: checkpoints are not timed)."""
+    started = time.perf_counter()
+    align(task_set, seed=seed, config=config, progress=False)
+    return time.perf_counter() - started
+
+
+def profile(task_set, config: GamaConfig, steps: int) -> None:
+    """Print each stage's per-step milliseconds and its operators' shares of self CPU time (top 8), then the
+    evaluations' milliseconds, for the loop's ``steps`` steps from the start of each stage."""
+    from torch.profiler import ProfilerActivity
+    from torch.profiler import profile as torch_profile
+
+    run, start = Run(task_set, 0, config), 0
+    for stage, n in config.stage_steps.items():
+        run.step = start
+        run.train_step()  # the stage's first step freezes and unfreezes modules: not timed
+        with torch_profile(activities=[ProfilerActivity.CPU]) as prof:
+            began = time.perf_counter()
+            for _ in range(steps):
+                run.train_step()
+            ms = (time.perf_counter() - began) / steps * 1e3
+        events = sorted(prof.key_averages(), key=lambda e: e.self_cpu_time_total, reverse=True)
+        total = sum(e.self_cpu_time_total for e in events)
+        shares = ", ".join(f"{e.key} {e.self_cpu_time_total / total:.0%}" for e in events[:8])
+        print(f"| {task_set.pair} | {stage} | {ms:.1f} | {shares} |", flush=True)
+        start += n
+    for name in ("gama_loss", "truth_error"):
+        began = time.perf_counter()
+        getattr(run, name)()
+        print(f"| {task_set.pair} | {name} | {(time.perf_counter() - began) * 1e3:.0f} | one evaluation |")
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--root", default=None, help="datasets root holding the pairs' task sets")
+    parser.add_argument("--pairs", nargs="+", default=list(PAIRS))
+    parser.add_argument("--steps-fraction", type=float, default=0.05, help="fraction of each stage's steps (0.05)")
+    parser.add_argument("--repeats", type=int, default=2, help="alternating runs of each loop; the fastest kept")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--profile", type=int, default=None, metavar="STEPS", help="profile the loop's stages instead")
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)  # align sets it too: one thread, as Table 1's worker processes run
+    if args.profile:
+        print("| pair | stage | ms a step | self CPU time by operator |\n|---|---|---|---|")
+        for pair in args.pairs:
+            profile(load_task_set(pair, root=args.root), GamaConfig.for_pair(pair), args.profile)
+        return
+    print(f"steps fraction {args.steps_fraction}, fastest of {args.repeats}, torch {torch.__version__}, 1 thread")
+    print("| pair | tasks | steps a seed | loop: s a seed | loop: steps/s | batched: s a seed | batched: steps/s "
+          "| loop / batched |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|")
+    for pair in args.pairs:
+        task_set = load_task_set(pair, root=args.root)
+        full = GamaConfig.for_pair(pair)
+        seconds = {name: [] for name in LOOPS}
+        for _ in range(args.repeats):
+            for name, batched in LOOPS.items():
+                config = scaled(GamaConfig.for_pair(pair, batched_tasks=batched), args.steps_fraction)
+                seconds[name].append(time_seed(task_set, config, args.seed) * seed_steps(full) / seed_steps(config))
+        best = {name: min(s) for name, s in seconds.items()}
+        steps = seed_steps(full)
+        print(f"| {pair} | {len(task_set.alignment)} | {steps:,} | {best['loop']:.0f} | {steps / best['loop']:.0f} | "
+              f"{best['batched']:.0f} | {steps / best['batched']:.0f} | {best['loop'] / best['batched']:.2f} |",
+              flush=True)  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
