@@ -15,7 +15,7 @@ import pytest
 import torch
 
 from gama.adapt import adapt_demonstrations, adapt_policy, behavioral_cloning
-from gama.align import NonFiniteLossError, Run, _window_starts, align
+from gama.align import NonFiniteLossError, Run, align
 from gama.alignment import Alignment
 from gama.cli import main
 from gama.config import GamaConfig
@@ -26,6 +26,7 @@ from gama.metrics import expert_states, state_map_error
 from gama.networks import TaskInput, mlp
 from gama.rollouts import mean_return, rollout
 from gama.rundir import CheckpointError, run_lock
+from gama.training import window_starts
 
 SMALL = dict(map_hidden=(32, 32), dynamics_hidden=(32, 32), discriminator_hidden=(32, 32), policy_hidden=(32, 32))
 TINY = GamaConfig(**SMALL, batch_size=64, model_steps=40, pretrain_steps=20, align_steps=40, inverse_steps=20,
@@ -184,9 +185,9 @@ def test_shared_policy_is_one_network_told_the_task(task_set, tmp_path):
 def test_multi_step_discriminator_sees_windows_inside_episodes(task_set, tmp_path):
     lengths = [3, 5]
     episodes = [types.SimpleNamespace(actions=np.zeros((n, 1))) for n in lengths]  # only their lengths count
-    assert _window_starts(episodes, 2, "expert").tolist() == [0, 1, 3, 4, 5, 6]
+    assert window_starts(episodes, 2, "expert").tolist() == [0, 1, 3, 4, 5, 6]
     with pytest.raises(ValueError, match="no expert episode has discriminator_steps = 6"):
-        _window_starts(episodes, 6, "expert")
+        window_starts(episodes, 6, "expert")
     config = dataclasses.replace(TINY, discriminator_steps=3)
     align(task_set, seed=3, config=config, out=tmp_path, progress=False)
     discriminators = torch.load(tmp_path / "checkpoint.pt", weights_only=True)["modules"]["discriminators"]
