@@ -1,0 +1,79 @@
+"""``gama dail``: the paper's DAIL experiments (:mod:`gama.dail.grid`): both complexity curves, tabled and drawn."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+from gama.cli.args import at_least, root_argument
+from gama.dail.grid import full_config, plot_curves, quick_config, run, summarise, write_tables
+from gama.dail.methods import METHODS
+from gama.dail.problems import PROBLEMS, get_problem
+
+__all__ = ["register"]
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "dail",
+        help="the paper's DAIL experiments: alignment and adaptation complexity on the six problems",
+        description="For each problem (gama problems), align its pair by GAMA on the first N alignment tasks (one "
+        "alignment per pair, N and seed, shared by the problems of a pair), then score GAMA-PA, GAMA-DA, Self-Demo, "
+        "Pretrain and a random map on the target tasks, next to a uniform-random policy (0) and the self expert "
+        "(1): the alignment-complexity curve (score against N, with the most target demonstrations) and the "
+        "adaptation-complexity curve (score against K target demonstrations per task, with the largest N). Writes "
+        "results.json (resumable: rerun the same command), dail.csv, dail.md, dail-alignment.png and "
+        "dail-adaptation.png to --out. Missing task sets are generated under --root. See docs/dail.md.",
+    )
+    p.add_argument("problems", nargs="*", metavar="PROBLEM",
+                   help=f"problems (default: all of {' '.join(PROBLEMS)}; D-R2R D-R2P with --quick)")  # fmt: skip
+    p.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS), metavar="METHOD",
+                   help=f"methods (default: all of {' '.join(METHODS)}); the random policy and the self expert "
+                   "always run")  # fmt: skip
+    p.add_argument("--seeds", type=at_least(1), default=None, help="seeds (default 5; 2 with --quick)")
+    p.add_argument("--n", dest="alignment_ns", type=at_least(1), nargs="+", default=None, metavar="N",
+                   help="alignment-curve N values (default 1 2 4 8 12; 2 12 with --quick); the largest is the "
+                   "adaptation curve's N")  # fmt: skip
+    p.add_argument("--k", dest="adaptation_ks", type=at_least(1), nargs="+", default=None, metavar="K",
+                   help="adaptation-curve K values (default 1 2 5 10 25 50; 1 5 with --quick); the largest is the "
+                   "alignment curve's K")  # fmt: skip
+    p.add_argument("--quick", action="store_true", help="a few-minute run: D-R2R and D-R2P, 2 seeds, N 2 12, K 1 5, "
+                   "10-episode task sets, short GAMA (gama.config.QUICK_GAMA) and cloning, 2 episodes per task")  # fmt: skip
+    p.add_argument("--episodes", type=at_least(1), default=None, metavar="E",
+                   help="alignment episodes per task and side when a task set must be generated (default: about "
+                   "1e5 transitions per domain; 10 with --quick)")  # fmt: skip
+    root_argument(p)
+    p.add_argument("--out", type=Path, default=None,
+                   help="output directory (default results/dail, or results/dail-quick with --quick)")  # fmt: skip
+    p.add_argument("--workers", type=at_least(1), default=1,
+                   help="run this many jobs at a time (Ray when installed, else a process pool); the numbers do "
+                   "not depend on it (default 1: in this process)")  # fmt: skip
+    p.add_argument("--address", default=None, help="run the jobs on the Ray cluster at this address")
+    p.add_argument("--no-progress", action="store_true", help="hide progress bars")
+    p.add_argument("--json", action="store_true", help="print the table's rows as JSON (what dail.csv holds)")
+    p.set_defaults(func=_main, interrupted="every finished job is kept in results.json under --out: rerun the "
+                   "same command to resume")  # fmt: skip
+
+
+def _main(args: argparse.Namespace) -> int:
+    overrides: dict[str, Any] = {"methods": tuple(args.methods)}
+    for name in ("seeds", "alignment_ns", "adaptation_ks", "episodes"):
+        if getattr(args, name) is not None:
+            value = getattr(args, name)
+            overrides[name] = tuple(value) if isinstance(value, list) else value
+    if args.problems:
+        overrides["problems"] = tuple(get_problem(name).name for name in args.problems)
+    config = (quick_config if args.quick else full_config)(**overrides)
+    out = args.out or Path("results/dail-quick" if args.quick else "results/dail")
+    args.interrupted = f"every finished job is kept in {out / 'results.json'}: rerun the same command to resume"
+    results = run(config, out, args.root, progress=not args.no_progress, workers=args.workers, address=args.address)
+    table = write_tables(results, config, out)
+    figures = plot_curves(results, config, out)
+    if args.json:
+        print(json.dumps({"rows": summarise(results, config)}, indent=2, allow_nan=True))
+        return 0
+    print(table)
+    print(f"wrote {out / 'dail.csv'}, {out / 'dail.md'}, " + ", ".join(map(str, figures)))
+    return 0

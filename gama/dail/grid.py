@@ -1,0 +1,351 @@
+"""``gama dail``: the alignment- and adaptation-complexity curves (paper, Figures 4 and 5) as one resumable grid.
+
+Two stages, each a :func:`gama.grid.run_grid`: first one GAMA alignment per (pair, N, seed) that a fitted method
+needs, saved by :func:`gama.align.align` under ``out/alignments/`` and shared by the problems of one pair
+(D-R2R/D-R2P, E-R2R/E-R2P); then one job per (problem, method, N, K, seed): fit the method's policy, score it
+on the problem's target tasks (:func:`gama.dail.methods.score`). Every finished job is recorded in
+``out/results.json`` (written atomically) before the next, so a rerun of the same command recomputes nothing
+finished. ``dail.csv``, ``dail.md`` and one figure per curve are written from it.
+
+Grid points: the alignment curve is (N, K_max) for N in ``alignment_ns`` (GAMA-PA, GAMA-DA, Pretrain); the
+adaptation curve is (N_max, K) for K in ``adaptation_ks`` (GAMA-PA, GAMA-DA, Self-Demo); the random map is
+scored at (N_max, K_max) and the two references (uniform-random policy, self expert) once per (problem, seed).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import json
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gama import datasets
+from gama.config import QUICK_GAMA, GamaConfig
+from gama.dail.methods import ALIGNED, METHODS, REFERENCES, BCSettings, eval_seeds, method_policy, score
+from gama.dail.problems import PROBLEMS, get_problem, normalised
+from gama.demos import TaskSet
+from gama.errors import UsageError
+from gama.grid import Job, run_grid
+from gama.rundir import atomic_write
+
+__all__ = ["DailConfig", "full_config", "quick_config", "grid_points", "run", "summarise", "write_tables",
+           "plot_curves", "fit_alignment", "fit_and_score"]  # fmt: skip
+
+CURVES = {"alignment": ("gama-pa", "gama-da", "pretrain"), "adaptation": ("gama-pa", "gama-da", "self-demo")}
+
+
+@dataclass(frozen=True)
+class DailConfig:
+    """What one ``gama dail`` grid fits and scores."""
+
+    problems: tuple[str, ...] = tuple(PROBLEMS)  # names in gama.dail.problems.PROBLEMS
+    methods: tuple[str, ...] = tuple(METHODS)  # names in gama.dail.methods.METHODS (the references always run)
+    seeds: int = 5  # grid seeds 0..seeds-1: alignment, cloning and scored episodes all follow the seed
+    alignment_ns: tuple[int, ...] = (1, 2, 4, 8, 12)  # N of the alignment curve; the largest is the adaptation's N
+    adaptation_ks: tuple[int, ...] = (1, 2, 5, 10, 25, 50)  # K of the adaptation curve; the largest is "ample"
+    episodes: int | None = None  # alignment demos per task and side for a task set made here (None: ~1e5 steps)
+    rollouts: int = 5  # scored episodes per target task and seed (the released code's 5)
+    bc: BCSettings = field(default_factory=BCSettings)  # behavioural cloning of every fitted policy
+    gama: dict[str, Any] = field(default_factory=dict)  # GamaConfig overrides for the alignments
+
+    def __post_init__(self) -> None:
+        for name in self.problems:
+            get_problem(name)
+        unknown = [m for m in self.methods if m not in METHODS]
+        if unknown:
+            raise UsageError(f"unknown methods {unknown}; choose from: {', '.join(METHODS)}")
+        if not self.problems or self.seeds < 1 or self.rollouts < 1 or (self.episodes is not None and self.episodes < 1):
+            raise UsageError("a grid needs at least one problem, seed, rollout and alignment episode")
+        if not self.alignment_ns or not self.adaptation_ks or min(self.adaptation_ks) < 1:
+            raise UsageError(f"N and K values must be >= 1, got {self.alignment_ns} and {self.adaptation_ks}")
+        for name in self.problems:
+            get_problem(name).alignment_tasks(max(self.alignment_ns))  # an N out of range fails here
+        orders = {}
+        for problem in map(get_problem, self.problems):  # one alignment per (pair, N, seed) needs one order
+            if orders.setdefault(problem.pair, problem.alignment_order) != problem.alignment_order:
+                raise UsageError(f"problems of pair {problem.pair!r} take their alignment tasks in different orders")
+        object.__setattr__(self, "alignment_ns", tuple(sorted(set(self.alignment_ns))))
+        object.__setattr__(self, "adaptation_ks", tuple(sorted(set(self.adaptation_ks))))
+        GamaConfig(**self.gama)  # a bad override fails here
+
+    def to_dict(self) -> dict[str, Any]:
+        return json.loads(json.dumps(dataclasses.asdict(self)))
+
+    def settings(self) -> dict[str, Any]:
+        """What fits and scores depend on: a resumed grid must share them (problems, methods, seeds, N, K may grow)."""
+        return {k: v for k, v in self.to_dict().items() if k in ("episodes", "rollouts", "bc", "gama")}
+
+
+def full_config(**overrides: Any) -> DailConfig:
+    """The paper-scale grid: six problems, both curves, 5 seeds, GAMA's per-pair defaults."""
+    return DailConfig(**overrides)
+
+
+def quick_config(**overrides: Any) -> DailConfig:
+    """A few-minute grid on a 2-core CPU (docs/dail.md): D-R2R and D-R2P (one shared alignment per N and seed),
+    2 seeds, N in {2, 12}, K in {1, 5}, 10-episode task sets, short GAMA and cloning, 2 scored episodes per task."""
+    quick = {"problems": ("D-R2R", "D-R2P"), "seeds": 2, "alignment_ns": (2, 12), "adaptation_ks": (1, 5), "episodes": 10,
+             "rollouts": 2, "bc": BCSettings(steps=1000, hidden=(64, 64)), "gama": dict(QUICK_GAMA)}  # fmt: skip
+    return DailConfig(**{**quick, **overrides})
+
+
+def grid_points(config: DailConfig) -> list[tuple[str, str, int, int, int]]:
+    """Every (problem, method, N, K, seed) job of the grid, references first; N = 0 or K = 0 where unused."""
+    n_max, k_max = max(config.alignment_ns), max(config.adaptation_ks)
+    points: dict[tuple[str, int, int], None] = {}
+    for method in CURVES["alignment"]:
+        for n in config.alignment_ns:
+            points[method, n, 0 if method == "pretrain" else k_max] = None
+    for method in CURVES["adaptation"]:
+        for k in config.adaptation_ks:
+            points[method, 0 if method == "self-demo" else n_max, k] = None
+    points["random-map", n_max, k_max] = None
+    chosen = [(m, 0, 0) for m in REFERENCES] + [p for p in points if p[0] in config.methods]
+    return [(problem, m, n, k, s) for problem in config.problems for s in range(config.seeds) for m, n, k in chosen]
+
+
+def _key(problem: str, method: str, n: int, k: int, seed: int) -> str:
+    return f"{problem} {method} N={n} K={k} seed={seed}"
+
+
+def _alignment_dir(out: Path, pair: str, n: int, seed: int) -> Path:
+    return out / "alignments" / f"{pair}-n{n}-seed{seed}"
+
+
+@functools.lru_cache(maxsize=4)
+def _task_set(pair: str, root: str | None, episodes: int | None, target_episodes: int) -> TaskSet:
+    """The pair's task set under ``root``, generated first if there is none (once per process)."""
+    if not datasets.task_set_dir(pair, root).exists():
+        n = episodes if episodes is not None else datasets.episodes_for_transitions(pair)
+        print(f"dail: generating the {pair} task set ({n} episodes per task and side, {target_episodes} per target)")
+        return datasets.make_task_set(pair, episodes=n, target_episodes=target_episodes, root=root, progress=False)
+    return datasets.load_task_set(pair, root)
+
+
+def _restricted(task_set: TaskSet, tasks: Sequence[str]) -> TaskSet:
+    missing = [t for t in tasks if t not in task_set.alignment]
+    if missing:
+        raise UsageError(f"the {task_set.pair} task set has no alignment task {missing[0]!r}; regenerate it with all "
+                         f"12 (gama data make {task_set.pair} --force)")  # fmt: skip
+    return replace(task_set, alignment={t: task_set.alignment[t] for t in tasks})
+
+
+def fit_alignment(config: DailConfig, out: Path, root: str | None, pair: str, n: int, seed: int) -> dict[str, Any]:
+    """One job of the first stage: GAMA on the first ``n`` alignment tasks of ``pair``'s problems."""
+    from gama.align import align  # torch, only in the jobs
+
+    order = next(get_problem(p).alignment_order for p in config.problems if get_problem(p).pair == pair)
+    task_set = _task_set(pair, root, config.episodes, max(config.adaptation_ks))
+    started = time.perf_counter()
+    alignment = align(_restricted(task_set, order[:n]), seed=seed, config=GamaConfig.for_pair(pair, **config.gama),
+                      out=_alignment_dir(out, pair, n, seed), progress=False)  # fmt: skip
+    return {"seconds": round(time.perf_counter() - started, 1), "gama_loss": alignment.info.get("gama_loss")}
+
+
+def _random_alignment(task_set: TaskSet, seed: int, config: DailConfig) -> Any:
+    """GAMA's maps as initialised (one alignment step, every other stage skipped): the random-map floor."""
+    from gama.align import align
+
+    untrained = GamaConfig.for_pair(task_set.pair, **{**config.gama, "model_steps": 0, "pretrain_steps": 0,
+                                                      "align_steps": 1, "inverse_steps": 0, "restarts": 1})  # fmt: skip
+    return align(task_set, seed=seed, config=untrained, progress=False)
+
+
+def fit_and_score(config: DailConfig, out: Path, root: str | None, problem_name: str, method: str, n: int, k: int,
+                  seed: int) -> dict[str, Any]:  # fmt: skip
+    """One job of the second stage: fit ``method`` at (N, K) for ``seed`` and score it on the target tasks."""
+    from gama.alignment import Alignment
+
+    problem = get_problem(problem_name)
+    task_set = _task_set(problem.pair, root, config.episodes, max(config.adaptation_ks))
+    started = time.perf_counter()
+    alignment = None
+    if method in ALIGNED:
+        alignment = Alignment.load(_alignment_dir(out, problem.pair, n, seed))
+    elif method == "random-map":
+        alignment = _random_alignment(_restricted(task_set, problem.alignment_tasks(n)), seed, config)
+    policy_for = method_policy(method, problem, task_set, alignment, n, k, seed, config.bc)
+    result = score(problem, policy_for, eval_seeds(seed, config.rollouts))
+    return {**result, "seconds": round(time.perf_counter() - started, 1)}
+
+
+def _atomic_json(path: Path, obj: Any) -> None:
+    atomic_write(path, lambda tmp: tmp.write_text(json.dumps(obj, indent=1)))
+
+
+def run(config: DailConfig, out: Path, root: str | None = None, progress: bool = True, workers: int = 1,
+        address: str | None = None) -> dict[str, Any]:  # fmt: skip
+    """Fit and score every job of ``config`` not already in ``out/results.json``; return the results:
+    ``{"settings", "alignments": {key: {seconds, gama_loss}}, "scores": {key: {score, return, tasks, seconds}}}``."""
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "results.json"
+    settings = config.settings()
+    results = json.loads(path.read_text()) if path.exists() else {"settings": settings, "alignments": {}, "scores": {}}
+    if results["settings"] != settings:
+        raise UsageError(f"{path} holds results made with other settings ({results['settings']}, now {settings}); "
+                         "choose another --out or delete it")  # fmt: skip
+    points = [p for p in grid_points(config) if _key(*p) not in results["scores"]]
+    for pair in dict.fromkeys(get_problem(p[0]).pair for p in points):  # made here, once, before any worker
+        _task_set(pair, root, config.episodes, max(config.adaptation_ks))
+    needed = dict.fromkeys((get_problem(p).pair, n, s) for p, m, n, _, s in points if m in ALIGNED)
+    todo = [a for a in needed if f"{a[0]} N={a[1]} seed={a[2]}" not in results["alignments"]]
+
+    def record(store: str):
+        def on_done(job: Job, result: dict[str, Any]) -> None:
+            results[store][job.key] = result
+            _atomic_json(path, results)
+
+        return on_done
+
+    _atomic_json(path, results)
+    run_grid([Job(f"{pair} N={n} seed={s}", fit_alignment, (config, out, root, pair, n, s)) for pair, n, s in todo],
+             record("alignments"), workers=workers, address=address, progress=progress, desc="dail alignments")  # fmt: skip
+    run_grid([Job(_key(*p), fit_and_score, (config, out, root, *p)) for p in points], record("scores"),
+             workers=workers, address=address, progress=progress, desc="dail methods")  # fmt: skip
+    return results
+
+
+def _stats(values: list[float]) -> tuple[float, float]:
+    values = [v for v in values if not math.isnan(v)]
+    if not values:
+        return float("nan"), float("nan")
+    return float(np.mean(values)), float(np.std(values, ddof=1)) if len(values) > 1 else 0.0
+
+
+def summarise(results: dict[str, Any], config: DailConfig) -> list[dict[str, Any]]:
+    """One row per (problem, curve, method, N, K) with results: the raw task score (``score``), the normalised
+    score (``norm``: 0 = the uniform-random policy, 1 = the self expert, of the same seed) and the return, each
+    mean and sample std over its seeds."""
+    scores = results["scores"]
+    rows = []
+    for problem in config.problems:
+        for curve, method, n, k in _curve_points(config):
+            got = {s: scores[_key(problem, method, n, k, s)] for s in range(config.seeds)
+                   if _key(problem, method, n, k, s) in scores}  # fmt: skip
+            if not got:
+                continue
+            norm = []
+            for s, r in got.items():
+                lo, hi = (scores.get(_key(problem, m, 0, 0, s)) for m in REFERENCES)
+                norm.append(normalised(r["score"], lo["score"], hi["score"]) if lo and hi else float("nan"))
+            row = {"problem": problem, "curve": curve, "method": method, "N": n, "K": k, "seeds": len(got)}
+            for name, values in (("score", [r["score"] for r in got.values()]), ("norm", norm),
+                                 ("return", [r["return"] for r in got.values()])):  # fmt: skip
+                row[f"{name}_mean"], row[f"{name}_std"] = _stats(values)
+            rows.append(row)
+    return rows
+
+
+def _curve_points(config: DailConfig) -> list[tuple[str, str, int, int]]:
+    """(curve, method, N, K) in table order; the references and the random map are the "reference" curve."""
+    n_max, k_max = max(config.alignment_ns), max(config.adaptation_ks)
+    points = [("reference", m, 0, 0) for m in REFERENCES]
+    if "random-map" in config.methods:
+        points.append(("reference", "random-map", n_max, k_max))
+    for method in CURVES["alignment"]:
+        points += [("alignment", method, n, 0 if method == "pretrain" else k_max) for n in config.alignment_ns
+                   if method in config.methods]  # fmt: skip
+    for method in CURVES["adaptation"]:
+        points += [("adaptation", method, 0 if method == "self-demo" else n_max, k) for k in config.adaptation_ks
+                   if method in config.methods]  # fmt: skip
+    return points
+
+
+def _name(method: str) -> str:
+    return {**METHODS, **REFERENCES}[method]
+
+
+def _cell(row: dict[str, Any] | None) -> str:
+    return "pending" if row is None else f"{row['norm_mean']:.2f} ± {row['norm_std']:.2f}"
+
+
+def format_tables(rows: Sequence[dict[str, Any]], config: DailConfig) -> str:
+    """Markdown: the references' raw scores, then each curve's normalised scores (mean ± std over seeds)."""
+    cells = {(r["problem"], r["curve"], r["method"], r["N"], r["K"]): r for r in rows}
+    n_max, k_max = max(config.alignment_ns), max(config.adaptation_ks)
+    refs = [m for m in (*REFERENCES, "random-map") if m in REFERENCES or m in config.methods]
+    lines = [f"Raw task scores (success rate; write: fraction of vertices), references and the random map at N={n_max}, "
+             f"K={k_max}:", "", "| problem | " + " | ".join(map(_name, refs)) + " |", "|---|" + "---|" * len(refs)]  # fmt: skip
+    for problem in config.problems:
+        got = [cells.get((problem, "reference", m, *((n_max, k_max) if m == "random-map" else (0, 0)))) for m in refs]
+        lines.append(f"| {problem} | " + " | ".join("pending" if r is None else f"{r['score_mean']:.3f} ± "
+                                                      f"{r['score_std']:.3f}" for r in got) + " |")  # fmt: skip
+    for curve, axis, values in (("alignment", "N", config.alignment_ns), ("adaptation", "K", config.adaptation_ks)):
+        other = f"K={k_max} target demonstrations" if curve == "alignment" else f"N={n_max} alignment tasks"
+        lines += ["", f"{curve.capitalize()} complexity: normalised score against {axis} ({other}; Pretrain uses "
+                  "none, Self-Demo no alignment):", "",
+                  "| problem | method | " + " | ".join(f"{axis}={v}" for v in values) + " |",
+                  "|---|---|" + "---|" * len(values)]  # fmt: skip
+        for problem in config.problems:
+            for method in [m for m in CURVES[curve] if m in config.methods]:
+                row = []
+                for v in values:
+                    n, k = (v, k_max) if curve == "alignment" else (n_max, v)
+                    n, k = (n, 0) if method == "pretrain" else (0, k) if method == "self-demo" else (n, k)
+                    row.append(_cell(cells.get((problem, curve, method, n, k))))
+                lines.append(f"| {problem} | {_name(method)} | " + " | ".join(row) + " |")
+    return "\n".join(lines)
+
+
+def write_tables(results: dict[str, Any], config: DailConfig, out: Path) -> str:
+    """Write ``dail.csv`` (every row of :func:`summarise`) and ``dail.md`` under ``out``; return the Markdown."""
+    import csv
+
+    rows = summarise(results, config)
+
+    def write_csv(tmp: Path) -> None:
+        with tmp.open("w", newline="") as handle:
+            writer = csv.DictWriter(handle, fieldnames=list(rows[0]) if rows else ["problem"])
+            writer.writeheader()
+            writer.writerows(rows)
+
+    atomic_write(out / "dail.csv", write_csv)
+    table = format_tables(rows, config)
+    atomic_write(out / "dail.md", lambda tmp: tmp.write_text(table + "\n"))
+    return table
+
+
+def plot_curves(results: dict[str, Any], config: DailConfig, out: Path) -> list[Path]:
+    """``dail-alignment.png`` and ``dail-adaptation.png`` under ``out``: a panel per problem, the normalised score
+    (mean ± std over seeds) of each method against N or K, the random map as a dotted line, 0 and 1 marked."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = summarise(results, config)
+    paths = []
+    for curve, axis in (("alignment", "N"), ("adaptation", "K")):
+        fig, axes = plt.subplots(1, len(config.problems), figsize=(3.4 * len(config.problems), 3.0), squeeze=False)
+        for ax, problem in zip(axes[0], config.problems):
+            for method in [m for m in CURVES[curve] if m in config.methods]:
+                mine = sorted((r for r in rows if (r["problem"], r["curve"], r["method"]) == (problem, curve, method)),
+                              key=lambda r: r[axis])  # fmt: skip
+                if mine:
+                    x = [r[axis] for r in mine]
+                    mean, std = np.array([r["norm_mean"] for r in mine]), np.array([r["norm_std"] for r in mine])
+                    ax.plot(x, mean, marker="o", label=_name(method))
+                    ax.fill_between(x, mean - std, mean + std, alpha=0.2)
+            floor = [r for r in rows if (r["problem"], r["method"]) == (problem, "random-map")]
+            if floor:
+                ax.axhline(floor[0]["norm_mean"], color="grey", ls=":", label="Random map")
+            ax.axhline(1.0, color="k", ls="--", lw=0.8)
+            ax.axhline(0.0, color="k", lw=0.5)
+            ax.set_title(problem, fontsize=10)
+            ax.set_xlabel("alignment tasks N" if curve == "alignment" else "target demonstrations K per task")
+            ax.set_xscale("log" if curve == "adaptation" else "linear")
+        axes[0, 0].set_ylabel("normalised score")
+        axes[0, 0].legend(fontsize=7)
+        fig.tight_layout()
+        path = out / f"dail-{curve}.png"
+        atomic_write(path, lambda tmp, fig=fig: fig.savefig(tmp, dpi=110, format="png"))
+        plt.close(fig)
+        paths.append(path)
+    return paths

@@ -1,0 +1,131 @@
+"""The DAIL methods, each turned into a self-domain policy and scored on a problem's target tasks (paper,
+section 6: GAMA-PA, GAMA-DA, Self-Demo, Pretrain; a random map as the floor, the self expert as the ceiling).
+
+Every fitted policy is one goal-conditioned network for all of a problem's target tasks (the goal is in the
+observation), cloned on the first ``k`` demonstrations of each target task; every method of one (problem,
+seed) is scored on the same episodes (reset seeds from :func:`eval_seeds`) by :func:`score`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from gama.adapt import adapt_demonstrations, adapt_policy, behavioral_cloning
+from gama.dail.problems import Problem, task_score
+from gama.demos import Episode, TaskSet, transitions
+from gama.domains import get_domain
+from gama.errors import UnknownName
+from gama.rollouts import Policy, rollout
+
+__all__ = ["METHODS", "REFERENCES", "BCSettings", "UniformPolicy", "eval_seeds", "score", "method_policy"]
+
+METHODS: dict[str, str] = {
+    "gama-pa": "GAMA-PA",  # g . pi_y,T . f, pi_y,T cloned on the expert-domain target demonstrations
+    "gama-da": "GAMA-DA",  # a self policy cloned on the expert target demonstrations carried over by (f^-1, g)
+    "self-demo": "Self-Demo",  # a self policy cloned on self-domain target demonstrations (the paper's bound)
+    "pretrain": "Pretrain",  # a self policy cloned on the N alignment tasks' self demonstrations, zero-shot
+    "random-map": "Random map",  # GAMA-PA through GAMA's untrained maps (the floor)
+}
+# Not fitted: the ends of the normalised scale (0 and 1), scored on every (problem, seed).
+REFERENCES: dict[str, str] = {"random-policy": "Random policy", "self-expert": "Self expert"}
+ALIGNED = ("gama-pa", "gama-da")  # the methods that need a trained alignment
+EVAL_SEED = 50_000  # reset seeds of the scored episodes start here, away from the demonstrations' seeds
+
+
+@dataclass(frozen=True)
+class BCSettings:
+    """Behavioural cloning for every fitted policy (:func:`gama.adapt.behavioral_cloning`)."""
+
+    steps: int = 3000  # minibatch Adam updates (gama evaluate's default)
+    hidden: tuple[int, ...] = (300, 200)  # the paper's policy network (appendix)
+
+
+class UniformPolicy:
+    """Actions drawn uniformly from the action box, seeded per episode: the normalised scale's 0."""
+
+    def __init__(self, space: gym.spaces.Box):
+        self.low, self.high = space.low, space.high
+        self.rng = np.random.default_rng(0)
+
+    def reset(self, seed: int | None = None) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        return self.rng.uniform(self.low, self.high).astype(np.float32)
+
+
+class _LastInfo(gym.Wrapper):
+    """Keeps the last step's ``info``, where the target tasks' success is read (:func:`task_score`)."""
+
+    def step(self, action):
+        obs, reward, terminated, truncated, self.last_info = self.env.step(action)
+        return obs, reward, terminated, truncated, self.last_info
+
+
+def eval_seeds(seed: int, rollouts: int) -> list[int]:
+    """The reset seeds of the ``rollouts`` scored episodes per target task of grid seed ``seed``."""
+    return [EVAL_SEED + 1000 * seed + i for i in range(rollouts)]
+
+
+def score(problem: Problem, policy_for: Callable[[str], Policy], seeds: Sequence[int]) -> dict[str, Any]:
+    """Run ``policy_for(task)`` in the self domain on each target task from each reset seed: the mean task score
+    (:func:`task_score`) and return over all those episodes, and the mean score per task."""
+    x = get_domain(problem.self_domain)
+    per_task, returns = {}, []
+    for task in problem.targets:
+        env, scores = _LastInfo(x.make(task)), []
+        for s in seeds:
+            returns.append(rollout(env, policy_for(task), int(s))["return"])
+            scores.append(task_score(task, env.last_info))
+        env.close()
+        per_task[task] = float(np.mean(scores))
+    return {"score": float(np.mean(list(per_task.values()))), "return": float(np.mean(returns)), "tasks": per_task}
+
+
+def _target_episodes(task_set: TaskSet, problem: Problem, side: int, k: int) -> list[Episode]:
+    episodes = []
+    for task in problem.targets:
+        available = task_set.target[task][side]
+        if len(available) < k:
+            raise ValueError(f"pair {task_set.pair!r}: task {task!r} has {len(available)} target demonstrations per "
+                             f"side, {k} are needed; regenerate the task set with more (gama data make "
+                             f"--target-episodes)")  # fmt: skip
+        episodes += available[:k]
+    return episodes
+
+
+def _clone(obs: np.ndarray, act: np.ndarray, seed: int, bc: BCSettings) -> Policy:
+    return behavioral_cloning(obs, act, seed=seed, steps=bc.steps, hidden=bc.hidden)
+
+
+def method_policy(method: str, problem: Problem, task_set: TaskSet, alignment: Any, n: int, k: int, seed: int,
+                  bc: BCSettings) -> Callable[[str], Policy]:  # fmt: skip
+    """``policy_for(task)`` of one method: ``alignment`` (an object with ``map_states``, ``map_actions`` and
+    ``inverse_map_states``, for gama-pa, gama-da and random-map) learned on the first ``n`` alignment tasks;
+    ``k`` target demonstrations per target task and side."""
+    x = get_domain(problem.self_domain)
+    if method == "self-expert":
+        return x.expert
+    if method == "random-policy":
+        policy = UniformPolicy(x.make(problem.targets[0]).action_space)
+        return lambda task: policy
+    if method == "pretrain":
+        episodes = [e for task in problem.alignment_tasks(n) for e in task_set.alignment[task][0]]
+        obs, act, _ = transitions(episodes)
+        policy = _clone(obs, act, seed, bc)
+        return lambda task: policy
+    if method not in METHODS:
+        raise UnknownName(f"unknown method {method!r}; choose from: {', '.join(METHODS)}")
+    side = 0 if method == "self-demo" else 1
+    obs, act, _ = transitions(_target_episodes(task_set, problem, side, k))
+    if method == "gama-da":
+        obs, act = adapt_demonstrations(alignment, obs, act)
+    policy = _clone(obs, act, seed, bc)
+    if method in ("gama-pa", "random-map"):
+        policy = adapt_policy(alignment, policy)
+    return lambda task: policy
