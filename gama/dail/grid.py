@@ -316,6 +316,7 @@ def plot_curves(results: dict[str, Any], config: DailConfig, out: Path) -> list[
     """``dail-alignment.png`` and ``dail-adaptation.png`` under ``out``: a panel per problem, the normalised score
     (mean ± std over seeds) of each method against N or K, the random map as a dotted line, 0 and 1 marked."""
     import matplotlib
+    import matplotlib.ticker
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -341,6 +342,9 @@ def plot_curves(results: dict[str, Any], config: DailConfig, out: Path) -> list[
             ax.set_title(problem, fontsize=10)
             ax.set_xlabel("alignment tasks N" if curve == "alignment" else "target demonstrations K per task")
             ax.set_xscale("log" if curve == "adaptation" else "linear")
+            ax.set_xticks(config.alignment_ns if curve == "alignment" else config.adaptation_ks, minor=False)
+            ax.xaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
+            ax.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())
         axes[0, 0].set_ylabel("normalised score")
         axes[0, 0].legend(fontsize=7)
         fig.tight_layout()
