@@ -250,6 +250,10 @@ def plot(table: list[dict], path: Path) -> None:
         right.plot([r["N"] for r in sel], [r["learned on target"] for r in sel], "x:", color=line[0].get_color())
     right.set(xscale="log", xlabel="alignment tasks N", ylabel="fraction of instances", ylim=(0, 1.02), xticks=ns)
     right.set_xticklabels(ns)
+    for ax in (left, right):
+        ax.minorticks_off()  # a log axis labels its minor ticks ("3x10^0") otherwise
+    medians = sorted({r["median |Γ(N)|"] for r in exact})
+    left.set_yticks(medians, [f"{m:g}" for m in medians])
     right.set_title("learned maps: in Γ(N) (solid), on target (dotted)")
     right.legend(fontsize=7, loc="lower right")
     fig.tight_layout()
