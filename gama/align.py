@@ -46,7 +46,7 @@ from gama import batched_steps
 from gama.alignment import ALIGNMENT_FORMAT, Alignment, MeanMap, alignment_modules
 from gama.config import GamaConfig, trained_config
 from gama.demos import transitions
-from gama.domains import get_domain, get_pair
+from gama.domains import get_domain
 from gama.networks import Affine, BCPolicy, TaskInput, mlp
 from gama.rundir import CheckpointError, RunLog, atomic_write, check_sha256, check_tensorboard, content_sha256, run_lock
 from gama.training import cosine_rate, window, window_starts
@@ -122,7 +122,7 @@ class Run:
         init_seed = self.seed
         if restart:
             init_seed = int(np.random.SeedSequence([self.seed, restart]).generate_state(1)[0])
-        pair = get_pair(task_set.pair)
+        pair = task_set.spec
         self.tasks = list(task_set.alignment)
         if not self.tasks:
             raise ValueError(f"task set for {task_set.pair!r} has no alignment tasks")

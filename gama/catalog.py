@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from gama.domains import Domain, Pair, domains, get_domain, pairs
+from gama.domains import Domain, Pair, domains, pairs
 from gama.errors import UnknownName
 
 __all__ = ["describe_domain", "describe_pair", "shared_tasks", "catalog"]
@@ -56,7 +56,7 @@ def describe_domain(domain: Domain) -> dict[str, Any]:
 
 def shared_tasks(pair: Pair) -> tuple[list[str], list[str]]:
     """The alignment and target task names that both domains of ``pair`` define (a pair's task set)."""
-    x, y = get_domain(pair.self_domain), get_domain(pair.expert_domain)
+    x, y = pair.domains
     return (
         [t for t in x.alignment_tasks if t in y.alignment_tasks],
         [t for t in x.target_tasks if t in y.target_tasks],

@@ -9,7 +9,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from gama.domains import get_pair
+from gama.domains import Pair, get_pair
 
 __all__ = ["GamaConfig", "PAIR_DEFAULTS", "QUICK_GAMA"]
 
@@ -128,7 +128,7 @@ class GamaConfig:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
 
     @classmethod
-    def for_pair(cls, pair: str, **overrides: Any) -> GamaConfig:
+    def for_pair(cls, pair: str | Pair, **overrides: Any) -> GamaConfig:
         """The defaults with the pair's measured adjustments (:data:`PAIR_DEFAULTS`), then ``overrides``."""
         return cls(**{**PAIR_DEFAULTS.get(get_pair(pair).name, {}), **overrides})
 

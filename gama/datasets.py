@@ -83,7 +83,7 @@ def task_set_dir(pair: str, root: os.PathLike | str | None = None) -> Path:
 
 
 def _pair_tasks(pair: Pair) -> tuple[Domain, Domain, list[str], list[str]]:
-    x, y = get_domain(pair.self_domain), get_domain(pair.expert_domain)
+    x, y = pair.domains
     alignment = [t for t in x.alignment_tasks if t in y.alignment_tasks]
     target = [t for t in x.target_tasks if t in y.target_tasks]
     if not alignment:
@@ -105,7 +105,7 @@ def _horizon(env: gym.Env, domain: Domain) -> int:
 
 
 def episodes_for_transitions(
-    pair: str,
+    pair: str | Pair,
     n_tasks: int | None = None,
     transitions: int = FULL_TRANSITIONS,
     variation: Variation = ALIGNMENT_VARIATION,
@@ -246,7 +246,7 @@ def _remove_stale(parent: Path, slug: str) -> None:
 
 
 def make_task_set(
-    pair: str,
+    pair: str | Pair,
     n_tasks: int | None = None,
     episodes: int = DEFAULT_EPISODES,
     seed: int = 0,
@@ -531,13 +531,15 @@ def _load_dataset(
     ]
 
 
-def load_task_set(pair: str, root: os.PathLike | str | None = None) -> TaskSet:
+def load_task_set(pair: str | Pair, root: os.PathLike | str | None = None) -> TaskSet:
     """Load the task set of ``pair`` made by :func:`make_task_set`, checking it against its manifest.
 
-    ``pair`` is a pair name (looked up under ``root``, see :func:`datasets_root`) or the path of a
-    task-set directory. Raises :class:`DatasetError` naming the file and the remedy when the set is
+    ``pair`` is a :class:`~gama.domains.Pair`, a pair name (looked up under ``root``, see :func:`datasets_root`)
+    or the path of a task-set directory. Raises :class:`DatasetError` naming the file and the remedy when the set is
     missing, truncated, changed, or not the pair asked for.
     """
+    if isinstance(pair, Pair):
+        pair = pair.name
     if root is None and (os.sep in pair or Path(pair).is_dir()):  # a directory (pair names have no "/")
         directory = Path(pair).absolute()
         pair = read_manifest(directory, directory.name)["pair"]

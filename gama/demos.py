@@ -19,6 +19,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from gama.domains import Pair, get_pair
+
 __all__ = ["Episode", "Demos", "TaskSet", "SIDES", "SPLITS", "Variation", "ALIGNMENT_VARIATION", "TARGET_VARIATION", "EFFORT_FLOORS", "variation_for", "transitions", "demonstrate", "held_out_split"]
 SIDES = ("self", "expert")
 SPLITS = ("alignment", "target")
@@ -95,6 +97,11 @@ class TaskSet:
     def tasks(self) -> list[str]:
         """The alignment tasks, in order."""
         return list(self.alignment)
+
+    @property
+    def spec(self) -> Pair:
+        """The registered :class:`~gama.domains.Pair` this set is of (``pair`` is its name, as the manifest has it)."""
+        return get_pair(self.pair)
 
 
 def transitions(episodes: Iterable[Episode]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -13,7 +13,7 @@ from gama.adapt import adapt_policy, behavioral_cloning
 from gama.alignment import Alignment
 from gama.datasets import load_task_set
 from gama.demos import transitions
-from gama.domains import get_domain, get_pair
+from gama.domains import get_pair
 from gama.errors import UsageError
 from gama.metrics import EVAL_SEED, expert_states, state_map_error
 from gama.rollouts import mean_return
@@ -37,7 +37,7 @@ def evaluate(
                          f"{bc_steps}")  # fmt: skip
     alignment = Alignment.load(directory)
     pair = get_pair(alignment.pair)
-    x, y = get_domain(pair.self_domain), get_domain(pair.expert_domain)
+    x, y = pair.domains
     task_set = load_task_set(pair.name, root=data_root) if x.target_tasks else None
     targets = list(task_set.target) if task_set is not None else []
     bar = tqdm(total=(pair.ground_truth is not None) + len(targets), desc=f"evaluate {pair.name}", disable=not progress)

@@ -117,3 +117,18 @@ def test_no_file_holds_a_merge_conflict_marker():
         texts = [p for p in ROOT.rglob("*") if p.suffix in (".py", ".md", ".toml") and ".git" not in p.parts]
     marked = [str(p) for p in texts if any(line.startswith(("<<<<<<< ", ">>>>>>> ")) for line in p.read_text(errors="replace").splitlines())]
     assert len(texts) > 50 and not marked, marked
+
+
+def test_a_pair_object_goes_where_a_name_does(tmp_path):
+    """Below the command line a resolved Pair is passed on; every function that took a name takes it too."""
+    from gama.config import GamaConfig
+    from gama.datasets import episodes_for_transitions, load_task_set, make_task_set
+    from gama.domains import get_pair
+
+    pair = get_pair("pen-pen")
+    assert get_pair(pair) is pair and pair.domains == (get_pair("pen-pen").domains)
+    assert GamaConfig.for_pair(pair) == GamaConfig.for_pair("pen-pen")
+    assert episodes_for_transitions(pair) == episodes_for_transitions("pen-pen")
+    made = make_task_set(pair, n_tasks=1, episodes=1, target_episodes=0, root=tmp_path, progress=False)
+    loaded = load_task_set(pair, root=tmp_path)
+    assert made.pair == loaded.pair == "pen-pen" and loaded.spec is pair

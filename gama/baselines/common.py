@@ -10,8 +10,6 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from gama.domains import get_domain, get_pair
-
 __all__ = ["StateMap", "AlignmentData", "alignment_data", "FunctionStateMap", "Standardizer"]
 
 
@@ -52,8 +50,8 @@ class AlignmentData:
 def alignment_data(task_set: Any) -> AlignmentData:
     """Agent-dim trajectories of ``task_set.alignment`` (a ``gama.demos.TaskSet``), with the dims its pair's
     domains declare. Raises ``ValueError`` naming the task when a task has no demonstrations on a side."""
-    pair = get_pair(task_set.pair)
-    dom_x, dom_y = get_domain(pair.self_domain), get_domain(pair.expert_domain)
+    pair = task_set.spec
+    dom_x, dom_y = pair.domains
     if len(dom_x.goal_dims) != len(dom_y.goal_dims):
         raise ValueError(
             f"pair {pair.name!r}: self goal dims {dom_x.goal_dims} and expert goal dims {dom_y.goal_dims} differ "

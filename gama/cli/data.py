@@ -9,7 +9,7 @@ from typing import Any
 
 from gama import datasets, demos
 from gama.cli.args import at_least, root_argument
-from gama.domains import pairs
+from gama.domains import get_pair, pairs
 from gama.errors import UsageError
 
 
@@ -116,17 +116,18 @@ def _print_summary(data: dict[str, Any], as_json: bool) -> None:
 
 
 def _make(args: argparse.Namespace) -> int:
+    pair = get_pair(args.pair)  # the name resolved once: what runs below takes the Pair
     variation = demos.TARGET_VARIATION if args.plain else demos.ALIGNMENT_VARIATION
     try:
         if args.episodes is not None:
             episodes = args.episodes
         elif args.transitions is not None or args.full:
             target = args.transitions or datasets.FULL_TRANSITIONS
-            episodes = datasets.episodes_for_transitions(args.pair, args.tasks, target, variation)
+            episodes = datasets.episodes_for_transitions(pair, args.tasks, target, variation)
         else:
             episodes = datasets.DEFAULT_EPISODES
         task_set = datasets.make_task_set(
-            args.pair,
+            pair,
             n_tasks=args.tasks,
             episodes=episodes,
             seed=args.seed,

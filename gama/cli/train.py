@@ -12,6 +12,7 @@ from pathlib import Path
 from gama.cli.args import at_least, root_argument, sizes
 from gama.config import QUICK_GAMA, GamaConfig
 from gama.datasets import load_task_set
+from gama.domains import get_pair
 from gama.errors import UsageError
 
 __all__ = ["register"]
@@ -95,11 +96,12 @@ def _align_command(args: argparse.Namespace) -> int:
     overrides = {
         f.name: getattr(args, f.name) for f in dataclasses.fields(GamaConfig) if getattr(args, f.name) is not None
     }
+    pair = get_pair(args.pair)  # the name resolved once: what runs below takes the Pair
     try:
-        config = GamaConfig.for_pair(args.pair, **{**(QUICK_GAMA if args.quick else {}), **overrides})
+        config = GamaConfig.for_pair(pair, **{**(QUICK_GAMA if args.quick else {}), **overrides})
     except ValueError as err:
         raise UsageError(str(err)) from None
-    task_set = load_task_set(args.pair, root=args.root)
+    task_set = load_task_set(pair, root=args.root)
     args.interrupted = (f"the run is kept in {args.out} up to its last checkpoint (every {config.checkpoint_every} "
                         "steps): rerun the same command to resume")  # fmt: skip
     alignment = align(task_set, seed=args.seed, config=config, out=args.out, progress=not args.no_progress,

@@ -14,7 +14,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from gama.domains import get_domain, get_pair
+from gama.domains import get_pair
 from gama.envs.reacher import WRITE_WAYPOINTS
 from gama.errors import UnknownName, UsageError
 
@@ -53,7 +53,7 @@ class Problem:
         object.__setattr__(self, "alignment_order", tuple(self.alignment_order))
         object.__setattr__(self, "targets", tuple(self.targets))
         pair = get_pair(self.pair)
-        x, y = get_domain(pair.self_domain), get_domain(pair.expert_domain)
+        x, y = pair.domains
         for field, tasks, table in (("alignment_order", self.alignment_order, "alignment_tasks"),
                                     ("targets", self.targets, "target_tasks")):  # fmt: skip
             if not tasks:

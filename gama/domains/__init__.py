@@ -111,6 +111,11 @@ class Pair:
     description: str = ""
     aliases: tuple[str, ...] = field(default=())
 
+    @property
+    def domains(self) -> tuple[Domain, Domain]:
+        """The registered self and expert :class:`Domain`."""
+        return get_domain(self.self_domain), get_domain(self.expert_domain)
+
 
 _DOMAINS: dict[str, Domain] = {}
 _PAIRS: dict[str, Pair] = {}
@@ -159,7 +164,11 @@ def get_domain(name: str) -> Domain:
     return _DOMAINS[name]
 
 
-def get_pair(name: str) -> Pair:
+def get_pair(name: str | Pair) -> Pair:
+    """The registered pair called ``name``; a :class:`Pair` is returned as it is, so functions below the command
+    line take either and resolve a name once."""
+    if isinstance(name, Pair):
+        return name
     _load()
     if name not in _PAIRS:
         raise UnknownName(f"unknown pair {name!r}; known pairs: {', '.join(sorted(_PAIRS)) or 'none'}")
