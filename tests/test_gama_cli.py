@@ -172,3 +172,10 @@ def test_every_registered_environment_is_a_domain():
     from gama.envs import ENVIRONMENTS
 
     assert {d.env_id for d in domains().values()} == set(ENVIRONMENTS)
+
+
+def test_the_parser_imports_no_torch():
+    """Every sub-command's parser is built for every command: none may pull in torch (1.5 s) at import."""
+    code = "import sys; from gama.cli import build_parser; build_parser(); assert 'torch' not in sys.modules"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
+    assert done.returncode == 0, done.stderr

@@ -18,7 +18,14 @@ from gama.errors import UnknownName, UsageError
 from gama.rundir import CheckpointError
 
 # Modules that contribute sub-commands, in the order `gama --help` lists them.
-COMMAND_MODULES: tuple[str, ...] = ("gama.cli.envs", "gama.cli.data", "gama.cli.train", "gama.cli.table1", "gama.cli.problems", "gama.cli.dail")
+COMMAND_MODULES: tuple[str, ...] = (
+    "gama.cli.envs",
+    "gama.cli.data",
+    "gama.cli.train",
+    "gama.cli.table1",
+    "gama.cli.problems",
+    "gama.cli.dail",
+)
 
 
 class Parser(argparse.ArgumentParser):

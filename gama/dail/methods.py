@@ -15,7 +15,6 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from gama.adapt import adapt_demonstrations, adapt_policy, behavioral_cloning
 from gama.dail.problems import Problem, task_score
 from gama.demos import Episode, TaskSet, transitions
 from gama.domains import get_domain
@@ -100,6 +99,8 @@ def _target_episodes(task_set: TaskSet, problem: Problem, side: int, k: int) -> 
 
 
 def _clone(obs: np.ndarray, act: np.ndarray, seed: int, bc: BCSettings) -> Policy:
+    from gama.adapt import behavioral_cloning  # torch, only once a policy is fitted (`gama dail --help` needs none)
+
     return behavioral_cloning(obs, act, seed=seed, steps=bc.steps, hidden=bc.hidden)
 
 
@@ -123,6 +124,8 @@ def method_policy(method: str, problem: Problem, task_set: TaskSet, alignment: A
         raise UnknownName(f"unknown method {method!r}; choose from: {', '.join(METHODS)}")
     side = 0 if method == "self-demo" else 1
     obs, act, _ = transitions(_target_episodes(task_set, problem, side, k))
+    from gama.adapt import adapt_demonstrations, adapt_policy
+
     if method == "gama-da":
         obs, act = adapt_demonstrations(alignment, obs, act)
     policy = _clone(obs, act, seed, bc)
