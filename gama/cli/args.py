@@ -6,7 +6,7 @@ import argparse
 from collections.abc import Callable
 from pathlib import Path
 
-__all__ = ["at_least", "sizes", "root_argument"]
+__all__ = ["at_least", "sizes", "root_argument", "grid_arguments"]
 
 
 def at_least(low: int) -> Callable[[str], int]:
@@ -43,3 +43,13 @@ def root_argument(parser: argparse.ArgumentParser, old_name: bool = False) -> No
                         help="datasets root (default: $MINARI_DATASETS_PATH, else ./datasets)")  # fmt: skip
     if old_name:
         parser.add_argument("--data", dest="root", type=Path, help=argparse.SUPPRESS)
+
+
+def grid_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--workers`` and ``--address``, for a command that runs a grid of fits (:func:`gama.grid.run_grid`)."""
+    parser.add_argument("--workers", type=at_least(1), default=1,
+                        help="fit this many jobs at a time, on Ray when it is installed (pip install -e "
+                        "'.[cluster]'), else on a local process pool; the numbers do not depend on it (default 1: "
+                        "in this process)")  # fmt: skip
+    parser.add_argument("--address", default=None, metavar="HOST:PORT",
+                        help="run the jobs on the Ray cluster at this address instead of a local one")  # fmt: skip

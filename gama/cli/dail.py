@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from gama.cli.args import at_least, root_argument
+from gama.cli.args import at_least, grid_arguments, root_argument
 from gama.dail.grid import full_config, plot_curves, quick_config, run, summarise, write_tables
 from gama.dail.methods import METHODS
 from gama.dail.problems import PROBLEMS, get_problem
@@ -47,10 +47,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     root_argument(p)
     p.add_argument("--out", type=Path, default=None,
                    help="output directory (default results/dail, or results/dail-quick with --quick)")  # fmt: skip
-    p.add_argument("--workers", type=at_least(1), default=1,
-                   help="run this many jobs at a time (Ray when installed, else a process pool); the numbers do "
-                   "not depend on it (default 1: in this process)")  # fmt: skip
-    p.add_argument("--address", default=None, help="run the jobs on the Ray cluster at this address")
+    grid_arguments(p)
     p.add_argument("--no-progress", action="store_true", help="hide progress bars")
     p.add_argument("--json", action="store_true", help="print the table's rows as JSON (what dail.csv holds)")
     p.set_defaults(func=_main, interrupted="every finished job is kept in results.json under --out: rerun the "

@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from gama.cli.args import at_least, root_argument
+from gama.cli.args import at_least, grid_arguments, root_argument
 from gama.domains import get_pair
 from gama.errors import UsageError
 from gama.table1 import METHODS, PAIRS, full_config, plot_maps, quick_config, run, summarise, write_tables
@@ -44,11 +44,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     root_argument(p)
     p.add_argument("--out", type=Path, default=None,
                    help="output directory (default results/table1, or results/table1-quick with --quick)")  # fmt: skip
-    p.add_argument("--workers", type=at_least(1), default=1,
-                   help="fit this many jobs at a time, on Ray when it is installed (pip install -e '.[cluster]'), "
-                   "else on a local process pool; the numbers do not depend on it (default 1: in this process)")
-    p.add_argument("--address", default=None,
-                   help="run the jobs on the Ray cluster at this address (e.g. 10.0.0.1:6379) instead of a local one")
+    grid_arguments(p)
     p.add_argument("--no-progress", action="store_true", help="hide progress bars")
     p.add_argument("--json", action="store_true", help="print the table's rows as JSON (what table1.csv holds)")
     p.set_defaults(func=_main)
