@@ -176,7 +176,10 @@ def test_a_half_finished_quick_grid_resumes_without_recomputing_anything(root, t
 
     calls.clear()
     assert cli.main([*argv, "--json"]) == 0 and not calls and not aligned
-    rows = json.loads(capsys.readouterr().out)["rows"]
+    def not_json(constant: str):
+        raise AssertionError(f"--json printed {constant}, which is not JSON")
+
+    rows = json.loads(capsys.readouterr().out, parse_constant=not_json)["rows"]
     assert {r["method"] for r in rows} >= {"gama-pa", "gama-da", "self-demo", "pretrain", "random-map", "self-expert"}
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -69,7 +70,9 @@ def _main(args: argparse.Namespace) -> int:
     table = write_tables(results, config, out)
     figures = plot_curves(results, config, out)
     if args.json:
-        print(json.dumps({"rows": summarise(results, config)}, indent=2, allow_nan=True))
+        rows = [{k: None if isinstance(v, float) and not math.isfinite(v) else v for k, v in row.items()}
+                for row in summarise(results, config)]  # JSON has no NaN: a cell without a value is null
+        print(json.dumps({"rows": rows}, indent=2, allow_nan=False))
         return 0
     print(table)
     print(f"wrote {out / 'dail.csv'}, {out / 'dail.md'}, " + ", ".join(map(str, figures)))
