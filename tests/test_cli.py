@@ -190,7 +190,11 @@ def test_a_twelve_byte_number_is_refused_at_once(tmp_path):
     assert "rewards[2][0]: '1e100000000' has more than 10000 digits" in done.stderr
 
 
-READY = "import sys; from alignability.cli import main; print('ready', flush=True); sys.exit(main(sys.argv[1:]))"
+# Ctrl-C's default handler, restored: a shell's background job (CI started with `&`) inherits SIGINT ignored.
+READY = (
+    "import signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+    "from alignability.cli import main; print('ready', flush=True); sys.exit(main(sys.argv[1:]))"
+)
 
 
 @pytest.mark.parametrize("command", ["reductions", "audit"])
