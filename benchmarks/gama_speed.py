@@ -1,8 +1,9 @@
-"""GAMA's training speed per seed: the one-task-per-step loop (Algorithm 1 as written) against ``batched_tasks``
-(every task in one step), per Table 1 pair, in one run on one machine.
+"""GAMA's training speed per seed: the one-task-per-step loop (Algorithm 1 as written) against ``batched_models``
+(the models stage's tasks in one step) and ``batched_tasks`` (every stage's), per Table 1 pair, in one run on one
+machine.
 
 Each pair's seed is trained as ``gama align`` trains it (``GamaConfig.for_pair``, its restarts, f^-1 included) with
-every stage cut to ``--steps-fraction`` of its steps; the two loops alternate, ``--repeats`` times, and the fastest
+every stage cut to ``--steps-fraction`` of its steps; the loops alternate, ``--repeats`` times, and the fastest
 of each is kept (the machine is shared). Seconds per seed are the measured seconds over the fraction (linear in the
 steps: each stage keeps its per-step cost); steps are Algorithm 1's one-task steps, so both loops count the same.
 
@@ -24,7 +25,8 @@ from gama.config import GamaConfig
 from gama.datasets import load_task_set
 
 PAIRS = ("pen-pen", "pen-cart", "reach2-reach2tp2")
-LOOPS = {"loop": False, "batched": True}
+# The one-task loop, and the options that stack tasks (docs/gama.md): the models stage only, or every stage.
+LOOPS = {"loop": {}, "batched models": {"batched_models": True}, "batched": {"batched_tasks": True}}
 
 
 def seed_steps(config: GamaConfig) -> int:
@@ -90,23 +92,22 @@ def main(argv: list[str] | None = None) -> None:
             profile(load_task_set(pair, root=args.root), GamaConfig.for_pair(pair), args.profile)
         return
     print(f"steps fraction {args.steps_fraction}, fastest of {args.repeats}, torch {torch.__version__}, 1 thread")
-    print("| pair | tasks | steps a seed | loop: s a seed | loop: steps/s | batched: s a seed | batched: steps/s "
-          "| loop / batched |")  # fmt: skip
-    print("|---|---|---|---|---|---|---|---|")
+    others = [name for name in LOOPS if name != "loop"]
+    print("| pair | tasks | steps a seed | loop: s a seed | loop: steps/s | "
+          + " | ".join(f"{n}: s a seed | {n}: steps/s | loop / {n}" for n in others) + " |")  # fmt: skip
+    print("|---" * (5 + 3 * len(others)) + "|")
     for pair in args.pairs:
         task_set = load_task_set(pair, root=args.root)
-        full = GamaConfig.for_pair(pair)
+        steps = seed_steps(GamaConfig.for_pair(pair))
         seconds = {name: [] for name in LOOPS}
         for _ in range(args.repeats):
-            for name, batched in LOOPS.items():
-                config = scaled(GamaConfig.for_pair(pair, batched_tasks=batched), args.steps_fraction)
-                seconds[name].append(time_seed(task_set, config, args.seed) * seed_steps(full) / seed_steps(config))
+            for name, options in LOOPS.items():
+                config = scaled(GamaConfig.for_pair(pair, **options), args.steps_fraction)
+                seconds[name].append(time_seed(task_set, config, args.seed) * steps / seed_steps(config))
         best = {name: min(s) for name, s in seconds.items()}
-        steps = seed_steps(full)
+        cells = [f"{best[n]:.0f} | {steps / best[n]:.0f} | {best['loop'] / best[n]:.2f}" for n in others]
         print(f"| {pair} | {len(task_set.alignment)} | {steps:,} | {best['loop']:.0f} | {steps / best['loop']:.0f} | "
-              f"{best['batched']:.0f} | {steps / best['batched']:.0f} | {best['loop'] / best['batched']:.2f} |",
-              flush=True)  # fmt: skip
-
+              + " | ".join(cells) + " |", flush=True)  # fmt: skip
 
 if __name__ == "__main__":
     main()

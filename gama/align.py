@@ -177,11 +177,15 @@ class Run:
                 self.discriminators = nn.ModuleList(TaskInput(shared, i, n) for i in range(n))
             else:
                 self.discriminators = nn.ModuleList(mlp(d_in, 1, config.discriminator_hidden) for _ in range(n))
-        # with batched_tasks, the per-task networks are trained as stacked copies (gama.batched_steps); the
-        # per-task modules above keep the saved format and are synchronised with them (sync_tasks)
-        self.stacked = batched_steps.stacked_modules(self.policies, self.discriminators) if config.batched_tasks else None
-        self.batches = batched_steps.batches(self) if config.batched_tasks else None
-        per_task = self.stacked if self.stacked is not None else {"policies": self.policies, "discriminators": self.discriminators}
+        # with batched_tasks (or batched_models, the policies only), the per-task networks are trained as stacked
+        # copies (gama.batched_steps); the per-task modules above keep the saved format and are synchronised with
+        # them (sync_tasks)
+        per_task = {"policies": self.policies, "discriminators": self.discriminators}
+        stacked = [n for n, on in (("policies", config.batched_models or config.batched_tasks),
+                                   ("discriminators", config.batched_tasks)) if on]  # fmt: skip
+        self.stacked = batched_steps.stacked_modules({n: per_task[n] for n in stacked}) if stacked else None
+        self.batches = batched_steps.batches(self) if stacked else None
+        per_task.update(self.stacked or {})
         f, g, f_inv = self.maps["f"], self.maps["g"], self.maps["f_inv"]
         # The exponential moving average of (f, g) (Yazici et al. 2019: averaging a GAN's generator damps the
         # oscillation around the equilibrium); with map_average = 0 it is the raw maps themselves. It starts
@@ -210,12 +214,10 @@ class Run:
         self.best: dict[str, Any] = {"loss": math.inf, "step": -1, "f": None, "g": None}
 
     def sync_tasks(self, to_stacked: bool = False) -> None:
-        """With ``batched_tasks``: copy the stacked networks' weights into the per-task modules (or, with
+        """With ``batched_tasks`` or ``batched_models``: copy the stacked networks' weights into the per-task modules (or, with
         ``to_stacked``, back), so that what is saved, read or restored is the same either way."""
-        if self.stacked is None:
-            return
-        for name, modules in (("policies", [p.net for p in self.policies]), ("discriminators", self.discriminators)):
-            stacked = self.stacked[name]
+        for name, stacked in (self.stacked or {}).items():
+            modules = [p.net for p in self.policies] if name == "policies" else self.discriminators
             stacked.stack_from(modules) if to_stacked else stacked.unstack_into(modules)
 
     # ------------------------------------------------------------------ schedule
@@ -311,7 +313,10 @@ class Run:
             module.requires_grad_(on)
         if self.stacked is not None:
             self.stacked["policies"].requires_grad_(stage == "models")
-            self.stacked["discriminators"].requires_grad_(False)
+            if "discriminators" in self.stacked:
+                self.stacked["discriminators"].requires_grad_(False)
+            elif stage != "models":  # batched_models: the one-task stages use the per-task policies
+                self.sync_tasks()
 
     def train_step(self) -> tuple[str, int, dict[str, float]]:
         """One update; returns the stage, how many of its steps are now done, and the losses. With
@@ -319,7 +324,7 @@ class Run:
         stage's end, which it does not pass)."""
         stage, k = self.stage_at(self.step)
         self._set_trainable(stage)
-        if self.stacked is not None and stage != "inverse":
+        if self.config.batched_tasks and stage != "inverse" or self.config.batched_models and stage == "models":
             losses = getattr(batched_steps, f"{stage}_step")(self, k)
             n = min(len(self.tasks), self.config.stage_steps[stage] - k)
         else:
@@ -416,7 +421,7 @@ class Run:
     @torch.no_grad()
     def gama_loss(self) -> float:
         """BC + lambda * generator loss, summed over tasks, on the fixed evaluation batch (model selection)."""
-        if self.stacked is not None:
+        if self.config.batched_tasks:
             return batched_steps.gama_loss(self)
         total = 0.0
         for i, d in enumerate(self.x_data):

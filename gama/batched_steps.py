@@ -22,10 +22,10 @@ from gama.training import cosine_rate, window
 __all__ = ["TaskBatches", "batches", "stacked_modules", "models_step", "pretrain_step", "align_step", "gama_loss"]
 
 
-def stacked_modules(policies: nn.ModuleList, discriminators: nn.ModuleList) -> nn.ModuleDict:
-    """The per-task policies (:class:`gama.adapt.BCPolicy`) and discriminators stacked."""
-    return nn.ModuleDict({"policies": StackedMLP([p.net for p in policies]),
-                          "discriminators": StackedMLP(list(discriminators))})  # fmt: skip
+def stacked_modules(per_task: dict[str, nn.ModuleList]) -> nn.ModuleDict:
+    """The per-task ``policies`` (:class:`gama.adapt.BCPolicy`) and ``discriminators``, those named, stacked."""
+    return nn.ModuleDict({name: StackedMLP([p.net for p in modules] if name == "policies" else list(modules))
+                          for name, modules in per_task.items()})  # fmt: skip
 
 
 def rows(module: nn.Module, x: torch.Tensor) -> torch.Tensor:

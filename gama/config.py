@@ -73,6 +73,9 @@ class GamaConfig:
     # Algorithm 1's one-task steps, so each task gets the same number of updates and the maps N times fewer, on N
     # times the data; a departure, see docs/gama.md ("Batched tasks")
     batched_tasks: bool = False
+    # option: the models stage alone as batched_tasks does it: each pi_y,Ti gets the same updates as in the loop, on
+    # its own minibatches (only the draws differ); P_x, where used, gets N times fewer on N times the data
+    batched_models: bool = False
     restarts: int = 1  # independent runs (derived seeds); the one with the lowest GAMA loss is kept, see docs
     average_restarts_within: float = 0.0  # restarts whose f is this near the kept one's are averaged with it, see docs
     model_steps: int = 3000  # stage "models": BC updates of the expert policies pi_y,Ti (and of P_x), task k mod N
@@ -117,6 +120,11 @@ class GamaConfig:
             raise ValueError(
                 "GamaConfig.batched_tasks stacks one network per task, which shared_policy and shared_discriminator "
                 "replace by one shared network: turn one of them off"
+            )
+        if self.batched_models and self.shared_policy:
+            raise ValueError(
+                "GamaConfig.batched_models stacks one policy per task, which shared_policy replaces by one shared "
+                "policy: turn one of them off"
             )
         if self.demo_discriminator and self.match_action_noise:
             raise ValueError(

@@ -76,8 +76,9 @@ def test_a_batched_step_updates_every_task_and_counts_as_n_steps(task_set, tmp_p
     assert steps == sorted(steps) and len(steps) == len(set(steps)) and steps[-1] == run.total_steps // 10 * 10
 
 
-def test_an_interrupted_batched_run_resumes_to_the_uninterrupted_result(task_set, tmp_path):
-    config = dataclasses.replace(TINY, demo_discriminator=True, discriminator_steps=2, grad_penalty=1.0)
+@pytest.mark.parametrize("batched", [{}, {"batched_tasks": False, "batched_models": True}])
+def test_an_interrupted_batched_run_resumes_to_the_uninterrupted_result(task_set, tmp_path, batched):
+    config = dataclasses.replace(TINY, demo_discriminator=True, discriminator_steps=2, grad_penalty=1.0, **batched)
     whole = align(task_set, seed=2, config=config, out=tmp_path / "whole", progress=False)
     for stop in (37, 50, 64, 100):  # inside the models, pretrain and align stages and mid-way through a batched step
         part = align(task_set, seed=2, config=config, out=tmp_path / "split", progress=False, max_steps=stop)
@@ -86,10 +87,34 @@ def test_an_interrupted_batched_run_resumes_to_the_uninterrupted_result(task_set
     a, b = whole.modules.state_dict(), resumed.modules.state_dict()
     assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
     saved = torch.load(tmp_path / "split" / "checkpoint.pt", weights_only=True)["modules"]["policies"]
-    assert set(saved) == set(Run(task_set, 2, dataclasses.replace(config, batched_tasks=False)).policies.state_dict())
+    plain = dataclasses.replace(config, batched_tasks=False, batched_models=False)
+    assert set(saved) == set(Run(task_set, 2, plain).policies.state_dict())
+
+
+def test_batched_models_give_each_policy_the_loops_updates_then_run_the_loop(task_set):
+    """With batched_models the models stage is stacked (each policy as many Adam steps as in the loop), and the
+    later stages are the one-task loop on the policies it fitted."""
+    config = dataclasses.replace(TINY, batched_tasks=False, batched_models=True, demo_discriminator=True, model_steps=42)
+    runs = {"batched": Run(task_set, 0, config), "loop": Run(task_set, 0, dataclasses.replace(config, batched_models=False))}
+    for run in runs.values():
+        while run.step < config.model_steps:
+            run.train_step()
+    adam = {name: [int(s["step"]) for s in run.optimizers["models"].state.values()] for name, run in runs.items()}
+    assert set(adam["batched"]) == set(adam["loop"]) == {config.model_steps // len(task_set.tasks)}
+    run = runs["batched"]
+    assert run.stage_at(run.step)[0] == "pretrain" and set(run.stacked) == {"policies"}
+    before = [d.state_dict()["0.weight"].clone() for d in run.discriminators]
+    while run.stage_at(run.step)[0] != "align" or run.stage_at(run.step)[1] < len(task_set.tasks):
+        assert run.train_step()[2] and run.step  # one task a step: the loop
+    x = torch.randn(5, run.policies[0].net[0].in_features)
+    for i, policy in enumerate(run.policies):  # the loop's policies are the stacked ones fitted
+        torch.testing.assert_close(policy.net(x), run.stacked["policies"](x.expand(len(run.policies), -1, -1))[i])
+    assert all(not torch.equal(b, d.state_dict()["0.weight"]) for b, d in zip(before, run.discriminators))
 
 
 def test_batched_tasks_refuse_shared_networks():
     for shared in ("shared_policy", "shared_discriminator"):
         with pytest.raises(ValueError, match="batched_tasks"):
             GamaConfig(batched_tasks=True, **{shared: True})
+    with pytest.raises(ValueError, match="batched_models"):
+        GamaConfig(batched_models=True, shared_policy=True)
