@@ -179,3 +179,9 @@ def test_the_parser_imports_no_torch():
     code = "import sys; from gama.cli import build_parser; build_parser(); assert 'torch' not in sys.modules"
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
     assert done.returncode == 0, done.stderr
+
+
+@pytest.mark.parametrize("module", ["gama", "gama.cli"])
+def test_python_dash_m_runs_the_command(module):
+    done = subprocess.run([sys.executable, "-m", module, "problems"], capture_output=True, text=True, check=False)
+    assert done.returncode == 0 and "D-R2R" in done.stdout, done.stderr
