@@ -30,7 +30,10 @@ _REACHER = {"grad_penalty": 10.0, "discriminator_lr": 1e-3, "model_steps": 40000
 _DEMO_WINDOWS = {"discriminator_steps": 3, "demo_discriminator": True}
 PAIR_DEFAULTS: dict[str, dict[str, Any]] = {"pen-pen": {**_DEMO_WINDOWS, **_SCALED_STEPS, **_RESTART_MEAN},
                                             "pen-cart": _DEMO_WINDOWS, "pen-cart50": _DEMO_WINDOWS,
-                                            "reach2-reach2tp1": _REACHER, "reach2-reach2tp2": _REACHER}  # fmt: skip
+                                            "reach2-reach2tp1": _REACHER, "reach2-reach2tp2": _REACHER,
+                                            # the DAIL problems' other reacher pairs: the same 12 wall tasks and
+                                            # 2-link self domain (docs/dail.md, "GAMA's settings for every pair")
+                                            "reach2-dyn": _REACHER, "reach2-reach3": _REACHER}  # fmt: skip
 # What a run saved before a field existed did, where that is not the field's default: such a run is not
 # mistaken for one made with the new default (a resumed checkpoint or a Table 1 cache would mix the two).
 _BEFORE_FIELD: dict[str, Any] = {"model_lr_decay": False}

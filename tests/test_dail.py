@@ -189,3 +189,13 @@ def test_the_grid_refuses_other_settings_in_the_same_directory(root, tmp_path):
     with pytest.raises(UsageError, match="other settings"):
         grid.run(grid.quick_config(**{**TINY, "rollouts": 2, "problems": ("V-R2W",)}), tmp_path, str(root),
                  progress=False)  # fmt: skip
+
+
+def test_every_dail_pair_has_measured_gama_settings():
+    """A pair without PAIR_DEFAULTS runs the paper's plain settings, under which reach2-dyn's map diverged
+    (docs/dail.md, "GAMA's settings for every pair")."""
+    from gama.config import PAIR_DEFAULTS, GamaConfig
+
+    for problem in PROBLEMS.values():
+        assert problem.pair in PAIR_DEFAULTS, problem.name
+        assert GamaConfig.for_pair(problem.pair).grad_penalty > 0, problem.name
