@@ -1,0 +1,224 @@
+"""The transfer baselines' RL step: soft actor-critic (Haarnoja et al. 2018) through stable-baselines3, on a
+stated budget of environment steps, seeded, on one thread, with a progress bar and resumable checkpoints.
+
+The paper trains its transfer baselines with DDPG (appendix, "Transfer Learning"); SAC is the better-tuned
+off-policy learner for continuous control today and is used here for every method alike (docs/dail-baselines.md).
+:func:`train_sac` returns the learned actor as a :class:`gama.rollouts.Policy` (:class:`SACPolicy`, deterministic
+actions), which :func:`gama.dail.methods.score` scores like any other method's policy.
+
+**Checkpoints and resume.** ``out/checkpoint.pkl`` (written atomically) holds the model (networks, optimisers,
+entropy coefficient, step and update counts), the replay buffer, the global random states SB3 draws from (numpy:
+replay sampling; torch: the actor's exploration; Python's), the action space's (warm-up actions) and the
+environment's generator state from just before its last reset. It is written at the first episode boundary at or
+after every ``checkpoint_every`` steps, between a training step and the next collection, so the resumed run
+starts with the reset that the uninterrupted run made there. **A run killed and rerun is bit-identical to an
+uninterrupted one** (same parameters, same replay buffer), on the same machine and library versions, as long as
+every random draw of the environment comes from its ``unwrapped.np_random`` (true of this project's envs and of
+:class:`gama.dail.proxy.MultiTaskEnv`, which reseeds each task's env from its own generator); the test checks it.
+A finished run keeps only the model, and a rerun loads it without training.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import pickle
+import random
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from tqdm.auto import tqdm
+
+from gama.rundir import CheckpointError, atomic_write, run_lock
+
+__all__ = ["SACSettings", "SACPolicy", "new_sac", "train_sac", "CHECKPOINT"]
+
+CHECKPOINT = "checkpoint.pkl"
+_FORMAT = 1
+
+
+@dataclass(frozen=True)
+class SACSettings:
+    """One SAC run's budget and hyper-parameters: SB3's defaults for continuous control, except the networks
+    (two layers of 64 rather than 256, a fraction of the CPU cost on an 8-dim observation and a 2-dim action), the
+    replay buffer (the whole budget, so nothing is discarded and a checkpoint holds only what was collected) and
+    1000 uniformly random warm-up steps (SB3: 100)."""
+
+    steps: int = 30_000  # environment steps per run: the budget, the same for every RL method
+    hidden: tuple[int, ...] = (64, 64)  # actor and each critic
+    learning_starts: int = 1000
+    batch_size: int = 256
+    learning_rate: float = 3e-4
+    gamma: float = 0.99
+
+    def __post_init__(self) -> None:
+        if self.steps < 1 or self.batch_size < 1 or self.learning_starts < 0 or not self.hidden:
+            raise ValueError(f"SACSettings needs steps >= 1, batch_size >= 1, learning_starts >= 0 and at least one "
+                             f"hidden layer, got {self}")  # fmt: skip
+        object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
+
+
+class SACPolicy:
+    """A trained SAC actor as a :class:`gama.rollouts.Policy`: the squashed Gaussian's mean (deterministic)."""
+
+    def __init__(self, model: Any):
+        self.model = model
+
+    def reset(self, seed: int | None = None) -> None:
+        """Memoryless: nothing to reset."""
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        return self.model.predict(np.asarray(observation), deterministic=True)[0]
+
+
+class _ResetState(gym.Wrapper):
+    """Keeps the environment's generator state from just before each reset, for the checkpoint."""
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        self.state_before_reset = copy.deepcopy(self.env.unwrapped.np_random.bit_generator.state)
+        return self.env.reset(seed=seed, options=options)
+
+
+def _callbacks(out: Path, identity: dict[str, Any], recorder: _ResetState, every: int, budget: int, progress: bool,
+               desc: str) -> list[Any]:  # fmt: skip
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Checkpoints(BaseCallback):
+        """Saves at the first episode boundary at or after every ``every`` steps (module docstring)."""
+
+        def _on_training_start(self) -> None:
+            self.due = (self.model.num_timesteps // every + 1) * every
+            self.boundary = False
+
+        def _on_step(self) -> bool:
+            self.boundary = bool(self.locals["dones"][0])
+            return True
+
+        def _on_rollout_start(self) -> None:
+            if self.boundary and self.model.num_timesteps >= self.due:
+                _save(out, identity, self.model, recorder)
+                self.due = (self.model.num_timesteps // every + 1) * every
+
+    class Bar(BaseCallback):
+        """A tqdm bar over the budget's environment steps, with the mean return of the last training episodes."""
+
+        def _on_training_start(self) -> None:
+            self.bar = tqdm(total=budget, initial=self.model.num_timesteps, desc=desc, disable=not progress,
+                            leave=False, unit="step")  # fmt: skip
+
+        def _on_step(self) -> bool:
+            self.bar.update(1)
+            if self.locals["dones"][0] and self.model.ep_info_buffer:
+                self.bar.set_postfix(ret=f"{np.mean([e['r'] for e in self.model.ep_info_buffer]):.2f}", refresh=False)
+            return True
+
+        def _on_training_end(self) -> None:
+            self.bar.close()
+
+    return [Checkpoints(), Bar()]
+
+
+def _random_states(model: Any) -> dict[str, Any]:
+    import torch
+
+    return {"python": random.getstate(), "numpy": np.random.get_state(), "torch": torch.get_rng_state(),
+            "action_space": copy.deepcopy(model.action_space.np_random.bit_generator.state)}  # fmt: skip
+
+
+def _save(out: Path, identity: dict[str, Any], model: Any, recorder: _ResetState | None) -> None:
+    """Write the checkpoint: everything to resume (``recorder`` given), or the finished model alone (None)."""
+    with tempfile.TemporaryDirectory(dir=out) as tmp:
+        model.save(Path(tmp) / "model.zip")
+        state = {"format": _FORMAT, **identity, "steps": int(model.num_timesteps), "finished": recorder is None,
+                 "model": (Path(tmp) / "model.zip").read_bytes()}  # fmt: skip
+        if recorder is not None:
+            model.save_replay_buffer(Path(tmp) / "replay.pkl")
+            state |= {"replay": (Path(tmp) / "replay.pkl").read_bytes(), "random": _random_states(model),
+                      "env": recorder.state_before_reset}  # fmt: skip
+    atomic_write(out / CHECKPOINT, lambda path: path.write_bytes(pickle.dumps(state)))
+
+
+def _load(path: Path, identity: dict[str, Any]) -> dict[str, Any]:
+    try:
+        state = pickle.loads(path.read_bytes())
+    except Exception as err:  # a file that is not ours, or damaged: name it and the fix
+        raise CheckpointError(f"{path} is not a readable SAC checkpoint ({err}); delete it to start over") from err
+    mine = {k: state.get(k) for k in identity}
+    if state.get("format") != _FORMAT or mine != identity:
+        raise CheckpointError(f"{path} is a checkpoint of another run ({mine}, now {identity}); choose another "
+                              "directory or delete it to start over")  # fmt: skip
+    return state
+
+
+def _model(state: dict[str, Any], vec_env: Any = None) -> Any:
+    """The SAC model of a checkpoint, on ``vec_env`` (None: for acting only) with its replay buffer if it has one."""
+    from stable_baselines3 import SAC
+
+    with tempfile.TemporaryDirectory() as tmp:
+        (Path(tmp) / "model.zip").write_bytes(state["model"])
+        # seed=None: SB3 would otherwise reseed every generator (and the env's next reset) from the run's seed
+        model = SAC.load(Path(tmp) / "model.zip", env=vec_env, device="cpu", seed=None)
+        if "replay" in state:
+            (Path(tmp) / "replay.pkl").write_bytes(state["replay"])
+            model.load_replay_buffer(Path(tmp) / "replay.pkl")
+    model.seed = state["seed"]
+    return model
+
+
+def _restore_random(state: dict[str, Any], model: Any, recorder: _ResetState) -> None:
+    """Put back the random states of the checkpoint's moment, the environment's included."""
+    import torch
+
+    rs = state["random"]
+    random.setstate(rs["python"])
+    np.random.set_state(rs["numpy"])
+    torch.set_rng_state(rs["torch"])
+    model.action_space.np_random.bit_generator.state = rs["action_space"]
+    generator = np.random.Generator(getattr(np.random, state["env"]["bit_generator"])())
+    generator.bit_generator.state = state["env"]
+    recorder.env.unwrapped.np_random = generator  # SB3's first reset (seed None) is the one the run made there
+
+
+def new_sac(env: Any, settings: SACSettings, seed: int) -> Any:
+    """An untrained SB3 SAC of ``settings`` on ``env`` (a gymnasium env or an SB3 VecEnv), seeded, on the CPU."""
+    from stable_baselines3 import SAC
+
+    return SAC("MlpPolicy", env, learning_rate=settings.learning_rate, buffer_size=settings.steps,
+               learning_starts=settings.learning_starts, batch_size=settings.batch_size, gamma=settings.gamma,
+               policy_kwargs={"net_arch": list(settings.hidden)}, seed=int(seed), device="cpu", verbose=0)  # fmt: skip
+
+
+def train_sac(env: gym.Env, out: Path, settings: SACSettings, seed: int, checkpoint_every: int = 5000,
+              progress: bool = True, desc: str = "SAC") -> SACPolicy:  # fmt: skip
+    """Train SAC on ``env`` for ``settings.steps`` environment steps from ``seed`` (SB3's ``seed``: the global
+    generators, the action space and the env's first reset), checkpointing into ``out`` and resuming from its
+    checkpoint if there is one (module docstring); return the deterministic policy. ``out`` is locked while the
+    run trains (:func:`gama.rundir.run_lock`); a checkpoint of other settings or another seed is refused."""
+    import torch
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    if checkpoint_every < 1:
+        raise ValueError(f"checkpoint_every must be >= 1 environment step, got {checkpoint_every}")
+    out = Path(out)
+    identity = {"settings": dataclasses.asdict(settings), "seed": int(seed)}
+    torch.set_num_threads(1)
+    with run_lock(out):
+        state = _load(out / CHECKPOINT, identity) if (out / CHECKPOINT).exists() else None
+        if state is not None and state["finished"]:
+            return SACPolicy(_model(state))
+        recorder = _ResetState(env)
+        vec_env = DummyVecEnv([lambda: Monitor(recorder)])
+        if state is None:
+            model = new_sac(vec_env, settings, seed)
+        else:
+            model = _model(state, vec_env)
+            _restore_random(state, model, recorder)
+        model.learn(settings.steps - model.num_timesteps, reset_num_timesteps=False,
+                    callback=_callbacks(out, identity, recorder, checkpoint_every, settings.steps, progress, desc))  # fmt: skip
+        _save(out, identity, model, None)
+    return SACPolicy(model)
