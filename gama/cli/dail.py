@@ -10,8 +10,9 @@ from typing import Any
 
 from gama.cli.args import at_least, grid_arguments, root_argument
 from gama.dail.grid import full_config, plot_curves, quick_config, run, summarise, write_tables
-from gama.dail.methods import METHODS
+from gama.dail.methods import METHODS, PROXY, RL_METHODS
 from gama.dail.problems import PROBLEMS, get_problem
+from gama.dail.rl import SACSettings
 
 __all__ = ["register"]
 
@@ -24,15 +25,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "alignment per pair, N and seed, shared by the problems of a pair), then score GAMA-PA, GAMA-DA, Self-Demo, "
         "Pretrain and a random map on the target tasks, next to a uniform-random policy (0) and the self expert "
         "(1): the alignment-complexity curve (score against N, with the most target demonstrations) and the "
-        "adaptation-complexity curve (score against K target demonstrations per task, with the largest N). Writes "
+        "adaptation-complexity curve (score against K target demonstrations per task, with the largest N). The "
+        f"transfer baselines ({' '.join(PROXY)}: SAC on a proxy reward from the baseline's state map and the expert "
+        "demonstrations) join the adaptation curve, and sac-true (the same SAC on the true reward) the references, "
+        "when named in --methods: each is a SAC run of --rl-steps environment steps (docs/dail-baselines.md). Writes "
         "results.json (resumable: rerun the same command), dail.csv, dail.md, dail-alignment.png and "
         "dail-adaptation.png to --out. Missing task sets are generated under --root. See docs/dail.md.",
     )
     p.add_argument("problems", nargs="*", metavar="PROBLEM",
                    help=f"problems (default: all of {' '.join(PROBLEMS)}; D-R2R D-R2P with --quick)")  # fmt: skip
-    p.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS), metavar="METHOD",
-                   help=f"methods (default: all of {' '.join(METHODS)}); the random policy and the self expert "
-                   "always run")  # fmt: skip
+    fitted = [m for m in METHODS if m not in RL_METHODS]
+    p.add_argument("--methods", nargs="+", default=fitted, choices=list(METHODS), metavar="METHOD",
+                   help=f"methods (default: {' '.join(fitted)}; also: {' '.join(RL_METHODS)}, SAC runs); the random "
+                   "policy and the self expert always run")  # fmt: skip
     p.add_argument("--seeds", type=at_least(1), default=None, help="seeds (default 5; 2 with --quick)")
     p.add_argument("--n", dest="alignment_ns", type=at_least(1), nargs="+", default=None, metavar="N",
                    help="alignment-curve N values (default 1 2 4 8 12; 2 12 with --quick); the largest is the "
@@ -45,6 +50,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--episodes", type=at_least(1), default=None, metavar="E",
                    help="alignment episodes per task and side when a task set must be generated (default: about "
                    "1e5 transitions per domain; 10 with --quick)")  # fmt: skip
+    p.add_argument("--rl-steps", type=at_least(1), default=None, metavar="S",
+                   help=f"environment steps of every RL method's SAC run (default {SACSettings().steps})")  # fmt: skip
     root_argument(p)
     p.add_argument("--out", type=Path, default=None,
                    help="output directory (default results/dail, or results/dail-quick with --quick)")  # fmt: skip
@@ -61,6 +68,8 @@ def _main(args: argparse.Namespace) -> int:
         if getattr(args, name) is not None:
             value = getattr(args, name)
             overrides[name] = tuple(value) if isinstance(value, list) else value
+    if args.rl_steps is not None:
+        overrides["rl"] = SACSettings(steps=args.rl_steps)
     if args.problems:
         overrides["problems"] = tuple(get_problem(name).name for name in args.problems)
     config = (quick_config if args.quick else full_config)(**overrides)

@@ -8,8 +8,11 @@ on the problem's target tasks (:func:`gama.dail.methods.score`). Every finished 
 finished. ``dail.csv``, ``dail.md`` and one figure per curve are written from it.
 
 Grid points: the alignment curve is (N, K_max) for N in ``alignment_ns`` (GAMA-PA, GAMA-DA, Pretrain); the
-adaptation curve is (N_max, K) for K in ``adaptation_ks`` (GAMA-PA, GAMA-DA, Self-Demo); the random map is
-scored at (N_max, K_max) and the two references (uniform-random policy, self expert) once per (problem, seed).
+adaptation curve is (N_max, K) for K in ``adaptation_ks`` (GAMA-PA, GAMA-DA, Self-Demo, and the transfer
+baselines when chosen: SAC on the proxy reward of CCA's, UMA's, IF's, IfO's or GW's state map, each a run of
+``rl.steps`` environment steps, checkpointed under ``out/rl/``); the random map is scored at (N_max, K_max), the
+two references (uniform-random policy, self expert) and, when chosen, SAC on the true reward once per (problem,
+seed). The RL methods are opt-in (not in the default ``methods``): they cost minutes each (docs/dail-baselines.md).
 """
 
 from __future__ import annotations
@@ -26,10 +29,22 @@ from typing import Any
 
 import numpy as np
 
-from gama import datasets
+from gama import datasets, table1
+from gama.baselines import BASELINES
 from gama.config import QUICK_GAMA, GamaConfig
-from gama.dail.methods import ALIGNED, METHODS, REFERENCES, BCSettings, eval_seeds, method_policy, score
+from gama.dail.methods import (
+    ALIGNED,
+    METHODS,
+    PROXY,
+    REFERENCES,
+    RL_METHODS,
+    BCSettings,
+    eval_seeds,
+    method_policy,
+    score,
+)
 from gama.dail.problems import PROBLEMS, get_problem, normalised
+from gama.dail.rl import SACSettings
 from gama.demos import TaskSet
 from gama.errors import UsageError
 from gama.grid import Job, run_grid
@@ -38,7 +53,8 @@ from gama.rundir import atomic_write
 __all__ = ["DailConfig", "full_config", "quick_config", "grid_points", "run", "summarise", "write_tables",
            "plot_curves", "fit_alignment", "fit_and_score"]  # fmt: skip
 
-CURVES = {"alignment": ("gama-pa", "gama-da", "pretrain"), "adaptation": ("gama-pa", "gama-da", "self-demo")}
+CURVES = {"alignment": ("gama-pa", "gama-da", "pretrain"), "adaptation": ("gama-pa", "gama-da", "self-demo", *PROXY)}
+NEW_SETTINGS = ("rl", "baselines")  # settings younger than some results files: a file without them has no RL job
 
 
 @dataclass(frozen=True)
@@ -46,7 +62,8 @@ class DailConfig:
     """What one ``gama dail`` grid fits and scores."""
 
     problems: tuple[str, ...] = tuple(PROBLEMS)  # names in gama.dail.problems.PROBLEMS
-    methods: tuple[str, ...] = tuple(METHODS)  # names in gama.dail.methods.METHODS (the references always run)
+    # names in gama.dail.methods.METHODS (the references always run); the RL methods only when named
+    methods: tuple[str, ...] = tuple(m for m in METHODS if m not in RL_METHODS)
     seeds: int = 5  # grid seeds 0..seeds-1: alignment, cloning and scored episodes all follow the seed
     alignment_ns: tuple[int, ...] = (1, 2, 4, 8, 12)  # N of the alignment curve; the largest is the adaptation's N
     adaptation_ks: tuple[int, ...] = (1, 2, 5, 10, 25, 50)  # K of the adaptation curve; the largest is "ample"
@@ -54,6 +71,8 @@ class DailConfig:
     rollouts: int = 5  # scored episodes per target task and seed (the released code's 5)
     bc: BCSettings = field(default_factory=BCSettings)  # behavioural cloning of every fitted policy
     gama: dict[str, Any] = field(default_factory=dict)  # GamaConfig overrides for the alignments
+    rl: SACSettings = field(default_factory=SACSettings)  # every RL method's SAC run: budget and hyper-parameters
+    baselines: dict[str, dict[str, Any]] = field(default_factory=dict)  # baseline -> fit keyword arguments (RL methods)
 
     def __post_init__(self) -> None:
         for name in self.problems:
@@ -74,13 +93,16 @@ class DailConfig:
         object.__setattr__(self, "alignment_ns", tuple(sorted(set(self.alignment_ns))))
         object.__setattr__(self, "adaptation_ks", tuple(sorted(set(self.adaptation_ks))))
         GamaConfig(**self.gama)  # a bad override fails here
+        unknown = [b for b in self.baselines if b not in BASELINES]
+        if unknown:
+            raise UsageError(f"baselines: unknown baselines {unknown}; choose from: {', '.join(BASELINES)}")
 
     def to_dict(self) -> dict[str, Any]:
         return json.loads(json.dumps(dataclasses.asdict(self)))
 
     def settings(self) -> dict[str, Any]:
         """What fits and scores depend on: a resumed grid must share them (problems, methods, seeds, N, K may grow)."""
-        return {k: v for k, v in self.to_dict().items() if k in ("episodes", "rollouts", "bc", "gama")}
+        return {k: v for k, v in self.to_dict().items() if k in ("episodes", "rollouts", "bc", "gama", *NEW_SETTINGS)}
 
 
 def full_config(**overrides: Any) -> DailConfig:
@@ -90,9 +112,11 @@ def full_config(**overrides: Any) -> DailConfig:
 
 def quick_config(**overrides: Any) -> DailConfig:
     """A few-minute grid on a 2-core CPU (docs/dail.md): D-R2R and D-R2P (one shared alignment per N and seed),
-    2 seeds, N in {2, 12}, K in {1, 5}, 10-episode task sets, short GAMA and cloning, 2 scored episodes per task."""
+    2 seeds, N in {2, 12}, K in {1, 5}, 10-episode task sets, short GAMA and cloning, 2 scored episodes per task,
+    Table 1's quick baseline fits for the RL methods (when named; their SAC budget is the default's)."""
     quick = {"problems": ("D-R2R", "D-R2P"), "seeds": 2, "alignment_ns": (2, 12), "adaptation_ks": (1, 5), "episodes": 10,
-             "rollouts": 2, "bc": BCSettings(steps=1000, hidden=(64, 64)), "gama": dict(QUICK_GAMA)}  # fmt: skip
+             "rollouts": 2, "bc": BCSettings(steps=1000, hidden=(64, 64)), "gama": dict(QUICK_GAMA),
+             "baselines": table1.quick_config().hyper}  # fmt: skip
     return DailConfig(**{**quick, **overrides})
 
 
@@ -107,6 +131,7 @@ def grid_points(config: DailConfig) -> list[tuple[str, str, int, int, int]]:
         for k in config.adaptation_ks:
             points[method, 0 if method == "self-demo" else n_max, k] = None
     points["random-map", n_max, k_max] = None
+    points["sac-true", 0, 0] = None
     chosen = [(m, 0, 0) for m in REFERENCES] + [p for p in points if p[0] in config.methods]
     return [(problem, m, n, k, s) for problem in config.problems for s in range(config.seeds) for m, n, k in chosen]
 
@@ -159,8 +184,9 @@ def _random_alignment(task_set: TaskSet, seed: int, config: DailConfig) -> Any:
 
 
 def fit_and_score(config: DailConfig, out: Path, root: str | None, problem_name: str, method: str, n: int, k: int,
-                  seed: int) -> dict[str, Any]:  # fmt: skip
-    """One job of the second stage: fit ``method`` at (N, K) for ``seed`` and score it on the target tasks."""
+                  seed: int, progress: bool = False) -> dict[str, Any]:  # fmt: skip
+    """One job of the second stage: fit ``method`` at (N, K) for ``seed`` and score it on the target tasks (an RL
+    method checkpoints its SAC run in ``out/rl/<job>/``, with a progress bar if ``progress``)."""
     from gama.alignment import Alignment
 
     problem = get_problem(problem_name)
@@ -171,7 +197,9 @@ def fit_and_score(config: DailConfig, out: Path, root: str | None, problem_name:
         alignment = Alignment.load(_alignment_dir(out, problem.pair, n, seed))
     elif method == "random-map":
         alignment = _random_alignment(_restricted(task_set, problem.alignment_tasks(n)), seed, config)
-    policy_for = method_policy(method, problem, task_set, alignment, n, k, seed, config.bc)
+    policy_for = method_policy(method, problem, task_set, alignment, n, k, seed, config.bc, rl=config.rl,
+                               run_dir=out / "rl" / f"{problem_name}-{method}-n{n}-k{k}-seed{seed}",
+                               hyper=config.baselines, progress=progress)  # fmt: skip
     result = score(problem, policy_for, eval_seeds(seed, config.rollouts))
     return {**result, "seconds": round(time.perf_counter() - started, 1)}
 
@@ -188,6 +216,8 @@ def run(config: DailConfig, out: Path, root: str | None = None, progress: bool =
     path = out / "results.json"
     settings = config.settings()
     results = json.loads(path.read_text()) if path.exists() else {"settings": settings, "alignments": {}, "scores": {}}
+    # a file older than the RL methods has no RL job, so any RL settings agree with it: record them
+    results["settings"] |= {k: settings[k] for k in NEW_SETTINGS if k not in results["settings"]}
     if results["settings"] != settings:
         raise UsageError(f"{path} holds results made with other settings ({results['settings']}, now {settings}); "
                          "choose another --out or delete it")  # fmt: skip
@@ -207,8 +237,11 @@ def run(config: DailConfig, out: Path, root: str | None = None, progress: bool =
     _atomic_json(path, results)
     run_grid([Job(f"{pair} N={n} seed={s}", fit_alignment, (config, out, root, pair, n, s)) for pair, n, s in todo],
              record("alignments"), workers=workers, address=address, progress=progress, desc="dail alignments")  # fmt: skip
-    run_grid([Job(_key(*p), fit_and_score, (config, out, root, *p)) for p in points], record("scores"),
-             workers=workers, address=address, progress=progress, desc="dail methods")  # fmt: skip
+    # a bar per SAC run where the jobs run in this process (several workers' bars would overwrite each other)
+    here = progress and workers == 1 and address is None
+    fit = functools.partial(fit_and_score, progress=True) if here else fit_and_score
+    run_grid([Job(_key(*p), fit, (config, out, root, *p)) for p in points], record("scores"), workers=workers,
+             address=address, progress=progress, desc="dail methods")  # fmt: skip
     return results
 
 
@@ -249,6 +282,8 @@ def _curve_points(config: DailConfig) -> list[tuple[str, str, int, int]]:
     points = [("reference", m, 0, 0) for m in REFERENCES]
     if "random-map" in config.methods:
         points.append(("reference", "random-map", n_max, k_max))
+    if "sac-true" in config.methods:
+        points.append(("reference", "sac-true", 0, 0))
     for method in CURVES["alignment"]:
         points += [("alignment", method, n, 0 if method == "pretrain" else k_max) for n in config.alignment_ns
                    if method in config.methods]  # fmt: skip
@@ -270,15 +305,18 @@ def format_tables(rows: Sequence[dict[str, Any]], config: DailConfig) -> str:
     """Markdown: the references' raw scores, then each curve's normalised scores (mean ± std over seeds)."""
     cells = {(r["problem"], r["curve"], r["method"], r["N"], r["K"]): r for r in rows}
     n_max, k_max = max(config.alignment_ns), max(config.adaptation_ks)
-    refs = [m for m in (*REFERENCES, "random-map") if m in REFERENCES or m in config.methods]
+    refs = [m for m in (*REFERENCES, "random-map", "sac-true") if m in REFERENCES or m in config.methods]
+    sac = f", SAC on the true reward ({config.rl.steps} steps)" if "sac-true" in refs else ""
     lines = [f"Raw task scores (success rate; write: fraction of vertices), references and the random map at N={n_max}, "
-             f"K={k_max}:", "", "| problem | " + " | ".join(map(_name, refs)) + " |", "|---|" + "---|" * len(refs)]  # fmt: skip
+             f"K={k_max}{sac}:", "", "| problem | " + " | ".join(map(_name, refs)) + " |", "|---|" + "---|" * len(refs)]  # fmt: skip
     for problem in config.problems:
         got = [cells.get((problem, "reference", m, *((n_max, k_max) if m == "random-map" else (0, 0)))) for m in refs]
         lines.append(f"| {problem} | " + " | ".join("pending" if r is None else f"{r['score_mean']:.3f} ± "
                                                       f"{r['score_std']:.3f}" for r in got) + " |")  # fmt: skip
     for curve, axis, values in (("alignment", "N", config.alignment_ns), ("adaptation", "K", config.adaptation_ks)):
         other = f"K={k_max} target demonstrations" if curve == "alignment" else f"N={n_max} alignment tasks"
+        if curve == "adaptation" and any(m in PROXY for m in config.methods):
+            other += f", SAC for {config.rl.steps} environment steps in the + SAC rows"
         lines += ["", f"{curve.capitalize()} complexity: normalised score against {axis} ({other}; Pretrain uses "
                   "none, Self-Demo no alignment):", "",
                   "| problem | method | " + " | ".join(f"{axis}={v}" for v in values) + " |",
@@ -314,7 +352,8 @@ def write_tables(results: dict[str, Any], config: DailConfig, out: Path) -> str:
 
 def plot_curves(results: dict[str, Any], config: DailConfig, out: Path) -> list[Path]:
     """``dail-alignment.png`` and ``dail-adaptation.png`` under ``out``: a panel per problem, the normalised score
-    (mean ± std over seeds) of each method against N or K, the random map as a dotted line, 0 and 1 marked."""
+    (mean ± std over seeds) of each method against N or K, the random map as a dotted line (SAC on the true reward
+    dash-dotted), 0 and 1 marked."""
     import matplotlib
     import matplotlib.ticker
 
@@ -334,9 +373,10 @@ def plot_curves(results: dict[str, Any], config: DailConfig, out: Path) -> list[
                     mean, std = np.array([r["norm_mean"] for r in mine]), np.array([r["norm_std"] for r in mine])
                     ax.plot(x, mean, marker="o", label=_name(method))
                     ax.fill_between(x, mean - std, mean + std, alpha=0.2)
-            floor = [r for r in rows if (r["problem"], r["method"]) == (problem, "random-map")]
-            if floor:
-                ax.axhline(floor[0]["norm_mean"], color="grey", ls=":", label="Random map")
+            for method, style in (("random-map", ":"), ("sac-true", "-.")):
+                level = [r for r in rows if (r["problem"], r["method"]) == (problem, method)]
+                if level:
+                    ax.axhline(level[0]["norm_mean"], color="grey", ls=style, label=_name(method))
             ax.axhline(1.0, color="k", ls="--", lw=0.8)
             ax.axhline(0.0, color="k", lw=0.5)
             ax.set_title(problem, fontsize=10)

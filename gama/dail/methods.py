@@ -2,26 +2,32 @@
 section 6: GAMA-PA, GAMA-DA, Self-Demo, Pretrain; a random map as the floor, the self expert as the ceiling).
 
 Every fitted policy is one goal-conditioned network for all of a problem's target tasks (the goal is in the
-observation), cloned on the first ``k`` demonstrations of each target task; every method of one (problem,
-seed) is scored on the same episodes (reset seeds from :func:`eval_seeds`) by :func:`score`.
+observation), cloned on the first ``k`` demonstrations of each target task, or, for the transfer baselines
+(:data:`RL_METHODS`), trained by SAC (:mod:`gama.dail.rl`) on those demonstrations' proxy reward
+(:mod:`gama.dail.proxy`); every method of one (problem, seed) is scored on the same episodes (reset seeds from
+:func:`eval_seeds`) by :func:`score`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
 from gama.dail.problems import Problem, task_score
+from gama.dail.proxy import ComparisonSpace, MultiTaskEnv, ProxyReward
+from gama.dail.rl import SACSettings
 from gama.demos import Episode, TaskSet, transitions
 from gama.domains import get_domain
-from gama.errors import UnknownName
+from gama.errors import UnknownName, UsageError
 from gama.rollouts import Policy, rollout
 
-__all__ = ["METHODS", "REFERENCES", "BCSettings", "UniformPolicy", "eval_seeds", "score", "method_policy"]
+__all__ = ["METHODS", "REFERENCES", "PROXY", "RL_METHODS", "BCSettings", "UniformPolicy", "eval_seeds", "score",
+           "method_policy"]  # fmt: skip
 
 METHODS: dict[str, str] = {
     "gama-pa": "GAMA-PA",  # g . pi_y,T . f, pi_y,T cloned on the expert-domain target demonstrations
@@ -29,7 +35,17 @@ METHODS: dict[str, str] = {
     "self-demo": "Self-Demo",  # a self policy cloned on self-domain target demonstrations (the paper's bound)
     "pretrain": "Pretrain",  # a self policy cloned on the N alignment tasks' self demonstrations, zero-shot
     "random-map": "Random map",  # GAMA-PA through GAMA's untrained maps (the floor)
+    # The transfer baselines (paper, appendix "Baseline Implementation Details"): SAC on the proxy reward of the
+    # baseline's state map (gama.dail.proxy), and the same SAC on the target tasks' own reward (the sanity row).
+    "cca-rl": "CCA + SAC",
+    "uma-rl": "UMA + SAC",
+    "if-rl": "IF + SAC",
+    "ifo-rl": "IfO + SAC",
+    "gw-rl": "GW + SAC",
+    "sac-true": "SAC, true reward",
 }
+PROXY: dict[str, str] = {"cca-rl": "cca", "uma-rl": "uma", "if-rl": "if", "ifo-rl": "ifo", "gw-rl": "gw"}  # -> baseline
+RL_METHODS = (*PROXY, "sac-true")  # opt-in in a grid: each is a SAC run of SACSettings.steps environment steps
 # Not fitted: the ends of the normalised scale (0 and 1), scored on every (problem, seed).
 REFERENCES: dict[str, str] = {"random-policy": "Random policy", "self-expert": "Self expert"}
 ALIGNED = ("gama-pa", "gama-da")  # the methods that need a trained alignment
@@ -86,16 +102,18 @@ def score(problem: Problem, policy_for: Callable[[str], Policy], seeds: Sequence
     return {"score": float(np.mean(list(per_task.values()))), "return": float(np.mean(returns)), "tasks": per_task}
 
 
+def _task_demos(task_set: TaskSet, task: str, side: int, k: int) -> list[Episode]:
+    """The first ``k`` target demonstrations of ``task`` on ``side`` (0 = self, 1 = expert)."""
+    available = task_set.target[task][side]
+    if len(available) < k:
+        raise ValueError(f"pair {task_set.pair!r}: task {task!r} has {len(available)} target demonstrations per "
+                         f"side, {k} are needed; regenerate the task set with more (gama data make "
+                         f"--target-episodes)")  # fmt: skip
+    return available[:k]
+
+
 def _target_episodes(task_set: TaskSet, problem: Problem, side: int, k: int) -> list[Episode]:
-    episodes = []
-    for task in problem.targets:
-        available = task_set.target[task][side]
-        if len(available) < k:
-            raise ValueError(f"pair {task_set.pair!r}: task {task!r} has {len(available)} target demonstrations per "
-                             f"side, {k} are needed; regenerate the task set with more (gama data make "
-                             f"--target-episodes)")  # fmt: skip
-        episodes += available[:k]
-    return episodes
+    return [e for task in problem.targets for e in _task_demos(task_set, task, side, k)]
 
 
 def _clone(obs: np.ndarray, act: np.ndarray, seed: int, bc: BCSettings) -> Policy:
@@ -104,12 +122,42 @@ def _clone(obs: np.ndarray, act: np.ndarray, seed: int, bc: BCSettings) -> Polic
     return behavioral_cloning(obs, act, seed=seed, steps=bc.steps, hidden=bc.hidden)
 
 
+def _rl_policy(method: str, problem: Problem, task_set: TaskSet, n: int, k: int, seed: int, rl: SACSettings,
+               run_dir: Path, hyper: Mapping[str, Mapping[str, Any]], progress: bool) -> Policy:  # fmt: skip
+    """One goal-conditioned SAC policy for all target tasks: on each task's proxy reward from the baseline's state
+    map, fitted on the first ``n`` alignment tasks, and that task's first ``k`` expert demonstrations; or, for
+    sac-true, on each task's own reward."""
+    from gama.dail.rl import train_sac  # torch and SB3, only once a policy is trained
+
+    envs = {task: get_domain(problem.self_domain).make(task) for task in problem.targets}
+    if method in PROXY:
+        from gama.baselines import fitter
+
+        aligned = replace(task_set, alignment={t: task_set.alignment[t] for t in problem.alignment_tasks(n)})
+        state_map = fitter(PROXY[method])(aligned, np.random.default_rng([seed, 1]), **hyper.get(PROXY[method], {}))
+        demos = {task: [e.observations for e in _task_demos(task_set, task, 1, k)] for task in problem.targets}
+        space = ComparisonSpace.fit(state_map.map_states, [d for ds in demos.values() for d in ds],
+                                    get_domain(problem.expert_domain).agent_dims)  # fmt: skip
+        envs = {task: ProxyReward(env, space.embed, list(map(space.expert, demos[task]))) for task, env in envs.items()}
+    return train_sac(MultiTaskEnv(envs), run_dir, rl, seed, progress=progress, desc=f"{method} N={n} K={k} seed={seed}")
+
+
 def method_policy(method: str, problem: Problem, task_set: TaskSet, alignment: Any, n: int, k: int, seed: int,
-                  bc: BCSettings) -> Callable[[str], Policy]:  # fmt: skip
+                  bc: BCSettings, *, rl: SACSettings | None = None, run_dir: Path | None = None,
+                  hyper: Mapping[str, Mapping[str, Any]] | None = None, progress: bool = False) -> Callable[[str], Policy]:  # fmt: skip
     """``policy_for(task)`` of one method: ``alignment`` (an object with ``map_states``, ``map_actions`` and
     ``inverse_map_states``, for gama-pa, gama-da and random-map) learned on the first ``n`` alignment tasks;
-    ``k`` target demonstrations per target task and side."""
+    ``k`` target demonstrations per target task and side. The RL methods (:data:`RL_METHODS`) train SAC under
+    ``rl`` (default :class:`SACSettings`) with checkpoints in ``run_dir``, their baselines fitted with ``hyper[name]``
+    (keyword arguments; default each baseline's own), a progress bar if ``progress``."""
     x = get_domain(problem.self_domain)
+    if method in RL_METHODS:
+        if run_dir is None:
+            raise UsageError(f"method {method!r} trains SAC: method_policy needs run_dir, a directory for its "
+                             "checkpoints")  # fmt: skip
+        policy = _rl_policy(method, problem, task_set, n, k, seed, rl or SACSettings(), Path(run_dir), hyper or {},
+                            progress)  # fmt: skip
+        return lambda task: policy
     if method == "self-expert":
         return x.expert
     if method == "random-policy":
