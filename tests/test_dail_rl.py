@@ -1,0 +1,195 @@
+"""The transfer baselines' RL step (:mod:`gama.dail.proxy`, :mod:`gama.dail.rl`): the proxy reward on hand-made
+trajectories and through every baseline's state map, the multi-task env's seeded draws, a few hundred SAC steps
+killed and resumed (bit-identical to an uninterrupted run), and one RL method and the sanity row through the
+``gama dail`` grid on a tiny task set (plumbing, not numbers: docs/dail-baselines.md has the measured ones)."""
+
+from __future__ import annotations
+
+import json
+import pickle
+from dataclasses import replace
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+from gama import cli
+from gama.baselines import fitter
+from gama.dail import grid, rl
+from gama.dail.methods import PROXY, RL_METHODS
+from gama.dail.problems import get_problem
+from gama.dail.proxy import ComparisonSpace, MultiTaskEnv, ProxyReward
+from gama.datasets import load_task_set, make_task_set
+from gama.domains import get_domain
+from gama.errors import UsageError
+from gama.rundir import CheckpointError
+
+TINY_SAC = rl.SACSettings(steps=180, hidden=(16,), learning_starts=30, batch_size=16)
+TINY_FITS = {"cca": {"max_iter": 50}, "uma": {"n_trajectories": 4}, "if": {"rounds": 1, "steps_per_round": 30, "hidden": (16,), "feature_dim": 8},
+             "ifo": {"steps": 30, "hidden": (16,)}, "gw": {"n_points": 48, "restarts": 1}}  # fmt: skip
+
+
+class Replay(gym.Env):
+    """Plays back ``trajectory`` (T + 1, d) whatever the actions: the agent whose states these are."""
+
+    observation_space = gym.spaces.Box(-np.inf, np.inf, (2,))
+    action_space = gym.spaces.Box(-1.0, 1.0, (1,))
+
+    def __init__(self, trajectory: np.ndarray):
+        self.trajectory, self.t = np.asarray(trajectory, dtype=np.float64), 0
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.t = 0
+        return self.trajectory[0], {}
+
+    def step(self, action):
+        self.t += 1
+        return self.trajectory[self.t], 0.0, False, self.t == len(self.trajectory) - 1, {}
+
+
+def proxy_return(env: gym.Env) -> tuple[float, list[float]]:
+    env.reset(seed=0)
+    rewards, done = [], False
+    while not done:
+        _, reward, terminated, truncated, _ = env.step(np.zeros(1))
+        rewards.append(reward)
+        done = terminated or truncated
+    return float(np.sum(rewards)), rewards
+
+
+def test_the_proxy_reward_is_best_along_a_demonstration_and_worse_shifted():
+    t = np.linspace(0.0, 1.0, 11)
+    demo = np.stack([t, t**2], axis=1)
+    other = np.stack([t, -t], axis=1)
+    space = ComparisonSpace.fit(lambda obs: obs, [demo, other], dims=(0, 1))
+    demos = [space.expert(demo), space.expert(other)]
+    same, rewards = proxy_return(ProxyReward(Replay(demo), space.embed, demos))
+    assert same == 0.0 and rewards == [0.0] * 10  # the nearest demonstration counts: following either is exact
+    assert proxy_return(ProxyReward(Replay(other), space.embed, demos))[0] == 0.0
+    late = np.concatenate([demo[:1], demo[:-1]])  # one step behind
+    offset = demo + np.array([0.0, 0.1])
+    for worse in (late, offset):
+        assert proxy_return(ProxyReward(Replay(worse), space.embed, demos))[0] < same
+    # past the end of a short demonstration its last state is the target: resting there costs nothing
+    rest = np.concatenate([demo, np.repeat(demo[-1:], 5, axis=0)])
+    assert proxy_return(ProxyReward(Replay(rest), space.embed, [space.expert(demo)]))[0] == 0.0
+    # each dim is measured in units of its spread over the demonstrations
+    wide = ComparisonSpace.fit(lambda obs: obs, [demo * np.array([1.0, 100.0])], dims=(0, 1))
+    assert np.allclose(wide.expert(demo * np.array([1.0, 100.0])).std(axis=0), 1.0)
+
+
+@pytest.fixture(scope="module")
+def root(tmp_path_factory):
+    root = tmp_path_factory.mktemp("datasets")
+    make_task_set("reach2-dyn", episodes=2, target_episodes=1, root=root, progress=False)
+    return root
+
+
+@pytest.mark.filterwarnings("ignore::sklearn.exceptions.ConvergenceWarning")  # CCA's few iterations, on purpose
+@pytest.mark.parametrize("baseline", sorted(PROXY.values()))
+def test_each_baselines_proxy_reward_is_best_along_the_mapped_demonstration(root, baseline):
+    task_set = load_task_set("reach2-dyn", root)
+    task_set = replace(task_set, alignment={t: task_set.alignment[t] for t in list(task_set.alignment)[:1]})
+    state_map = fitter(baseline)(task_set, np.random.default_rng([0, 1]), **TINY_FITS[baseline])
+    agent = task_set.target["corner-0.20-ne"][0][0].observations  # a self-domain trajectory ...
+    demo = state_map.map_states(agent)  # ... and an expert demonstration it matches exactly under this map
+    space = ComparisonSpace.fit(state_map.map_states, [demo], get_domain(get_problem("D-R2R").expert_domain).agent_dims)
+
+    def replay(trajectory):
+        return ProxyReward(Replay(trajectory), space.embed, [space.expert(demo)])
+
+    same = proxy_return(replay(agent))[0]
+    assert same == pytest.approx(0.0, abs=1e-3)  # float32 maps: one state at a time against the whole trajectory
+    assert proxy_return(replay(np.concatenate([agent[:3], agent[:-3]])))[0] < same - 0.1  # three steps behind
+
+
+def corners() -> MultiTaskEnv:
+    x = get_domain("reach2")
+    return MultiTaskEnv({t: x.make(t) for t in get_problem("D-R2R").targets[:4]})
+
+
+def test_the_multi_task_env_draws_its_tasks_from_the_reset_seed():
+    def draws(seed: int) -> tuple[list[str], list[np.ndarray]]:
+        env = corners()
+        tasks, firsts = [], []
+        for i in range(12):
+            obs, info = env.reset(seed=seed if i == 0 else None)
+            tasks.append(info["task"])
+            firsts.append(obs)
+            assert env.task == info["task"]
+            assert np.allclose(obs[-2:], get_domain("reach2").target_tasks[env.task]["goal"])
+        return tasks, firsts
+
+    tasks, firsts = draws(7)
+    again, firsts_again = draws(7)
+    assert tasks == again and all(np.array_equal(a, b) for a, b in zip(firsts, firsts_again))
+    assert draws(8)[0] != tasks and len(set(tasks)) > 1
+    with pytest.raises(gym.error.ResetNeeded):
+        corners().step(np.zeros(2))
+    with pytest.raises(ValueError, match="spaces differ"):
+        MultiTaskEnv({"reach2": get_domain("reach2").make("corner-0.20-ne"),
+                      "reach3": get_domain("reach3").make("corner-0.20-ne")})  # fmt: skip
+
+
+def parameters(policy: rl.SACPolicy) -> dict[str, torch.Tensor]:
+    return policy.model.policy.state_dict()
+
+
+def test_a_killed_sac_run_resumes_from_its_checkpoint_bit_identically(tmp_path, monkeypatch):
+    whole = rl.train_sac(corners(), tmp_path / "whole", TINY_SAC, seed=3, checkpoint_every=60, progress=False)
+    assert whole.model.num_timesteps == TINY_SAC.steps
+    saved, save = [], rl._save
+
+    def killed_after_the_second(out, identity, model, recorder):
+        save(out, identity, model, recorder)
+        saved.append(model.num_timesteps)
+        if len(saved) == 2:
+            raise KeyboardInterrupt  # as a kill right after a checkpoint: whatever came later is lost either way
+
+    monkeypatch.setattr(rl, "_save", killed_after_the_second)
+    with pytest.raises(KeyboardInterrupt):
+        rl.train_sac(corners(), tmp_path / "killed", TINY_SAC, seed=3, checkpoint_every=60, progress=False)
+    assert saved == [60, 120]  # episode boundaries (60-step episodes), past learning_starts: updates happened
+    assert pickle.loads((tmp_path / "killed" / rl.CHECKPOINT).read_bytes())["steps"] == 120
+    monkeypatch.setattr(rl, "_save", save)
+    resumed = rl.train_sac(corners(), tmp_path / "killed", TINY_SAC, seed=3, checkpoint_every=60, progress=False)
+    assert resumed.model.num_timesteps == TINY_SAC.steps and resumed.model._n_updates == whole.model._n_updates
+    assert all(torch.equal(parameters(whole)[k], v) for k, v in parameters(resumed).items())
+    assert np.array_equal(whole.model.replay_buffer.observations, resumed.model.replay_buffer.observations)
+
+    # a finished run is loaded, not trained again; the policy acts deterministically in the env's action box
+    again = rl.train_sac(corners(), tmp_path / "killed", TINY_SAC, seed=3, checkpoint_every=60, progress=False)
+    assert all(torch.equal(parameters(whole)[k], v) for k, v in parameters(again).items())
+    obs, _ = corners().reset(seed=0)
+    assert np.array_equal(again.act(obs), whole.act(obs)) and np.all(np.abs(again.act(obs)) <= 0.5)
+    finished = pickle.loads((tmp_path / "killed" / rl.CHECKPOINT).read_bytes())
+    assert finished["finished"] and "replay" not in finished
+    with pytest.raises(CheckpointError, match="another run"):
+        rl.train_sac(corners(), tmp_path / "killed", TINY_SAC, seed=4, progress=False)
+
+
+def test_the_grid_scores_a_transfer_baseline_and_the_sanity_row_and_resumes(root, tmp_path):
+    config = grid.DailConfig(problems=("D-R2R",), methods=("cca-rl", "sac-true"), seeds=1, alignment_ns=(1,),
+                             adaptation_ks=(1,), rollouts=1, rl=replace(TINY_SAC, steps=60), baselines=TINY_FITS)  # fmt: skip
+    out = tmp_path / "out"
+    results = grid.run(config, out, root, progress=False)
+    assert set(results["scores"]) == {"D-R2R random-policy N=0 K=0 seed=0", "D-R2R self-expert N=0 K=0 seed=0",
+                                      "D-R2R cca-rl N=1 K=1 seed=0", "D-R2R sac-true N=0 K=0 seed=0"}  # fmt: skip
+    rows = {r["method"]: r for r in grid.summarise(results, config)}
+    assert (rows["cca-rl"]["curve"], rows["sac-true"]["curve"]) == ("adaptation", "reference")
+    for run in ("D-R2R-cca-rl-n1-k1-seed0", "D-R2R-sac-true-n0-k0-seed0"):
+        assert pickle.loads((out / "rl" / run / rl.CHECKPOINT).read_bytes())["finished"]
+    assert "| D-R2R | CCA + SAC |" in grid.write_tables(results, config, out)
+    assert grid.run(config, out, root, progress=False) == json.loads((out / "results.json").read_text()) == results
+    with pytest.raises(UsageError, match="other settings"):  # another budget is another grid
+        grid.run(replace(config, rl=TINY_SAC), out, root, progress=False)
+
+
+def test_the_rl_methods_are_opt_in_and_named_in_the_help(capsys):
+    assert not set(grid.DailConfig().methods) & set(RL_METHODS)
+    with pytest.raises(SystemExit):
+        cli.main(["dail", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert all(m in text for m in RL_METHODS) and "--rl-steps" in text
