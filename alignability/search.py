@@ -23,12 +23,16 @@ from functools import cached_property
 
 import numpy as np
 
+from .consistency import consistent_domains
 from .maps import Reduction
 from .mdp import FiniteMDP
 from .refinement import refine
 from .solve import optimality
 
 __all__ = ["Problem"]
+
+# the most pairs (states of M_x times states of M_y) for which the search keeps its candidates consistent
+MAX_PAIRS = 20_000_000
 
 
 class _Compat:
@@ -81,6 +85,15 @@ class _Compat:
             found = self._pools[key] = sorted(t for m, ts in masks.items() if not m & ~key[1] for t in ts)
         return found
 
+    def keys(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`ok` as a table: ids of the states' (signature, mask) on each side, and which ids may meet."""
+        x_ids: dict[tuple[int, int], int] = {}
+        y_ids: dict[tuple[int, int], int] = {}
+        x_key = [x_ids.setdefault(k, len(x_ids)) for k in zip(self.x_sig, self.x_mask)]
+        y_key = [y_ids.setdefault(k, len(y_ids)) for k in zip(self.y_sig, self.y_mask)]
+        allowed = [[g == h and not m & ~n for h, m in y_ids] for g, n in x_ids]
+        return np.array(x_key, dtype=np.int64), np.array(y_key, dtype=np.int64), np.array(allowed, dtype=bool)
+
     def feasible(self, is_req: list[bool], bijective: bool) -> bool:
         """Every ``s_x`` keeps a candidate; every required ``s_y`` (every one, for bijections) keeps a
         possible preimage; for bijections, signature classes have equal sizes on both sides."""
@@ -109,7 +122,13 @@ class _Compat:
 class Problem:
     """The constraints of one or more MDP pairs on shared maps ``(phi, psi)`` (Γ of a set of pairs)."""
 
-    def __init__(self, pairs: Sequence[tuple[FiniteMDP, FiniteMDP]], bijective: bool, refinement: bool = True) -> None:
+    def __init__(
+        self,
+        pairs: Sequence[tuple[FiniteMDP, FiniteMDP]],
+        bijective: bool,
+        refinement: bool = True,
+        pruning: bool = True,
+    ) -> None:
         if len(pairs) == 0:
             raise ValueError("pairs: is empty; give at least one (M_x, M_y) pair")
         mx0, my0 = pairs[0]
@@ -121,7 +140,7 @@ class Problem:
                     f"pairs[0] ({self.nx}x{self.ax} -> {self.ny}x{self.ay}); joint reductions share one state "
                     "and one action space per side"
                 )
-        self.bijective, self.refinement = bijective, refinement
+        self.bijective, self.refinement, self.pruning = bijective, refinement, pruning
         self.ox = [optimality(mx) for mx, _ in pairs]
         self.oy = [optimality(my) for _, my in pairs]
         self.px = [mx.transitions for mx, _ in pairs]
@@ -262,11 +281,15 @@ class Problem:
         self, psi: tuple[int, ...], compat: _Compat, free: frozenset[int] = frozenset()
     ) -> Iterator[list[int]]:
         """Every ``phi`` completing ``psi`` (eq. 1-3, injective if bijective); ``free`` states stay -1
-        and the surjectivity check is left to the caller when ``free`` is non-empty."""
+        and the surjectivity check is left to the caller when ``free`` is non-empty. Listed in the
+        lexicographic order of ``(phi[s] for s in order)``, with or without pruning."""
         only = compat.matching() if not free else None
         if only is not None:  # one candidate per state: check it instead of searching
             if self._is_solution(only, psi):
                 yield only.tolist()
+            return
+        if self.pruning and self.nx * self.ny <= MAX_PAIRS:
+            yield from self._consistent_phi_maps(psi, compat, free)
             return
         nx = self.nx
         ok, pool = compat.ok, compat.pool
@@ -373,6 +396,47 @@ class Problem:
                 continue
             frames.append([nxt, candidates(order[nxt]), 0, len(trail)])
         undo(0)
+
+    def _consistent_phi_maps(self, psi: tuple[int, ...], compat: _Compat, free: frozenset[int]) -> Iterator[list[int]]:
+        """:meth:`phi_maps` keeping every state's candidates consistent (:mod:`alignability.consistency`): a
+        depth-first search over ``order`` that tries a state's candidates in ascending order and skips states
+        left one, so it lists the same maps in the same order, without the dead ends the pruning rules out."""
+        domains = consistent_domains(
+            self.ox, self.px_arr, self.oy, self.py_arr, psi, *compat.keys(), self.req_states, self.bijective
+        )
+        if domains is None:
+            return
+        lists = domains.lists
+        order = [s for s in self.order if s not in free]
+        n = len(order)
+
+        def branch(i: int) -> int:  # the next state from order[i] on that keeps more than one candidate
+            while i < n and len(lists[order[i]]) == 1:
+                i += 1
+            return i
+
+        # iterative DFS: frames of (index in order, candidate list, next position, trail mark)
+        frames: list[list] = []
+        i = branch(0)
+        if i < n:
+            frames.append([i, lists[order[i]], 0, domains.mark()])
+        else:
+            yield [-1 if s in free else d[0] for s, d in enumerate(lists)]
+        while frames:
+            frame = frames[-1]
+            i, cands, j, mark = frame
+            domains.undo(mark)
+            if j >= len(cands):
+                frames.pop()
+                continue
+            frame[2] = j + 1
+            if not domains.restrict(order[i], [cands[j]]):
+                continue
+            nxt = branch(i + 1)
+            if nxt == n:
+                yield [-1 if s in free else d[0] for s, d in enumerate(lists)]
+                continue
+            frames.append([nxt, lists[order[nxt]], 0, domains.mark()])
 
     def _is_solution(self, phi: np.ndarray, psi: tuple[int, ...]) -> bool:
         """Eq. 1 and eq. 3 for a bijective ``phi`` (eq. 2 then holds: ``psi_maps`` covers the actions)."""

@@ -1,0 +1,248 @@
+"""The candidates a reduction can give each state of ``M_x``, for a fixed ``psi``: the greatest consistent
+relation between the states of ``M_x`` and ``M_y`` (paper, Definition 1), kept as the search assigns states.
+
+Which constraints bind where: eq. 1 and eq. 3 quantify over every pair ``(s, a)`` of ``M_x`` but bind only
+where ``O_y(phi(s), psi(a)) = 1``, and there eq. 1 makes ``O_x(s, a) = 1``; so the transitions that matter
+are the optimal pairs of ``M_y`` (read through ``psi``) and, under them, optimal pairs of ``M_x``. A
+non-optimal pair of ``M_y`` constrains nothing, and eq. 2 asks a preimage only of the states of ``M_y``'s
+optimal pairs. Given the relation ``D`` the search starts from (eq. 1 and the state signatures), the
+greatest ``R ⊆ D`` with, for every pair of MDPs and every action ``a`` (``b = psi(a)``):
+
+- forwards (eq. 3):  ``(s, t) ∈ R`` and ``O_y(t, b) = 1``  =>  ``(P_x(s, a), P_y(t, b)) ∈ R``;
+- backwards (eq. 3): ``(s, t) ∈ R`` and ``O_x(p, a) = 1``, ``P_x(p, a) = s``  =>  some ``(p, u) ∈ R`` has
+  ``O_y(u, b) = 0`` or ``P_y(u, b) = t``.
+
+*Soundness.* Let ``(phi, psi)`` be a reduction and ``G = {(s, phi(s))}``. ``G ⊆ D``. Forwards: if
+``O_y(phi(s), b) = 1`` then eq. 3 gives ``P_y(phi(s), b) = phi(P_x(s, a))``, so the successor pair is in ``G``.
+Backwards: take ``u = phi(p)``; either ``O_y(u, b) = 0`` or eq. 3 gives ``P_y(u, b) = phi(P_x(p, a)) = phi(s)``.
+So ``G`` is a post-fixed point of the monotone map whose greatest fixed point is ``R`` and, by Knaster-Tarski,
+``G ⊆ R``. The same holds inside any ``D`` that contains ``G``, e.g. after the search fixed some states to
+their images under ``phi``. So a candidate outside ``R`` is in no reduction: removing it changes neither the
+reductions nor the order in which a search lists them. If a state of ``M_x`` keeps no candidate, or a state of
+an optimal pair of ``M_y`` (eq. 2) is a candidate of no state, there is none; for bijections, neither is there
+if two states keep the same one candidate. Where every state keeps one candidate, the candidates are a
+reduction: eq. 1 holds inside ``D``, eq. 3 by the forward condition, eq. 2 (states) by the last test, and eq. 2
+for actions is the caller's (the search's choice of ``psi``).
+
+*Computing it.* The forward part only depends on a state's forward behaviour: states of ``M_x`` that are
+bisimilar along optimal edges (same row of ``D`` and of ``O_x``, bisimilar successors) have equal rows of
+the forward fixed point, and likewise for columns on ``M_y``'s side. So the forward fixed point is iterated
+on the two quotients, on numpy arrays; then both conditions are propagated per state over a work list (arc
+consistency), which :class:`Domains` also does after each of the search's assignments, with an undo trail.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+__all__ = ["Domains", "consistent_domains"]
+
+
+def consistent_domains(
+    ox: Sequence[np.ndarray],
+    px: Sequence[np.ndarray],
+    oy: Sequence[np.ndarray],
+    py: Sequence[np.ndarray],
+    psi: Sequence[int],
+    x_key: np.ndarray,
+    y_key: np.ndarray,
+    allowed: np.ndarray,
+    required: np.ndarray,
+    injective: bool,
+) -> Domains | None:
+    """The greatest consistent relation (module docstring) inside ``D[s, t] = allowed[x_key[s], y_key[t]]``,
+    per pair ``k`` of MDPs ``ox[k], px[k]`` (``M_x``) and ``oy[k], py[k]`` (``M_y``); None where it shows
+    there is no reduction with this ``psi``."""
+    cols = list(psi)
+    oyp = [o[:, cols] for o in oy]
+    pyp = [p[:, cols] for p in py]
+    xc = _stable_classes(x_key, ox, px)
+    yc = _stable_classes(y_key, oyp, pyp)
+    xrep, yrep = _representatives(xc), _representatives(yc)
+    r = allowed[x_key[xrep]][:, y_key[yrep]]
+    r = _forward_fixed_point(r, [xc[p[xrep]] for p in px], [(o[yrep], yc[p[yrep]]) for o, p in zip(oyp, pyp)])
+    if not r.any(axis=1).all() or not r.any(axis=0)[yc[required]].all():
+        return None
+    class_lists = [np.flatnonzero(row).tolist() for row in r[:, yc]]
+    domains = Domains([class_lists[c] for c in xc.tolist()], ox, px, oyp, pyp, required, injective)
+    return domains if domains.propagate(range(len(xc))) else None
+
+
+class Domains:
+    """Per state of ``M_x`` its candidates (a sorted list and a set, replaced, never changed in place), kept
+    consistent by :meth:`restrict`; :meth:`undo` returns to an earlier :meth:`mark`."""
+
+    def __init__(
+        self,
+        lists: list[list[int]],
+        ox: Sequence[np.ndarray],
+        px: Sequence[np.ndarray],
+        oyp: Sequence[np.ndarray],
+        pyp: Sequence[np.ndarray],
+        required: np.ndarray,
+        injective: bool,
+    ) -> None:
+        n = len(lists)
+        self.lists = lists
+        shared: dict[int, set[int]] = {}
+        self.sets = [shared.setdefault(id(d), set(d)) for d in lists]
+        # optimal edges of M_x: succ[s] = (pair, action, P_x(s, a)), pred[s] = (pair, action, p) with P_x(p, a) = s
+        self.succ: list[list[tuple[int, int, int]]] = [[] for _ in range(n)]
+        self.pred: list[list[tuple[int, int, int]]] = [[] for _ in range(n)]
+        for k, (o, p) in enumerate(zip(ox, px)):
+            for s, a in zip(*np.nonzero(o)):
+                s, a, t = int(s), int(a), int(p[s, a])
+                self.succ[s].append((k, a, t))
+                self.pred[t].append((k, a, s))
+        self.on = [o.tolist() for o in oyp]  # on[k][t][a]: O_y(t, psi a)
+        self.to = [p.tolist() for p in pyp]  # to[k][t][a]: P_y(t, psi a)
+        self.required = required.tolist()
+        self.cover = _counts(lists, len(self.required))  # per state of M_y: how many candidate lists hold it
+        self.injective = injective
+        self.fixed = [0] * len(self.required)  # per state of M_y: how many states have it as their one candidate
+        for d in lists:
+            if len(d) == 1:
+                self.fixed[d[0]] += 1
+        self.trail: list[tuple[int, list[int], set[int]]] = []
+
+    def mark(self) -> int:
+        return len(self.trail)
+
+    def undo(self, mark: int) -> None:
+        lists, sets, cover, fixed = self.lists, self.sets, self.cover, self.fixed
+        while len(self.trail) > mark:
+            s, old, old_set = self.trail.pop()
+            cur = sets[s]
+            if len(lists[s]) == 1:
+                fixed[lists[s][0]] -= 1
+            for t in old:
+                if t not in cur:
+                    cover[t] += 1
+            lists[s], sets[s] = old, old_set
+            if len(old) == 1:
+                fixed[old[0]] += 1
+
+    def restrict(self, s: int, keep: list[int]) -> bool:
+        """Leave ``s`` only the candidates ``keep`` (a sorted sublist) and propagate; False if that shows there is
+        no reduction (the caller then undoes to its mark)."""
+        return self._set(s, keep) and self.propagate(self._neighbours(s))
+
+    def propagate(self, queue: Sequence[int] | range) -> bool:
+        """Revise the states in ``queue``, and the neighbours of every state that loses candidates, to the fixed point."""
+        queue = list(queue)
+        queued = set(queue)
+        lists, sets, on, to, succ, pred = self.lists, self.sets, self.on, self.to, self.succ, self.pred
+        while queue:
+            s = queue.pop()
+            queued.discard(s)
+            keep = lists[s]
+            for k, a, v in succ[s]:  # forwards
+                sv, o, tt = sets[v], on[k], to[k]
+                keep = [t for t in keep if not o[t][a] or tt[t][a] in sv]
+            for k, a, p in pred[s]:  # backwards
+                o, tt = on[k], to[k]
+                sup = set()
+                for u in lists[p]:
+                    if not o[u][a]:
+                        break
+                    sup.add(tt[u][a])
+                else:
+                    keep = [t for t in keep if t in sup]
+            if len(keep) == len(lists[s]):
+                continue
+            if not self._set(s, keep):
+                return False
+            for v in self._neighbours(s):
+                if v not in queued:
+                    queued.add(v)
+                    queue.append(v)
+        return True
+
+    def _neighbours(self, s: int) -> list[int]:
+        return [p for _, _, p in self.pred[s]] + [v for _, _, v in self.succ[s]]
+
+    def _set(self, s: int, keep: list[int]) -> bool:
+        """Replace the candidates of ``s`` by ``keep`` (on the trail); False where eq. 2, a non-empty domain or
+        injectivity fails."""
+        old, old_set = self.lists[s], self.sets[s]
+        self.trail.append((s, old, old_set))
+        new = set(keep)
+        self.lists[s], self.sets[s] = keep, new
+        cover, required, fixed = self.cover, self.required, self.fixed
+        ok = bool(keep)
+        for t in old:
+            if t not in new:
+                cover[t] -= 1
+                if not cover[t] and required[t]:
+                    ok = False
+        if len(old) == 1:
+            fixed[old[0]] -= 1
+        if len(keep) == 1:
+            fixed[keep[0]] += 1
+            if self.injective and fixed[keep[0]] > 1:
+                ok = False
+        return ok
+
+
+def _counts(lists: list[list[int]], n: int) -> list[int]:
+    """Per value ``0..n-1``: in how many of ``lists`` (shared objects counted once per occurrence) it is."""
+    counts = np.zeros(n, dtype=np.int64)
+    times: dict[int, int] = {}
+    for d in lists:
+        times[id(d)] = times.get(id(d), 0) + 1
+    for d in {id(d): d for d in lists}.values():
+        counts[d] += times[id(d)]
+    return counts.tolist()
+
+
+def _representatives(classes: np.ndarray) -> np.ndarray:
+    """One state per class (the first)."""
+    rep = np.empty(int(classes.max()) + 1, dtype=np.int64)
+    rep[classes[::-1]] = np.arange(len(classes))[::-1]
+    return rep
+
+
+def _stable_classes(key: np.ndarray, ok: Sequence[np.ndarray], nxt: Sequence[np.ndarray]) -> np.ndarray:
+    """The coarsest partition finer than ``key`` and the optimal actions of every pair, stable along the
+    optimal edges ``v -> nxt[k][v, a]`` (a bisimulation), as class ids ``0..c-1``; exact (no hashing)."""
+    fixed = [np.asarray(key, dtype=np.int64), *(o[:, a].astype(np.int64) for o in ok for a in range(o.shape[1]))]
+    classes = _ids(fixed)
+    count = int(classes.max()) + 1
+    while True:
+        succ = [np.where(o[:, a], classes[p[:, a]], -1) for o, p in zip(ok, nxt) for a in range(o.shape[1])]
+        new = _ids([classes, *succ])
+        new_count = int(new.max()) + 1
+        if new_count == count:
+            return classes
+        classes, count = new, new_count
+
+
+def _ids(cols: list[np.ndarray]) -> np.ndarray:
+    """Ids ``0..c-1`` of the rows of ``cols`` (one array per column), equal exactly where the rows are."""
+    order = np.lexsort(cols[::-1])
+    change = np.zeros(len(order), dtype=bool)
+    for c in cols:
+        s = c[order]
+        change[1:] |= s[1:] != s[:-1]
+    ids = np.empty(len(order), dtype=np.int64)
+    ids[order] = np.cumsum(change)
+    return ids
+
+
+def _forward_fixed_point(
+    r: np.ndarray, x_next: list[np.ndarray], y_edges: list[tuple[np.ndarray, np.ndarray]]
+) -> np.ndarray:
+    """The greatest ``R ⊆ r`` closed under the forward condition, on the quotients: per pair of MDPs,
+    ``x_next[k]`` the successor classes of ``M_x``'s classes, ``y_edges[k]`` the optimal actions and the
+    successor classes of ``M_y``'s."""
+    size = int(r.sum())
+    while True:
+        for nx, (oy, ny) in zip(x_next, y_edges):
+            for a in range(oy.shape[1]):
+                r &= ~oy[:, a][None, :] | r[nx[:, a]][:, ny[:, a]]
+        new_size = int(r.sum())
+        if new_size == size:
+            return r
+        size = new_size
