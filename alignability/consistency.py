@@ -34,15 +34,50 @@ consistency), which :class:`Domains` also does after each of the search's assign
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["Domains", "consistent_domains"]
+__all__ = ["Edges", "optimal_edges", "Domains", "consistent_domains"]
+
+
+Edge = tuple[int, int, int]
+
+
+class Edges(NamedTuple):
+    """The optimal edges of ``M_x`` (of every pair of MDPs), per state: ``out[s]`` the (pair, action,
+    successor), ``into[s]`` the (pair, action, predecessor), ``near[s]`` the states at either end. Tuples of
+    ints, which the garbage collector stops tracking."""
+
+    out: list[tuple[Edge, ...]]
+    into: list[tuple[Edge, ...]]
+    near: list[tuple[int, ...]]
+
+
+def optimal_edges(ox: Sequence[np.ndarray], px: Sequence[np.ndarray]) -> Edges:
+    """:class:`Edges` of the pairs ``ox[k], px[k]``, per state in the order (pair, action)."""
+    n = len(ox[0])
+    found = []
+    for k, (o, p) in enumerate(zip(ox, px)):
+        rows, cols = np.nonzero(o)
+        found.append((rows, np.full(len(rows), k), cols, p[rows, cols]))
+    s, k, a, t = (np.concatenate(c) for c in zip(*found))
+
+    def per_state(at: np.ndarray, other: np.ndarray) -> list[tuple[Edge, ...]]:
+        order = np.lexsort((a, k, at))
+        items = list(zip(k[order].tolist(), a[order].tolist(), other[order].tolist()))
+        start = np.searchsorted(at[order], np.arange(n + 1)).tolist()
+        return [tuple(items[start[i] : start[i + 1]]) for i in range(n)]
+
+    out, into = per_state(s, t), per_state(t, s)
+    near = [tuple(p for _, _, p in i) + tuple(v for _, _, v in o) for o, i in zip(out, into)]
+    return Edges(out, into, near)
 
 
 def consistent_domains(
     ox: Sequence[np.ndarray],
     px: Sequence[np.ndarray],
+    edges: Edges,
     oy: Sequence[np.ndarray],
     py: Sequence[np.ndarray],
     psi: Sequence[int],
@@ -53,8 +88,8 @@ def consistent_domains(
     injective: bool,
 ) -> Domains | None:
     """The greatest consistent relation (module docstring) inside ``D[s, t] = allowed[x_key[s], y_key[t]]``,
-    per pair ``k`` of MDPs ``ox[k], px[k]`` (``M_x``) and ``oy[k], py[k]`` (``M_y``); None where it shows
-    there is no reduction with this ``psi``."""
+    per pair ``k`` of MDPs ``ox[k], px[k]`` (``M_x``, with its :class:`Edges`) and ``oy[k], py[k]`` (``M_y``);
+    None where it shows there is no reduction with this ``psi``."""
     cols = list(psi)
     oyp = [o[:, cols] for o in oy]
     pyp = [p[:, cols] for p in py]
@@ -66,7 +101,7 @@ def consistent_domains(
     if not r.any(axis=1).all() or not r.any(axis=0)[yc[required]].all():
         return None
     class_lists = [np.flatnonzero(row).tolist() for row in r[:, yc]]
-    domains = Domains([class_lists[c] for c in xc.tolist()], ox, px, oyp, pyp, required, injective)
+    domains = Domains([class_lists[c] for c in xc.tolist()], edges, oyp, pyp, required, injective)
     return domains if domains.propagate(range(len(xc))) else None
 
 
@@ -77,25 +112,15 @@ class Domains:
     def __init__(
         self,
         lists: list[list[int]],
-        ox: Sequence[np.ndarray],
-        px: Sequence[np.ndarray],
+        edges: Edges,
         oyp: Sequence[np.ndarray],
         pyp: Sequence[np.ndarray],
         required: np.ndarray,
         injective: bool,
     ) -> None:
-        n = len(lists)
-        self.lists = lists
+        self.lists, self.edges = lists, edges
         shared: dict[int, set[int]] = {}
         self.sets = [shared.setdefault(id(d), set(d)) for d in lists]
-        # optimal edges of M_x: succ[s] = (pair, action, P_x(s, a)), pred[s] = (pair, action, p) with P_x(p, a) = s
-        self.succ: list[list[tuple[int, int, int]]] = [[] for _ in range(n)]
-        self.pred: list[list[tuple[int, int, int]]] = [[] for _ in range(n)]
-        for k, (o, p) in enumerate(zip(ox, px)):
-            for s, a in zip(*np.nonzero(o)):
-                s, a, t = int(s), int(a), int(p[s, a])
-                self.succ[s].append((k, a, t))
-                self.pred[t].append((k, a, s))
         self.on = [o.tolist() for o in oyp]  # on[k][t][a]: O_y(t, psi a)
         self.to = [p.tolist() for p in pyp]  # to[k][t][a]: P_y(t, psi a)
         self.required = required.tolist()
@@ -127,17 +152,20 @@ class Domains:
     def restrict(self, s: int, keep: list[int]) -> bool:
         """Leave ``s`` only the candidates ``keep`` (a sorted sublist) and propagate; False if that shows there is
         no reduction (the caller then undoes to its mark)."""
-        return self._set(s, keep) and self.propagate(self._neighbours(s))
+        return self._set(s, keep) and self.propagate(self.edges.near[s])
 
     def propagate(self, queue: Sequence[int] | range) -> bool:
         """Revise the states in ``queue``, and the neighbours of every state that loses candidates, to the fixed point."""
         queue = list(queue)
         queued = set(queue)
-        lists, sets, on, to, succ, pred = self.lists, self.sets, self.on, self.to, self.succ, self.pred
+        lists, sets, on, to = self.lists, self.sets, self.on, self.to
+        succ, pred, near = self.edges
         while queue:
             s = queue.pop()
             queued.discard(s)
             keep = lists[s]
+            if len(keep) == 1 and self._holds(keep[0], s):
+                continue
             for k, a, v in succ[s]:  # forwards
                 sv, o, tt = sets[v], on[k], to[k]
                 keep = [t for t in keep if not o[t][a] or tt[t][a] in sv]
@@ -154,14 +182,23 @@ class Domains:
                 continue
             if not self._set(s, keep):
                 return False
-            for v in self._neighbours(s):
+            for v in near[s]:
                 if v not in queued:
                     queued.add(v)
                     queue.append(v)
         return True
 
-    def _neighbours(self, s: int) -> list[int]:
-        return [p for _, _, p in self.pred[s]] + [v for _, _, v in self.succ[s]]
+    def _holds(self, t: int, s: int) -> bool:
+        """Both conditions for the candidate ``t`` of ``s``."""
+        on, to, lists = self.on, self.to, self.lists
+        for k, a, v in self.edges.out[s]:
+            if on[k][t][a] and to[k][t][a] not in self.sets[v]:
+                return False
+        for k, a, p in self.edges.into[s]:
+            o, tt = on[k], to[k]
+            if not any(not o[u][a] or tt[u][a] == t for u in lists[p]):
+                return False
+        return True
 
     def _set(self, s: int, keep: list[int]) -> bool:
         """Replace the candidates of ``s`` by ``keep`` (on the trail); False where eq. 2, a non-empty domain or
@@ -237,12 +274,13 @@ def _forward_fixed_point(
     """The greatest ``R ⊆ r`` closed under the forward condition, on the quotients: per pair of MDPs,
     ``x_next[k]`` the successor classes of ``M_x``'s classes, ``y_edges[k]`` the optimal actions and the
     successor classes of ``M_y``'s."""
-    size = int(r.sum())
+    i, j = np.nonzero(r)
     while True:
+        keep = np.ones(len(i), dtype=bool)
         for nx, (oy, ny) in zip(x_next, y_edges):
             for a in range(oy.shape[1]):
-                r &= ~oy[:, a][None, :] | r[nx[:, a]][:, ny[:, a]]
-        new_size = int(r.sum())
-        if new_size == size:
+                keep &= ~oy[j, a] | r[nx[i, a], ny[j, a]]
+        if keep.all():
             return r
-        size = new_size
+        r[i[~keep], j[~keep]] = False
+        i, j = i[keep], j[keep]

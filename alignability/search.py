@@ -16,14 +16,14 @@ number of ways that also meet eq. 2 (or injectivity) is a closed-form sum.
 from __future__ import annotations
 
 import math
-from collections import defaultdict
+from collections import Counter, defaultdict
 from collections.abc import Iterator, Sequence
 from fractions import Fraction
 from functools import cached_property
 
 import numpy as np
 
-from .consistency import consistent_domains
+from .consistency import Edges, consistent_domains, optimal_edges
 from .maps import Reduction
 from .mdp import FiniteMDP
 from .refinement import refine
@@ -102,9 +102,9 @@ class _Compat:
             if bijective:
                 return len(x) == len(y) and np.array_equal(np.sort(x), np.sort(y))
             return bool(np.isin(x, y).all() and np.isin(y[np.asarray(is_req, dtype=bool)], x).all())
-        x_keys: dict[int, dict[int, int]] = defaultdict(lambda: defaultdict(int))
-        for g, m in zip(self.x_sig, self.x_mask):
-            x_keys[g][m] += 1
+        x_keys: dict[int, dict[int, int]] = defaultdict(dict)
+        for (g, m), count in Counter(zip(self.x_sig, self.x_mask)).items():
+            x_keys[g][m] = count
         for g, masks in x_keys.items():
             ys = self.groups.get(g)
             if ys is None or any(all(ym & ~xm for ym in ys) for xm in masks):
@@ -168,35 +168,42 @@ class Problem:
         return [o.tolist() for o in self.oy]
 
     @cached_property
-    def out_x(self) -> list[list[tuple[int, int, int]]]:
+    def edges(self) -> Edges:
+        """Optimal edges of M_x, per state."""
+        return optimal_edges(self.ox, self.px_arr)
+
+    @cached_property
+    def out_x(self) -> list[tuple[tuple[int, int, int], ...]]:
         """Optimal out-edges of M_x, per state: (pair, action, successor)."""
-        return [
-            [(k, a, self.px[k][s][a]) for k in range(len(self.px)) for a in range(self.ax) if self.oxl[k][s][a]]
-            for s in range(self.nx)
-        ]
+        return self.edges.out
 
     @cached_property
     def order(self) -> list[int]:
-        """States in BFS order over optimal edges (either direction), so most have an assigned neighbour."""
-        adj: list[set[int]] = [set() for _ in range(self.nx)]
-        for s, edges in enumerate(self.out_x):
-            for _, _, t in edges:
-                if t != s:
-                    adj[s].add(t)
-                    adj[t].add(s)
+        """States in BFS order over optimal edges (either direction), so most have an assigned neighbour: roots
+        by decreasing out-degree, neighbours in increasing order."""
+        n = self.nx
+        ends = [(np.nonzero(o)[0], p[o]) for o, p in zip(self.ox, self.px_arr)]
+        s, t = (np.concatenate(c) for c in zip(*ends))
+        s, t = s[s != t], t[s != t]
+        codes = np.unique(np.concatenate([s * n + t, t * n + s]))  # (s, t) sorted, both directions
+        start = np.searchsorted(codes // n, np.arange(n + 1)).tolist()
+        adj = (codes % n).tolist()
+        out_degree = sum(o.sum(axis=1) for o in self.ox)
         seen = [False] * self.nx
         order: list[int] = []
-        for root in sorted(range(self.nx), key=lambda s: -len(self.out_x[s])):
+        for root in np.argsort(-out_degree, kind="stable").tolist():
             if seen[root]:
                 continue
             seen[root] = True
-            queue = [root]
-            for s in queue:
-                order.append(s)
-                for t in sorted(adj[s]):
+            head = len(order)
+            order.append(root)
+            while head < len(order):
+                s = order[head]
+                head += 1
+                for t in adj[start[s] : start[s + 1]]:
                     if not seen[t]:
                         seen[t] = True
-                        queue.append(t)
+                        order.append(t)
         return order
 
     # -- psi ---------------------------------------------------------------------------------
@@ -220,6 +227,12 @@ class Problem:
         comp_x = [components(self.ox, inv_x, a) for a in range(self.ax)]
         comp_y = [components(self.oy, inv_y, b) for b in range(self.ay)]
 
+        def mask_bits(o: list[np.ndarray], a: int, b: int) -> list[int]:  # per state: bit (k, a) where o[k][:, b]
+            bits = sum(o[k][:, b].astype(object) * (1 << (k * self.ax + a)) for k in ne_pairs)
+            return bits.tolist()
+
+        x_bits = [mask_bits(self.ox, a, a) for a in range(self.ax)] if ne_pairs else []
+
         def extend(a, x_sig, x_mask, y_sig, y_mask, covered):
             if sum(req_a) - len(covered) > self.ax - a:
                 return
@@ -228,23 +241,14 @@ class Problem:
                     x_sig, y_sig = self._refined(tuple(psi), eq_pairs, x_sig, y_sig)
                 yield tuple(psi), _Compat(x_sig, x_mask, y_sig, y_mask)
                 return
-            bits = [1 << (k * self.ax + a) for k in ne_pairs]
-            nx_mask = (
-                [m | sum(b for b, k in zip(bits, ne_pairs) if self.oxl[k][s][a]) for s, m in enumerate(x_mask)]
-                if ne_pairs
-                else x_mask
-            )
+            nx_mask = [m | b for m, b in zip(x_mask, x_bits[a])] if ne_pairs else x_mask
             x_cols = [x_sig, *comp_x[a], *_word_codes(self.ox, self.px_arr, eq_pairs, list(range(a + 1)))]
             for ay in range(self.ay):
                 if self.bijective and ay in psi[:a]:
                     continue
                 if any(not np.array_equal(inv_x[k][2][:, a], inv_y[k][2][:, ay]) for k in eq_pairs):
                     continue
-                ny_mask = (
-                    [m | sum(b for b, k in zip(bits, ne_pairs) if self.oyl[k][t][ay]) for t, m in enumerate(y_mask)]
-                    if ne_pairs
-                    else y_mask
-                )
+                ny_mask = [m | b for m, b in zip(y_mask, mask_bits(self.oy, a, ay))] if ne_pairs else y_mask
                 y_cols = [y_sig, *comp_y[ay], *_word_codes(self.oy, self.py_arr, eq_pairs, [*psi[:a], ay])]
                 nx_sig, ny_sig = _joint_ids(x_cols, y_cols)
                 if not _Compat(nx_sig, nx_mask, ny_sig, ny_mask).feasible(self.is_req, self.bijective):
@@ -402,7 +406,7 @@ class Problem:
         depth-first search over ``order`` that tries a state's candidates in ascending order and skips states
         left one, so it lists the same maps in the same order, without the dead ends the pruning rules out."""
         domains = consistent_domains(
-            self.ox, self.px_arr, self.oy, self.py_arr, psi, *compat.keys(), self.req_states, self.bijective
+            self.ox, self.px_arr, self.edges, self.oy, self.py_arr, psi, *compat.keys(), self.req_states, self.bijective
         )
         if domains is None:
             return
