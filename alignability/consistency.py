@@ -188,6 +188,14 @@ class Domains:
                     queue.append(v)
         return True
 
+    def alone(self, s: int) -> list[int]:
+        """The candidates of ``s`` that are exact where every other state has one candidate and ``s`` no optimal
+        in-edge from another state: then only ``s``'s own loops are read loosely, and here exactly (eq. 3:
+        ``P_y(t, b) = t``)."""
+        loops = [(k, a) for k, a, v in self.edges.out[s] if v == s]
+        on, to = self.on, self.to
+        return [t for t in self.lists[s] if all(not on[k][t][a] or to[k][t][a] == t for k, a in loops)]
+
     def _holds(self, t: int, s: int) -> bool:
         """Both conditions for the candidate ``t`` of ``s``."""
         on, to, lists = self.on, self.to, self.lists

@@ -23,7 +23,8 @@ from functools import cached_property
 
 import numpy as np
 
-from .consistency import Edges, consistent_domains, optimal_edges
+from .consistency import Domains, Edges, consistent_domains, optimal_edges
+from .covering import covering_count
 from .maps import Reduction
 from .mdp import FiniteMDP
 from .refinement import refine
@@ -293,7 +294,8 @@ class Problem:
                 yield only.tolist()
             return
         if self.pruning and self.nx * self.ny <= MAX_PAIRS:
-            yield from self._consistent_phi_maps(psi, compat, free)
+            for domains in self._leaves(psi, compat, free):
+                yield [-1 if s in free else d[0] for s, d in enumerate(domains.lists)]
             return
         nx = self.nx
         ok, pool = compat.ok, compat.pool
@@ -401,10 +403,11 @@ class Problem:
             frames.append([nxt, candidates(order[nxt]), 0, len(trail)])
         undo(0)
 
-    def _consistent_phi_maps(self, psi: tuple[int, ...], compat: _Compat, free: frozenset[int]) -> Iterator[list[int]]:
+    def _leaves(self, psi: tuple[int, ...], compat: _Compat, free: frozenset[int]) -> Iterator[Domains]:
         """:meth:`phi_maps` keeping every state's candidates consistent (:mod:`alignability.consistency`): a
         depth-first search over ``order`` that tries a state's candidates in ascending order and skips states
-        left one, so it lists the same maps in the same order, without the dead ends the pruning rules out."""
+        left one, so it finds the same maps in the same order, without the dead ends the pruning rules out.
+        Yields the candidates where every state not ``free`` has one (valid until the next step)."""
         domains = consistent_domains(
             self.ox, self.px_arr, self.edges, self.oy, self.py_arr, psi, *compat.keys(), self.req_states, self.bijective
         )
@@ -425,7 +428,7 @@ class Problem:
         if i < n:
             frames.append([i, lists[order[i]], 0, domains.mark()])
         else:
-            yield [-1 if s in free else d[0] for s, d in enumerate(lists)]
+            yield domains
         while frames:
             frame = frames[-1]
             i, cands, j, mark = frame
@@ -438,7 +441,7 @@ class Problem:
                 continue
             nxt = branch(i + 1)
             if nxt == n:
-                yield [-1 if s in free else d[0] for s, d in enumerate(lists)]
+                yield domains
                 continue
             frames.append([nxt, lists[order[nxt]], 0, domains.mark()])
 
@@ -457,15 +460,21 @@ class Problem:
                 yield Reduction(tuple(phi), psi)
 
     # -- counting ----------------------------------------------------------------------------
+    @cached_property
+    def sources(self) -> np.ndarray:
+        """The states without an optimal in-edge from another state, ascending."""
+        here = np.arange(self.nx)[:, None]
+        has_in = np.zeros(self.nx, dtype=bool)
+        for o, p in zip(self.ox, self.px_arr):
+            has_in[p[o & (p != here)]] = True
+        return np.flatnonzero(~has_in)
+
     def twin_classes(self) -> list[list[int]]:
         """Groups (size >= 2) of states with equal optimal rows and no optimal in-edge from another state."""
         here = np.arange(self.nx)[:, None]
-        has_in = np.zeros(self.nx, dtype=bool)
-        rows = []
-        for o, p in zip(self.ox, self.px_arr):
-            has_in[p[o & (p != here)]] = True
-            rows.append(np.where(o, np.where(p == here, -1, p), -2))  # the successor, -1 itself, -2 not optimal
-        cand = np.flatnonzero(~has_in)
+        # per state and action: the successor, -1 itself, -2 not optimal
+        rows = [np.where(o, np.where(p == here, -1, p), -2) for o, p in zip(self.ox, self.px_arr)]
+        cand = self.sources
         if len(cand) < 2:
             return []
         _, inverse, counts = np.unique(np.hstack(rows)[cand], axis=0, return_inverse=True, return_counts=True)
@@ -477,6 +486,10 @@ class Problem:
         return sorted(groups.values())
 
     def count(self, max_states: int = 200_000) -> int:
+        if self.pruning and not self.bijective and self.nx * self.ny <= MAX_PAIRS:
+            ways = self._count_sources()
+            if ways is not None:
+                return ways
         classes = self.twin_classes()
         free = frozenset(s for c in classes for s in c)
         total = 0
@@ -486,6 +499,23 @@ class Problem:
                 ways = self._count_classes(phi, classes, compat, forced, max_states)
                 if ways is None:  # too many value groups to count in closed form: enumerate instead
                     return sum(1 for _ in self.solutions())
+                total += ways
+        return total
+
+    def _count_sources(self) -> int | None:
+        """Reductions counted by searching all states but the :attr:`sources`, whose images are then
+        independent choices that must cover what eq. 2 still asks (:mod:`alignability.covering`); None where
+        that sum is too long."""
+        sources = self.sources.tolist()
+        free = frozenset(sources)
+        total = 0
+        for psi, compat in self.psi_maps():
+            for domains in self._leaves(psi, compat, free):
+                image = {d[0] for s, d in enumerate(domains.lists) if s not in free}
+                cover = {t for t in np.flatnonzero(self.req_states).tolist() if t not in image}
+                ways = covering_count([domains.alone(s) for s in sources], cover)
+                if ways is None:
+                    return None
                 total += ways
         return total
 
