@@ -16,19 +16,24 @@ number of ways that also meet eq. 2 (or injectivity) is a closed-form sum.
 from __future__ import annotations
 
 import math
-from collections import defaultdict
+from collections import Counter, defaultdict
 from collections.abc import Iterator, Sequence
 from fractions import Fraction
 from functools import cached_property
 
 import numpy as np
 
+from .consistency import Domains, Edges, consistent_domains, optimal_edges
+from .covering import covering_count
 from .maps import Reduction
 from .mdp import FiniteMDP
 from .refinement import refine
 from .solve import optimality
 
 __all__ = ["Problem"]
+
+# the most pairs (states of M_x times states of M_y) for which the search keeps its candidates consistent
+MAX_PAIRS = 20_000_000
 
 
 class _Compat:
@@ -81,6 +86,15 @@ class _Compat:
             found = self._pools[key] = sorted(t for m, ts in masks.items() if not m & ~key[1] for t in ts)
         return found
 
+    def keys(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`ok` as a table: ids of the states' (signature, mask) on each side, and which ids may meet."""
+        x_ids: dict[tuple[int, int], int] = {}
+        y_ids: dict[tuple[int, int], int] = {}
+        x_key = [x_ids.setdefault(k, len(x_ids)) for k in zip(self.x_sig, self.x_mask)]
+        y_key = [y_ids.setdefault(k, len(y_ids)) for k in zip(self.y_sig, self.y_mask)]
+        allowed = [[g == h and not m & ~n for h, m in y_ids] for g, n in x_ids]
+        return np.array(x_key, dtype=np.int64), np.array(y_key, dtype=np.int64), np.array(allowed, dtype=bool)
+
     def feasible(self, is_req: list[bool], bijective: bool) -> bool:
         """Every ``s_x`` keeps a candidate; every required ``s_y`` (every one, for bijections) keeps a
         possible preimage; for bijections, signature classes have equal sizes on both sides."""
@@ -89,9 +103,9 @@ class _Compat:
             if bijective:
                 return len(x) == len(y) and np.array_equal(np.sort(x), np.sort(y))
             return bool(np.isin(x, y).all() and np.isin(y[np.asarray(is_req, dtype=bool)], x).all())
-        x_keys: dict[int, dict[int, int]] = defaultdict(lambda: defaultdict(int))
-        for g, m in zip(self.x_sig, self.x_mask):
-            x_keys[g][m] += 1
+        x_keys: dict[int, dict[int, int]] = defaultdict(dict)
+        for (g, m), count in Counter(zip(self.x_sig, self.x_mask)).items():
+            x_keys[g][m] = count
         for g, masks in x_keys.items():
             ys = self.groups.get(g)
             if ys is None or any(all(ym & ~xm for ym in ys) for xm in masks):
@@ -109,7 +123,13 @@ class _Compat:
 class Problem:
     """The constraints of one or more MDP pairs on shared maps ``(phi, psi)`` (Γ of a set of pairs)."""
 
-    def __init__(self, pairs: Sequence[tuple[FiniteMDP, FiniteMDP]], bijective: bool, refinement: bool = True) -> None:
+    def __init__(
+        self,
+        pairs: Sequence[tuple[FiniteMDP, FiniteMDP]],
+        bijective: bool,
+        refinement: bool = True,
+        pruning: bool = True,
+    ) -> None:
         if len(pairs) == 0:
             raise ValueError("pairs: is empty; give at least one (M_x, M_y) pair")
         mx0, my0 = pairs[0]
@@ -121,7 +141,7 @@ class Problem:
                     f"pairs[0] ({self.nx}x{self.ax} -> {self.ny}x{self.ay}); joint reductions share one state "
                     "and one action space per side"
                 )
-        self.bijective, self.refinement = bijective, refinement
+        self.bijective, self.refinement, self.pruning = bijective, refinement, pruning
         self.ox = [optimality(mx) for mx, _ in pairs]
         self.oy = [optimality(my) for _, my in pairs]
         self.px = [mx.transitions for mx, _ in pairs]
@@ -149,35 +169,42 @@ class Problem:
         return [o.tolist() for o in self.oy]
 
     @cached_property
-    def out_x(self) -> list[list[tuple[int, int, int]]]:
+    def edges(self) -> Edges:
+        """Optimal edges of M_x, per state."""
+        return optimal_edges(self.ox, self.px_arr)
+
+    @cached_property
+    def out_x(self) -> list[tuple[tuple[int, int, int], ...]]:
         """Optimal out-edges of M_x, per state: (pair, action, successor)."""
-        return [
-            [(k, a, self.px[k][s][a]) for k in range(len(self.px)) for a in range(self.ax) if self.oxl[k][s][a]]
-            for s in range(self.nx)
-        ]
+        return self.edges.out
 
     @cached_property
     def order(self) -> list[int]:
-        """States in BFS order over optimal edges (either direction), so most have an assigned neighbour."""
-        adj: list[set[int]] = [set() for _ in range(self.nx)]
-        for s, edges in enumerate(self.out_x):
-            for _, _, t in edges:
-                if t != s:
-                    adj[s].add(t)
-                    adj[t].add(s)
+        """States in BFS order over optimal edges (either direction), so most have an assigned neighbour: roots
+        by decreasing out-degree, neighbours in increasing order."""
+        n = self.nx
+        ends = [(np.nonzero(o)[0], p[o]) for o, p in zip(self.ox, self.px_arr)]
+        s, t = (np.concatenate(c) for c in zip(*ends))
+        s, t = s[s != t], t[s != t]
+        codes = np.unique(np.concatenate([s * n + t, t * n + s]))  # (s, t) sorted, both directions
+        start = np.searchsorted(codes // n, np.arange(n + 1)).tolist()
+        adj = (codes % n).tolist()
+        out_degree = sum(o.sum(axis=1) for o in self.ox)
         seen = [False] * self.nx
         order: list[int] = []
-        for root in sorted(range(self.nx), key=lambda s: -len(self.out_x[s])):
+        for root in np.argsort(-out_degree, kind="stable").tolist():
             if seen[root]:
                 continue
             seen[root] = True
-            queue = [root]
-            for s in queue:
-                order.append(s)
-                for t in sorted(adj[s]):
+            head = len(order)
+            order.append(root)
+            while head < len(order):
+                s = order[head]
+                head += 1
+                for t in adj[start[s] : start[s + 1]]:
                     if not seen[t]:
                         seen[t] = True
-                        queue.append(t)
+                        order.append(t)
         return order
 
     # -- psi ---------------------------------------------------------------------------------
@@ -201,6 +228,12 @@ class Problem:
         comp_x = [components(self.ox, inv_x, a) for a in range(self.ax)]
         comp_y = [components(self.oy, inv_y, b) for b in range(self.ay)]
 
+        def mask_bits(o: list[np.ndarray], a: int, b: int) -> list[int]:  # per state: bit (k, a) where o[k][:, b]
+            bits = sum(o[k][:, b].astype(object) * (1 << (k * self.ax + a)) for k in ne_pairs)
+            return bits.tolist()
+
+        x_bits = [mask_bits(self.ox, a, a) for a in range(self.ax)] if ne_pairs else []
+
         def extend(a, x_sig, x_mask, y_sig, y_mask, covered):
             if sum(req_a) - len(covered) > self.ax - a:
                 return
@@ -209,23 +242,14 @@ class Problem:
                     x_sig, y_sig = self._refined(tuple(psi), eq_pairs, x_sig, y_sig)
                 yield tuple(psi), _Compat(x_sig, x_mask, y_sig, y_mask)
                 return
-            bits = [1 << (k * self.ax + a) for k in ne_pairs]
-            nx_mask = (
-                [m | sum(b for b, k in zip(bits, ne_pairs) if self.oxl[k][s][a]) for s, m in enumerate(x_mask)]
-                if ne_pairs
-                else x_mask
-            )
+            nx_mask = [m | b for m, b in zip(x_mask, x_bits[a])] if ne_pairs else x_mask
             x_cols = [x_sig, *comp_x[a], *_word_codes(self.ox, self.px_arr, eq_pairs, list(range(a + 1)))]
             for ay in range(self.ay):
                 if self.bijective and ay in psi[:a]:
                     continue
                 if any(not np.array_equal(inv_x[k][2][:, a], inv_y[k][2][:, ay]) for k in eq_pairs):
                     continue
-                ny_mask = (
-                    [m | sum(b for b, k in zip(bits, ne_pairs) if self.oyl[k][t][ay]) for t, m in enumerate(y_mask)]
-                    if ne_pairs
-                    else y_mask
-                )
+                ny_mask = [m | b for m, b in zip(y_mask, mask_bits(self.oy, a, ay))] if ne_pairs else y_mask
                 y_cols = [y_sig, *comp_y[ay], *_word_codes(self.oy, self.py_arr, eq_pairs, [*psi[:a], ay])]
                 nx_sig, ny_sig = _joint_ids(x_cols, y_cols)
                 if not _Compat(nx_sig, nx_mask, ny_sig, ny_mask).feasible(self.is_req, self.bijective):
@@ -262,11 +286,16 @@ class Problem:
         self, psi: tuple[int, ...], compat: _Compat, free: frozenset[int] = frozenset()
     ) -> Iterator[list[int]]:
         """Every ``phi`` completing ``psi`` (eq. 1-3, injective if bijective); ``free`` states stay -1
-        and the surjectivity check is left to the caller when ``free`` is non-empty."""
+        and the surjectivity check is left to the caller when ``free`` is non-empty. Listed in the
+        lexicographic order of ``(phi[s] for s in order)``, with or without pruning."""
         only = compat.matching() if not free else None
         if only is not None:  # one candidate per state: check it instead of searching
             if self._is_solution(only, psi):
                 yield only.tolist()
+            return
+        if self.pruning and self.nx * self.ny <= MAX_PAIRS:
+            for domains in self._leaves(psi, compat, free):
+                yield [-1 if s in free else d[0] for s, d in enumerate(domains.lists)]
             return
         nx = self.nx
         ok, pool = compat.ok, compat.pool
@@ -374,6 +403,48 @@ class Problem:
             frames.append([nxt, candidates(order[nxt]), 0, len(trail)])
         undo(0)
 
+    def _leaves(self, psi: tuple[int, ...], compat: _Compat, free: frozenset[int]) -> Iterator[Domains]:
+        """:meth:`phi_maps` keeping every state's candidates consistent (:mod:`alignability.consistency`): a
+        depth-first search over ``order`` that tries a state's candidates in ascending order and skips states
+        left one, so it finds the same maps in the same order, without the dead ends the pruning rules out.
+        Yields the candidates where every state not ``free`` has one (valid until the next step)."""
+        domains = consistent_domains(
+            self.ox, self.px_arr, self.edges, self.oy, self.py_arr, psi, *compat.keys(), self.req_states, self.bijective
+        )
+        if domains is None:
+            return
+        lists = domains.lists
+        order = [s for s in self.order if s not in free]
+        n = len(order)
+
+        def branch(i: int) -> int:  # the next state from order[i] on that keeps more than one candidate
+            while i < n and len(lists[order[i]]) == 1:
+                i += 1
+            return i
+
+        # iterative DFS: frames of (index in order, candidate list, next position, trail mark)
+        frames: list[list] = []
+        i = branch(0)
+        if i < n:
+            frames.append([i, lists[order[i]], 0, domains.mark()])
+        else:
+            yield domains
+        while frames:
+            frame = frames[-1]
+            i, cands, j, mark = frame
+            domains.undo(mark)
+            if j >= len(cands):
+                frames.pop()
+                continue
+            frame[2] = j + 1
+            if not domains.restrict(order[i], [cands[j]]):
+                continue
+            nxt = branch(i + 1)
+            if nxt == n:
+                yield domains
+                continue
+            frames.append([nxt, lists[order[nxt]], 0, domains.mark()])
+
     def _is_solution(self, phi: np.ndarray, psi: tuple[int, ...]) -> bool:
         """Eq. 1 and eq. 3 for a bijective ``phi`` (eq. 2 then holds: ``psi_maps`` covers the actions)."""
         cols = list(psi)
@@ -389,15 +460,21 @@ class Problem:
                 yield Reduction(tuple(phi), psi)
 
     # -- counting ----------------------------------------------------------------------------
+    @cached_property
+    def sources(self) -> np.ndarray:
+        """The states without an optimal in-edge from another state, ascending."""
+        here = np.arange(self.nx)[:, None]
+        has_in = np.zeros(self.nx, dtype=bool)
+        for o, p in zip(self.ox, self.px_arr):
+            has_in[p[o & (p != here)]] = True
+        return np.flatnonzero(~has_in)
+
     def twin_classes(self) -> list[list[int]]:
         """Groups (size >= 2) of states with equal optimal rows and no optimal in-edge from another state."""
         here = np.arange(self.nx)[:, None]
-        has_in = np.zeros(self.nx, dtype=bool)
-        rows = []
-        for o, p in zip(self.ox, self.px_arr):
-            has_in[p[o & (p != here)]] = True
-            rows.append(np.where(o, np.where(p == here, -1, p), -2))  # the successor, -1 itself, -2 not optimal
-        cand = np.flatnonzero(~has_in)
+        # per state and action: the successor, -1 itself, -2 not optimal
+        rows = [np.where(o, np.where(p == here, -1, p), -2) for o, p in zip(self.ox, self.px_arr)]
+        cand = self.sources
         if len(cand) < 2:
             return []
         _, inverse, counts = np.unique(np.hstack(rows)[cand], axis=0, return_inverse=True, return_counts=True)
@@ -409,6 +486,10 @@ class Problem:
         return sorted(groups.values())
 
     def count(self, max_states: int = 200_000) -> int:
+        if self.pruning and not self.bijective and self.nx * self.ny <= MAX_PAIRS:
+            ways = self._count_sources()
+            if ways is not None:
+                return ways
         classes = self.twin_classes()
         free = frozenset(s for c in classes for s in c)
         total = 0
@@ -418,6 +499,23 @@ class Problem:
                 ways = self._count_classes(phi, classes, compat, forced, max_states)
                 if ways is None:  # too many value groups to count in closed form: enumerate instead
                     return sum(1 for _ in self.solutions())
+                total += ways
+        return total
+
+    def _count_sources(self) -> int | None:
+        """Reductions counted by searching all states but the :attr:`sources`, whose images are then
+        independent choices that must cover what eq. 2 still asks (:mod:`alignability.covering`); None where
+        that sum is too long."""
+        sources = self.sources.tolist()
+        free = frozenset(sources)
+        total = 0
+        for psi, compat in self.psi_maps():
+            for domains in self._leaves(psi, compat, free):
+                image = {d[0] for s, d in enumerate(domains.lists) if s not in free}
+                cover = {t for t in np.flatnonzero(self.req_states).tolist() if t not in image}
+                ways = covering_count([domains.alone(s) for s in sources], cover)
+                if ways is None:
+                    return None
                 total += ways
         return total
 
