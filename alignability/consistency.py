@@ -253,18 +253,18 @@ def _stable_classes(key: np.ndarray, ok: Sequence[np.ndarray], nxt: Sequence[np.
     """The coarsest partition finer than ``key`` and the optimal actions of every pair, stable along the
     optimal edges ``v -> nxt[k][v, a]`` (a bisimulation), as class ids ``0..c-1``; exact (no hashing)."""
     fixed = [np.asarray(key, dtype=np.int64), *(o[:, a].astype(np.int64) for o in ok for a in range(o.shape[1]))]
-    classes = _ids(fixed)
+    classes = row_ids(fixed)
     count = int(classes.max()) + 1
     while True:
         succ = [np.where(o[:, a], classes[p[:, a]], -1) for o, p in zip(ok, nxt) for a in range(o.shape[1])]
-        new = _ids([classes, *succ])
+        new = row_ids([classes, *succ])
         new_count = int(new.max()) + 1
         if new_count == count:
             return classes
         classes, count = new, new_count
 
 
-def _ids(cols: list[np.ndarray]) -> np.ndarray:
+def row_ids(cols: list[np.ndarray]) -> np.ndarray:
     """Ids ``0..c-1`` of the rows of ``cols`` (one array per column), equal exactly where the rows are."""
     order = np.lexsort(cols[::-1])
     change = np.zeros(len(order), dtype=bool)

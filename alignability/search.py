@@ -23,7 +23,7 @@ from functools import cached_property
 
 import numpy as np
 
-from .consistency import Domains, Edges, consistent_domains, optimal_edges
+from .consistency import Domains, Edges, consistent_domains, optimal_edges, row_ids
 from .covering import covering_count
 from .maps import Reduction
 from .mdp import FiniteMDP
@@ -628,14 +628,7 @@ def _joint_ids(x_cols: list[np.ndarray], y_cols: list[np.ndarray]) -> tuple[np.n
     """Ids of the rows of ``x_cols`` and ``y_cols`` (one column per invariant), equal exactly where
     the rows are equal, on both sides alike."""
     n = len(x_cols[0])
-    cols = [np.concatenate([x, y]) for x, y in zip(x_cols, y_cols)]
-    order = np.lexsort(cols[::-1])
-    change = np.zeros(len(order), dtype=bool)
-    for c in cols:
-        s = c[order]
-        change[1:] |= s[1:] != s[:-1]
-    ids = np.empty(len(order), dtype=np.int64)
-    ids[order] = np.cumsum(change)
+    ids = row_ids([np.concatenate([x, y]) for x, y in zip(x_cols, y_cols)])
     return ids[:n], ids[n:]
 
 
