@@ -21,8 +21,8 @@ their images under ``phi``. So a candidate outside ``R`` is in no reduction: rem
 reductions nor the order in which a search lists them. If a state of ``M_x`` keeps no candidate, or a state of
 an optimal pair of ``M_y`` (eq. 2) is a candidate of no state, there is none; for bijections, neither is there
 if two states keep the same one candidate. Where every state keeps one candidate, the candidates are a
-reduction: eq. 1 holds inside ``D``, eq. 3 by the forward condition, eq. 2 (states) by the last test, and eq. 2
-for actions is the caller's (the search's choice of ``psi``).
+reduction: eq. 1 holds inside ``D``, eq. 3 by the forward condition, eq. 2 for states by the test above (for
+bijections, by injectivity where ``|S_x| = |S_y|``), and eq. 2 for actions is the caller's (its ``psi``).
 
 *Computing it.* The forward part only depends on a state's forward behaviour: states of ``M_x`` that are
 bisimilar along optimal edges (same row of ``D`` and of ``O_x``, bisimilar successors) have equal rows of
@@ -33,6 +33,7 @@ consistency), which :class:`Domains` also does after each of the search's assign
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Sequence
 from typing import NamedTuple
 
@@ -40,18 +41,22 @@ import numpy as np
 
 __all__ = ["Edges", "optimal_edges", "Domains", "consistent_domains"]
 
+QUOTIENT_FROM = 4096  # pairs of states above which the forward fixed point runs on the quotients
+
 
 Edge = tuple[int, int, int]
+Arc = tuple[int, bool, int, int, int]
 
 
 class Edges(NamedTuple):
     """The optimal edges of ``M_x`` (of every pair of MDPs), per state: ``out[s]`` the (pair, action,
-    successor), ``into[s]`` the (pair, action, predecessor), ``near[s]`` the states at either end. Tuples of
-    ints, which the garbage collector stops tracking."""
+    successor), ``into[s]`` the (pair, action, predecessor), and ``watch[v]`` the arcs to revise when the
+    candidates of ``v`` change: ``(s, forwards, pair, action, v)`` for the edges ``s -a-> v`` (forwards) and
+    ``v -a-> s``. Tuples of ints, which the garbage collector stops tracking."""
 
     out: list[tuple[Edge, ...]]
     into: list[tuple[Edge, ...]]
-    near: list[tuple[int, ...]]
+    watch: list[tuple[Arc, ...]]
 
 
 def optimal_edges(ox: Sequence[np.ndarray], px: Sequence[np.ndarray]) -> Edges:
@@ -70,8 +75,11 @@ def optimal_edges(ox: Sequence[np.ndarray], px: Sequence[np.ndarray]) -> Edges:
         return [tuple(items[start[i] : start[i + 1]]) for i in range(n)]
 
     out, into = per_state(s, t), per_state(t, s)
-    near = [tuple(p for _, _, p in i) + tuple(v for _, _, v in o) for o, i in zip(out, into)]
-    return Edges(out, into, near)
+    watch = [
+        tuple((p, True, k, a, v) for k, a, p in into[v]) + tuple((w, False, k, a, v) for k, a, w in out[v])
+        for v in range(n)
+    ]
+    return Edges(out, into, watch)
 
 
 def consistent_domains(
@@ -93,16 +101,22 @@ def consistent_domains(
     cols = list(psi)
     oyp = [o[:, cols] for o in oy]
     pyp = [p[:, cols] for p in py]
-    xc = _stable_classes(x_key, ox, px)
-    yc = _stable_classes(y_key, oyp, pyp)
+    if len(x_key) * len(y_key) > QUOTIENT_FROM:
+        xc, yc = _stable_classes(x_key, ox, px), _stable_classes(y_key, oyp, pyp)
+    else:  # small: every state its own class (also stable)
+        xc, yc = np.arange(len(x_key)), np.arange(len(y_key))
     xrep, yrep = _representatives(xc), _representatives(yc)
     r = allowed[x_key[xrep]][:, y_key[yrep]]
     r = _forward_fixed_point(r, [xc[p[xrep]] for p in px], [(o[yrep], yc[p[yrep]]) for o, p in zip(oyp, pyp)])
     if not r.any(axis=1).all() or not r.any(axis=0)[yc[required]].all():
         return None
-    class_lists = [np.flatnonzero(row).tolist() for row in r[:, yc]]
+    class_lists: list[list[int]] = [[] for _ in range(len(r))]
+    for c, t in zip(*(ix.tolist() for ix in np.nonzero(r[:, yc]))):
+        class_lists[c].append(t)
     domains = Domains([class_lists[c] for c in xc.tolist()], edges, oyp, pyp, required, injective)
-    return domains if domains.propagate(range(len(xc))) else None
+    if injective and max(domains.fixed, default=0) > 1:
+        return None
+    return domains if domains.propagate([arc for arcs in edges.watch for arc in arcs]) else None
 
 
 class Domains:
@@ -124,12 +138,10 @@ class Domains:
         self.on = [o.tolist() for o in oyp]  # on[k][t][a]: O_y(t, psi a)
         self.to = [p.tolist() for p in pyp]  # to[k][t][a]: P_y(t, psi a)
         self.required = required.tolist()
-        self.cover = _counts(lists, len(self.required))  # per state of M_y: how many candidate lists hold it
-        self.injective = injective
-        self.fixed = [0] * len(self.required)  # per state of M_y: how many states have it as their one candidate
-        for d in lists:
-            if len(d) == 1:
-                self.fixed[d[0]] += 1
+        # reductions: per state of M_y, how many candidate lists hold it (eq. 2); bijections: how many states
+        # have it as their one candidate (injectivity, which covers every state where |S_x| = |S_y|)
+        self.cover = None if injective else _counts(lists, len(self.required))
+        self.fixed = _counts([d for d in lists if len(d) == 1], len(self.required)) if injective else None
         self.trail: list[tuple[int, list[int], set[int]]] = []
 
     def mark(self) -> int:
@@ -139,53 +151,51 @@ class Domains:
         lists, sets, cover, fixed = self.lists, self.sets, self.cover, self.fixed
         while len(self.trail) > mark:
             s, old, old_set = self.trail.pop()
-            cur = sets[s]
-            if len(lists[s]) == 1:
-                fixed[lists[s][0]] -= 1
-            for t in old:
-                if t not in cur:
-                    cover[t] += 1
+            if cover is not None:
+                cur = sets[s]
+                for t in old:
+                    if t not in cur:
+                        cover[t] += 1
+            else:
+                if len(lists[s]) == 1:
+                    fixed[lists[s][0]] -= 1
+                if len(old) == 1:
+                    fixed[old[0]] += 1
             lists[s], sets[s] = old, old_set
-            if len(old) == 1:
-                fixed[old[0]] += 1
 
     def restrict(self, s: int, keep: list[int]) -> bool:
         """Leave ``s`` only the candidates ``keep`` (a sorted sublist) and propagate; False if that shows there is
         no reduction (the caller then undoes to its mark)."""
-        return self._set(s, keep) and self.propagate(self.edges.near[s])
+        return self._set(s, keep) and self.propagate(list(self.edges.watch[s]))
 
-    def propagate(self, queue: Sequence[int] | range) -> bool:
-        """Revise the states in ``queue``, and the neighbours of every state that loses candidates, to the fixed point."""
-        queue = list(queue)
-        queued = set(queue)
-        lists, sets, on, to = self.lists, self.sets, self.on, self.to
-        succ, pred, near = self.edges
-        while queue:
-            s = queue.pop()
-            queued.discard(s)
-            keep = lists[s]
-            if len(keep) == 1 and self._holds(keep[0], s):
-                continue
-            for k, a, v in succ[s]:  # forwards
-                sv, o, tt = sets[v], on[k], to[k]
-                keep = [t for t in keep if not o[t][a] or tt[t][a] in sv]
-            for k, a, p in pred[s]:  # backwards
-                o, tt = on[k], to[k]
-                sup = set()
-                for u in lists[p]:
-                    if not o[u][a]:
-                        break
-                    sup.add(tt[u][a])
-                else:
-                    keep = [t for t in keep if t in sup]
-            if len(keep) == len(lists[s]):
+    def propagate(self, arcs: list[Arc]) -> bool:
+        """Revise the ``arcs`` (:class:`Edges`), and those watching every state that loses candidates, to the
+        fixed point: forwards, ``O_y(t, b) = 1`` needs ``P_y(t, b)`` among the candidates of ``v``; backwards,
+        ``t`` needs a candidate ``u`` of ``v`` with ``O_y(u, b) = 0`` or ``P_y(u, b) = t``."""
+        lists, sets, on, to, watch = self.lists, self.sets, self.on, self.to, self.edges.watch
+        while arcs:
+            s, forwards, k, a, v = arcs.pop()
+            cur, o, tt = lists[s], on[k], to[k]
+            if forwards:
+                sv = sets[v]
+                keep = [t for t in cur if not o[t][a] or tt[t][a] in sv]
+            elif len(lists[v]) == 1:  # one candidate u: P_y(u, b) is the only support, if O_y(u, b) = 1
+                u = lists[v][0]
+                if not o[u][a]:
+                    continue
+                t = tt[u][a]
+                keep = [t] if t in sets[s] else []
+            else:
+                lv = lists[v]
+                if not all(o[u][a] for u in lv):
+                    continue
+                images = {tt[u][a] for u in lv}
+                keep = [t for t in cur if t in images]
+            if len(keep) == len(cur):
                 continue
             if not self._set(s, keep):
                 return False
-            for v in near[s]:
-                if v not in queued:
-                    queued.add(v)
-                    queue.append(v)
+            arcs.extend(watch[s])
         return True
 
     def alone(self, s: int) -> list[int]:
@@ -196,18 +206,6 @@ class Domains:
         on, to = self.on, self.to
         return [t for t in self.lists[s] if all(not on[k][t][a] or to[k][t][a] == t for k, a in loops)]
 
-    def _holds(self, t: int, s: int) -> bool:
-        """Both conditions for the candidate ``t`` of ``s``."""
-        on, to, lists = self.on, self.to, self.lists
-        for k, a, v in self.edges.out[s]:
-            if on[k][t][a] and to[k][t][a] not in self.sets[v]:
-                return False
-        for k, a, p in self.edges.into[s]:
-            o, tt = on[k], to[k]
-            if not any(not o[u][a] or tt[u][a] == t for u in lists[p]):
-                return False
-        return True
-
     def _set(self, s: int, keep: list[int]) -> bool:
         """Replace the candidates of ``s`` by ``keep`` (on the trail); False where eq. 2, a non-empty domain or
         injectivity fails."""
@@ -215,31 +213,33 @@ class Domains:
         self.trail.append((s, old, old_set))
         new = set(keep)
         self.lists[s], self.sets[s] = keep, new
-        cover, required, fixed = self.cover, self.required, self.fixed
+        cover, fixed = self.cover, self.fixed
         ok = bool(keep)
-        for t in old:
-            if t not in new:
-                cover[t] -= 1
-                if not cover[t] and required[t]:
-                    ok = False
-        if len(old) == 1:
-            fixed[old[0]] -= 1
-        if len(keep) == 1:
-            fixed[keep[0]] += 1
-            if self.injective and fixed[keep[0]] > 1:
-                ok = False
+        if cover is not None:
+            required = self.required
+            for t in old:
+                if t not in new:
+                    cover[t] -= 1
+                    if not cover[t] and required[t]:
+                        ok = False
+        else:
+            if len(old) == 1:
+                fixed[old[0]] -= 1
+            if len(keep) == 1:
+                fixed[keep[0]] += 1
+                ok = ok and fixed[keep[0]] == 1
         return ok
 
 
 def _counts(lists: list[list[int]], n: int) -> list[int]:
-    """Per value ``0..n-1``: in how many of ``lists`` (shared objects counted once per occurrence) it is."""
-    counts = np.zeros(n, dtype=np.int64)
-    times: dict[int, int] = {}
-    for d in lists:
-        times[id(d)] = times.get(id(d), 0) + 1
+    """Per value ``0..n-1``: in how many of ``lists`` it is (a list shared by several states counted once each)."""
+    counts = [0] * n
+    times = Counter(map(id, lists))
     for d in {id(d): d for d in lists}.values():
-        counts[d] += times[id(d)]
-    return counts.tolist()
+        m = times[id(d)]
+        for t in d:
+            counts[t] += m
+    return counts
 
 
 def _representatives(classes: np.ndarray) -> np.ndarray:

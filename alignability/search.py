@@ -19,7 +19,7 @@ import math
 from collections import Counter, defaultdict
 from collections.abc import Iterator, Sequence
 from fractions import Fraction
-from functools import cached_property
+from functools import cache, cached_property
 
 import numpy as np
 
@@ -33,6 +33,7 @@ from .solve import optimality
 __all__ = ["Problem"]
 
 # the most pairs (states of M_x times states of M_y) for which the search keeps its candidates consistent
+# (the relation is a dense boolean array of the two quotients)
 MAX_PAIRS = 20_000_000
 
 
@@ -158,6 +159,9 @@ class Problem:
         # For bijections with |O_x| = |O_y| in a pair, eq. 1 is an equality: O_y(phi s, psi a) = O_x(s, a).
         self.equal = [bijective and int(a.sum()) == int(b.sum()) for a, b in zip(self.ox, self.oy)]
         self.feasible = not bijective or (self.nx == self.ny and self.ax == self.ay)
+        # Where eq. 1 is an inequality, the search keeps the candidates consistent (alignability.consistency);
+        # where it is an equality, the refined signatures prune instead.
+        self.consistent = pruning and not any(self.equal) and self.nx * self.ny <= MAX_PAIRS
 
     # Per-state Python lists, built only when the state-by-state search runs.
     @cached_property
@@ -228,11 +232,10 @@ class Problem:
         comp_x = [components(self.ox, inv_x, a) for a in range(self.ax)]
         comp_y = [components(self.oy, inv_y, b) for b in range(self.ay)]
 
-        def mask_bits(o: list[np.ndarray], a: int, b: int) -> list[int]:  # per state: bit (k, a) where o[k][:, b]
-            bits = sum(o[k][:, b].astype(object) * (1 << (k * self.ax + a)) for k in ne_pairs)
-            return bits.tolist()
-
-        x_bits = [mask_bits(self.ox, a, a) for a in range(self.ax)] if ne_pairs else []
+        @cache
+        def mask_bits(side: int, a: int, b: int) -> list[int]:  # per state of a side: the bits (k, a) where O[k][:, b]
+            o = self.oy if side else self.ox
+            return sum(o[k][:, b].astype(object) * (1 << (k * self.ax + a)) for k in ne_pairs).tolist()
 
         def extend(a, x_sig, x_mask, y_sig, y_mask, covered):
             if sum(req_a) - len(covered) > self.ax - a:
@@ -242,14 +245,14 @@ class Problem:
                     x_sig, y_sig = self._refined(tuple(psi), eq_pairs, x_sig, y_sig)
                 yield tuple(psi), _Compat(x_sig, x_mask, y_sig, y_mask)
                 return
-            nx_mask = [m | b for m, b in zip(x_mask, x_bits[a])] if ne_pairs else x_mask
+            nx_mask = [m | b for m, b in zip(x_mask, mask_bits(0, a, a))] if ne_pairs else x_mask
             x_cols = [x_sig, *comp_x[a], *_word_codes(self.ox, self.px_arr, eq_pairs, list(range(a + 1)))]
             for ay in range(self.ay):
                 if self.bijective and ay in psi[:a]:
                     continue
                 if any(not np.array_equal(inv_x[k][2][:, a], inv_y[k][2][:, ay]) for k in eq_pairs):
                     continue
-                ny_mask = [m | b for m, b in zip(y_mask, mask_bits(self.oy, a, ay))] if ne_pairs else y_mask
+                ny_mask = [m | b for m, b in zip(y_mask, mask_bits(1, a, ay))] if ne_pairs else y_mask
                 y_cols = [y_sig, *comp_y[ay], *_word_codes(self.oy, self.py_arr, eq_pairs, [*psi[:a], ay])]
                 nx_sig, ny_sig = _joint_ids(x_cols, y_cols)
                 if not _Compat(nx_sig, nx_mask, ny_sig, ny_mask).feasible(self.is_req, self.bijective):
@@ -293,7 +296,7 @@ class Problem:
             if self._is_solution(only, psi):
                 yield only.tolist()
             return
-        if self.pruning and self.nx * self.ny <= MAX_PAIRS:
+        if self.consistent:
             for domains in self._leaves(psi, compat, free):
                 yield [-1 if s in free else d[0] for s, d in enumerate(domains.lists)]
             return
@@ -486,7 +489,7 @@ class Problem:
         return sorted(groups.values())
 
     def count(self, max_states: int = 200_000) -> int:
-        if self.pruning and not self.bijective and self.nx * self.ny <= MAX_PAIRS:
+        if self.consistent and not self.bijective:
             ways = self._count_sources()
             if ways is not None:
                 return ways

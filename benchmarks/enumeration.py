@@ -4,7 +4,8 @@ Every method gets the same solved MDPs (exact optimality functions computed befo
 the same question: how many permutations (bijective reductions) or reductions are there. Each
 method runs in a forked child with a time limit; times are measured inside the child around the
 call alone (graph or model construction included for the baselines), the fastest of repeated runs
-within one second. Counts must agree across methods.
+within one second. Counts must agree across methods. ``ours: first`` is the time to the first answer
+(``reduces_to``, or the first permutation): whether there is one.
 
 Baselines: brute force over all maps; networkx VF2 and python-igraph VF2 on a coloured-graph
 encoding (permutations only: a node per state, per action and per optimal pair (s, a), with arcs
@@ -71,6 +72,8 @@ CASES: list[tuple[str, str, Callable[[], tuple[FiniteMDP, FiniteMDP]]]] = [
     ("lifted 15 -> 5, 8 -> 4 actions", "reductions", lambda: lifted(5, 6, action_copies=2)),
     ("relabelled random, all optimal, 10^4 states", "permutations", lambda: relabelled(10_000, 7, 1)),
     ("relabelled random, all optimal, 10^5 states", "permutations", lambda: relabelled(100_000, 8, 1)),
+    ("lifted 400 -> 40 states", "reductions", lambda: lifted(40, 9, state_copies=10)),
+    ("lifted 10^3 -> 10^2 states", "reductions", lambda: lifted(100, 9, state_copies=10)),
     ("lifted 10^4 -> 10^3 states", "reductions", lambda: lifted(1000, 9, state_copies=10)),
 ]
 LARGE = 1000  # states above which the slowest baselines are not run
@@ -84,6 +87,11 @@ def ours_count(mx, my, kind):
 
 def ours_list(mx, my, kind):
     return sum(1 for _ in (permutations if kind == "permutations" else reductions)(mx, my))
+
+
+def ours_first(mx, my, kind):
+    """1 if there is one (the first listed, as ``reduces_to`` finds it), else 0."""
+    return int(next((permutations if kind == "permutations" else reductions)(mx, my), None) is not None)
 
 
 def brute_force(mx, my, kind):
@@ -225,6 +233,7 @@ def cp_sat(mx, my, kind):
 METHODS = [  # (name, function, the only kind it answers, whether it runs on the large cases)
     ("ours: count", ours_count, None, True),
     ("ours: list all", ours_list, None, True),
+    ("ours: first", ours_first, None, True),
     ("brute force", brute_force, None, False),
     ("networkx VF2", networkx_vf2, "permutations", False),
     ("igraph VF2", igraph_vf2, "permutations", True),
@@ -296,13 +305,15 @@ def main() -> None:
             if count is None:
                 cells.append(f"> {args.timeout:g} s")
                 continue
-            (exists if fn is igraph_canonical else counts).add(count)
+            (exists if fn in (igraph_canonical, ours_first) else counts).add(count)
             times[name] = seconds
             cells.append(f"{seconds * 1e3:.1f} ms" if seconds < 1 else f"{seconds:.2f} s")
         if len(counts) > 1:
             raise SystemExit(f"{title}: methods disagree on the count: {sorted(counts)}")
         if counts and exists and exists != {int(min(counts) > 0)}:
-            raise SystemExit(f"{title}: bliss's canonical forms disagree with the count {sorted(counts)}")
+            raise SystemExit(f"{title}: an existence answer {sorted(exists)} disagrees with the count {sorted(counts)}")
+        if len(exists) > 1:
+            raise SystemExit(f"{title}: the existence answers disagree: {sorted(exists)}")
         count = f"{counts.pop():,}" if counts else "?"
         ours = times.get("ours: count")
         others = [t for n, t in times.items() if not n.startswith("ours")]
