@@ -406,14 +406,29 @@ class Problem:
             frames.append([nxt, candidates(order[nxt]), 0, len(trail)])
         undo(0)
 
+    def domains(self, psi: tuple[int, ...], compat: _Compat) -> Domains | None:
+        """The candidates consistent with ``psi`` (:func:`alignability.consistency.consistent_domains`)."""
+        x_key, y_key, allowed = compat.keys()
+        return consistent_domains(
+            self.ox,
+            self.px_arr,
+            self.edges,
+            self.oy,
+            self.py_arr,
+            psi,
+            x_key,
+            y_key,
+            allowed,
+            self.req_states,
+            self.bijective,
+        )
+
     def _leaves(self, psi: tuple[int, ...], compat: _Compat, free: frozenset[int]) -> Iterator[Domains]:
         """:meth:`phi_maps` keeping every state's candidates consistent (:mod:`alignability.consistency`): a
         depth-first search over ``order`` that tries a state's candidates in ascending order and skips states
         left one, so it finds the same maps in the same order, without the dead ends the pruning rules out.
         Yields the candidates where every state not ``free`` has one (valid until the next step)."""
-        domains = consistent_domains(
-            self.ox, self.px_arr, self.edges, self.oy, self.py_arr, psi, *compat.keys(), self.req_states, self.bijective
-        )
+        domains = self.domains(psi, compat)
         if domains is None:
             return
         lists = domains.lists

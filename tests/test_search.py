@@ -1,0 +1,142 @@
+"""The consistent search (:mod:`alignability.consistency`) against the plain search and brute force: the same
+reductions, listed in the same order, counted alike; and the pruning it rests on is sound and not vacuous."""
+
+import itertools
+from collections import Counter
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from test_reductions import brute_force, task_pairs, tiny_mdp, tiny_pair
+
+from alignability.covering import covering_count
+from alignability.generators import lift, random_mdp
+from alignability.reductions import check_reduction, count_reductions, reduces_to, reductions
+from alignability.search import Problem
+
+
+def dead_ends(problem: Problem, listed: list) -> tuple[int, int]:
+    """Candidates the plain search starts from (per ``psi``, per state) that no reduction uses, so that trying
+    one is a dead end; and how many of them the pruning removes. Checks the pruning's soundness on the way:
+    every candidate a reduction uses is kept."""
+    used = {(r.psi, s, t) for r in listed for s, t in enumerate(r.phi)}
+    dead = removed = 0
+    for psi, compat in problem.psi_maps():
+        domains = problem.domains(psi, compat)
+        for s in range(problem.nx):
+            kept = set() if domains is None else domains.sets[s]
+            for t in compat.pool(s):
+                assert (psi, s, t) not in used or t in kept, "the pruning removed a candidate a reduction uses"
+                dead += (psi, s, t) not in used
+                removed += (psi, s, t) not in used and t not in kept
+    return dead, removed
+
+
+def same_as_plain(pairs, bijective: bool) -> list:
+    """The consistent search lists what the plain one lists, in the same order, and counts it alike."""
+    fast, slow = Problem(pairs, bijective), Problem(pairs, bijective, pruning=False)
+    listed = list(fast.solutions())
+    assert listed == list(slow.solutions())
+    assert fast.count() == slow.count() == len(listed)
+    return listed
+
+
+def test_consistent_search_lists_the_plain_searchs_reductions_in_its_order():
+    stats = Counter()
+
+    @settings(max_examples=150, derandomize=True)
+    @given(tiny_pair(max_x=5, max_y=3, max_a=2))
+    def check(pair):
+        listed = same_as_plain([pair], bijective=False)
+        assert set(listed) == brute_force([pair])
+        dead, removed = dead_ends(Problem([pair], False), listed)
+        stats["some"] += bool(listed)
+        stats["some, with dead ends"] += bool(listed) and dead > 0
+        stats["some, dead ends pruned"] += bool(listed) and removed > 0
+        stats["some, dead ends left to the search"] += bool(listed) and dead > removed
+
+    check()
+    assert stats["some"] >= 60 and stats["some, with dead ends"] >= 40, stats
+    assert stats["some, dead ends pruned"] >= 25 and stats["some, dead ends left to the search"] >= 25, stats
+
+
+def test_consistent_search_on_permutations():
+    """Where eq. 1 is an inequality (|O_x| != |O_y|) the consistent search runs, injective; where it is an
+    equality the refined signatures do, and both agree with the plain search and brute force."""
+    stats = Counter()
+
+    @settings(max_examples=80, derandomize=True)
+    @given(
+        st.integers(1, 4).flatmap(
+            lambda n: st.integers(1, 3).flatmap(lambda a: st.tuples(tiny_mdp(n, a), tiny_mdp(n, a)))
+        )
+    )
+    def check(pair):
+        listed = same_as_plain([pair], bijective=True)
+        assert set(listed) == brute_force([pair], bijective=True)
+        consistent = Problem([pair], True).consistent
+        stats["consistent"] += consistent
+        stats["consistent, some"] += consistent and bool(listed)
+
+    check()
+    assert stats["consistent"] >= 30 and stats["consistent, some"] >= 5, stats
+
+
+def test_consistent_search_on_joint_reductions():
+    stats = Counter()
+
+    @settings(max_examples=100, derandomize=True)
+    @given(task_pairs())
+    def check(pairs):
+        listed = same_as_plain(pairs, bijective=False)
+        assert set(listed) == set.intersection(*(brute_force([p]) for p in pairs))
+        stats["some"] += bool(listed)
+
+    check()
+    assert stats["some"] >= 60, stats
+
+
+@pytest.mark.parametrize(
+    ("n", "actions", "state_copies", "action_copies"),
+    [(3, 3, 3, 1), (4, 3, 2, 2), (8, 3, 2, 1), (5, 4, 10, 1), (10, 4, 10, 1), (20, 4, 4, 1), (10, 3, 5, 2)],
+)
+@pytest.mark.parametrize("seed", range(3))
+def test_lifted_mdps_against_the_plain_search(n, actions, state_copies, action_copies, seed):
+    """Lifts of random MDPs (up to 1,776 reductions, and dead ends): the same list, order and count as the plain
+    search."""
+    rng = np.random.default_rng(seed)
+    base = random_mdp(n, actions, rng, reward_levels=3)
+    lifted, projection = lift(base, rng, state_copies, action_copies)
+    listed = same_as_plain([(lifted, base)], bijective=False)
+    assert projection in listed
+
+
+def test_a_lift_the_plain_search_is_stuck_on():
+    """400 -> 40 states (10 copies of each state): the plain search does not find a first reduction in minutes,
+    the consistent one lists the first ones, all reductions, and counts them (as inclusion-exclusion per block)."""
+    rng = np.random.default_rng(9)
+    base = random_mdp(40, 4, rng, reward_levels=3)
+    lifted, _ = lift(base, rng, 10, 1)
+    first = list(itertools.islice(reductions(lifted, base), 50))
+    assert first[0] == reduces_to(lifted, base) and len(set(first)) == 50
+    assert all(check_reduction(lifted, base, *r) for r in first)
+    assert count_reductions(lifted, base) == 378_754_380_714_165_984
+
+
+def test_covering_count_matches_enumeration():
+    @settings(max_examples=300, derandomize=True)
+    @given(
+        st.integers(1, 5).flatmap(
+            lambda v: st.tuples(
+                st.lists(st.lists(st.integers(0, v - 1), unique=True).map(sorted), max_size=5),
+                st.sets(st.integers(0, v - 1)),
+            )
+        )
+    )
+    def check(case):
+        domains, cover = case
+        expected = sum(1 for pick in itertools.product(*domains) if cover <= set(pick))
+        assert covering_count(domains, cover) == expected
+
+    check()
