@@ -27,8 +27,9 @@ bijections, by injectivity where ``|S_x| = |S_y|``), and eq. 2 for actions is th
 *Computing it.* The forward part only depends on a state's forward behaviour: states of ``M_x`` that are
 bisimilar along optimal edges (same row of ``D`` and of ``O_x``, bisimilar successors) have equal rows of
 the forward fixed point, and likewise for columns on ``M_y``'s side. So the forward fixed point is iterated
-on the two quotients, on numpy arrays; then both conditions are propagated per state over a work list (arc
-consistency), which :class:`Domains` also does after each of the search's assignments, with an undo trail.
+on the two quotients, on numpy arrays (:func:`forward_relation`); then both conditions are propagated over a work
+list of arcs (arc consistency, :func:`consistent_domains`), which :class:`Domains` also does after each of the
+search's assignments, with an undo trail.
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["Edges", "optimal_edges", "Domains", "consistent_domains"]
+__all__ = ["Edges", "optimal_edges", "Relation", "forward_relation", "Domains", "consistent_domains"]
 
 QUOTIENT_FROM = 4096  # pairs of states above which the forward fixed point runs on the quotients
 
@@ -82,10 +83,32 @@ def optimal_edges(ox: Sequence[np.ndarray], px: Sequence[np.ndarray]) -> Edges:
     return Edges(out, into, watch)
 
 
-def consistent_domains(
+class Relation(NamedTuple):
+    """The forward fixed point on the quotients: ``pairs[i, j]`` for the classes ``x_class`` of ``M_x``'s states and
+    ``y_class`` of ``M_y``'s; ``on[k][t, a] = O_y(t, psi a)``, ``to[k][t, a] = P_y(t, psi a)``."""
+
+    x_class: np.ndarray
+    y_class: np.ndarray
+    pairs: np.ndarray
+    on: list[np.ndarray]
+    to: list[np.ndarray]
+
+    def width(self) -> int:
+        """The number of candidates, over all states of ``M_x``."""
+        per_class = self.pairs.astype(np.int64) @ np.bincount(self.y_class, minlength=self.pairs.shape[1])
+        return int(per_class[self.x_class].sum())
+
+    def lists(self) -> list[list[int]]:
+        """Per state of ``M_x``, its candidates, ascending (one list object per class)."""
+        class_lists: list[list[int]] = [[] for _ in range(len(self.pairs))]
+        for c, t in zip(*(ix.tolist() for ix in np.nonzero(self.pairs[:, self.y_class]))):
+            class_lists[c].append(t)
+        return [class_lists[c] for c in self.x_class.tolist()]
+
+
+def forward_relation(
     ox: Sequence[np.ndarray],
     px: Sequence[np.ndarray],
-    edges: Edges,
     oy: Sequence[np.ndarray],
     py: Sequence[np.ndarray],
     psi: Sequence[int],
@@ -93,27 +116,29 @@ def consistent_domains(
     y_key: np.ndarray,
     allowed: np.ndarray,
     required: np.ndarray,
-    injective: bool,
-) -> Domains | None:
-    """The greatest consistent relation (module docstring) inside ``D[s, t] = allowed[x_key[s], y_key[t]]``,
-    per pair ``k`` of MDPs ``ox[k], px[k]`` (``M_x``, with its :class:`Edges`) and ``oy[k], py[k]`` (``M_y``);
-    None where it shows there is no reduction with this ``psi``."""
+) -> Relation | None:
+    """The greatest relation inside ``D[s, t] = allowed[x_key[s], y_key[t]]`` closed under the forward condition
+    (module docstring), per pair ``k`` of MDPs ``ox[k], px[k]`` (``M_x``) and ``oy[k], py[k]`` (``M_y``); None
+    where it shows there is no reduction with this ``psi``."""
     cols = list(psi)
-    oyp = [o[:, cols] for o in oy]
-    pyp = [p[:, cols] for p in py]
+    on = [o[:, cols] for o in oy]
+    to = [p[:, cols] for p in py]
     if len(x_key) * len(y_key) > QUOTIENT_FROM:
-        xc, yc = _stable_classes(x_key, ox, px), _stable_classes(y_key, oyp, pyp)
+        xc, yc = _stable_classes(x_key, ox, px), _stable_classes(y_key, on, to)
     else:  # small: every state its own class (also stable)
         xc, yc = np.arange(len(x_key)), np.arange(len(y_key))
     xrep, yrep = _representatives(xc), _representatives(yc)
     r = allowed[x_key[xrep]][:, y_key[yrep]]
-    r = _forward_fixed_point(r, [xc[p[xrep]] for p in px], [(o[yrep], yc[p[yrep]]) for o, p in zip(oyp, pyp)])
+    r = _forward_fixed_point(r, [xc[p[xrep]] for p in px], [(o[yrep], yc[p[yrep]]) for o, p in zip(on, to)])
     if not r.any(axis=1).all() or not r.any(axis=0)[yc[required]].all():
         return None
-    class_lists: list[list[int]] = [[] for _ in range(len(r))]
-    for c, t in zip(*(ix.tolist() for ix in np.nonzero(r[:, yc]))):
-        class_lists[c].append(t)
-    domains = Domains([class_lists[c] for c in xc.tolist()], edges, oyp, pyp, required, injective)
+    return Relation(xc, yc, r, on, to)
+
+
+def consistent_domains(relation: Relation, edges: Edges, required: np.ndarray, injective: bool) -> Domains | None:
+    """The greatest relation inside ``relation`` closed under both conditions (module docstring), ``edges`` those
+    of ``M_x``; None where it shows there is no reduction."""
+    domains = Domains(relation.lists(), edges, relation.on, relation.to, required, injective)
     if injective and max(domains.fixed, default=0) > 1:
         return None
     return domains if domains.propagate([arc for arcs in edges.watch for arc in arcs]) else None

@@ -2,15 +2,21 @@
 each once, exactly (eq. 1-3 of Definition 1, decided on exact rationals' ``O_M``).
 
 The search chooses ``psi`` first (few actions), keeping a compatibility matrix ``C[s_x, s_y]`` (eq. 1
-for the actions chosen so far), then assigns ``phi`` state by state; every assignment propagates
-eq. 3 forwards (``phi(P_x(s, a))`` is forced) and candidates are filtered against assigned
-successors. Where eq. 1 is an equality (permutations with ``|O_x| = |O_y|``), the signatures are
-refined to the stable colouring of both graphs (:mod:`alignability.refinement`); when that leaves
-one candidate per state, the map is checked on arrays instead of searched. Counting
+for the actions chosen so far), then assigns ``phi`` state by state, in a fixed order, trying each state's
+candidates in ascending order; so the maps of one ``psi`` come in the lexicographic order of their images
+along that order. Where eq. 1 is an inequality (reductions), every state's candidates are kept consistent
+(:mod:`alignability.consistency`: eq. 3 forwards and backwards, eq. 2 as preimage counts) after each
+assignment, which removes only candidates in no reduction, so the maps and their order are those of the plain
+search (``pruning=False``), which propagates eq. 3 forwards only (``phi(P_x(s, a))`` is forced) and filters
+candidates against assigned successors. Where eq. 1 is an equality (permutations with ``|O_x| = |O_y|``), the
+signatures are refined to the stable colouring of both graphs (:mod:`alignability.refinement`); when that
+leaves one candidate per state, the map is checked on arrays instead of searched. Counting
 (:func:`alignability.reductions.count_reductions`) searches only the *core* states and counts the rest
-combinatorially: *twins* (states with identical optimal rows and no optimal in-edge from another state) are
-interchangeable, so given the core they choose their images independently from one common domain, and the
-number of ways that also meet eq. 2 (or injectivity) is a closed-form sum.
+combinatorially. Reductions: the states without an optimal in-edge from another state choose their images
+independently given the core, and the choices that meet eq. 2 are counted by inclusion-exclusion
+(:mod:`alignability.covering`). Otherwise *twins* (states with identical optimal rows and no optimal in-edge
+from another state) are interchangeable, so given the core they choose their images independently from one
+common domain, and the number of ways that also meet eq. 2 (or injectivity) is a closed-form sum.
 """
 
 from __future__ import annotations
@@ -23,7 +29,7 @@ from functools import cache, cached_property
 
 import numpy as np
 
-from .consistency import Domains, Edges, consistent_domains, optimal_edges
+from .consistency import Domains, Edges, Relation, consistent_domains, forward_relation, optimal_edges
 from .covering import covering_count
 from .maps import Reduction
 from .mdp import FiniteMDP
@@ -33,8 +39,10 @@ from .solve import optimality
 __all__ = ["Problem"]
 
 # the most pairs (states of M_x times states of M_y) for which the search keeps its candidates consistent
-# (the relation is a dense boolean array of the two quotients)
+# (the relation is a dense boolean array of the two quotients), and the most candidates per state on average
+# (keeping wider candidate lists consistent costs more than the dead ends it saves)
 MAX_PAIRS = 20_000_000
+MAX_WIDTH = 16
 
 
 class _Compat:
@@ -165,10 +173,6 @@ class Problem:
 
     # Per-state Python lists, built only when the state-by-state search runs.
     @cached_property
-    def oxl(self) -> list[list[list[bool]]]:
-        return [o.tolist() for o in self.ox]
-
-    @cached_property
     def oyl(self) -> list[list[list[bool]]]:
         return [o.tolist() for o in self.oy]
 
@@ -297,9 +301,13 @@ class Problem:
                 yield only.tolist()
             return
         if self.consistent:
-            for domains in self._leaves(psi, compat, free):
-                yield [-1 if s in free else d[0] for s, d in enumerate(domains.lists)]
-            return
+            relation = self.relation(psi, compat)
+            if relation is None:
+                return
+            if self.narrow(relation):
+                for domains in self._leaves(relation, free):
+                    yield [-1 if s in free else d[0] for s, d in enumerate(domains.lists)]
+                return
         nx = self.nx
         ok, pool = compat.ok, compat.pool
         forced = self._forced(psi)
@@ -406,29 +414,25 @@ class Problem:
             frames.append([nxt, candidates(order[nxt]), 0, len(trail)])
         undo(0)
 
-    def domains(self, psi: tuple[int, ...], compat: _Compat) -> Domains | None:
-        """The candidates consistent with ``psi`` (:func:`alignability.consistency.consistent_domains`)."""
+    def relation(self, psi: tuple[int, ...], compat: _Compat) -> Relation | None:
+        """The candidates closed under eq. 3 forwards (:func:`alignability.consistency.forward_relation`)."""
         x_key, y_key, allowed = compat.keys()
-        return consistent_domains(
-            self.ox,
-            self.px_arr,
-            self.edges,
-            self.oy,
-            self.py_arr,
-            psi,
-            x_key,
-            y_key,
-            allowed,
-            self.req_states,
-            self.bijective,
-        )
+        return forward_relation(self.ox, self.px_arr, self.oy, self.py_arr, psi, x_key, y_key, allowed, self.req_states)
 
-    def _leaves(self, psi: tuple[int, ...], compat: _Compat, free: frozenset[int]) -> Iterator[Domains]:
+    def narrow(self, relation: Relation) -> bool:
+        """Whether the search keeps the candidates consistent (few enough of them, ``MAX_WIDTH``)."""
+        return relation.width() <= MAX_WIDTH * self.nx
+
+    def domains(self, relation: Relation) -> Domains | None:
+        """The candidates kept consistent (:func:`alignability.consistency.consistent_domains`)."""
+        return consistent_domains(relation, self.edges, self.req_states, self.bijective)
+
+    def _leaves(self, relation: Relation, free: frozenset[int]) -> Iterator[Domains]:
         """:meth:`phi_maps` keeping every state's candidates consistent (:mod:`alignability.consistency`): a
         depth-first search over ``order`` that tries a state's candidates in ascending order and skips states
         left one, so it finds the same maps in the same order, without the dead ends the pruning rules out.
         Yields the candidates where every state not ``free`` has one (valid until the next step)."""
-        domains = self.domains(psi, compat)
+        domains = self.domains(relation)
         if domains is None:
             return
         lists = domains.lists
@@ -504,6 +508,8 @@ class Problem:
         return sorted(groups.values())
 
     def count(self, max_states: int = 200_000) -> int:
+        """The number of solutions: for reductions searched consistently, by :meth:`_count_sources`; otherwise
+        with twin classes counted in closed form (by :meth:`_count_classes`), or by listing."""
         if self.consistent and not self.bijective:
             ways = self._count_sources()
             if ways is not None:
@@ -523,14 +529,20 @@ class Problem:
     def _count_sources(self) -> int | None:
         """Reductions counted by searching all states but the :attr:`sources`, whose images are then
         independent choices that must cover what eq. 2 still asks (:mod:`alignability.covering`); None where
-        that sum is too long."""
+        a ``psi``'s candidates are too wide to keep consistent or a sum too long."""
         sources = self.sources.tolist()
         free = frozenset(sources)
+        required = np.flatnonzero(self.req_states).tolist()
         total = 0
         for psi, compat in self.psi_maps():
-            for domains in self._leaves(psi, compat, free):
+            relation = self.relation(psi, compat)
+            if relation is None:
+                continue
+            if not self.narrow(relation):
+                return None
+            for domains in self._leaves(relation, free):
                 image = {d[0] for s, d in enumerate(domains.lists) if s not in free}
-                cover = {t for t in np.flatnonzero(self.req_states).tolist() if t not in image}
+                cover = {t for t in required if t not in image}
                 ways = covering_count([domains.alone(s) for s in sources], cover)
                 if ways is None:
                     return None

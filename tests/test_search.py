@@ -23,7 +23,8 @@ def dead_ends(problem: Problem, listed: list) -> tuple[int, int]:
     used = {(r.psi, s, t) for r in listed for s, t in enumerate(r.phi)}
     dead = removed = 0
     for psi, compat in problem.psi_maps():
-        domains = problem.domains(psi, compat)
+        relation = problem.relation(psi, compat)
+        domains = None if relation is None else problem.domains(relation)
         for s in range(problem.nx):
             kept = set() if domains is None else domains.sets[s]
             for t in compat.pool(s):
