@@ -48,7 +48,7 @@ class SACSettings:
     replay buffer (the whole budget, so nothing is discarded and a checkpoint holds only what was collected) and
     1000 uniformly random warm-up steps (SB3: 100)."""
 
-    steps: int = 30_000  # environment steps per run: the budget, the same for every RL method
+    steps: int = 50_000  # environment steps per run: the budget, the same for every RL method (docs/dail-baselines.md)
     hidden: tuple[int, ...] = (64, 64)  # actor and each critic
     learning_starts: int = 1000
     batch_size: int = 256
