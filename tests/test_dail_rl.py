@@ -170,6 +170,7 @@ def test_a_killed_sac_run_resumes_from_its_checkpoint_bit_identically(tmp_path, 
         rl.train_sac(corners(), tmp_path / "killed", TINY_SAC, seed=4, progress=False)
 
 
+@pytest.mark.filterwarnings("ignore::sklearn.exceptions.ConvergenceWarning")
 def test_the_grid_scores_a_transfer_baseline_and_the_sanity_row_and_resumes(root, tmp_path):
     config = grid.DailConfig(problems=("D-R2R",), methods=("cca-rl", "sac-true"), seeds=1, alignment_ns=(1,),
                              adaptation_ks=(1,), rollouts=1, rl=replace(TINY_SAC, steps=60), baselines=TINY_FITS)  # fmt: skip
