@@ -44,9 +44,9 @@ _FORMAT = 1
 @dataclass(frozen=True)
 class SACSettings:
     """One SAC run's budget and hyper-parameters: SB3's defaults for continuous control, except the networks
-    (two layers of 64 rather than 256, a fraction of the CPU cost on an 8-dim observation and a 2-dim action), the
-    replay buffer (the whole budget, so nothing is discarded and a checkpoint holds only what was collected) and
-    1000 uniformly random warm-up steps (SB3: 100)."""
+    (two layers of 64 rather than 256: half the CPU time per step, measured, for an 8-dim observation and a 2-dim
+    action), the replay buffer (the whole budget, so nothing is discarded and a checkpoint holds only what was
+    collected) and 1000 uniformly random warm-up steps (SB3: 100)."""
 
     steps: int = 50_000  # environment steps per run: the budget, the same for every RL method (docs/dail-baselines.md)
     hidden: tuple[int, ...] = (64, 64)  # actor and each critic
