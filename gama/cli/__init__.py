@@ -23,6 +23,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "gama.cli.data",
     "gama.cli.train",
     "gama.cli.table1",
+    "gama.cli.maps",
     "gama.cli.problems",
     "gama.cli.dail",
 )

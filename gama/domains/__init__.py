@@ -16,13 +16,16 @@ from __future__ import annotations
 import importlib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
 
 from gama.errors import UnknownName
 from gama.rollouts import Policy
+
+if TYPE_CHECKING:
+    from gama.stick_figures import StickFigure
 
 __all__ = [
     "Domain",
@@ -54,6 +57,8 @@ class Domain:
         expert: ``expert(task) -> Policy``, a near-optimal controller for one task of this domain.
         description: one line for ``gama envs``.
         observation_labels / action_labels: names of the observation and action entries.
+        stick_figure: ``stick_figure(obs) -> StickFigure``, the state drawn from one observation as lines
+            (:mod:`gama.stick_figures`; the Figure 3 pictures, :mod:`gama.mapping_figure`), or None.
     """
 
     name: str
@@ -66,6 +71,7 @@ class Domain:
     description: str = ""
     observation_labels: tuple[str, ...] = ()
     action_labels: tuple[str, ...] = ()
+    stick_figure: Callable[[np.ndarray], StickFigure] | None = None
 
     @property
     def tasks(self) -> dict[str, Mapping[str, Any]]:

@@ -25,6 +25,7 @@ from gama.errors import UnknownName
 from gama.experts.cartpole import TIME_MATCHED_GAINS, CartpoleExpert
 from gama.experts.pendulum import PendulumExpert, permuted_pendulum_expert
 from gama.rollouts import Policy
+from gama.stick_figures import cart_pole, pendulum_pole
 
 __all__ = ["PENDULUM_ALIGNMENT_TASKS", "PENDULUM_TARGET_TASKS", "CARTPOLE_ALIGNMENT_TASKS", "CARTPOLE_TARGET_TASKS"]
 
@@ -76,6 +77,7 @@ register_domain(
         description="gymnasium's Pendulum-v1 system; task: swing up and hold at a target angle",
         observation_labels=pendulum.OBSERVATION_LABELS,
         action_labels=pendulum.ACTION_LABELS,
+        stick_figure=pendulum_pole(cos_index=0, sin_index=1),
     )
 )
 register_domain(
@@ -90,6 +92,7 @@ register_domain(
         description="the pendulum observed through P = [[0,0,1],[1,0,0],[0,1,0]]: (theta_dot, cos, sin)",
         observation_labels=_PERMUTED_LABELS,
         action_labels=pendulum.ACTION_LABELS,
+        stick_figure=pendulum_pole(cos_index=pendulum.PERMUTATION.index(0), sin_index=pendulum.PERMUTATION.index(1)),
     )
 )
 
@@ -111,6 +114,7 @@ for name, env_id, expert, description in (
             description=description,
             observation_labels=cartpole.OBSERVATION_LABELS,
             action_labels=cartpole.ACTION_LABELS,
+            stick_figure=cart_pole,
         )
     )
 

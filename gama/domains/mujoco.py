@@ -18,6 +18,7 @@ from gama.envs.reacher import ARMS, corner_goals, third_person_matrix, wall_goal
 from gama.errors import UnknownName
 from gama.experts.reacher import reacher_expert
 from gama.experts.snake import snake_expert
+from gama.stick_figures import reacher_arm, snake_chain
 
 __all__ = ["TASK_HORIZON", "reacher_tasks"]
 
@@ -66,6 +67,7 @@ def _register_reacher(
             description=description,
             observation_labels=_reacher_labels(k),
             action_labels=tuple(f"torque{i}" for i in range(1, k + 1)),
+            stick_figure=reacher_arm(k),
         )
     )
 
@@ -190,6 +192,7 @@ def _register_snake(n_pods: int) -> None:
                 *(f"joint{i}_velocity" for i in range(1, n_pods)),
             ),
             action_labels=tuple(f"torque{i}" for i in range(1, n_pods)),
+            stick_figure=snake_chain(n_pods),
         )
     )
 

@@ -27,16 +27,19 @@ GEAR = 150.0
 JOINT_RANGE_DEGREES = 100.0
 CTRL_COST = 0.0003  # divided by the number of pods
 RESET_NOISE = 0.1
+POD_LENGTH = 1.0  # every capsule's length: the segment a stick figure draws (gama.stick_figures)
+HEAD_FRONT = 1.5  # the head capsule runs from x = HEAD_FRONT to HEAD_FRONT - POD_LENGTH in the head's frame
 
 
 def snake_xml(n_pods: int) -> str:
     """MJCF of a snake with ``n_pods`` capsules of length 1 (the head's front end at x = 1.5, as in Swimmer)."""
+    length, tail = f"{POD_LENGTH:g}", f"{HEAD_FRONT - POD_LENGTH:g}"  # "1", "0.5": the numbers Swimmer writes
     pods = ""
     for i in range(1, n_pods):
-        pos = "0.5 0 0" if i == 1 else "-1 0 0"
+        pos = f"{tail} 0 0" if i == 1 else f"-{length} 0 0"
         pods += (
             f'<body name="pod{i}" pos="{pos}">'
-            f'<geom name="pod{i}" type="capsule" density="1000" fromto="0 0 0 -1 0 0" size="0.1"/>'
+            f'<geom name="pod{i}" type="capsule" density="1000" fromto="0 0 0 -{length} 0 0" size="0.1"/>'
             f'<joint name="motor{i}" type="hinge" axis="0 0 1" limited="true" '
             f'range="{-JOINT_RANGE_DEGREES} {JOINT_RANGE_DEGREES}"/>'
         )
@@ -60,7 +63,7 @@ def snake_xml(n_pods: int) -> str:
     <geom name="floor" type="plane" condim="3" pos="0 0 -0.1" size="40 40 0.1" material="grid"/>
     <body name="head" pos="0 0 0">
       <camera name="track" mode="trackcom" pos="0 -{n_pods + 1} {n_pods + 1}" xyaxes="1 0 0 0 1 1"/>
-      <geom name="head" type="capsule" density="1000" fromto="1.5 0 0 0.5 0 0" size="0.1"/>
+      <geom name="head" type="capsule" density="1000" fromto="{HEAD_FRONT:g} 0 0 {tail} 0 0" size="0.1"/>
       <joint name="slide_x" type="slide" axis="1 0 0" pos="0 0 0"/>
       <joint name="slide_y" type="slide" axis="0 1 0" pos="0 0 0"/>
       <joint name="head_rotation" type="hinge" axis="0 0 1" pos="0 0 0"/>
