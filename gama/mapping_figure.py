@@ -1,4 +1,5 @@
-"""The paper's Figure 3 (and Figure 8), "MDP Alignment Visualization": learned state maps f drawn as pictures.
+"""The paper's Figure 3 (and its appendix's extended one), "MDP Alignment Visualization": learned state maps f
+drawn as pictures.
 
 A strip of self-domain states along one self demonstration of an alignment task, and under it one row per state
 map (GAMA's alignment, baselines): each cell is the expert-domain state ``f(s)`` of the state above it, drawn as a

@@ -1,5 +1,5 @@
-"""Domain states as stick figures read from the observation alone: what the Figure 3 pictures draw
-(paper, Figure 3 and Figure 8, "MDP Alignment Visualization"; :mod:`gama.mapping_figure` draws them).
+"""Domain states as stick figures read from the observation alone: what the Figure 3 pictures draw (paper, Figure 3
+and its appendix's extended one, "MDP Alignment Visualization"; :mod:`gama.mapping_figure` draws them).
 
 Each domain names its drawer in its registration (``Domain.stick_figure``, a function of one observation
 returning a :class:`StickFigure`), built here from the observation layout its environment documents:
