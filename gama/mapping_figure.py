@@ -62,7 +62,8 @@ def episode_states(
         steps = np.searchsorted(path, np.linspace(0.0, path[-1], columns)).clip(0, last)
     steps = np.asarray(steps, dtype=int)
     if steps.ndim != 1 or len(steps) == 0 or steps.min() < 0 or steps.max() > last:
-        raise UsageError(f"steps must be step numbers in 0..{last} (episode {episode} of {task!r}), got {steps.tolist()}")
+        raise UsageError(f"steps must be step numbers in 0..{last} (episode {episode} of {task!r}), got "
+                         f"{steps.tolist()}")  # fmt: skip
     return steps, np.asarray(observations[steps], dtype=np.float64)
 
 

@@ -29,7 +29,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--alignment", required=True, type=Path, metavar="DIR",
                    help="a finished `gama align` run directory (or a saved Alignment) of PAIR")  # fmt: skip
     p.add_argument("--baselines", nargs="+", default=[], choices=list(BASELINES), metavar="NAME",
-                   help=f"baselines to fit and draw too, a row each (of {' '.join(BASELINES)}; default none)")  # fmt: skip
+                   help=f"baselines to fit and draw too, a row each (of {' '.join(BASELINES)}; default "
+                   "none)")  # fmt: skip
     root_argument(p)
     p.add_argument("--task", default=None, help="the alignment task whose self demonstration is drawn (default: "
                    "the task set's first)")  # fmt: skip
