@@ -6,7 +6,8 @@ returning a :class:`StickFigure`), built here from the observation layout its en
 
 - reachers (:mod:`gama.envs.reacher`): ``(c_1..c_k, thetadot_1..k, x_g, y_g)``; the arm is the polyline
   origin -> c_1 -> ... -> c_k and the goal a mark. A third-person view's coordinates are drawn as observed
-  (what its expert sees), so reach2-tp2's arm is the self arm turned 180 degrees.
+  (what its expert sees), so reach2-tp2's arm is the self arm turned 180 degrees; its goal is passed through
+  unturned (the views transform the arm's coordinates only), so a tp2 arm at its goal points away from the dot.
 - pendulums (:mod:`gama.envs.pendulum`): ``(cos θ, sin θ, θ̇)``, or ``(θ̇, cos θ, sin θ)`` permuted; θ = 0
   upright, counter-clockwise positive: a pole of length 1 from the pivot to ``(-sin θ, cos θ)``.
 - cart-poles (:mod:`gama.envs.cartpole`): ``(x, ẋ, cos θ, sin θ, θ̇)``; the cart at ``(x, 0)``, the pole of
@@ -72,7 +73,8 @@ def reacher_arm(n_links: int) -> Drawer:
         obs = _observation(obs, 3 * n_links + 2, f"{n_links}-link reacher")
         arm = np.concatenate([np.zeros((1, 2)), obs[: 2 * n_links].reshape(n_links, 2)])
         a = ARENA_HALF
-        return StickFigure((arm,), obs[3 * n_links :].reshape(1, 2), (-a, a, -a, a))
+        axes = (np.array([[-a, 0.0], [a, 0.0]]), np.array([[0.0, -a], [0.0, a]]))  # through the shoulder
+        return StickFigure((arm,), obs[3 * n_links :].reshape(1, 2), (-a, a, -a, a), axes)
 
     return draw
 
