@@ -101,14 +101,10 @@ def draw(ax: Axes, figure: StickFigure, color: str) -> list[Line2D]:
     return lines
 
 
-def _row(axes: Sequence[Axes], domain: Domain, observations: np.ndarray, color: str, label: str) -> None:
+def _figures(domain: Domain, observations: np.ndarray) -> list[StickFigure]:
     if domain.stick_figure is None:
         raise UsageError(f"domain {domain.name!r} has no stick figure (gama.stick_figures), so it cannot be drawn")
-    for ax, obs in zip(axes, observations):
-        draw(ax, domain.stick_figure(obs), color)
-        ax.set_xticks([])
-        ax.set_yticks([])
-    axes[0].set_ylabel(label, fontsize=8)
+    return [domain.stick_figure(obs) for obs in observations]
 
 
 def plot_maps(
@@ -128,17 +124,23 @@ def plot_maps(
 
     pair = get_pair(pair)
     x, y = pair.domains
-    rows: list[tuple[Domain, np.ndarray, str, str]] = [(x, states, SELF_COLOR, f"self: {x.name}")]
+    rows = [(_figures(x, states), SELF_COLOR, f"self: {x.name}")]
     for k, (name, state_map) in enumerate(maps.items()):
-        rows.append((y, np.asarray(state_map.map_states(states), dtype=np.float64), MAP_COLORS[k % len(MAP_COLORS)],
-                     f"{name}: f(s)"))  # fmt: skip
+        mapped = np.asarray(state_map.map_states(states), dtype=np.float64)
+        rows.append((_figures(y, mapped), MAP_COLORS[k % len(MAP_COLORS)], f"{name}: f(s)"))
     truth = truth_states(pair, states)
     if truth is not None:
-        rows.append((y, truth, TRUTH_COLOR, "ground truth"))
-    fig, axes = plt.subplots(len(rows), len(steps), figsize=(1.5 * len(steps) + 0.4, 1.5 * len(rows) + 0.5),
-                             squeeze=False)  # fmt: skip
-    for ax_row, (domain, observations, color, label) in zip(axes, rows):
-        _row(ax_row, domain, observations, color, label)
+        rows.append((_figures(y, truth), TRUTH_COLOR, "ground truth"))
+    width = 1.5  # inches per cell; a row is as tall as its domain's view is, at that width
+    heights = [width * (f[0].extent[3] - f[0].extent[2]) / (f[0].extent[1] - f[0].extent[0]) for f, _, _ in rows]
+    fig, axes = plt.subplots(len(rows), len(steps), figsize=(width * len(steps) + 0.4, sum(heights) + 0.4 * len(rows)),
+                             squeeze=False, gridspec_kw={"height_ratios": heights})  # fmt: skip
+    for ax_row, (figures, color, label) in zip(axes, rows):
+        for ax, figure in zip(ax_row, figures):
+            draw(ax, figure, color)
+            ax.set_xticks([])
+            ax.set_yticks([])
+        ax_row[0].set_ylabel(label, fontsize=8)
     for ax, step in zip(axes[0], steps):
         ax.set_title(f"t = {step}", fontsize=8)
     fig.suptitle(title or f"{pair.name}: self {x.name} -> expert {y.name}", fontsize=9)

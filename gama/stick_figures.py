@@ -34,6 +34,9 @@ from gama.envs.reacher import ARENA_HALF
 __all__ = ["StickFigure", "reacher_arm", "pendulum_pole", "cart_pole", "snake_chain", "PENDULUM_LENGTH"]
 
 PENDULUM_LENGTH = 1.0  # gymnasium's Pendulum-v1 rod (its ``l``)
+# Every snake's view, (xmin, xmax, ymin, ymax) in the head's frame: one scale for snake3 and snake4; a straight
+# snake4 spans x in [-2.5, 1.5], and a swimmer's wiggle stays within |y| < 2.5.
+SNAKE_VIEW = (-3.8, 3.8, -2.5, 2.5)
 
 
 @dataclass(frozen=True)
@@ -114,7 +117,6 @@ def snake_chain(n_pods: int) -> Drawer:
         first_joint = (snake.HEAD_FRONT - snake.POD_LENGTH) * front / snake.HEAD_FRONT
         backwards = -snake.POD_LENGTH * np.stack([np.cos(heading[1:]), np.sin(heading[1:])], axis=1)
         chain = np.concatenate([front[None], first_joint + np.cumsum(np.concatenate([[np.zeros(2)], backwards]), 0)])
-        r = max(snake.HEAD_FRONT, snake.HEAD_FRONT + (n_pods - 2) * snake.POD_LENGTH) + 0.3
-        return StickFigure((chain,), chain[:1], (-r, r, -r, r))
+        return StickFigure((chain,), chain[:1], SNAKE_VIEW)
 
     return draw
