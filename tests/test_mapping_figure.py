@@ -106,12 +106,12 @@ def test_columns_run_from_the_first_to_the_last_step(root: Path):
 
 def test_the_command_writes_a_png(root: Path, alignment: Path, tmp_path: Path, capsys):
     out = tmp_path / "maps" / "pen-pen.png"
-    argv = ["maps", "pen-pen", "--alignment", str(alignment), "--root", str(root), "--baselines", "cca",
+    argv = ["maps", "pen-pen", "--alignment", str(alignment), "--root", str(root), "--baselines", "random",
             "--columns", "3", "--out", str(out)]  # fmt: skip
     assert cli.main(argv) == 0
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     captured = capsys.readouterr()
-    assert f"wrote {out}" in captured.out and "fitting CCA" in captured.err
+    assert f"wrote {out}" in captured.out and "fitting Random" in captured.err
 
 
 @pytest.mark.parametrize(
