@@ -124,17 +124,18 @@ def plot_maps(
 
     pair = get_pair(pair)
     x, y = pair.domains
-    rows = [(_figures(x, states), SELF_COLOR, f"self: {x.name}")]
+    rows = [(_figures(x, states), SELF_COLOR, f"self\n{x.name}")]
     for k, (name, state_map) in enumerate(maps.items()):
         mapped = np.asarray(state_map.map_states(states), dtype=np.float64)
-        rows.append((_figures(y, mapped), MAP_COLORS[k % len(MAP_COLORS)], f"{name}: f(s)"))
+        rows.append((_figures(y, mapped), MAP_COLORS[k % len(MAP_COLORS)], f"{name}\nf(s)"))
     truth = truth_states(pair, states)
     if truth is not None:
-        rows.append((_figures(y, truth), TRUTH_COLOR, "ground truth"))
+        rows.append((_figures(y, truth), TRUTH_COLOR, "ground\ntruth"))
     width = 1.5  # inches per cell; a row is as tall as its domain's view is, at that width
     heights = [width * (f[0].extent[3] - f[0].extent[2]) / (f[0].extent[1] - f[0].extent[0]) for f, _, _ in rows]
-    fig, axes = plt.subplots(len(rows), len(steps), figsize=(width * len(steps) + 0.4, sum(heights) + 0.4 * len(rows)),
-                             squeeze=False, gridspec_kw={"height_ratios": heights})  # fmt: skip
+    size = (width * len(steps) + 0.4, 0.9 * sum(heights) + 0.2 * len(rows) + 0.5)  # room for labels and titles
+    fig, axes = plt.subplots(len(rows), len(steps), figsize=size, squeeze=False,
+                             gridspec_kw={"height_ratios": heights})  # fmt: skip
     for ax_row, (figures, color, label) in zip(axes, rows):
         for ax, figure in zip(ax_row, figures):
             draw(ax, figure, color)

@@ -102,8 +102,8 @@ def cart_pole(obs: np.ndarray) -> StickFigure:
     w, h = 0.25, 0.12
     box = np.array([[x - w, -h], [x + w, -h], [x + w, h], [x - w, h], [x - w, -h]])
     rod = np.array([[x, 0.0], [x - pole * sin, pole * cos]])
-    reach = track + pole + 0.1
-    return StickFigure((rod, box), np.array([[x, 0.0]]), (-reach, reach, -1.1 * pole, 1.1 * pole),
+    # the track and a hanging or upright pole; a pole tipped beyond a track end leaves the view (and says so)
+    return StickFigure((rod, box), np.array([[x, 0.0]]), (-track - 0.2, track + 0.2, -pole - 0.15, pole + 0.15),
                        (np.array([[-track, -h], [track, -h]]),))  # fmt: skip
 
 
