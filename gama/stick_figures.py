@@ -99,7 +99,7 @@ def cart_pole(obs: np.ndarray) -> StickFigure:
     x, _, cos, sin, _ = _observation(obs, 5, "cart-pole")
     pole = 2 * cartpole.CartpoleSwingupEnv.half_length
     track = cartpole.CartpoleSwingupEnv.track_limit
-    w, h = 0.25, 0.12
+    w, h = 0.25, 0.12  # the drawn cart's half-width and half-height (m)
     box = np.array([[x - w, -h], [x + w, -h], [x + w, h], [x - w, h], [x - w, -h]])
     rod = np.array([[x, 0.0], [x - pole * sin, pole * cos]])
     # the track and a hanging or upright pole; a pole tipped beyond a track end leaves the view (and says so)
