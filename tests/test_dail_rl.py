@@ -142,8 +142,8 @@ def test_a_killed_sac_run_resumes_from_its_checkpoint_bit_identically(tmp_path, 
     assert whole.model.num_timesteps == TINY_SAC.steps
     saved, save = [], rl._save
 
-    def killed_after_the_second(out, identity, model, recorder):
-        save(out, identity, model, recorder)
+    def killed_after_the_second(out, identity, model, recorder, hook=None):
+        save(out, identity, model, recorder, hook)
         saved.append(model.num_timesteps)
         if len(saved) == 2:
             raise KeyboardInterrupt  # as a kill right after a checkpoint: whatever came later is lost either way

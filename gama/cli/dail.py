@@ -27,7 +27,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "(1): the alignment-complexity curve (score against N, with the most target demonstrations) and the "
         "adaptation-complexity curve (score against K target demonstrations per task, with the largest N). The "
         f"transfer baselines ({' '.join(PROXY)}: SAC on a proxy reward from the baseline's state map and the expert "
-        "demonstrations) join the adaptation curve, and sac-true (the same SAC on the true reward) the references, "
+        "demonstrations) and the adversarial ones (tpil: TPIL, domain-confused features; sail: SAIL distilled to "
+        "state-occupancy matching; SAC on a discriminator's reward, no alignment task set) join the adaptation "
+        "curve, and sac-true (the same SAC on the true reward) the references, "
         "when named in --methods: each is a SAC run of --rl-steps environment steps (docs/dail-baselines.md). Writes "
         "results.json (resumable: rerun the same command), dail.csv, dail.md, dail-alignment.png and "
         "dail-adaptation.png to --out. Missing task sets are generated under --root. See docs/dail.md.",

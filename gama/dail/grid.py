@@ -9,7 +9,8 @@ finished. ``dail.csv``, ``dail.md`` and one figure per curve are written from it
 
 Grid points: the alignment curve is (N, K_max) for N in ``alignment_ns`` (GAMA-PA, GAMA-DA, Pretrain); the
 adaptation curve is (N_max, K) for K in ``adaptation_ks`` (GAMA-PA, GAMA-DA, Self-Demo, and the transfer
-baselines when chosen: SAC on the proxy reward of CCA's, UMA's, IF's, IfO's or GW's state map, each a run of
+baselines when chosen: SAC on the proxy reward of CCA's, UMA's, IF's, IfO's or GW's state map, and TPIL and SAIL,
+SAC on a discriminator's reward under ``adversarial`` (N = 0: they use no alignment task set), each a run of
 ``rl.steps`` environment steps, checkpointed under ``out/rl/``); the random map is scored at (N_max, K_max), the
 two references (uniform-random policy, self expert) and, when chosen, SAC on the true reward once per (problem,
 seed). The RL methods are opt-in (not in the default ``methods``): they cost minutes each (docs/dail-baselines.md).
@@ -33,6 +34,7 @@ from gama import datasets, table1
 from gama.baselines import BASELINES
 from gama.config import QUICK_GAMA, GamaConfig
 from gama.dail.methods import (
+    ADVERSARIAL,
     ALIGNED,
     METHODS,
     PROXY,
@@ -44,7 +46,7 @@ from gama.dail.methods import (
     score,
 )
 from gama.dail.problems import PROBLEMS, get_problem, normalised
-from gama.dail.rl import SACSettings
+from gama.dail.rl import AdversarialSettings, SACSettings
 from gama.demos import TaskSet
 from gama.errors import UsageError
 from gama.grid import Job, run_grid
@@ -53,8 +55,11 @@ from gama.rundir import atomic_write
 __all__ = ["DailConfig", "full_config", "quick_config", "grid_points", "run", "summarise", "write_tables",
            "plot_curves", "fit_alignment", "fit_and_score"]  # fmt: skip
 
-CURVES = {"alignment": ("gama-pa", "gama-da", "pretrain"), "adaptation": ("gama-pa", "gama-da", "self-demo", *PROXY)}
-NEW_SETTINGS = ("rl", "baselines")  # settings younger than some results files: a file without them has no RL job
+CURVES = {"alignment": ("gama-pa", "gama-da", "pretrain"),
+          "adaptation": ("gama-pa", "gama-da", "self-demo", *PROXY, *ADVERSARIAL)}
+UNALIGNED = ("self-demo", *ADVERSARIAL)  # adaptation-curve methods without an alignment task set: N = 0
+# settings younger than some results files: a file without them has no job that depends on them
+NEW_SETTINGS = ("rl", "baselines", "adversarial")
 
 
 @dataclass(frozen=True)
@@ -73,6 +78,7 @@ class DailConfig:
     gama: dict[str, Any] = field(default_factory=dict)  # GamaConfig overrides for the alignments
     rl: SACSettings = field(default_factory=SACSettings)  # every RL method's SAC run: budget and hyper-parameters
     baselines: dict[str, dict[str, Any]] = field(default_factory=dict)  # baseline -> fit keyword arguments (RL methods)
+    adversarial: AdversarialSettings = field(default_factory=AdversarialSettings)  # TPIL's and SAIL's discriminator
 
     def __post_init__(self) -> None:
         for name in self.problems:
@@ -129,7 +135,7 @@ def grid_points(config: DailConfig) -> list[tuple[str, str, int, int, int]]:
             points[method, n, 0 if method == "pretrain" else k_max] = None
     for method in CURVES["adaptation"]:
         for k in config.adaptation_ks:
-            points[method, 0 if method == "self-demo" else n_max, k] = None
+            points[method, 0 if method in UNALIGNED else n_max, k] = None
     points["random-map", n_max, k_max] = None
     points["sac-true", 0, 0] = None
     chosen = [(m, 0, 0) for m in REFERENCES] + [p for p in points if p[0] in config.methods]
@@ -199,7 +205,7 @@ def fit_and_score(config: DailConfig, out: Path, root: str | None, problem_name:
         alignment = _random_alignment(_restricted(task_set, problem.alignment_tasks(n)), seed, config)
     policy_for = method_policy(method, problem, task_set, alignment, n, k, seed, config.bc, rl=config.rl,
                                run_dir=out / "rl" / f"{problem_name}-{method}-n{n}-k{k}-seed{seed}",
-                               hyper=config.baselines, progress=progress)  # fmt: skip
+                               hyper=config.baselines, progress=progress, adversarial=config.adversarial)  # fmt: skip
     result = score(problem, policy_for, eval_seeds(seed, config.rollouts))
     return {**result, "seconds": round(time.perf_counter() - started, 1)}
 
@@ -288,7 +294,7 @@ def _curve_points(config: DailConfig) -> list[tuple[str, str, int, int]]:
         points += [("alignment", method, n, 0 if method == "pretrain" else k_max) for n in config.alignment_ns
                    if method in config.methods]  # fmt: skip
     for method in CURVES["adaptation"]:
-        points += [("adaptation", method, 0 if method == "self-demo" else n_max, k) for k in config.adaptation_ks
+        points += [("adaptation", method, 0 if method in UNALIGNED else n_max, k) for k in config.adaptation_ks
                    if method in config.methods]  # fmt: skip
     return points
 
@@ -315,10 +321,10 @@ def format_tables(rows: Sequence[dict[str, Any]], config: DailConfig) -> str:
                                                       f"{r['score_std']:.3f}" for r in got) + " |")  # fmt: skip
     for curve, axis, values in (("alignment", "N", config.alignment_ns), ("adaptation", "K", config.adaptation_ks)):
         other = f"K={k_max} target demonstrations" if curve == "alignment" else f"N={n_max} alignment tasks"
-        if curve == "adaptation" and any(m in PROXY for m in config.methods):
+        if curve == "adaptation" and any(m in (*PROXY, *ADVERSARIAL) for m in config.methods):
             other += f", SAC for {config.rl.steps} environment steps in the + SAC rows"
         lines += ["", f"{curve.capitalize()} complexity: normalised score against {axis} ({other}; Pretrain uses "
-                  "none, Self-Demo no alignment):", "",
+                  "none, Self-Demo, TPIL and SAIL no alignment):", "",
                   "| problem | method | " + " | ".join(f"{axis}={v}" for v in values) + " |",
                   "|---|---|" + "---|" * len(values)]  # fmt: skip
         for problem in config.problems:
@@ -326,7 +332,7 @@ def format_tables(rows: Sequence[dict[str, Any]], config: DailConfig) -> str:
                 row = []
                 for v in values:
                     n, k = (v, k_max) if curve == "alignment" else (n_max, v)
-                    n, k = (n, 0) if method == "pretrain" else (0, k) if method == "self-demo" else (n, k)
+                    n, k = (n, 0) if method == "pretrain" else (0, k) if method in UNALIGNED else (n, k)
                     row.append(_cell(cells.get((problem, curve, method, n, k))))
                 lines.append(f"| {problem} | {_name(method)} | " + " | ".join(row) + " |")
     return "\n".join(lines)

@@ -4,7 +4,8 @@ section 6: GAMA-PA, GAMA-DA, Self-Demo, Pretrain; a random map as the floor, the
 Every fitted policy is one goal-conditioned network for all of a problem's target tasks (the goal is in the
 observation), cloned on the first ``k`` demonstrations of each target task, or, for the transfer baselines
 (:data:`RL_METHODS`), trained by SAC (:mod:`gama.dail.rl`) on those demonstrations' proxy reward
-(:mod:`gama.dail.proxy`); every method of one (problem, seed) is scored on the same episodes (reset seeds from
+(:mod:`gama.dail.proxy`) or, for TPIL and SAIL (:data:`ADVERSARIAL`), on an adversarial reward from a
+discriminator of the demonstrations against the agent (:mod:`gama.dail.adversarial`); every method of one (problem, seed) is scored on the same episodes (reset seeds from
 :func:`eval_seeds`) by :func:`score`.
 """
 
@@ -20,13 +21,13 @@ import numpy as np
 
 from gama.dail.problems import Problem, task_score
 from gama.dail.proxy import ComparisonSpace, MultiTaskEnv, ProxyReward
-from gama.dail.rl import SACSettings
+from gama.dail.rl import AdversarialSettings, SACSettings
 from gama.demos import Episode, TaskSet, transitions
 from gama.domains import get_domain
 from gama.errors import UnknownName, UsageError
 from gama.rollouts import Policy, rollout
 
-__all__ = ["METHODS", "REFERENCES", "PROXY", "RL_METHODS", "BCSettings", "UniformPolicy", "eval_seeds", "score",
+__all__ = ["METHODS", "REFERENCES", "PROXY", "ADVERSARIAL", "RL_METHODS", "BCSettings", "UniformPolicy", "eval_seeds", "score",
            "method_policy"]  # fmt: skip
 
 METHODS: dict[str, str] = {
@@ -42,10 +43,15 @@ METHODS: dict[str, str] = {
     "if-rl": "IF + SAC",
     "ifo-rl": "IfO + SAC",
     "gw-rl": "GW + SAC",
+    # Adversarial imitation on SAC with no alignment task set (gama.dail.adversarial): TPIL's domain-confused
+    # features (Stadie et al. 2017) and SAIL distilled to state-occupancy matching on task space (Liu et al. 2020).
+    "tpil": "TPIL + SAC",
+    "sail": "SAIL + SAC",
     "sac-true": "SAC, true reward",
 }
 PROXY: dict[str, str] = {"cca-rl": "cca", "uma-rl": "uma", "if-rl": "if", "ifo-rl": "ifo", "gw-rl": "gw"}  # -> baseline
-RL_METHODS = (*PROXY, "sac-true")  # opt-in in a grid: each is a SAC run of SACSettings.steps environment steps
+ADVERSARIAL = ("tpil", "sail")  # SAC on a discriminator's reward; they use no alignment task set (N = 0)
+RL_METHODS = (*PROXY, *ADVERSARIAL, "sac-true")  # opt-in in a grid: each a SAC run of SACSettings.steps env steps
 # Not fitted: the ends of the normalised scale (0 and 1), scored on every (problem, seed).
 REFERENCES: dict[str, str] = {"random-policy": "Random policy", "self-expert": "Self expert"}
 ALIGNED = ("gama-pa", "gama-da")  # the methods that need a trained alignment
@@ -123,13 +129,23 @@ def _clone(obs: np.ndarray, act: np.ndarray, seed: int, bc: BCSettings) -> Polic
 
 
 def _rl_policy(method: str, problem: Problem, task_set: TaskSet, n: int, k: int, seed: int, rl: SACSettings,
-               run_dir: Path, hyper: Mapping[str, Mapping[str, Any]], progress: bool) -> Policy:  # fmt: skip
+               run_dir: Path, hyper: Mapping[str, Mapping[str, Any]], progress: bool,
+               adversarial: AdversarialSettings) -> Policy:  # fmt: skip
     """One goal-conditioned SAC policy for all target tasks: on each task's proxy reward from the baseline's state
-    map, fitted on the first ``n`` alignment tasks, and that task's first ``k`` expert demonstrations; or, for
-    sac-true, on each task's own reward."""
+    map, fitted on the first ``n`` alignment tasks, and that task's first ``k`` expert demonstrations; for TPIL
+    and SAIL, on the reward of a discriminator of every target task's first ``k`` expert demonstrations against
+    the agent (under ``adversarial``); or, for sac-true, on each task's own reward."""
     from gama.dail.rl import train_sac  # torch and SB3, only once a policy is trained
 
     envs = {task: get_domain(problem.self_domain).make(task) for task in problem.targets}
+    hook = None
+    if method in ADVERSARIAL:
+        from gama.dail import adversarial as adv
+
+        x, y = get_domain(problem.self_domain), get_domain(problem.expert_domain)
+        demos = [e.observations for e in _target_episodes(task_set, problem, 1, k)]
+        hook = (adv.tpil(x, y, demos, problem.targets, adversarial, seed) if method == "tpil"
+                else adv.sail(x, y, demos, adversarial, seed))  # fmt: skip
     if method in PROXY:
         from gama.baselines import fitter
 
@@ -139,24 +155,27 @@ def _rl_policy(method: str, problem: Problem, task_set: TaskSet, n: int, k: int,
         space = ComparisonSpace.fit(state_map.map_states, [d for ds in demos.values() for d in ds],
                                     get_domain(problem.expert_domain).agent_dims)  # fmt: skip
         envs = {task: ProxyReward(env, space.embed, list(map(space.expert, demos[task]))) for task, env in envs.items()}
-    return train_sac(MultiTaskEnv(envs), run_dir, rl, seed, progress=progress, desc=f"{method} N={n} K={k} seed={seed}")
+    return train_sac(MultiTaskEnv(envs), run_dir, rl, seed, progress=progress, desc=f"{method} N={n} K={k} seed={seed}",
+                     hook=hook)  # fmt: skip
 
 
 def method_policy(method: str, problem: Problem, task_set: TaskSet, alignment: Any, n: int, k: int, seed: int,
                   bc: BCSettings, *, rl: SACSettings | None = None, run_dir: Path | None = None,
-                  hyper: Mapping[str, Mapping[str, Any]] | None = None, progress: bool = False) -> Callable[[str], Policy]:  # fmt: skip
+                  hyper: Mapping[str, Mapping[str, Any]] | None = None, progress: bool = False,
+                  adversarial: AdversarialSettings | None = None) -> Callable[[str], Policy]:  # fmt: skip
     """``policy_for(task)`` of one method: ``alignment`` (an object with ``map_states``, ``map_actions`` and
     ``inverse_map_states``, for gama-pa, gama-da and random-map) learned on the first ``n`` alignment tasks;
     ``k`` target demonstrations per target task and side. The RL methods (:data:`RL_METHODS`) train SAC under
     ``rl`` (default :class:`SACSettings`) with checkpoints in ``run_dir``, their baselines fitted with ``hyper[name]``
-    (keyword arguments; default each baseline's own), a progress bar if ``progress``."""
+    (keyword arguments; default each baseline's own), TPIL's and SAIL's discriminator under ``adversarial``
+    (default :class:`AdversarialSettings`), a progress bar if ``progress``."""
     x = get_domain(problem.self_domain)
     if method in RL_METHODS:
         if run_dir is None:
             raise UsageError(f"method {method!r} trains SAC: method_policy needs run_dir, a directory for its "
                              "checkpoints")  # fmt: skip
         policy = _rl_policy(method, problem, task_set, n, k, seed, rl or SACSettings(), Path(run_dir), hyper or {},
-                            progress)  # fmt: skip
+                            progress, adversarial or AdversarialSettings())  # fmt: skip
         return lambda task: policy
     if method == "self-expert":
         return x.expert

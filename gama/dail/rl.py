@@ -27,7 +27,7 @@ import random
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import gymnasium as gym
 import numpy as np
@@ -35,7 +35,7 @@ from tqdm.auto import tqdm
 
 from gama.rundir import CheckpointError, atomic_write, run_lock
 
-__all__ = ["SACSettings", "SACPolicy", "new_sac", "train_sac", "CHECKPOINT"]
+__all__ = ["SACSettings", "AdversarialSettings", "TrainingHook", "SACPolicy", "new_sac", "train_sac", "CHECKPOINT"]
 
 CHECKPOINT = "checkpoint.pkl"
 _FORMAT = 1
@@ -62,6 +62,48 @@ class SACSettings:
         object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
 
 
+@dataclass(frozen=True)
+class AdversarialSettings:
+    """The discriminator of the adversarial methods, TPIL and SAIL (:mod:`gama.dail.adversarial`; their SAC run
+    is :class:`SACSettings`', as every RL method's). Kept here, without torch, so that ``gama dail --help`` and the
+    grid's settings need none."""
+
+    hidden: tuple[int, ...] = (128, 128, 128)  # each network (appendix: TPIL's 3 x 128 ReLU)
+    learning_rate: float = 1e-3  # Adam, default betas (appendix: TPIL's discriminator)
+    batch_size: int = 128  # states per source (expert, agent, failure) per Adam step
+    update_every: int = 500  # environment steps between discriminator updates, counted from learning_starts
+    updates: int = 10  # Adam steps per update
+    recent: int = 10_000  # the agent's states are drawn from its last `recent` replay entries
+    reward_clip: float = 10.0  # the reward (the logit) is clipped to [-reward_clip, reward_clip]
+    domain_weight: float = 1.0  # TPIL: the gradient-reversal layer's weight on the domain loss's gradient into F
+    failure_episodes: int = 5  # TPIL: uniform-random-action expert-domain episodes per target task
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
+        positive = ("batch_size", "update_every", "updates", "recent", "failure_episodes")
+        bad = [f for f in positive if getattr(self, f) < 1] + [f for f in ("learning_rate", "reward_clip")
+                                                                if not getattr(self, f) > 0]  # fmt: skip
+        if bad or not self.hidden or min(self.hidden) < 1 or self.domain_weight < 0:
+            raise ValueError(f"AdversarialSettings: {', '.join(bad) or 'hidden or domain_weight'} out of range in "
+                             f"{self}; the counts and sizes must be >= 1, the rates > 0, domain_weight >= 0")  # fmt: skip
+
+
+class TrainingHook(Protocol):
+    """What :func:`train_sac` takes to train something beside SAC (:class:`gama.dail.adversarial.AdversarialImitation`):
+    the replay buffer class SAC is built with, an SB3 callback run with the checkpoints', the identity a checkpoint
+    must share and the state it saves and restores."""
+
+    replay_buffer_class: type
+
+    def callback(self) -> Any: ...
+
+    def identity(self) -> dict[str, Any]: ...
+
+    def state_dict(self) -> dict[str, Any]: ...
+
+    def load_state_dict(self, state: dict[str, Any]) -> None: ...
+
+
 class SACPolicy:
     """A trained SAC actor as a :class:`gama.rollouts.Policy`: the squashed Gaussian's mean (deterministic)."""
 
@@ -84,7 +126,7 @@ class _ResetState(gym.Wrapper):
 
 
 def _callbacks(out: Path, identity: dict[str, Any], recorder: _ResetState, every: int, budget: int, progress: bool,
-               desc: str) -> list[Any]:  # fmt: skip
+               desc: str, hook: TrainingHook | None) -> list[Any]:  # fmt: skip
     from stable_baselines3.common.callbacks import BaseCallback
 
     class Checkpoints(BaseCallback):
@@ -100,7 +142,7 @@ def _callbacks(out: Path, identity: dict[str, Any], recorder: _ResetState, every
 
         def _on_rollout_start(self) -> None:
             if self.boundary and self.model.num_timesteps >= self.due:
-                _save(out, identity, self.model, recorder)
+                _save(out, identity, self.model, recorder, hook)
                 self.due = (self.model.num_timesteps // every + 1) * every
 
     class Bar(BaseCallback):
@@ -119,7 +161,7 @@ def _callbacks(out: Path, identity: dict[str, Any], recorder: _ResetState, every
         def _on_training_end(self) -> None:
             self.bar.close()
 
-    return [Checkpoints(), Bar()]
+    return [*([] if hook is None else [hook.callback()]), Checkpoints(), Bar()]
 
 
 def _random_states(model: Any) -> dict[str, Any]:
@@ -129,8 +171,10 @@ def _random_states(model: Any) -> dict[str, Any]:
             "action_space": copy.deepcopy(model.action_space.np_random.bit_generator.state)}  # fmt: skip
 
 
-def _save(out: Path, identity: dict[str, Any], model: Any, recorder: _ResetState | None) -> None:
-    """Write the checkpoint: everything to resume (``recorder`` given), or the finished model alone (None)."""
+def _save(out: Path, identity: dict[str, Any], model: Any, recorder: _ResetState | None,
+          hook: TrainingHook | None = None) -> None:  # fmt: skip
+    """Write the checkpoint: everything to resume (``recorder`` given; ``hook``'s state too), or the finished model
+    alone (None)."""
     with tempfile.TemporaryDirectory(dir=out) as tmp:
         model.save(Path(tmp) / "model.zip")
         state = {"format": _FORMAT, **identity, "steps": int(model.num_timesteps), "finished": recorder is None,
@@ -139,6 +183,8 @@ def _save(out: Path, identity: dict[str, Any], model: Any, recorder: _ResetState
             model.save_replay_buffer(Path(tmp) / "replay.pkl")
             state |= {"replay": (Path(tmp) / "replay.pkl").read_bytes(), "random": _random_states(model),
                       "env": recorder.state_before_reset}  # fmt: skip
+            if hook is not None:
+                state["hook"] = hook.state_dict()
     atomic_write(out / CHECKPOINT, lambda path: path.write_bytes(pickle.dumps(state)))
 
 
@@ -183,21 +229,25 @@ def _restore_random(state: dict[str, Any], model: Any, recorder: _ResetState) ->
     recorder.env.unwrapped.np_random = generator  # SB3's first reset (seed None) is the one the run made there
 
 
-def new_sac(env: Any, settings: SACSettings, seed: int) -> Any:
-    """An untrained SB3 SAC of ``settings`` on ``env`` (a gymnasium env or an SB3 VecEnv), seeded, on the CPU."""
+def new_sac(env: Any, settings: SACSettings, seed: int, replay_buffer_class: type | None = None) -> Any:
+    """An untrained SB3 SAC of ``settings`` on ``env`` (a gymnasium env or an SB3 VecEnv), seeded, on the CPU, with
+    ``replay_buffer_class`` (None: SB3's)."""
     from stable_baselines3 import SAC
 
     return SAC("MlpPolicy", env, learning_rate=settings.learning_rate, buffer_size=settings.steps,
                learning_starts=settings.learning_starts, batch_size=settings.batch_size, gamma=settings.gamma,
-               policy_kwargs={"net_arch": list(settings.hidden)}, seed=int(seed), device="cpu", verbose=0)  # fmt: skip
+               replay_buffer_class=replay_buffer_class, policy_kwargs={"net_arch": list(settings.hidden)},
+               seed=int(seed), device="cpu", verbose=0)  # fmt: skip
 
 
 def train_sac(env: gym.Env, out: Path, settings: SACSettings, seed: int, checkpoint_every: int = 5000,
-              progress: bool = True, desc: str = "SAC") -> SACPolicy:  # fmt: skip
+              progress: bool = True, desc: str = "SAC", hook: TrainingHook | None = None) -> SACPolicy:  # fmt: skip
     """Train SAC on ``env`` for ``settings.steps`` environment steps from ``seed`` (SB3's ``seed``: the global
     generators, the action space and the env's first reset), checkpointing into ``out`` and resuming from its
     checkpoint if there is one (module docstring); return the deterministic policy. ``out`` is locked while the
-    run trains (:func:`gama.rundir.run_lock`); a checkpoint of other settings or another seed is refused."""
+    run trains (:func:`gama.rundir.run_lock`); a checkpoint of other settings or another seed is refused.
+    ``hook`` (e.g. an adversarial reward, :mod:`gama.dail.adversarial`) sets SAC's replay buffer class, runs its
+    callback, and its identity and state join the checkpoint's, so a resumed run resumes it too."""
     import torch
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv
@@ -206,6 +256,8 @@ def train_sac(env: gym.Env, out: Path, settings: SACSettings, seed: int, checkpo
         raise ValueError(f"checkpoint_every must be >= 1 environment step, got {checkpoint_every}")
     out = Path(out)
     identity = {"settings": dataclasses.asdict(settings), "seed": int(seed)}
+    if hook is not None:
+        identity["hook"] = hook.identity()
     torch.set_num_threads(1)
     with run_lock(out):
         state = _load(out / CHECKPOINT, identity) if (out / CHECKPOINT).exists() else None
@@ -214,11 +266,13 @@ def train_sac(env: gym.Env, out: Path, settings: SACSettings, seed: int, checkpo
         recorder = _ResetState(env)
         vec_env = DummyVecEnv([lambda: Monitor(recorder)])
         if state is None:
-            model = new_sac(vec_env, settings, seed)
+            model = new_sac(vec_env, settings, seed, None if hook is None else hook.replay_buffer_class)
         else:
             model = _model(state, vec_env)
             _restore_random(state, model, recorder)
+            if hook is not None:
+                hook.load_state_dict(state["hook"])
         model.learn(settings.steps - model.num_timesteps, reset_num_timesteps=False,
-                    callback=_callbacks(out, identity, recorder, checkpoint_every, settings.steps, progress, desc))  # fmt: skip
+                    callback=_callbacks(out, identity, recorder, checkpoint_every, settings.steps, progress, desc, hook))  # fmt: skip
         _save(out, identity, model, None)
     return SACPolicy(model)

@@ -54,6 +54,9 @@ class Domain:
         expert: ``expert(task) -> Policy``, a near-optimal controller for one task of this domain.
         description: one line for ``gama envs``.
         observation_labels / action_labels: names of the observation and action entries.
+        task_dims: observation entries in task space, where the domain has one that another domain's can be
+            compared with unmapped: the reachers' fingertip (x, y) then goal (x, y) (SAIL's shared state
+            feature, :func:`gama.dail.adversarial.sail`); empty where none is declared.
     """
 
     name: str
@@ -66,6 +69,7 @@ class Domain:
     description: str = ""
     observation_labels: tuple[str, ...] = ()
     action_labels: tuple[str, ...] = ()
+    task_dims: tuple[int, ...] = ()
 
     @property
     def tasks(self) -> dict[str, Mapping[str, Any]]:

@@ -66,6 +66,7 @@ def _register_reacher(
             description=description,
             observation_labels=_reacher_labels(k),
             action_labels=tuple(f"torque{i}" for i in range(1, k + 1)),
+            task_dims=(2 * k - 2, 2 * k - 1, 3 * k, 3 * k + 1),  # c_k (the fingertip) and the goal
         )
     )
 
