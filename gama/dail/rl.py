@@ -184,7 +184,7 @@ def _save(out: Path, identity: dict[str, Any], model: Any, recorder: _ResetState
             state |= {"replay": (Path(tmp) / "replay.pkl").read_bytes(), "random": _random_states(model),
                       "env": recorder.state_before_reset}  # fmt: skip
             if hook is not None:
-                state["hook"] = hook.state_dict()
+                state["hook_state"] = hook.state_dict()
     atomic_write(out / CHECKPOINT, lambda path: path.write_bytes(pickle.dumps(state)))
 
 
@@ -271,7 +271,7 @@ def train_sac(env: gym.Env, out: Path, settings: SACSettings, seed: int, checkpo
             model = _model(state, vec_env)
             _restore_random(state, model, recorder)
             if hook is not None:
-                hook.load_state_dict(state["hook"])
+                hook.load_state_dict(state["hook_state"])
         model.learn(settings.steps - model.num_timesteps, reset_num_timesteps=False,
                     callback=_callbacks(out, identity, recorder, checkpoint_every, settings.steps, progress, desc, hook))  # fmt: skip
         _save(out, identity, model, None)
