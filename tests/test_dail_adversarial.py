@@ -15,7 +15,7 @@ import torch
 from gama.dail import adversarial as adv
 from gama.dail import grid, rl
 from gama.dail.methods import UniformPolicy
-from gama.dail.problems import get_problem
+from gama.dail.problems import PROBLEMS, get_problem
 from gama.dail.proxy import MultiTaskEnv
 from gama.datasets import make_task_set
 from gama.domains import get_domain
@@ -37,6 +37,14 @@ def episodes(domain: str, expert: bool, n: int = 2) -> list[np.ndarray]:
         policy = d.expert(task) if expert else UniformPolicy(env.action_space)
         out += [rollout(env, policy, 100 + s)["observations"] for s in range(n)]
     return out
+
+
+def test_every_problems_domains_declare_the_fingertip_and_the_goal_as_task_dims():
+    for problem in map(get_problem, PROBLEMS):
+        for name in (problem.self_domain, problem.expert_domain):
+            d = get_domain(name)
+            k = len(d.action_labels)
+            assert [d.observation_labels[i] for i in d.task_dims] == [f"c{k}_x", f"c{k}_y", "goal_x", "goal_y"]
 
 
 def classifier_loss(hook: adv.AdversarialImitation, agent: np.ndarray) -> float:

@@ -42,6 +42,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 
 from gama.baselines.common import Standardizer
+from gama.dail.methods import UniformPolicy
 from gama.dail.rl import AdversarialSettings
 from gama.domains import Domain
 from gama.rollouts import rollout
@@ -91,6 +92,25 @@ class Discriminator(torch.nn.Module):
         return self.classifier(self.features(inputs)).squeeze(-1)
 
 
+class RelabelledReplayBuffer(ReplayBuffer):
+    """SB3's replay buffer whose sampled rewards are ``reward_fn(next_observations)``, computed at sampling time
+    (the stored env rewards are never returned); ``reward_fn`` is attached by the hook's callback and is not
+    pickled with the buffer (the checkpoint holds the discriminator itself)."""
+
+    reward_fn: Callable[[np.ndarray], np.ndarray] | None = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {k: v for k, v in self.__dict__.items() if k != "reward_fn"}
+
+    def _get_samples(self, batch_inds: np.ndarray, env: Any = None) -> ReplayBufferSamples:
+        samples = super()._get_samples(batch_inds, env)
+        if self.reward_fn is None:
+            raise RuntimeError("RelabelledReplayBuffer: no reward_fn attached; train through an AdversarialImitation "
+                               "hook (gama.dail.rl.train_sac(..., hook=...))")  # fmt: skip
+        rewards = self.reward_fn(samples.next_observations.cpu().numpy()).reshape(-1, 1)
+        return samples._replace(rewards=self.to_torch(rewards))
+
+
 class AdversarialImitation:
     """The discriminator, its training and the reward, as a :func:`gama.dail.rl.train_sac` hook.
 
@@ -104,7 +124,7 @@ class AdversarialImitation:
         kind: the method's name, recorded with the settings in the checkpoint's identity.
     """
 
-    replay_buffer_class: type = None  # set below the class: RelabelledReplayBuffer
+    replay_buffer_class = RelabelledReplayBuffer  # SAC's, so that its rewards are relabelled
 
     def __init__(self, agent_features: Callable[[np.ndarray], np.ndarray], expert: np.ndarray,
                  settings: AdversarialSettings, seed: int, *, negatives: np.ndarray | None = None,
@@ -226,28 +246,6 @@ class _Schedule(BaseCallback):
             self.hook.update_from(self.model.replay_buffer)
 
 
-class RelabelledReplayBuffer(ReplayBuffer):
-    """SB3's replay buffer whose sampled rewards are ``reward_fn(next_observations)``, computed at sampling time
-    (the stored env rewards are never returned); ``reward_fn`` is attached by the hook's callback and is not
-    pickled with the buffer (the checkpoint holds the discriminator itself)."""
-
-    reward_fn: Callable[[np.ndarray], np.ndarray] | None = None
-
-    def __getstate__(self) -> dict[str, Any]:
-        return {k: v for k, v in self.__dict__.items() if k != "reward_fn"}
-
-    def _get_samples(self, batch_inds: np.ndarray, env: Any = None) -> ReplayBufferSamples:
-        samples = super()._get_samples(batch_inds, env)
-        if self.reward_fn is None:
-            raise RuntimeError("RelabelledReplayBuffer: no reward_fn attached; train through an AdversarialImitation "
-                               "hook (gama.dail.rl.train_sac(..., hook=...))")  # fmt: skip
-        rewards = self.reward_fn(samples.next_observations.cpu().numpy()).reshape(-1, 1)
-        return samples._replace(rewards=self.to_torch(rewards))
-
-
-AdversarialImitation.replay_buffer_class = RelabelledReplayBuffer
-
-
 def pad(observations: np.ndarray, width: int) -> np.ndarray:
     """Observations (..., d) zero-padded at the end to (..., width), d <= width (TPIL's shared input)."""
     observations = np.asarray(observations, dtype=np.float64)
@@ -260,8 +258,6 @@ def pad(observations: np.ndarray, width: int) -> np.ndarray:
 def failure_states(domain: Domain, tasks: Sequence[str], episodes: int, rng: np.random.Generator) -> np.ndarray:
     """TPIL's non-expert data: ``episodes`` uniform-random-action episodes of ``domain`` on each of ``tasks``, reset
     seeds and actions from ``rng``; every state after the first, stacked (n, obs dim)."""
-    from gama.dail.methods import UniformPolicy
-
     states = []
     for task in tasks:
         env = domain.make(task)
@@ -282,8 +278,9 @@ def tpil(self_domain: Domain, expert_domain: Domain, demonstrations: Sequence[np
     """TPIL's discriminator: ``demonstrations`` (expert-domain observation arrays (T + 1, d_y)) against the agent
     and ``settings.failure_episodes`` uniform-random expert-domain episodes per target task of ``tasks`` (generator
     ``[seed, 2]``), both domains' observations zero-padded to the wider width, with domain confusion."""
-    x_width = len(self_domain.observation_labels)
-    width = max(x_width, np.shape(demonstrations[0])[-1])
+    env = self_domain.make(tasks[0])
+    width = max(env.observation_space.shape[0], np.shape(demonstrations[0])[-1])
+    env.close()
     failures = failure_states(expert_domain, tasks, settings.failure_episodes, np.random.default_rng([int(seed), 2]))
     return AdversarialImitation(lambda obs: pad(obs, width), pad(_states(demonstrations), width), settings, seed,
                                 negatives=pad(failures, width), domain_confusion=True, kind="tpil")  # fmt: skip
