@@ -8,11 +8,12 @@ actions), which :func:`gama.dail.methods.score` scores like any other method's p
 
 **Checkpoints and resume.** ``out/checkpoint.pkl`` (written atomically) holds the model (networks, optimisers,
 entropy coefficient, step and update counts), the replay buffer, the global random states SB3 draws from (numpy:
-replay sampling; torch: the actor's exploration; Python's), the action space's (warm-up actions) and the
-environment's generator state from just before its last reset. It is written at the first episode boundary at or
-after every ``checkpoint_every`` steps, between a training step and the next collection, so the resumed run
-starts with the reset that the uninterrupted run made there. **A run killed and rerun is bit-identical to an
-uninterrupted one** (same parameters, same replay buffer), on the same machine and library versions, as long as
+replay sampling; torch: the actor's exploration; Python's), the action space's (warm-up actions), the
+environment's generator state from just before its last reset and, for a run with a :class:`TrainingHook` (TPIL's
+and SAIL's discriminator, :mod:`gama.dail.adversarial`), the hook's state. It is written at the first episode
+boundary at or after every ``checkpoint_every`` steps, between a training step and the next collection, so the
+resumed run starts with the reset that the uninterrupted run made there. **A run killed and rerun is
+bit-identical to an uninterrupted one** (same parameters, same replay buffer), on the same machine and library versions, as long as
 every random draw of the environment comes from its ``unwrapped.np_random`` (true of this project's envs and of
 :class:`gama.dail.proxy.MultiTaskEnv`, which reseeds each task's env from its own generator); the test checks it.
 A finished run keeps only the model, and a rerun loads it without training.
