@@ -147,7 +147,8 @@ class AdversarialImitation:
 
     def inputs(self, observations: np.ndarray) -> np.ndarray:
         """Self observations (n, obs dim) as the discriminator's scaled input (n, width), float32."""
-        return self.scale(np.asarray(self.agent_features(np.asarray(observations)), dtype=np.float64)).astype(np.float32)
+        features = np.asarray(self.agent_features(np.asarray(observations)), dtype=np.float64)
+        return self.scale(features).astype(np.float32)
 
     def logits(self, inputs: np.ndarray) -> np.ndarray:
         """The classifier's logits ``log D - log(1 - D)`` of scaled inputs (n, width)."""

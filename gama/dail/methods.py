@@ -5,8 +5,8 @@ Every fitted policy is one goal-conditioned network for all of a problem's targe
 observation), cloned on the first ``k`` demonstrations of each target task, or, for the transfer baselines
 (:data:`RL_METHODS`), trained by SAC (:mod:`gama.dail.rl`) on those demonstrations' proxy reward
 (:mod:`gama.dail.proxy`) or, for TPIL and SAIL (:data:`ADVERSARIAL`), on an adversarial reward from a
-discriminator of the demonstrations against the agent (:mod:`gama.dail.adversarial`); every method of one (problem, seed) is scored on the same episodes (reset seeds from
-:func:`eval_seeds`) by :func:`score`.
+discriminator of the demonstrations against the agent (:mod:`gama.dail.adversarial`); every method of one
+(problem, seed) is scored on the same episodes (reset seeds from :func:`eval_seeds`) by :func:`score`.
 """
 
 from __future__ import annotations
@@ -27,8 +27,8 @@ from gama.domains import get_domain
 from gama.errors import UnknownName, UsageError
 from gama.rollouts import Policy, rollout
 
-__all__ = ["METHODS", "REFERENCES", "PROXY", "ADVERSARIAL", "RL_METHODS", "BCSettings", "UniformPolicy", "eval_seeds", "score",
-           "method_policy"]  # fmt: skip
+__all__ = ["METHODS", "REFERENCES", "PROXY", "ADVERSARIAL", "RL_METHODS", "BCSettings", "UniformPolicy", "eval_seeds",
+           "score", "method_policy"]  # fmt: skip
 
 METHODS: dict[str, str] = {
     "gama-pa": "GAMA-PA",  # g . pi_y,T . f, pi_y,T cloned on the expert-domain target demonstrations

@@ -36,7 +36,8 @@ from tqdm.auto import tqdm
 
 from gama.rundir import CheckpointError, atomic_write, run_lock
 
-__all__ = ["SACSettings", "AdversarialSettings", "TrainingHook", "SACPolicy", "new_sac", "train_sac", "CHECKPOINT"]
+__all__ = ["SACSettings", "AdversarialSettings", "TrainingHook", "SACPolicy", "new_sac", "train_sac",
+           "CHECKPOINT"]
 
 CHECKPOINT = "checkpoint.pkl"
 _FORMAT = 1
@@ -66,7 +67,7 @@ class SACSettings:
 @dataclass(frozen=True)
 class AdversarialSettings:
     """The discriminator of the adversarial methods, TPIL and SAIL (:mod:`gama.dail.adversarial`; their SAC run
-    is :class:`SACSettings`', as every RL method's). Kept here, without torch, so that ``gama dail --help`` and the
+    is :class:`SACSettings`, as every RL method's). Kept here, without torch, so that ``gama dail --help`` and the
     grid's settings need none."""
 
     hidden: tuple[int, ...] = (128, 128, 128)  # each network (appendix: TPIL's 3 x 128 ReLU)
