@@ -1,5 +1,6 @@
 """State-only adversarial imitation on SB3 SAC: the paper's TPIL (Stadie et al. 2017) and SAIL (Liu et al. 2020)
-baselines, both one :class:`AdversarialImitation` (docs/dail-baselines.md, decisions 12-18).
+baselines, both one :class:`AdversarialImitation` (docs/dail-baselines.md, decisions 12-19), its settings
+:class:`gama.dail.rl.AdversarialSettings`.
 
 A discriminator (torch) separates expert-demonstration states from the agent's; the agent's reward for the step
 into state ``s`` is the discriminator's logit ``log D(s) - log(1 - D(s))`` clipped to
