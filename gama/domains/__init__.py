@@ -59,6 +59,9 @@ class Domain:
         observation_labels / action_labels: names of the observation and action entries.
         stick_figure: ``stick_figure(obs) -> StickFigure``, the state drawn from one observation as lines
             (:mod:`gama.stick_figures`; the Figure 3 pictures, :mod:`gama.mapping_figure`), or None.
+        task_dims: observation entries in task space, where the domain has one that another domain's can be
+            compared with unmapped: the reachers' fingertip (x, y) then goal (x, y) (SAIL's shared state
+            feature, :func:`gama.dail.adversarial.sail`); empty where none is declared.
     """
 
     name: str
@@ -72,6 +75,7 @@ class Domain:
     observation_labels: tuple[str, ...] = ()
     action_labels: tuple[str, ...] = ()
     stick_figure: Callable[[np.ndarray], StickFigure] | None = None
+    task_dims: tuple[int, ...] = ()
 
     @property
     def tasks(self) -> dict[str, Mapping[str, Any]]:
