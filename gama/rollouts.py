@@ -1,5 +1,5 @@
 """Running a policy: the :class:`Policy` protocol every controller here follows (experts, cloned policies, GAMA-PA's
-composite), one episode of it (:func:`rollout`), and its mean return over seeded episodes."""
+composite) and a uniform-random one, one episode of it (:func:`rollout`), and its mean return over seeded episodes."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from typing import Any, Protocol
 import gymnasium as gym
 import numpy as np
 
-__all__ = ["Policy", "rollout", "mean_return"]
+__all__ = ["Policy", "UniformPolicy", "rollout", "mean_return"]
 
 
 class Policy(Protocol):
@@ -18,6 +18,20 @@ class Policy(Protocol):
     def reset(self, seed: int | None = None) -> None: ...
 
     def act(self, observation: np.ndarray) -> np.ndarray: ...
+
+
+class UniformPolicy:
+    """Actions drawn uniformly from the action box, seeded per episode: the normalised scale's 0."""
+
+    def __init__(self, space: gym.spaces.Box):
+        self.low, self.high = space.low, space.high
+        self.rng = np.random.default_rng(0)
+
+    def reset(self, seed: int | None = None) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        return self.rng.uniform(self.low, self.high).astype(np.float32)
 
 
 def rollout(env: gym.Env, policy: Policy, seed: int) -> dict[str, Any]:

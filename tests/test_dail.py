@@ -13,13 +13,13 @@ from gama import cli
 from gama.adapt import adapt_demonstrations, adapt_policy
 from gama.cli import dail as cli_dail
 from gama.dail import grid
-from gama.dail.methods import BCSettings, UniformPolicy, score
+from gama.dail.methods import BCSettings, score
 from gama.dail.problems import PROBLEMS, WALL_ORDER, Problem, get_problem, normalised, task_score
 from gama.datasets import make_task_set
 from gama.domains import get_domain, get_pair
 from gama.envs.reacher import wall_goals
 from gama.errors import UnknownName, UsageError
-from gama.rollouts import rollout
+from gama.rollouts import UniformPolicy, rollout
 
 VIEW = "reach2-reach2tp2"
 TINY = {"seeds": 1, "alignment_ns": (1, 2), "adaptation_ks": (1,), "episodes": 2, "rollouts": 1,

@@ -14,13 +14,12 @@ import torch
 
 from gama.dail import adversarial as adv
 from gama.dail import grid, rl
-from gama.dail.methods import UniformPolicy
 from gama.dail.problems import PROBLEMS, get_problem
 from gama.dail.proxy import MultiTaskEnv
 from gama.datasets import make_task_set
 from gama.domains import get_domain
 from gama.errors import UsageError
-from gama.rollouts import rollout
+from gama.rollouts import UniformPolicy, rollout
 from gama.rundir import CheckpointError
 
 TINY_SAC = rl.SACSettings(steps=180, hidden=(16,), learning_starts=30, batch_size=16)

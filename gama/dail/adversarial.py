@@ -43,10 +43,9 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 
 from gama.baselines.common import Standardizer
-from gama.dail.methods import UniformPolicy
 from gama.dail.rl import AdversarialSettings
 from gama.domains import Domain
-from gama.rollouts import rollout
+from gama.rollouts import UniformPolicy, rollout
 
 __all__ = ["AdversarialSettings", "AdversarialImitation", "RelabelledReplayBuffer", "Discriminator", "tpil", "sail",
            "failure_states", "pad"]  # fmt: skip

@@ -25,9 +25,9 @@ from gama.dail.rl import AdversarialSettings, SACSettings
 from gama.demos import Episode, TaskSet, transitions
 from gama.domains import get_domain
 from gama.errors import UnknownName, UsageError
-from gama.rollouts import Policy, rollout
+from gama.rollouts import Policy, UniformPolicy, rollout
 
-__all__ = ["METHODS", "REFERENCES", "PROXY", "ADVERSARIAL", "RL_METHODS", "BCSettings", "UniformPolicy", "eval_seeds",
+__all__ = ["METHODS", "REFERENCES", "PROXY", "ADVERSARIAL", "RL_METHODS", "BCSettings", "eval_seeds",
            "score", "method_policy"]  # fmt: skip
 
 METHODS: dict[str, str] = {
@@ -64,20 +64,6 @@ class BCSettings:
 
     steps: int = 3000  # minibatch Adam updates (gama evaluate's default)
     hidden: tuple[int, ...] = (300, 200)  # the paper's policy network (appendix)
-
-
-class UniformPolicy:
-    """Actions drawn uniformly from the action box, seeded per episode: the normalised scale's 0."""
-
-    def __init__(self, space: gym.spaces.Box):
-        self.low, self.high = space.low, space.high
-        self.rng = np.random.default_rng(0)
-
-    def reset(self, seed: int | None = None) -> None:
-        self.rng = np.random.default_rng(seed)
-
-    def act(self, observation: np.ndarray) -> np.ndarray:
-        return self.rng.uniform(self.low, self.high).astype(np.float32)
 
 
 class _LastInfo(gym.Wrapper):
