@@ -224,5 +224,7 @@ def test_the_grid_scores_tpil_and_sail_without_an_alignment(root, tmp_path):
         assert pickle.loads((out / "rl" / run / rl.CHECKPOINT).read_bytes())["finished"]
     table = grid.write_tables(results, config, out)
     assert "| D-R2R | TPIL + SAC |" in table and "| D-R2R | SAIL + SAC |" in table
+    assert "Alignment complexity" not in table  # no method of this grid is on that curve: no empty table, no figure
+    assert [p.name for p in grid.plot_curves(results, config, out)] == ["dail-adaptation.png"]
     with pytest.raises(UsageError, match="other settings"):  # another discriminator is another grid
         grid.run(replace(config, adversarial=replace(TINY_ADV, updates=4)), out, root, progress=False)

@@ -299,6 +299,11 @@ def _curve_points(config: DailConfig) -> list[tuple[str, str, int, int]]:
     return points
 
 
+def _curves(config: DailConfig) -> list[str]:
+    """The curves that some method of ``config`` is on (a grid of TPIL alone has no alignment curve)."""
+    return [curve for curve, methods in CURVES.items() if any(m in config.methods for m in methods)]
+
+
 def _name(method: str) -> str:
     return {**METHODS, **REFERENCES}[method]
 
@@ -320,6 +325,8 @@ def format_tables(rows: Sequence[dict[str, Any]], config: DailConfig) -> str:
         lines.append(f"| {problem} | " + " | ".join("pending" if r is None else f"{r['score_mean']:.3f} ± "
                                                       f"{r['score_std']:.3f}" for r in got) + " |")  # fmt: skip
     for curve, axis, values in (("alignment", "N", config.alignment_ns), ("adaptation", "K", config.adaptation_ks)):
+        if curve not in _curves(config):
+            continue
         other = f"K={k_max} target demonstrations" if curve == "alignment" else f"N={n_max} alignment tasks"
         if curve == "adaptation" and any(m in (*PROXY, *ADVERSARIAL) for m in config.methods):
             other += f", SAC for {config.rl.steps} environment steps in the + SAC rows"
@@ -357,7 +364,8 @@ def write_tables(results: dict[str, Any], config: DailConfig, out: Path) -> str:
 
 
 def plot_curves(results: dict[str, Any], config: DailConfig, out: Path) -> list[Path]:
-    """``dail-alignment.png`` and ``dail-adaptation.png`` under ``out``: a panel per problem, the normalised score
+    """``dail-alignment.png`` and ``dail-adaptation.png`` under ``out`` (each where a method of the grid is on that
+    curve): a panel per problem, the normalised score
     (mean ± std over seeds) of each method against N or K, the random map as a dotted line (SAC on the true reward
     dash-dotted), 0 and 1 marked."""
     import matplotlib
@@ -369,6 +377,8 @@ def plot_curves(results: dict[str, Any], config: DailConfig, out: Path) -> list[
     rows = summarise(results, config)
     paths = []
     for curve, axis in (("alignment", "N"), ("adaptation", "K")):
+        if curve not in _curves(config):
+            continue
         fig, axes = plt.subplots(1, len(config.problems), figsize=(3.4 * len(config.problems), 3.0), squeeze=False)
         for ax, problem in zip(axes[0], config.problems):
             for method in [m for m in CURVES[curve] if m in config.methods]:
