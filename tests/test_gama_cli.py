@@ -12,27 +12,19 @@ import sys
 from pathlib import Path
 
 import pytest
+from cli_fixtures import TINY_ALIGN
 
 from gama import cli
-from gama.datasets import make_task_set
-
-TINY = ["--map-hidden", "16", "--dynamics-hidden", "16", "--discriminator-hidden", "16", "--policy-hidden", "16",
-        "--batch-size", "32", "--model-steps", "10", "--pretrain-steps", "5", "--align-steps", "10",
-        "--inverse-steps", "5", "--eval-every", "5", "--eval-size", "32", "--no-progress"]  # fmt: skip
 
 
-@pytest.fixture(scope="module")
-def root(tmp_path_factory) -> Path:
-    root = tmp_path_factory.mktemp("datasets")
-    make_task_set("pen-pen", n_tasks=1, episodes=2, target_episodes=1, root=root, progress=False)
-    return root
+@pytest.fixture
+def root(pen_pen_root: Path) -> Path:
+    return pen_pen_root
 
 
-@pytest.fixture(scope="module")
-def run(root: Path, tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("runs") / "pen-pen"
-    assert cli.main(["align", "pen-pen", "--out", str(out), "--root", str(root), *TINY]) == 0
-    return out
+@pytest.fixture
+def run(pen_pen_run: Path) -> Path:
+    return pen_pen_run
 
 
 def _refused(capsys, argv: list[str], *needles: str) -> str:
@@ -90,14 +82,14 @@ def test_missing_and_damaged_data_and_runs(capsys, root: Path, run: Path, tmp_pa
     _refused(capsys, ["evaluate", str(broken), "--root", str(root)], "broken-run")
     # --data, the old name of --root, still works
     assert cli.main(["align", "pen-pen", "--out", str(tmp_path / "old"), "--data", str(root), "--max-steps", "0",
-                     *TINY]) == 0  # fmt: skip
+                     *TINY_ALIGN]) == 0  # fmt: skip
     assert "stopped at step 0" in capsys.readouterr().out
 
 
 def test_an_unwritable_output_is_one_line(capsys, root: Path, tmp_path: Path):
     blocker = tmp_path / "a-file"
     blocker.write_text("")
-    _refused(capsys, ["align", "pen-pen", "--out", str(blocker / "run"), "--root", str(root), *TINY], str(blocker))
+    _refused(capsys, ["align", "pen-pen", "--out", str(blocker / "run"), "--root", str(root), *TINY_ALIGN], str(blocker))
     _refused(capsys, ["data", "make", "pen-pen", "--episodes", "2", "--root", str(blocker), "--no-progress"],
              str(blocker))  # fmt: skip
 
@@ -109,18 +101,18 @@ def test_ctrl_c_says_what_was_kept(capsys, monkeypatch, root: Path, tmp_path: Pa
         raise KeyboardInterrupt
 
     monkeypatch.setattr(module, "align", interrupted)
-    assert cli.main(["align", "pen-pen", "--out", str(tmp_path / "r"), "--root", str(root), *TINY]) == 130
+    assert cli.main(["align", "pen-pen", "--out", str(tmp_path / "r"), "--root", str(root), *TINY_ALIGN]) == 130
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "interrupted" in err and "rerun the same command to resume" in err
 
 
 def test_stopped_run_says_how_to_resume(capsys, root: Path, tmp_path: Path):
     out = tmp_path / "stopped"
-    assert cli.main(["align", "pen-pen", "--out", str(out), "--root", str(root), "--max-steps", "3", *TINY]) == 0
+    assert cli.main(["align", "pen-pen", "--out", str(out), "--root", str(root), "--max-steps", "3", *TINY_ALIGN]) == 0
     printed = capsys.readouterr().out
     message = printed.split(" from ")[0]  # the run directory's path may hold anything
     assert "stopped at step 3 of 30" in message and "None" not in message and "step -1" not in message
-    assert cli.main(["align", "pen-pen", "--out", str(out), "--root", str(root), *TINY]) == 0
+    assert cli.main(["align", "pen-pen", "--out", str(out), "--root", str(root), *TINY_ALIGN]) == 0
     assert "finished; best GAMA loss" in capsys.readouterr().out
 
 

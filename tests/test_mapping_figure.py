@@ -10,17 +10,13 @@ import pytest
 from matplotlib.figure import Figure
 
 from gama import cli
-from gama.datasets import load_task_set, make_task_set
+from gama.datasets import load_task_set
 from gama.domains import domains, get_domain
 from gama.envs.cartpole import CartpoleSwingupEnv
 from gama.envs.pendulum import PendulumEnv
 from gama.envs.reacher import ReacherEnv
 from gama.envs.snake import SnakeEnv
 from gama.mapping_figure import draw, episode_states
-
-TINY = ["--map-hidden", "8", "--dynamics-hidden", "8", "--discriminator-hidden", "8", "--policy-hidden", "8",
-        "--batch-size", "16", "--model-steps", "4", "--pretrain-steps", "2", "--align-steps", "4",
-        "--inverse-steps", "2", "--eval-every", "2", "--eval-size", "16", "--no-progress"]  # fmt: skip
 
 
 def _reacher(env: ReacherEnv, obs: np.ndarray) -> list[np.ndarray]:
@@ -82,18 +78,14 @@ def test_an_inconsistent_observation_is_drawn_as_given_and_flagged():
     assert any("leaves the view" in text.get_text() for text in ax.texts)
 
 
-@pytest.fixture(scope="module")
-def root(tmp_path_factory) -> Path:
-    root = tmp_path_factory.mktemp("datasets")
-    make_task_set("pen-pen", n_tasks=1, episodes=2, target_episodes=1, root=root, progress=False)
-    return root
+@pytest.fixture
+def root(pen_pen_root: Path) -> Path:
+    return pen_pen_root
 
 
-@pytest.fixture(scope="module")
-def alignment(root: Path, tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("runs") / "pen-pen"
-    assert cli.main(["align", "pen-pen", "--out", str(out), "--root", str(root), *TINY]) == 0
-    return out
+@pytest.fixture
+def alignment(pen_pen_run: Path) -> Path:
+    return pen_pen_run
 
 
 def test_columns_run_from_the_first_to_the_last_step(root: Path):
