@@ -78,27 +78,17 @@ def test_an_inconsistent_observation_is_drawn_as_given_and_flagged():
     assert any("leaves the view" in text.get_text() for text in ax.texts)
 
 
-@pytest.fixture
-def root(pen_pen_root: Path) -> Path:
-    return pen_pen_root
-
-
-@pytest.fixture
-def alignment(pen_pen_run: Path) -> Path:
-    return pen_pen_run
-
-
-def test_columns_run_from_the_first_to_the_last_step(root: Path):
-    task_set = load_task_set("pen-pen", root=root)
+def test_columns_run_from_the_first_to_the_last_step(pen_pen_root: Path):
+    task_set = load_task_set("pen-pen", root=pen_pen_root)
     steps, states = episode_states(task_set, columns=5)
     observations = task_set.alignment[task_set.tasks[0]][0][0].observations
     assert steps[0] == 0 and steps[-1] == len(observations) - 1 and np.all(np.diff(steps) >= 0)
     np.testing.assert_array_equal(states, observations[steps])
 
 
-def test_the_command_writes_a_png(root: Path, alignment: Path, tmp_path: Path, capsys):
+def test_the_command_writes_a_png(pen_pen_root: Path, pen_pen_run: Path, tmp_path: Path, capsys):
     out = tmp_path / "maps" / "pen-pen.png"
-    argv = ["maps", "pen-pen", "--alignment", str(alignment), "--root", str(root), "--baselines", "random",
+    argv = ["maps", "pen-pen", "--alignment", str(pen_pen_run), "--root", str(pen_pen_root), "--baselines", "random",
             "--columns", "3", "--out", str(out)]  # fmt: skip
     assert cli.main(argv) == 0
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -114,8 +104,8 @@ def test_the_command_writes_a_png(root: Path, alignment: Path, tmp_path: Path, c
         (["maps", "pen-pen", "--alignment", "{alignment}", "--root", "{root}", "--task", "nope"], "no alignment task"),
     ],
 )
-def test_a_mistake_is_one_line_and_exit_2(argv, needle, root: Path, alignment: Path, capsys):
-    status = cli.main([a.format(alignment=alignment, root=root) for a in argv])
+def test_a_mistake_is_one_line_and_exit_2(argv, needle, pen_pen_root: Path, pen_pen_run: Path, capsys):
+    status = cli.main([a.format(alignment=pen_pen_run, root=pen_pen_root) for a in argv])
     err = capsys.readouterr().err
     assert status == 2 and len(err.strip().splitlines()) == 1 and needle in err, err
     assert err.startswith("gama maps: error: ")

@@ -96,6 +96,11 @@ def tiny_mdp(draw, n_states, n_actions):
     return FiniteMDP(transitions, rewards, initial, Fraction(1, 2))
 
 
+def same_size_pairs():
+    """Two tiny MDPs with the same numbers of states (1-4) and actions (1-3): candidates for a permutation."""
+    return st.integers(1, 4).flatmap(lambda n: st.integers(1, 3).flatmap(lambda a: st.tuples(tiny_mdp(n, a), tiny_mdp(n, a))))
+
+
 @st.composite
 def tiny_pair(draw, max_x=4, max_y=3, max_a=2):
     """Half the time unrelated MDPs, half the time a lift of the second MDP (reductions likely)."""
@@ -152,11 +157,7 @@ def test_permutations_match_brute_force():
     stats = Counter()
 
     @settings(max_examples=80, derandomize=True)
-    @given(
-        st.integers(1, 4).flatmap(
-            lambda n: st.integers(1, 3).flatmap(lambda a: st.tuples(tiny_mdp(n, a), tiny_mdp(n, a)))
-        )
-    )
+    @given(same_size_pairs())
     def check(pair):
         mx, my = pair
         listed = list(permutations(mx, my))

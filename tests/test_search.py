@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from test_reductions import brute_force, task_pairs, tiny_mdp, tiny_pair
+from test_reductions import brute_force, same_size_pairs, task_pairs, tiny_pair
 
 from alignability.covering import covering_count
 from alignability.generators import lift, random_mdp
@@ -68,11 +68,7 @@ def test_consistent_search_on_permutations():
     stats = Counter()
 
     @settings(max_examples=80, derandomize=True)
-    @given(
-        st.integers(1, 4).flatmap(
-            lambda n: st.integers(1, 3).flatmap(lambda a: st.tuples(tiny_mdp(n, a), tiny_mdp(n, a)))
-        )
-    )
+    @given(same_size_pairs())
     def check(pair):
         listed = same_as_plain([pair], bijective=True)
         assert set(listed) == brute_force([pair], bijective=True)
