@@ -39,8 +39,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="states from the demonstration's first to its last step, evenly spaced along the path "
                    "the states trace (equal changes of state between columns; default 6)")  # fmt: skip
     p.add_argument("--steps", type=at_least(0), nargs="+", default=None, metavar="T",
-                   help="draw these time steps instead of --columns evenly spaced ones (a snake's 1000-step "
-                   "demonstration shows its wiggle at, e.g., --steps 500 505 510 515 520 525)")  # fmt: skip
+                   help="draw these time steps instead of --columns evenly spaced ones (a snake's 500-999-step "
+                   "demonstration shows its wiggle at, e.g., --steps 200 204 208 212 216 220)")  # fmt: skip
     p.add_argument("--seed", type=int, default=0, help="seed of the baselines' fits (default 0)")
     p.add_argument("--out", type=Path, default=None, help="the PNG to write (default results/maps/PAIR.png)")
     p.add_argument("--no-progress", action="store_true", help="hide the message before each baseline's fit")
