@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import concurrent.futures as futures
 import multiprocessing
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -88,18 +88,20 @@ def run_grid(
 
 
 def _pool(jobs: Sequence[Job], done: Callable[[Job, Any], None], workers: int, retries: int) -> None:
-    """A process pool that keeps one job per worker in flight, so a dead worker's pool failure names only
-    running jobs; the pool is rebuilt and those jobs are retried."""
-    queue, tries = list(reversed(jobs)), {job.key: 0 for job in jobs}
+    """A process pool that keeps one job per worker in flight. A dead worker breaks the pool under every job in
+    flight; those are retried on a fresh pool. The pool cannot say whose worker died, so a job is charged the
+    death only when it was in flight alone: the jobs caught in a break together run alone until each has finished
+    or died, so the job that kills its worker is the one named, and the jobs beside it are never blamed."""
+    queue, deaths = list(reversed(jobs)), {job.key: 0 for job in jobs}
+    suspects: set[str] = set()  # caught in a break with other jobs: run alone next time
     context = multiprocessing.get_context("spawn")
     while queue:
+        lost: list[Job] = []
         with futures.ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_one_thread) as pool:
             running: dict[futures.Future, Job] = {}
-            broken = False
-            while (queue or running) and not broken:
-                while queue and len(running) < workers:
+            while (queue or running) and not lost:
+                while queue and len(running) < workers and not _waits(queue[-1], running.values(), suspects):
                     job = queue.pop()
-                    tries[job.key] += 1
                     running[pool.submit(_call, job)] = job
                 finished, _ = futures.wait(running, return_when=futures.FIRST_COMPLETED)
                 for future in finished:
@@ -107,16 +109,26 @@ def _pool(jobs: Sequence[Job], done: Callable[[Job, Any], None], workers: int, r
                     try:
                         result = future.result()
                     except futures.process.BrokenProcessPool:
-                        broken = True
-                        queue.append(job)
+                        lost.append(job)
                         continue
+                    suspects.discard(job.key)
                     done(job, result)
             for future, job in running.items():  # the pool broke under these too
-                queue.append(job)
+                lost.append(job)
                 future.cancel()
-        for job in queue:
-            if tries[job.key] > retries:
-                raise LostWorker(f"job {job.key}: its worker died {tries[job.key]} times; giving up")
+        if len(lost) == 1:
+            deaths[lost[0].key] += 1
+            if deaths[lost[0].key] > retries:
+                raise LostWorker(f"job {lost[0].key}: its worker died {deaths[lost[0].key]} times; giving up")
+        else:
+            suspects.update(job.key for job in lost)
+        queue.extend(lost)
+
+
+def _waits(job: Job, running: Iterable[Job], suspects: set[str]) -> bool:
+    """Whether ``job`` must wait for the ``running`` ones: a suspect runs alone, and nothing joins a running one."""
+    running = list(running)
+    return bool(running) and (job.key in suspects or any(other.key in suspects for other in running))
 
 
 def _ray(ray: Any, jobs: Sequence[Job], done: Callable[[Job, Any], None], workers: int, address: str | None,
