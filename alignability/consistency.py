@@ -306,7 +306,8 @@ def _forward_fixed_point(
 ) -> np.ndarray:
     """The greatest ``R ⊆ r`` closed under the forward condition, on the quotients: per pair of MDPs,
     ``x_next[k]`` the successor classes of ``M_x``'s classes, ``y_edges[k]`` the optimal actions and the
-    successor classes of ``M_y``'s."""
+    successor classes of ``M_y``'s. Stops early, with a class left without candidates, where the fixed point has
+    one (the search's wrong ``psi`` are mostly found out at the first pass)."""
     i, j = np.nonzero(r)
     while True:
         keep = np.ones(len(i), dtype=bool)
@@ -316,4 +317,6 @@ def _forward_fixed_point(
         if keep.all():
             return r
         r[i[~keep], j[~keep]] = False
+        if not r[np.unique(i[~keep])].any(axis=1).all():  # a class without candidates stays so: no reduction
+            return r
         i, j = i[keep], j[keep]

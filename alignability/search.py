@@ -12,11 +12,13 @@ candidates against assigned successors. Where eq. 1 is an equality (permutations
 signatures are refined to the stable colouring of both graphs (:mod:`alignability.refinement`); when that
 leaves one candidate per state, the map is checked on arrays instead of searched. Counting
 (:func:`alignability.reductions.count_reductions`) searches only the *core* states and counts the rest
-combinatorially. Reductions: the states without an optimal in-edge from another state choose their images
-independently given the core, and the choices that meet eq. 2 are counted by inclusion-exclusion
-(:mod:`alignability.covering`). Otherwise *twins* (states with identical optimal rows and no optimal in-edge
-from another state) are interchangeable, so given the core they choose their images independently from one
-common domain, and the number of ways that also meet eq. 2 (or injectivity) is a closed-form sum.
+combinatorially. Reductions: the states left several candidates split into independent parts (joined by optimal
+edges and by the states of ``M_y`` that eq. 2 asks them to cover), whose counts multiply; within a part, the states
+without an optimal in-edge from another state choose their images independently given the rest, and the choices
+that meet eq. 2 are counted by inclusion-exclusion (:mod:`alignability.covering`). Otherwise *twins* (states
+with identical optimal rows and no optimal in-edge from another state) are interchangeable, so given the core
+they choose their images independently from one common domain, and the number of ways that also meet eq. 2 (or
+injectivity) is a closed-form sum.
 """
 
 from __future__ import annotations
@@ -28,6 +30,8 @@ from fractions import Fraction
 from functools import cache, cached_property
 
 import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
 
 from .consistency import Domains, Edges, Relation, consistent_domains, forward_relation, optimal_edges, row_ids
 from .covering import covering_count
@@ -305,8 +309,10 @@ class Problem:
             if relation is None:
                 return
             if self.narrow(relation):
-                for domains in self._leaves(relation, free):
-                    yield [-1 if s in free else d[0] for s, d in enumerate(domains.lists)]
+                domains = self.domains(relation)
+                if domains is not None:
+                    for leaf in self._leaves(domains, [s for s in self.order if s not in free]):
+                        yield [-1 if s in free else d[0] for s, d in enumerate(leaf.lists)]
                 return
         nx = self.nx
         ok, pool = compat.ok, compat.pool
@@ -427,16 +433,13 @@ class Problem:
         """The candidates kept consistent (:func:`alignability.consistency.consistent_domains`)."""
         return consistent_domains(relation, self.edges, self.req_states, self.bijective)
 
-    def _leaves(self, relation: Relation, free: frozenset[int]) -> Iterator[Domains]:
+    def _leaves(self, domains: Domains, order: list[int]) -> Iterator[Domains]:
         """:meth:`phi_maps` keeping every state's candidates consistent (:mod:`alignability.consistency`): a
         depth-first search over ``order`` that tries a state's candidates in ascending order and skips states
         left one, so it finds the same maps in the same order, without the dead ends the pruning rules out.
-        Yields the candidates where every state not ``free`` has one (valid until the next step)."""
-        domains = self.domains(relation)
-        if domains is None:
-            return
+        Yields ``domains`` where every state of ``order`` has one candidate (valid until the next step), and
+        leaves them as they were."""
         lists = domains.lists
-        order = [s for s in self.order if s not in free]
         n = len(order)
 
         def branch(i: int) -> int:  # the next state from order[i] on that keeps more than one candidate
@@ -527,12 +530,10 @@ class Problem:
         return total
 
     def _count_sources(self) -> int | None:
-        """Reductions counted by searching all states but the :attr:`sources`, whose images are then
-        independent choices that must cover what eq. 2 still asks (:mod:`alignability.covering`); None where
-        a ``psi``'s candidates are too wide to keep consistent or a sum too long."""
-        sources = self.sources.tolist()
-        free = frozenset(sources)
-        required = np.flatnonzero(self.req_states).tolist()
+        """Reductions counted as a product over independent :meth:`_parts`; within a part, by searching its states
+        but the :attr:`sources`, whose images are then independent choices that must cover what eq. 2 still asks
+        of the part (:mod:`alignability.covering`). None where a ``psi``'s candidates are too wide to keep
+        consistent or a sum too long."""
         total = 0
         for psi, compat in self.psi_maps():
             relation = self.relation(psi, compat)
@@ -540,14 +541,55 @@ class Problem:
                 continue
             if not self.narrow(relation):
                 return None
-            for domains in self._leaves(relation, free):
-                image = {d[0] for s, d in enumerate(domains.lists) if s not in free}
-                cover = {t for t in required if t not in image}
-                ways = covering_count([domains.alone(s) for s in sources], cover)
-                if ways is None:
-                    return None
-                total += ways
+            domains = self.domains(relation)
+            if domains is None:
+                continue
+            ways = 1
+            for searched, sources, cover in self._parts(domains):
+                part = 0
+                for leaf in self._leaves(domains, searched):
+                    image = {leaf.lists[s][0] for s in searched}
+                    choices = covering_count([leaf.alone(s) for s in sources], cover - image)
+                    if choices is None:
+                        return None
+                    part += choices
+                ways *= part
+                if not ways:
+                    break
+            total += ways
         return total
+
+    def _parts(self, domains: Domains) -> list[tuple[list[int], list[int], set[int]]]:
+        """The states with several candidates, split into parts whose choices are independent: two states are in
+        one part if an optimal edge joins them (eq. 3) or both may take a state of ``M_y`` that eq. 2 asks for and
+        no state with one candidate takes. Per part: its states that are not :attr:`sources` (in :attr:`order`),
+        its sources, and the states of ``M_y`` it must cover. The number of reductions is the product of the
+        parts' counts: the states with one candidate are consistent with any choice of the others (the candidates
+        are consistent), and each part's choices meet eq. 2 on its own states to cover alone."""
+        lists = domains.lists
+        several = np.array([len(d) > 1 for d in lists])
+        image = {d[0] for d in lists if len(d) == 1}
+        to_cover = set(np.flatnonzero(self.req_states).tolist()) - image
+        ends = [(s, v) for s in np.flatnonzero(several).tolist() for _, _, v in self.edges.out[s] if several[v]]
+        holders: dict[int, list[int]] = defaultdict(list)
+        for s in np.flatnonzero(several).tolist():
+            for t in lists[s]:
+                if t in to_cover:
+                    holders[t].append(s)
+        ends += [(held[0], s) for held in holders.values() for s in held[1:]]
+        a, b = np.array(ends, dtype=np.int64).reshape(-1, 2).T
+        graph = sp.coo_matrix((np.ones(len(a)), (a, b)), shape=(self.nx, self.nx))
+        label = connected_components(graph, directed=False)[1].tolist()
+        is_source = np.zeros(self.nx, dtype=bool)
+        is_source[self.sources] = True
+        parts: dict[int, tuple[list[int], list[int], set[int]]] = {}
+        for s in self.order:
+            if several[s]:
+                part = parts.setdefault(label[s], ([], [], set()))
+                part[1 if is_source[s] else 0].append(s)
+        for t, held in holders.items():
+            parts[label[held[0]]][2].add(t)
+        return list(parts.values())
 
     def _count_classes(self, phi, classes, compat, forced, max_states) -> int | None:
         used = set(t for t in phi if t >= 0)

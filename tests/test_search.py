@@ -10,10 +10,17 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from test_reductions import brute_force, same_size_pairs, task_pairs, tiny_pair
 
+from alignability.consistency import Domains
 from alignability.covering import covering_count
 from alignability.generators import lift, random_mdp
 from alignability.reductions import check_reduction, count_reductions, reduces_to, reductions
 from alignability.search import Problem
+
+
+def domains_of(problem: Problem, psi: tuple[int, ...], compat) -> Domains | None:
+    """The consistent candidates of ``psi``, or None where they show there is no reduction."""
+    relation = problem.relation(psi, compat)
+    return None if relation is None else problem.domains(relation)
 
 
 def dead_ends(problem: Problem, listed: list) -> tuple[int, int]:
@@ -23,8 +30,7 @@ def dead_ends(problem: Problem, listed: list) -> tuple[int, int]:
     used = {(r.psi, s, t) for r in listed for s, t in enumerate(r.phi)}
     dead = removed = 0
     for psi, compat in problem.psi_maps():
-        relation = problem.relation(psi, compat)
-        domains = None if relation is None else problem.domains(relation)
+        domains = domains_of(problem, psi, compat)
         for s in range(problem.nx):
             kept = set() if domains is None else domains.sets[s]
             for t in compat.pool(s):
@@ -107,6 +113,19 @@ def test_lifted_mdps_against_the_plain_search(n, actions, state_copies, action_c
     lifted, projection = lift(base, rng, state_copies, action_copies)
     listed = same_as_plain([(lifted, base)], bijective=False)
     assert projection in listed
+
+
+def test_counting_multiplies_independent_parts():
+    """Lifts (4 copies of each of 8 states) whose states with several candidates split into independent parts,
+    the count being the product of the parts' counts: it equals the number listed (15 to 961 here)."""
+    for seed in (0, 1, 6, 7, 11, 12, 15):
+        rng = np.random.default_rng(seed)
+        base = random_mdp(8, 3, rng, reward_levels=3)
+        lifted, _ = lift(base, rng, 4, 1)
+        problem = Problem([(lifted, base)], bijective=False)
+        parts = [len(problem._parts(d)) for psi, c in problem.psi_maps() if (d := domains_of(problem, psi, c))]
+        assert parts and min(parts) >= 2, parts  # the hypothesis: the count is a product here
+        assert problem.count() == sum(1 for _ in reductions(lifted, base))
 
 
 def test_a_lift_the_plain_search_is_stuck_on():
