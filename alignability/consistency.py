@@ -307,7 +307,16 @@ def _forward_fixed_point(
     """The greatest ``R ⊆ r`` closed under the forward condition, on the quotients: per pair of MDPs,
     ``x_next[k]`` the successor classes of ``M_x``'s classes, ``y_edges[k]`` the optimal actions and the
     successor classes of ``M_y``'s. Stops early, with a class left without candidates, where the fixed point has
-    one (the search's wrong ``psi`` are mostly found out at the first pass)."""
+    one (the search's wrong ``psi`` are mostly found out at the first pass). Passes over the whole matrix while
+    over a tenth of it holds, then over the pairs left."""
+    while 10 * np.count_nonzero(r) > r.size:
+        new = r.copy()
+        for nx, (oy, ny) in zip(x_next, y_edges):
+            for a in range(oy.shape[1]):
+                new &= ~oy[:, a] | np.take(r[nx[:, a]], ny[:, a], axis=1)
+        if np.array_equal(new, r) or not new.any(axis=1).all():
+            return new
+        r = new
     i, j = np.nonzero(r)
     while True:
         keep = np.ones(len(i), dtype=bool)
