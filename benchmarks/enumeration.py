@@ -258,6 +258,14 @@ def _child(fn, mx, my, kind, conn):
     conn.send((result, best))
 
 
+def _readable(count: int) -> str:
+    """The count with thousands separators, or its first digits and power of ten where it has over 24 digits."""
+    digits = str(count)
+    if len(digits) <= 24:
+        return f"{count:,}"
+    return f"{digits[0]}.{digits[1:4]} · 10^{len(digits) - 1} (exact: {len(digits)} digits)"
+
+
 def timed(fn, mx, my, kind, timeout: float) -> tuple[int | None, float | None]:
     """(count, seconds) or (None, None) when the run exceeds ``timeout``."""
     recv, send = mp.Pipe(duplex=False)
@@ -314,7 +322,7 @@ def main() -> None:
             raise SystemExit(f"{title}: an existence answer {sorted(exists)} disagrees with the count {sorted(counts)}")
         if len(exists) > 1:
             raise SystemExit(f"{title}: the existence answers disagree: {sorted(exists)}")
-        count = f"{counts.pop():,}" if counts else "?"
+        count = _readable(counts.pop()) if counts else "?"
         ours = times.get("ours: count")
         others = [t for n, t in times.items() if not n.startswith("ours")]
         ratios = [
