@@ -1,15 +1,15 @@
-"""GAMA's training speed per seed: the one-task-per-step loop (Algorithm 1 as written) against ``batched_models``
-(the models stage's tasks in one step) and ``batched_tasks`` (every stage's), per Table 1 pair, in one run on one
-machine.
+"""GAMA's training speed per seed: the default (``GamaConfig.for_pair``: half-length align stage for pen↔pen and the
+reachers, the reachers' models stage batched) against the settings Table 1 had before (the one-task loop, 20,000 align
+steps) and against ``batched_tasks`` (every stage's tasks in one step), per Table 1 pair, in one run on one machine.
 
-Each pair's seed is trained as ``gama align`` trains it (``GamaConfig.for_pair``, its restarts, f^-1 included) with
-every stage cut to ``--steps-fraction`` of its steps; the loops alternate, ``--repeats`` times, and the fastest
-of each is kept (the machine is shared). Seconds per seed are the measured seconds over the fraction (linear in the
-steps: each stage keeps its per-step cost); steps are Algorithm 1's one-task steps, so both loops count the same.
+Each pair's seed is trained as ``gama align`` trains it (its restarts, f^-1 included) with every stage cut to
+``--steps-fraction`` of its steps; the settings alternate, ``--repeats`` times, and the fastest of each is kept (the
+machine is shared). Seconds per seed are the measured seconds over the fraction (linear in the steps: each stage keeps
+its per-step cost); steps are Algorithm 1's one-task steps.
 
     python -m benchmarks.gama_speed --root DIR [--pairs pen-pen ...] [--steps-fraction 0.05] [--repeats 2]
 
-With ``--profile STEPS``, instead: per pair and stage, where ``STEPS`` steps of the loop spend their time
+With ``--profile STEPS``, instead: per pair and stage, where ``STEPS`` steps of the default spend their time
 (torch.profiler's operators by self CPU time), and the milliseconds of one GAMA loss and one truth error.
 """
 
@@ -25,8 +25,8 @@ from gama.config import GamaConfig
 from gama.datasets import load_task_set
 
 PAIRS = ("pen-pen", "pen-cart", "reach2-reach2tp2")
-# The one-task loop, and the options that stack tasks (docs/gama.md): the models stage only, or every stage.
-LOOPS = {"loop": {}, "batched models": {"batched_models": True}, "batched": {"batched_tasks": True}}
+# Table 1's settings before the half-length align stage (the baseline), the default, and every stage's tasks stacked.
+SETTINGS = {"before": {"align_steps": 20000, "batched_models": False}, "default": {}, "batched": {"batched_tasks": True}}
 
 
 def seed_steps(config: GamaConfig) -> int:
@@ -92,22 +92,23 @@ def main(argv: list[str] | None = None) -> None:
             profile(load_task_set(pair, root=args.root), GamaConfig.for_pair(pair), args.profile)
         return
     print(f"steps fraction {args.steps_fraction}, fastest of {args.repeats}, torch {torch.__version__}, 1 thread")
-    others = [name for name in LOOPS if name != "loop"]
-    print("| pair | tasks | steps a seed | loop: s a seed | loop: steps/s | "
-          + " | ".join(f"{n}: s a seed | {n}: steps/s | loop / {n}" for n in others) + " |")  # fmt: skip
-    print("|---" * (5 + 3 * len(others)) + "|")
+    others = [name for name in SETTINGS if name != "before"]
+    print("| pair | tasks | before: steps a seed | before: s a seed | "
+          + " | ".join(f"{n}: steps a seed | {n}: s a seed | before / {n}" for n in others) + " |")  # fmt: skip
+    print("|---" * (4 + 3 * len(others)) + "|")
     for pair in args.pairs:
         task_set = load_task_set(pair, root=args.root)
-        steps = seed_steps(GamaConfig.for_pair(pair))
-        seconds = {name: [] for name in LOOPS}
+        full = {name: GamaConfig.for_pair(pair, **options) for name, options in SETTINGS.items()}
+        seconds = {name: [] for name in SETTINGS}
         for _ in range(args.repeats):
-            for name, options in LOOPS.items():
-                config = scaled(GamaConfig.for_pair(pair, **options), args.steps_fraction)
-                seconds[name].append(time_seed(task_set, config, args.seed) * steps / seed_steps(config))
+            for name, config in full.items():
+                short = scaled(config, args.steps_fraction)
+                seconds[name].append(time_seed(task_set, short, args.seed) * seed_steps(config) / seed_steps(short))
         best = {name: min(s) for name, s in seconds.items()}
-        cells = [f"{best[n]:.0f} | {steps / best[n]:.0f} | {best['loop'] / best[n]:.2f}" for n in others]
-        print(f"| {pair} | {len(task_set.alignment)} | {steps:,} | {best['loop']:.0f} | {steps / best['loop']:.0f} | "
+        cells = [f"{seed_steps(full[n]):,} | {best[n]:.0f} | {best['before'] / best[n]:.2f}" for n in others]
+        print(f"| {pair} | {len(task_set.alignment)} | {seed_steps(full['before']):,} | {best['before']:.0f} | "
               + " | ".join(cells) + " |", flush=True)  # fmt: skip
+
 
 if __name__ == "__main__":
     main()

@@ -24,11 +24,16 @@ __all__ = ["GamaConfig", "PAIR_DEFAULTS", "QUICK_GAMA"]
 # velocity, which one step of 0.05 s barely shows). pen<->pen's second restart replaces the one seed in five that
 # plateaus high, by its GAMA loss. Where two restarts agree (0.016-0.045 apart, against about 1 for another branch),
 # their mean map beat the kept one on 19 of the 20 reacher and pen<->pen seeds of Table 1's two data sets.
+# pen<->pen's and the reachers' align stage is half the paper-sized 20000 steps, and the reachers fit their 12 policies
+# as one batched model: on Table 1's 5 seeds their error stayed within a seed's spread of the longer stage's
+# (docs/benchmarks.md, "Fewer alignment steps"), where pen<->cart's did not.
 _SCALED_STEPS = {"demo_discriminator": True, "transition_features": True}
 _RESTART_MEAN = {"restarts": 2, "average_restarts_within": 0.25}
-_REACHER = {"grad_penalty": 10.0, "discriminator_lr": 1e-3, "model_steps": 40000, **_RESTART_MEAN, **_SCALED_STEPS}
+_HALF_ALIGN = {"align_steps": 10000}
+_REACHER = {"grad_penalty": 10.0, "discriminator_lr": 1e-3, "model_steps": 40000, "batched_models": True,
+            **_RESTART_MEAN, **_SCALED_STEPS, **_HALF_ALIGN}  # fmt: skip
 _DEMO_WINDOWS = {"discriminator_steps": 3, "demo_discriminator": True}
-PAIR_DEFAULTS: dict[str, dict[str, Any]] = {"pen-pen": {**_DEMO_WINDOWS, **_SCALED_STEPS, **_RESTART_MEAN},
+PAIR_DEFAULTS: dict[str, dict[str, Any]] = {"pen-pen": {**_DEMO_WINDOWS, **_SCALED_STEPS, **_RESTART_MEAN, **_HALF_ALIGN},
                                             "pen-cart": _DEMO_WINDOWS, "pen-cart50": _DEMO_WINDOWS,
                                             "reach2-reach2tp1": _REACHER, "reach2-reach2tp2": _REACHER,
                                             # the DAIL problems' other reacher pairs: the same 12 wall tasks and
@@ -140,8 +145,12 @@ class GamaConfig:
 
     @classmethod
     def for_pair(cls, pair: str | Pair, **overrides: Any) -> GamaConfig:
-        """The defaults with the pair's measured adjustments (:data:`PAIR_DEFAULTS`), then ``overrides``."""
-        return cls(**{**PAIR_DEFAULTS.get(get_pair(pair).name, {}), **overrides})
+        """The defaults with the pair's measured adjustments (:data:`PAIR_DEFAULTS`), then ``overrides``; a
+        ``shared_policy`` override drops the pair's ``batched_models`` (which stacks the per-task policies it replaces)."""
+        defaults = dict(PAIR_DEFAULTS.get(get_pair(pair).name, {}))
+        if overrides.get("shared_policy"):
+            defaults.pop("batched_models", None)
+        return cls(**{**defaults, **overrides})
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> GamaConfig:

@@ -607,11 +607,13 @@ def test_pair_defaults_apply_before_overrides():
     windows = GamaConfig(discriminator_steps=3, demo_discriminator=True)
     assert GamaConfig.for_pair("pen-cart") == GamaConfig.for_pair("pen-cart50") == windows
     steps = dataclasses.replace(windows, transition_features=True)
-    assert GamaConfig.for_pair("pen-pen") == dataclasses.replace(steps, restarts=2, average_restarts_within=0.25)
-    assert GamaConfig.for_pair("pen-pen", restarts=1, average_restarts_within=0) == steps
+    half = dataclasses.replace(steps, align_steps=10000)
+    assert GamaConfig.for_pair("pen-pen") == dataclasses.replace(half, restarts=2, average_restarts_within=0.25)
+    assert GamaConfig.for_pair("pen-pen", restarts=1, average_restarts_within=0) == half
     reacher = GamaConfig.for_pair("reach2-reach2tp2")
     assert reacher.grad_penalty == 10.0 and reacher.discriminator_lr == 1e-3
     assert reacher.demo_discriminator and reacher.transition_features and reacher.discriminator_steps == 1
+    assert reacher.align_steps == 10000 and reacher.batched_models
     assert GamaConfig.for_pair("reach2-reach2tp2", grad_penalty=0.0).grad_penalty == 0.0
 
 

@@ -118,3 +118,7 @@ def test_batched_tasks_refuse_shared_networks():
             GamaConfig(batched_tasks=True, **{shared: True})
     with pytest.raises(ValueError, match="batched_models"):
         GamaConfig(batched_models=True, shared_policy=True)
+    # a pair whose defaults batch the models: asking for one shared policy drops that default, not the request
+    assert GamaConfig.for_pair("reach2-reach2tp2").batched_models
+    shared = GamaConfig.for_pair("reach2-reach2tp2", shared_policy=True)
+    assert shared.shared_policy and not shared.batched_models
