@@ -28,6 +28,7 @@ from gama import datasets
 from gama.config import QUICK_GAMA, GamaConfig
 from gama.demos import held_out_split
 from gama.domains import get_domain, get_pair
+from gama.errors import UsageError
 from gama.grid import Job, run_grid
 from gama.rundir import atomic_write
 
@@ -39,6 +40,7 @@ __all__ = [
     "quick_config",
     "full_config",
     "run",
+    "check_gama_config",
     "summarise",
     "write_tables",
     "plot_maps",
@@ -83,11 +85,11 @@ class Table1Config:
     def __post_init__(self) -> None:
         unknown = [m for m in self.methods if m not in METHODS]
         if unknown:
-            raise ValueError(f"unknown methods {unknown}; choose from: {', '.join(METHODS)}")
+            raise UsageError(f"unknown methods {unknown}; choose from: {', '.join(METHODS)}")
         if self.seeds < 1 or self.eval_episodes < 1:
-            raise ValueError(f"seeds and eval_episodes must be >= 1, got {self.seeds} and {self.eval_episodes}")
+            raise UsageError(f"seeds and eval_episodes must be >= 1, got {self.seeds} and {self.eval_episodes}")
         if not self.pairs:
-            raise ValueError("pairs must name at least one pair")
+            raise UsageError("pairs must name at least one pair")
 
     def to_dict(self) -> dict[str, Any]:
         return json.loads(json.dumps(dataclasses.asdict(self)))
@@ -126,14 +128,15 @@ def _fitter(method: str, config: Table1Config, run_dir: Path, progress: bool) ->
     return lambda task_set, seed: fit(task_set, np.random.default_rng([seed, 1]), **hyper)
 
 
-def _check_gama_config(results: dict[str, Any], pair: str, overrides: dict[str, Any], path: Path) -> None:
-    """Record the pair's resolved :class:`GamaConfig` in ``results``, or refuse GAMA results fitted under another
-    one (``GamaConfig`` defaults and ``PAIR_DEFAULTS`` change between versions, ``settings`` only holds the
-    overrides). Options added since the results were fitted take their defaults."""
+def check_gama_config(results: dict[str, Any], pair: str, overrides: dict[str, Any], path: Path, fitted: bool) -> None:
+    """Record the pair's resolved :class:`GamaConfig` in ``results["gama_config"]``, or, where GAMA results are
+    ``fitted`` for the pair already, refuse them if they were fitted under another one (``GamaConfig`` defaults and
+    ``PAIR_DEFAULTS`` change between versions, a results file's ``settings`` only hold the overrides). Options added
+    since the results were fitted take their defaults. Used by Table 1 and the DAIL grid."""
     now = GamaConfig.for_pair(pair, **overrides).to_dict()
     recorded = results.setdefault("gama_config", {})
     saved = recorded.get(pair)
-    if saved is None and not results["errors"].get(pair, {}).get("gama"):
+    if saved is None and not fitted:
         recorded[pair] = now
         return
     saved = GamaConfig.saved_with_defaults(saved)
@@ -141,9 +144,9 @@ def _check_gama_config(results: dict[str, Any], pair: str, overrides: dict[str, 
         what = "no GamaConfig recorded"
         if saved is not None:
             what = f"differs in {sorted(k for k in {*now, *saved} if saved.get(k) != now.get(k))}"
-        raise ValueError(
+        raise UsageError(
             f"{path} holds GAMA results for {pair} fitted with another GamaConfig ({what}); choose another --out, "
-            f"or delete the {pair!r} entries under 'gama' to refit them"
+            f"or delete the {pair!r} GAMA entries to refit them"
         )
 
 
@@ -185,13 +188,13 @@ def run(
     settings = {k: v for k, v in config.to_dict().items() if k in ("gama", "hyper", "episodes", "eval_episodes")}
     results = json.loads(path.read_text()) if path.exists() else {"settings": settings, "data": {}, "errors": {}}
     if results["settings"] != settings:
-        raise ValueError(
+        raise UsageError(
             f"{path} holds results fitted with other settings ({results['settings']}, now {settings}); choose "
             "another --out or delete it"
         )
     if "gama" in config.methods:
         for pair in config.pairs:
-            _check_gama_config(results, pair, config.gama, path)
+            check_gama_config(results, pair, config.gama, path, bool(results["errors"].get(pair, {}).get("gama")))
     jobs = [(p, m, s) for p in config.pairs for m in config.methods for s in range(config.seeds)]
     todo = [(p, m, s) for p, m, s in jobs if str(s) not in results["errors"].get(p, {}).get(m, {})]
     for pair in dict.fromkeys(p for p, _, _ in todo):  # made here, once, before any worker needs them

@@ -189,6 +189,20 @@ def test_the_grid_refuses_other_settings_in_the_same_directory(root, tmp_path):
     with pytest.raises(UsageError, match="other settings"):
         grid.run(grid.quick_config(**{**TINY, "rollouts": 2, "problems": ("V-R2W",)}), tmp_path, str(root),
                  progress=False)  # fmt: skip
+    # alignments remember the resolved GamaConfig: one made under another default (here: another align_steps, as
+    # when PAIR_DEFAULTS changed) is not mixed with new ones
+    saved = json.loads((tmp_path / "results.json").read_text())
+    assert saved["gama_config"][VIEW]["align_steps"] == TINY["gama"]["align_steps"]
+    saved["alignments"][f"{VIEW} N=1 seed=0"] = {"seconds": 1.0, "gama_loss": 0.5}
+    for edit, message in ((lambda c: c.update(align_steps=20000), r"differs in \['align_steps'\]"),
+                          (lambda c: c.clear(), "no GamaConfig recorded")):  # fmt: skip
+        edited = json.loads(json.dumps(saved))
+        edit(edited["gama_config"][VIEW])
+        if not edited["gama_config"][VIEW]:
+            del edited["gama_config"]
+        (tmp_path / "results.json").write_text(json.dumps(edited))
+        with pytest.raises(UsageError, match=message):
+            grid.run(config, tmp_path, str(root), progress=False)
 
 
 def test_every_dail_pair_has_measured_gama_settings():

@@ -227,6 +227,9 @@ def run(config: DailConfig, out: Path, root: str | None = None, progress: bool =
     if results["settings"] != settings:
         raise UsageError(f"{path} holds results made with other settings ({results['settings']}, now {settings}); "
                          "choose another --out or delete it")  # fmt: skip
+    for pair in dict.fromkeys(get_problem(p).pair for p in config.problems):  # no alignments of another GamaConfig
+        aligned = any(key.startswith(f"{pair} N=") for key in results["alignments"])
+        table1.check_gama_config(results, pair, config.gama, path, aligned)
     points = [p for p in grid_points(config) if _key(*p) not in results["scores"]]
     for pair in dict.fromkeys(get_problem(p[0]).pair for p in points):  # made here, once, before any worker
         _task_set(pair, root, config.episodes, max(config.adaptation_ks))
