@@ -40,7 +40,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["Edges", "optimal_edges", "Relation", "forward_relation", "Domains", "consistent_domains"]
+__all__ = ["Edges", "optimal_edges", "Relation", "bisimulation", "forward_relation", "Domains", "consistent_domains"]
 
 QUOTIENT_FROM = 4096  # pairs of states above which the forward fixed point runs on the quotients
 
@@ -116,15 +116,18 @@ def forward_relation(
     y_key: np.ndarray,
     allowed: np.ndarray,
     required: np.ndarray,
+    bisimulations: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> Relation | None:
     """The greatest relation inside ``D[s, t] = allowed[x_key[s], y_key[t]]`` closed under the forward condition
     (module docstring), per pair ``k`` of MDPs ``ox[k], px[k]`` (``M_x``) and ``oy[k], py[k]`` (``M_y``); None
-    where it shows there is no reduction with this ``psi``."""
+    where it shows there is no reduction with this ``psi``. ``bisimulations``: the :func:`bisimulation` of each
+    side, which ``psi`` does not change (computed once by the caller, they leave less to refine)."""
     cols = list(psi)
     on = [o[:, cols] for o in oy]
     to = [p[:, cols] for p in py]
     if len(x_key) * len(y_key) > QUOTIENT_FROM:
-        xc, yc = _stable_classes(x_key, ox, px), _stable_classes(y_key, on, to)
+        x_base, y_base = bisimulations or (np.zeros(len(x_key), np.int64), np.zeros(len(y_key), np.int64))
+        xc, yc = _stable_classes(row_ids([x_key, x_base]), ox, px), _stable_classes(row_ids([y_key, y_base]), on, to)
     else:  # small: every state its own class (also stable)
         xc, yc = np.arange(len(x_key)), np.arange(len(y_key))
     xrep, yrep = _representatives(xc), _representatives(yc)
@@ -274,6 +277,13 @@ def _representatives(classes: np.ndarray) -> np.ndarray:
     return rep
 
 
+def bisimulation(ok: Sequence[np.ndarray], nxt: Sequence[np.ndarray]) -> np.ndarray:
+    """The coarsest partition of an MDP's states by their optimal actions that is stable along its optimal edges
+    (of every pair ``ok[k]``, ``nxt[k]``). It does not depend on ``psi``: stable for every action, it is stable for
+    the actions ``psi`` reads, so :func:`forward_relation` refines it instead of starting over."""
+    return _stable_classes(np.zeros(len(ok[0]), dtype=np.int64), ok, nxt)
+
+
 def _stable_classes(key: np.ndarray, ok: Sequence[np.ndarray], nxt: Sequence[np.ndarray]) -> np.ndarray:
     """The coarsest partition finer than ``key`` and the optimal actions of every pair, stable along the
     optimal edges ``v -> nxt[k][v, a]`` (a bisimulation), as class ids ``0..c-1``; exact (no hashing)."""
@@ -307,25 +317,34 @@ def _forward_fixed_point(
     """The greatest ``R ⊆ r`` closed under the forward condition, on the quotients: per pair of MDPs,
     ``x_next[k]`` the successor classes of ``M_x``'s classes, ``y_edges[k]`` the optimal actions and the
     successor classes of ``M_y``'s. Stops early, with a class left without candidates, where the fixed point has
-    one (the search's wrong ``psi`` are mostly found out at the first pass). Passes over the whole matrix while
-    over a tenth of it holds, then over the pairs left."""
-    while 10 * np.count_nonzero(r) > r.size:
-        new = r.copy()
-        for nx, (oy, ny) in zip(x_next, y_edges):
-            for a in range(oy.shape[1]):
-                new &= ~oy[:, a] | np.take(r[nx[:, a]], ny[:, a], axis=1)
-        if np.array_equal(new, r) or not new.any(axis=1).all():
-            return new
-        r = new
-    i, j = np.nonzero(r)
+    one (the search's wrong ``psi`` are mostly found out in the first passes). Works on ``R`` transposed (a row per
+    class of ``M_y``), revising in place the rows of each action's optimal pairs, over the whole matrix while over
+    a tenth of it holds, then over the pairs left (revising in place only removes pairs outside the fixed point, so
+    it reaches the same one, in fewer passes)."""
+    rt = np.ascontiguousarray(r.T)
+    actions = []  # per pair and action: the classes of M_y where it is optimal, their successors, M_x's successors
+    for nx, (oy, ny) in zip(x_next, y_edges):
+        for a in range(oy.shape[1]):
+            rows = np.flatnonzero(oy[:, a])
+            if len(rows):
+                actions.append((rows, ny[rows, a], nx[:, a]))
+    count = np.count_nonzero(rt)
+    while 10 * count > rt.size:
+        for rows, y_next, x_succ in actions:
+            rt[rows] &= rt[y_next][:, x_succ]
+        new_count = np.count_nonzero(rt)
+        if new_count == count or not rt.any(axis=0).all():
+            return rt.T
+        count = new_count
+    j, i = np.nonzero(rt)
     while True:
         keep = np.ones(len(i), dtype=bool)
         for nx, (oy, ny) in zip(x_next, y_edges):
             for a in range(oy.shape[1]):
-                keep &= ~oy[j, a] | r[nx[i, a], ny[j, a]]
+                keep &= ~oy[j, a] | rt[ny[j, a], nx[i, a]]
         if keep.all():
-            return r
-        r[i[~keep], j[~keep]] = False
-        if not r[np.unique(i[~keep])].any(axis=1).all():  # a class without candidates stays so: no reduction
-            return r
+            return rt.T
+        rt[j[~keep], i[~keep]] = False
+        if not rt[:, np.unique(i[~keep])].any(axis=0).all():  # a class without candidates stays so: no reduction
+            return rt.T
         i, j = i[keep], j[keep]

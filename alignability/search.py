@@ -24,7 +24,7 @@ injectivity) is a closed-form sum.
 from __future__ import annotations
 
 import math
-from collections import Counter, defaultdict
+from collections import defaultdict
 from collections.abc import Iterator, Sequence
 from fractions import Fraction
 from functools import cache, cached_property
@@ -33,7 +33,16 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
-from .consistency import Domains, Edges, Relation, consistent_domains, forward_relation, optimal_edges, row_ids
+from .consistency import (
+    Domains,
+    Edges,
+    Relation,
+    bisimulation,
+    consistent_domains,
+    forward_relation,
+    optimal_edges,
+    row_ids,
+)
 from .covering import covering_count
 from .maps import Reduction
 from .mdp import FiniteMDP
@@ -54,8 +63,8 @@ class _Compat:
     isomorphism invariants, where eq. 1 is an equality) must agree, and the optimal pairs of ``s_y``
     (through ``psi``, as a bit mask) must be optimal at ``s_x`` (eq. 1)."""
 
-    def __init__(self, x_sig: np.ndarray, x_mask: list[int], y_sig: np.ndarray, y_mask: list[int]) -> None:
-        self.x_sig_arr, self.x_mask, self.y_sig_arr, self.y_mask = x_sig, x_mask, y_sig, y_mask
+    def __init__(self, x_sig: np.ndarray, x_mask: np.ndarray, y_sig: np.ndarray, y_mask: np.ndarray) -> None:
+        self.x_sig_arr, self.x_mask_arr, self.y_sig_arr, self.y_mask_arr = x_sig, x_mask, y_sig, y_mask
         self._pools: dict[tuple[int, int], list[int]] = {}
 
     @cached_property
@@ -66,11 +75,27 @@ class _Compat:
     def y_sig(self) -> list[int]:
         return self.y_sig_arr.tolist()
 
+    @cached_property
+    def x_mask(self) -> list[int]:
+        return self.x_mask_arr.tolist()
+
+    @cached_property
+    def y_mask(self) -> list[int]:
+        return self.y_mask_arr.tolist()
+
+    @cached_property
+    def x_keys(self) -> tuple[np.ndarray, list[tuple[int, int]], np.ndarray]:
+        return _key_table(self.x_sig_arr, self.x_mask_arr)
+
+    @cached_property
+    def y_keys(self) -> tuple[np.ndarray, list[tuple[int, int]], np.ndarray]:
+        return _key_table(self.y_sig_arr, self.y_mask_arr)
+
     def matching(self) -> np.ndarray | None:
         """Where every signature holds exactly one state of each side and no mask is set: the one
         candidate ``phi`` (``phi[s_x]`` the ``s_y`` of the same signature); otherwise None."""
         x, y = self.x_sig_arr, self.y_sig_arr
-        if len(x) != len(y) or any(self.x_mask) or any(self.y_mask):
+        if len(x) != len(y) or self.x_mask_arr.any() or self.y_mask_arr.any():
             return None
         ox, oy = np.argsort(x, kind="stable"), np.argsort(y, kind="stable")
         xs = x[ox]
@@ -101,35 +126,37 @@ class _Compat:
 
     def keys(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`ok` as a table: ids of the states' (signature, mask) on each side, and which ids may meet."""
-        x_ids: dict[tuple[int, int], int] = {}
-        y_ids: dict[tuple[int, int], int] = {}
-        x_key = [x_ids.setdefault(k, len(x_ids)) for k in zip(self.x_sig, self.x_mask)]
-        y_key = [y_ids.setdefault(k, len(y_ids)) for k in zip(self.y_sig, self.y_mask)]
-        allowed = [[g == h and not m & ~n for h, m in y_ids] for g, n in x_ids]
-        return np.array(x_key, dtype=np.int64), np.array(y_key, dtype=np.int64), np.array(allowed, dtype=bool)
+        (x_ids, x_pairs, _), (y_ids, y_pairs, _) = self.x_keys, self.y_keys
+        allowed = [[g == h and not m & ~n for h, m in y_pairs] for g, n in x_pairs]
+        return x_ids, y_ids, np.array(allowed, dtype=bool).reshape(len(x_pairs), len(y_pairs))
 
-    def feasible(self, is_req: list[bool], bijective: bool) -> bool:
-        """Every ``s_x`` keeps a candidate; every required ``s_y`` (every one, for bijections) keeps a
+    def feasible(self, required: np.ndarray, bijective: bool) -> bool:
+        """Every ``s_x`` keeps a candidate; every ``required`` ``s_y`` (every one, for bijections) keeps a
         possible preimage; for bijections, signature classes have equal sizes on both sides."""
-        if not any(self.x_mask) and not any(self.y_mask):  # signatures alone decide
+        if not self.x_mask_arr.any() and not self.y_mask_arr.any():  # signatures alone decide
             x, y = self.x_sig_arr, self.y_sig_arr
             if bijective:
                 return len(x) == len(y) and np.array_equal(np.sort(x), np.sort(y))
-            return bool(np.isin(x, y).all() and np.isin(y[np.asarray(is_req, dtype=bool)], x).all())
-        x_keys: dict[int, dict[int, int]] = defaultdict(dict)
-        for (g, m), count in Counter(zip(self.x_sig, self.x_mask)).items():
-            x_keys[g][m] = count
-        for g, masks in x_keys.items():
-            ys = self.groups.get(g)
-            if ys is None or any(all(ym & ~xm for ym in ys) for xm in masks):
+            return bool(np.isin(x, y).all() and np.isin(y[required], x).all())
+        (_, x_pairs, x_counts), (y_ids, y_pairs, y_counts) = self.x_keys, self.y_keys
+        needed = [True] * len(y_pairs) if bijective else np.bincount(y_ids, weights=required, minlength=len(y_pairs))
+        xs: dict[int, dict[int, int]] = defaultdict(dict)
+        ys: dict[int, dict[int, tuple[int, bool]]] = defaultdict(dict)
+        for (g, m), count in zip(x_pairs, x_counts.tolist()):
+            xs[g][m] = count
+        for (g, m), count, need in zip(y_pairs, y_counts.tolist(), needed):
+            ys[g][m] = count, bool(need)
+        for g, masks in xs.items():
+            if g not in ys or any(all(ym & ~xm for ym in ys[g]) for xm in masks):
                 return False
-        for g, ys in self.groups.items():
-            xs = x_keys.get(g, {})
-            for ym, ts in ys.items():
-                if (bijective or any(is_req[t] for t in ts)) and all(ym & ~xm for xm in xs):
+        for g, masks in ys.items():
+            x_masks = xs.get(g, {})
+            if any(need and all(ym & ~xm for xm in x_masks) for ym, (_, need) in masks.items()):
+                return False
+            if bijective and len(masks) == 1 and len(x_masks) == 1:
+                (y_count, _), x_count = *masks.values(), *x_masks.values()
+                if y_count != x_count:
                     return False
-            if bijective and len(ys) == 1 and len(xs) == 1 and sum(map(len, ys.values())) != sum(xs.values()):
-                return False
         return True
 
 
@@ -240,10 +267,13 @@ class Problem:
         comp_x = [components(self.ox, inv_x, a) for a in range(self.ax)]
         comp_y = [components(self.oy, inv_y, b) for b in range(self.ay)]
 
+        # the masks as int64, or as Python ints where they need more than 63 bits
+        mask_type = np.int64 if len(self.ox) * self.ax <= 63 else object
+
         @cache
-        def mask_bits(side: int, a: int, b: int) -> list[int]:  # per state of a side: the bits (k, a) where O[k][:, b]
+        def mask_bits(side: int, a: int, b: int) -> np.ndarray:  # per state of a side: the bits (k, a) where O[k][:, b]
             o = self.oy if side else self.ox
-            return sum(o[k][:, b].astype(object) * (1 << (k * self.ax + a)) for k in ne_pairs).tolist()
+            return sum(o[k][:, b].astype(mask_type) * (1 << (k * self.ax + a)) for k in ne_pairs)
 
         def extend(a, x_sig, x_mask, y_sig, y_mask, covered):
             if sum(req_a) - len(covered) > self.ax - a:
@@ -253,23 +283,23 @@ class Problem:
                     x_sig, y_sig = self._refined(tuple(psi), eq_pairs, x_sig, y_sig)
                 yield tuple(psi), _Compat(x_sig, x_mask, y_sig, y_mask)
                 return
-            nx_mask = [m | b for m, b in zip(x_mask, mask_bits(0, a, a))] if ne_pairs else x_mask
+            nx_mask = x_mask | mask_bits(0, a, a) if ne_pairs else x_mask
             x_cols = [x_sig, *comp_x[a], *_word_codes(self.ox, self.px_arr, eq_pairs, list(range(a + 1)))]
             for ay in range(self.ay):
                 if self.bijective and ay in psi[:a]:
                     continue
                 if any(not np.array_equal(inv_x[k][2][:, a], inv_y[k][2][:, ay]) for k in eq_pairs):
                     continue
-                ny_mask = [m | b for m, b in zip(y_mask, mask_bits(1, a, ay))] if ne_pairs else y_mask
+                ny_mask = y_mask | mask_bits(1, a, ay) if ne_pairs else y_mask
                 y_cols = [y_sig, *comp_y[ay], *_word_codes(self.oy, self.py_arr, eq_pairs, [*psi[:a], ay])]
                 nx_sig, ny_sig = _joint_ids(x_cols, y_cols)
-                if not _Compat(nx_sig, nx_mask, ny_sig, ny_mask).feasible(self.is_req, self.bijective):
+                if not _Compat(nx_sig, nx_mask, ny_sig, ny_mask).feasible(self.req_states, self.bijective):
                     continue
                 psi[a] = ay
                 yield from extend(a + 1, nx_sig, nx_mask, ny_sig, ny_mask, covered | {ay} if req_a[ay] else covered)
 
         zero_x, zero_y = np.zeros(self.nx, dtype=np.int64), np.zeros(self.ny, dtype=np.int64)
-        yield from extend(0, zero_x, [0] * self.nx, zero_y, [0] * self.ny, frozenset())
+        yield from extend(0, zero_x, np.zeros(self.nx, mask_type), zero_y, np.zeros(self.ny, mask_type), frozenset())
 
     def _refined(self, psi, pairs, x_sig, y_sig) -> tuple[np.ndarray, np.ndarray]:
         """The signatures refined to the stable colouring of both graphs of optimal edges, ``M_y``'s
@@ -423,7 +453,14 @@ class Problem:
     def relation(self, psi: tuple[int, ...], compat: _Compat) -> Relation | None:
         """The candidates closed under eq. 3 forwards (:func:`alignability.consistency.forward_relation`)."""
         x_key, y_key, allowed = compat.keys()
-        return forward_relation(self.ox, self.px_arr, self.oy, self.py_arr, psi, x_key, y_key, allowed, self.req_states)
+        return forward_relation(
+            self.ox, self.px_arr, self.oy, self.py_arr, psi, x_key, y_key, allowed, self.req_states, self.bisimulations
+        )
+
+    @cached_property
+    def bisimulations(self) -> tuple[np.ndarray, np.ndarray]:
+        """:func:`alignability.consistency.bisimulation` of ``M_x`` and of ``M_y`` (all pairs)."""
+        return bisimulation(self.ox, self.px_arr), bisimulation(self.oy, self.py_arr)
 
     def narrow(self, relation: Relation) -> bool:
         """Whether the search keeps the candidates consistent (few enough of them, ``MAX_WIDTH``)."""
@@ -656,6 +693,16 @@ class Problem:
             total += w * prod
         assert total.denominator == 1
         return int(total)
+
+
+def _key_table(sig: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, list[tuple[int, int]], np.ndarray]:
+    """Ids ``0..c-1`` of the states' (signature, mask), equal exactly where both are; each id's pair and its number
+    of states."""
+    masks, mask_ids = np.unique(mask, return_inverse=True)
+    _, first, ids, counts = np.unique(
+        sig * len(masks) + mask_ids.reshape(-1), return_index=True, return_inverse=True, return_counts=True
+    )
+    return ids.reshape(-1), [(int(sig[i]), int(mask[i])) for i in first.tolist()], counts
 
 
 def _edge_invariants(o: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -10,10 +10,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from test_reductions import brute_force, same_size_pairs, task_pairs, tiny_pair
 
+from alignability import consistency
 from alignability.consistency import Domains
 from alignability.covering import covering_count
 from alignability.generators import lift, random_mdp
-from alignability.reductions import check_reduction, count_reductions, reduces_to, reductions
+from alignability.reductions import check_reduction, count_reductions, joint_reductions, reduces_to, reductions
 from alignability.search import Problem
 
 
@@ -113,6 +114,37 @@ def test_lifted_mdps_against_the_plain_search(n, actions, state_copies, action_c
     lifted, projection = lift(base, rng, state_copies, action_copies)
     listed = same_as_plain([(lifted, base)], bijective=False)
     assert projection in listed
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_quotients_give_the_search_without_them(monkeypatch, seed):
+    """The forward fixed point on the quotients (each side's bisimulation refined by the signatures, revised in place)
+    against the one on every pair of states: the same candidates for every ``psi``, so the same reductions in the
+    same order and the same count. The lifts collapse to their base (states bisimilar up to the copies)."""
+    rng = np.random.default_rng(seed)
+    base = random_mdp(12, 3, rng, reward_levels=3)
+    lifted, projection = lift(base, rng, 5, 1)
+
+    def candidates(quotient_from: int) -> tuple[list, list, int, int]:
+        monkeypatch.setattr(consistency, "QUOTIENT_FROM", quotient_from)
+        problem = Problem([(lifted, base)], bijective=False)
+        relations = [problem.relation(psi, compat) for psi, compat in problem.psi_maps()]
+        lists = [None if r is None else r.lists() for r in relations]
+        return lists, list(problem.solutions()), problem.count(), max(len(set(r.x_class)) for r in relations if r)
+
+    quotients, every_pair = candidates(0), candidates(10**9)
+    assert quotients[:3] == every_pair[:3] and projection in quotients[1]
+    assert quotients[3] < lifted.n_states == every_pair[3]  # the hypothesis: the quotient is smaller
+
+
+def test_masks_over_63_bits():
+    """Joint reductions of 22 copies of one pair of 3-action MDPs (66 eq. 1 mask bits, kept as Python ints): the
+    reductions of the pair."""
+    rng = np.random.default_rng(4)
+    base = random_mdp(4, 3, rng, reward_levels=2)
+    lifted, _ = lift(base, rng, 3, 1)
+    listed = list(reductions(lifted, base))
+    assert listed and list(joint_reductions([(lifted, base)] * 22)) == listed
 
 
 def test_counting_multiplies_independent_parts():
