@@ -697,7 +697,11 @@ class Problem:
 
 def _key_table(sig: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, list[tuple[int, int]], np.ndarray]:
     """Ids ``0..c-1`` of the states' (signature, mask), equal exactly where both are; each id's pair and its number
-    of states."""
+    of states. By a dict on a few hundred states or fewer, where numpy's cost per call is more than the work."""
+    if len(sig) < 512:
+        table: dict[tuple[int, int], int] = {}
+        ids = [table.setdefault(key, len(table)) for key in zip(sig.tolist(), mask.tolist())]
+        return np.array(ids, dtype=np.int64), list(table), np.bincount(ids, minlength=len(table))
     masks, mask_ids = np.unique(mask, return_inverse=True)
     _, first, ids, counts = np.unique(
         sig * len(masks) + mask_ids.reshape(-1), return_index=True, return_inverse=True, return_counts=True
