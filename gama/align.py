@@ -456,6 +456,14 @@ class Run:
             }
         return loss
 
+    def align_stalled(self, done: int) -> bool:
+        """Whether the align stage ends here (``align_patience``): selection has started and the last
+        ``align_patience`` GAMA-loss evaluations brought no new lowest one. Read from the step of the best so far,
+        so a resumed run stops where the uninterrupted one does."""
+        c = self.config
+        return (c.align_patience > 0 and c.select_after * c.align_steps <= done < c.align_steps
+                and self.step - self.best["step"] >= c.align_patience * c.eval_every)  # fmt: skip
+
     def alignment(self, complete: bool) -> Alignment:
         spec = json.loads(json.dumps(self.spec))
         spec["info"].update(step=self.step, complete=complete, restart=self.restart, best_step=self.best["step"],
@@ -705,18 +713,22 @@ def _align_once(
             before = run.step
             stage, done, row = run.train_step()
             n = run.step - before  # 1, or N with batched_tasks: the checks below fire when a multiple is passed
+            stalled = False
             if stage == "align" and (_passes(done, n, config.eval_every) or done == config.align_steps):
                 row["gama"] = run.consider_best(done)
                 row["truth_error"] = run.truth_error()
+                stalled = run.align_stalled(done)
             _check_finite(row, run.step, stage, checkpoint, saved)
             if _passes(run.step, n, config.log_every):
                 log.write({"step": run.step, "stage": stage, "seconds": round(time.perf_counter() - started, 2), **row})
-            if checkpoint is not None and (_passes(run.step, n, config.checkpoint_every) or run.step >= stop):
+            if stalled:  # align_patience: the rest of the align stage is skipped
+                run.step += config.align_steps - done
+            if checkpoint is not None and (stalled or _passes(run.step, n, config.checkpoint_every) or run.step >= stop):
                 atomic_write(checkpoint, lambda p: torch.save(run.state(), p))
                 saved = run.step
             bar.set_description(f"{name} [{stage}]")
             bar.set_postfix({k: f"{v:.4g}" for k, v in row.items() if isinstance(v, float)}, refresh=False)
-            bar.update(n)
+            bar.update(run.step - before)
     run.sync_tasks()
     complete = run.step >= run.total_steps
     alignment = run.alignment(complete)

@@ -71,6 +71,9 @@ class GamaConfig:
     lr_decay: bool = True  # cosine decay of the map and discriminator rates over the align stage
     model_lr_decay: bool = True  # cosine decay of the fitted models' rate over the models stage, see docs
     select_after: float = 0.5  # fraction of the align stage before the lowest-GAMA-loss selection starts
+    # option: the align stage ends once this many GAMA-loss evaluations since selection started have brought no new
+    # lowest one (0: never); its rates still decay over all align_steps, so a stopped run is the full run's prefix
+    align_patience: int = 0
     match_action_noise: bool = False  # option: fake actions get the expert data's BC residual noise
     transition_features: bool = False  # option: D sees each later state s_t+1 as its step (s_t+1 - s_t) / its scale
     shared_discriminator: bool = False  # option: one discriminator for all tasks, told the task (one-hot)
@@ -115,7 +118,7 @@ class GamaConfig:
                         f"GamaConfig.align_steps must be >= 1, got {value}: the result is the align stage's "
                         "lowest-GAMA-loss alignment, so a run without that stage has none"
                     )
-            elif field.name.endswith("_steps"):
+            elif field.name.endswith("_steps") or field.name == "align_patience":
                 if int(value) < 0:
                     raise ValueError(f"GamaConfig.{field.name} must be >= 0, got {value}")
             elif isinstance(field.default, float):

@@ -120,6 +120,36 @@ def test_adversarial_steps_train_the_discriminator(task_set, tmp_path, options):
     assert np.mean(d[-5:]) < np.mean(d[:3]) - 0.05  # starts near 2 log 2 (chance) and learns
 
 
+def test_align_patience_stops_the_stage_as_the_full_runs_log_says(task_set, tmp_path):
+    """align_patience: the stopped run is the full run's prefix, cut at the first evaluation that comes
+    align_patience evaluations after the lowest GAMA loss since selection started, as benchmarks.align_patience
+    replays it from the full run's log; it keeps that lowest loss's maps, moves on to f^-1, and resumes to the
+    same result."""
+    from benchmarks.align_patience import evaluations, replay
+
+    config = dataclasses.replace(TINY, align_steps=200, inverse_steps=20, log_every=10)
+    align(task_set, seed=3, config=config, out=tmp_path / "full", progress=False)
+    full = _log(tmp_path / "full" / "log.csv")
+    patience, start = 3, config.model_steps + config.pretrain_steps + config.select_after * config.align_steps
+    stop, best = replay(evaluations(tmp_path / "full" / "log.csv")[:-1], patience, start, config.eval_every)
+    align_end = config.model_steps + config.pretrain_steps + config.align_steps
+    assert stop < align_end - config.eval_every  # the rule fires well inside the stage
+
+    stopped_config = dataclasses.replace(config, align_patience=patience)
+    stopped = align(task_set, seed=3, config=stopped_config, out=tmp_path / "stopped", progress=False)
+    rows = _log(tmp_path / "stopped" / "log.csv")
+    assert rows[: len([r for r in full if int(r["step"]) <= stop])] == [r for r in full if int(r["step"]) <= stop]
+    assert max(int(r["step"]) for r in rows if r["stage"] == "align") == stop
+    assert [int(r["step"]) for r in rows if r["stage"] == "inverse"] == [align_end + 10, align_end + 20]
+    assert (stopped.info["gama_loss"], stopped.info["best_step"]) == best[:2]
+    assert stopped.info["complete"] and stopped.inverse_map_states is not None
+
+    align(task_set, seed=3, config=stopped_config, out=tmp_path / "resumed", progress=False, max_steps=stop - 5)
+    assert _same(stopped, align(task_set, seed=3, config=stopped_config, out=tmp_path / "resumed", progress=False))
+    with pytest.raises(ValueError, match="align_patience must be >= 0"):
+        GamaConfig(align_patience=-1)
+
+
 def test_selection_waits_and_the_result_is_the_averaged_map(task_set, tmp_path):
     """select_after: no map from the first part of the align stage is kept; map_average: the saved f is the
     moving average, not the last trained f."""
