@@ -60,6 +60,11 @@ def _refused(capsys, argv: list[str], *needles: str) -> str:
         (["evaluate", "x", "--bc-steps", "-5"], ["--bc-steps", ">= 1"]),
         (["table1", "--seeds", "0"], ["--seeds", ">= 1"]),
         (["evaluate", "no/such/run"], ["no/such/run", "alignment"]),
+        (["dail", "--gama", "align_patience=x"], ["--gama", "align_patience takes int values"]),
+        (["table1", "--gama", "no_such_field=1"], ["--gama", "FIELD=VALUE", "align_patience"]),
+        (["table1", "--gama", "lr_decay=maybe"], ["--gama", "lr_decay takes bool values"]),
+        (["dail", "--gama", "align_patience=-1"], ["--gama", "align_patience must be >= 0"]),
+        (["table1", "--quick", "--gama", "shared_policy=on", "batched_tasks=on"], ["--gama", "turn one of them off"]),
     ],
 )
 def test_a_mistake_is_one_line_and_exit_2(capsys, argv, needles):
@@ -177,3 +182,16 @@ def test_the_parser_imports_no_torch():
 def test_python_dash_m_runs_the_command(module):
     done = subprocess.run([sys.executable, "-m", module, "problems"], capture_output=True, text=True, check=False)
     assert done.returncode == 0 and "D-R2R" in done.stdout, done.stderr
+
+
+def test_gama_overrides_go_over_the_grids_own():
+    """--gama FIELD=VALUE: read as the field's type, merged over the grid's GAMA overrides (--quick's included)."""
+    from gama import table1
+    from gama.cli.args import gama_override, with_gama_overrides
+    from gama.config import QUICK_GAMA
+
+    parsed = [gama_override(t) for t in ("align_patience=20", "map_hidden=64,64", "lr_decay=off", "map_lr=1e-4")]
+    assert parsed == [("align_patience", 20), ("map_hidden", (64, 64)), ("lr_decay", False), ("map_lr", 1e-4)]
+    config = with_gama_overrides(table1.quick_config(), parsed[:1], ["pen-pen"])
+    assert config.gama == {**QUICK_GAMA, "inverse_steps": 0, "align_patience": 20}
+    assert with_gama_overrides(table1.full_config(), [], ["pen-pen"]) == table1.full_config()

@@ -3,10 +3,17 @@
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable
+import dataclasses
+from collections.abc import Callable, Iterable
 from pathlib import Path
+from typing import Any, TypeVar
 
-__all__ = ["at_least", "sizes", "root_argument", "grid_arguments"]
+from gama.config import GamaConfig
+from gama.errors import UsageError
+
+__all__ = ["at_least", "sizes", "root_argument", "grid_arguments", "gama_arguments", "with_gama_overrides"]
+
+Grid = TypeVar("Grid")  # a grid's frozen config dataclass with a ``gama`` dict of GamaConfig overrides
 
 
 def at_least(low: int) -> Callable[[str], int]:
@@ -53,3 +60,46 @@ def grid_arguments(parser: argparse.ArgumentParser) -> None:
                         "in this process)")  # fmt: skip
     parser.add_argument("--address", default=None, metavar="HOST:PORT",
                         help="run the jobs on the Ray cluster at this address instead of a local one")  # fmt: skip
+
+
+_GAMA_FIELDS = {f.name: f.default for f in dataclasses.fields(GamaConfig)}
+_BOOLEANS = {"true": True, "on": True, "yes": True, "1": True, "false": False, "off": False, "no": False, "0": False}
+
+
+def gama_override(text: str) -> tuple[str, Any]:
+    """``FIELD=VALUE``, a :class:`GamaConfig` field and its value read as the field's type (a boolean as
+    true/false, layer sizes as ``200,200``)."""
+    name, sep, value = text.partition("=")
+    if not sep or name not in _GAMA_FIELDS:
+        raise argparse.ArgumentTypeError(f"expected FIELD=VALUE with FIELD one of GamaConfig's fields "
+                                         f"({', '.join(_GAMA_FIELDS)}), got {text!r}")  # fmt: skip
+    default = _GAMA_FIELDS[name]
+    try:
+        if isinstance(default, bool):
+            return name, _BOOLEANS[value.lower()]
+        if isinstance(default, tuple):
+            return name, sizes(value)
+        return name, type(default)(value)
+    except (KeyError, ValueError, argparse.ArgumentTypeError):
+        raise argparse.ArgumentTypeError(f"{name} takes {type(default).__name__} values "
+                                         f"(default {default!r}), got {value!r}") from None  # fmt: skip
+
+
+def gama_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--gama FIELD=VALUE ...``, for a command whose grid runs GAMA alignments."""
+    parser.add_argument("--gama", nargs="+", type=gama_override, default=[], metavar="FIELD=VALUE",
+                        help="GamaConfig fields for every GAMA alignment, over each pair's defaults (and --quick's), "
+                        "e.g. --gama align_patience=20; the fields are `gama align`'s flags (docs/gama.md). A results "
+                        "directory keeps one GamaConfig per pair: changing them needs another --out")  # fmt: skip
+
+
+def with_gama_overrides(config: Grid, overrides: list[tuple[str, Any]], pairs: Iterable[str]) -> Grid:
+    """``config`` with ``--gama``'s fields over its own GAMA overrides, refused in one line if they make no valid
+    :class:`GamaConfig` for one of ``pairs``."""
+    try:
+        merged = dataclasses.replace(config, gama={**config.gama, **dict(overrides)})
+        for pair in pairs:
+            GamaConfig.for_pair(pair, **merged.gama)
+    except ValueError as err:
+        raise UsageError(f"--gama: {err}") from None
+    return merged

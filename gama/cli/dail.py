@@ -8,7 +8,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from gama.cli.args import at_least, grid_arguments, root_argument
+from gama.cli.args import at_least, gama_arguments, grid_arguments, root_argument, with_gama_overrides
 from gama.dail.grid import full_config, plot_curves, quick_config, run, summarise, write_tables
 from gama.dail.methods import METHODS, PROXY, RL_METHODS
 from gama.dail.problems import PROBLEMS, get_problem
@@ -58,6 +58,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, default=None,
                    help="output directory (default results/dail, or results/dail-quick with --quick)")  # fmt: skip
     grid_arguments(p)
+    gama_arguments(p)
     p.add_argument("--no-progress", action="store_true", help="hide progress bars")
     p.add_argument("--json", action="store_true", help="print the table's rows as JSON (what dail.csv holds)")
     p.set_defaults(func=_main, interrupted="every finished job is kept in results.json under --out: rerun the "
@@ -75,6 +76,7 @@ def _main(args: argparse.Namespace) -> int:
     if args.problems:
         overrides["problems"] = tuple(get_problem(name).name for name in args.problems)
     config = (quick_config if args.quick else full_config)(**overrides)
+    config = with_gama_overrides(config, args.gama, {get_problem(p).pair for p in config.problems})
     out = args.out or Path("results/dail-quick" if args.quick else "results/dail")
     args.interrupted = f"every finished job is kept in {out / 'results.json'}: rerun the same command to resume"
     results = run(config, out, args.root, progress=not args.no_progress, workers=args.workers, address=args.address)

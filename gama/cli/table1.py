@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from gama.cli.args import at_least, grid_arguments, root_argument
+from gama.cli.args import at_least, gama_arguments, grid_arguments, root_argument, with_gama_overrides
 from gama.domains import get_pair
 from gama.errors import UsageError
 from gama.table1 import METHODS, PAIRS, full_config, plot_maps, quick_config, run, summarise, write_tables
@@ -45,6 +45,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, default=None,
                    help="output directory (default results/table1, or results/table1-quick with --quick)")  # fmt: skip
     grid_arguments(p)
+    gama_arguments(p)
     p.add_argument("--no-progress", action="store_true", help="hide progress bars")
     p.add_argument("--json", action="store_true", help="print the table's rows as JSON (what table1.csv holds)")
     p.set_defaults(func=_main)
@@ -62,6 +63,7 @@ def _main(args: argparse.Namespace) -> int:
         raise UsageError(str(err)) from None
     for pair in config.pairs:
         get_pair(pair)  # an unknown name fails here, before anything runs
+    config = with_gama_overrides(config, args.gama, config.pairs)
     out = args.out or Path("results/table1-quick" if args.quick else "results/table1")
     args.interrupted = f"every finished fit is kept in {out / 'results.json'}: rerun the same command to resume"
     results = run(config, out, args.root, progress=not args.no_progress, workers=args.workers, address=args.address)
