@@ -19,7 +19,7 @@ from torch import nn
 from gama.networks import Affine, mlp
 from gama.rundir import CheckpointError, atomic_write, check_sha256, content_sha256
 
-__all__ = ["ALIGNMENT_FORMAT", "Alignment", "MeanMap", "StateMapNet", "alignment_modules"]
+__all__ = ["ALIGNMENT_FORMAT", "Alignment", "MeanMap", "StateMapNet", "TruthAlignment", "alignment_modules"]
 
 ALIGNMENT_FORMAT = "gama-alignment/1"
 
@@ -165,3 +165,44 @@ class Alignment:
         if spec.get("format") != ALIGNMENT_FORMAT:
             raise CheckpointError(f"{spec_path} has format {spec.get('format')!r}, expected {ALIGNMENT_FORMAT!r}")
         return cls(spec, modules)
+
+
+class TruthAlignment:
+    """A pair's exact ground truth in the place of a learned alignment: ``f`` and ``f^-1`` its state matrix on the
+    agent entries (the goal entries copied, as :class:`StateMapNet` does), ``g`` its action map. What a perfect
+    alignment gives GAMA-PA and GAMA-DA (:mod:`gama.adapt`), for the pairs whose ground truth is linear on the
+    expert's agent entries and maps actions (pen↔pen, the reacher views, reach2-dyn)."""
+
+    def __init__(self, pair: str):
+        from gama.domains import get_pair
+
+        resolved = get_pair(pair)
+        truth, (x, y) = resolved.ground_truth, resolved.domains
+        if (truth is None or truth.state_matrix is None or truth.action_map is None
+                or tuple(truth.state_dims) != tuple(y.agent_dims) or len(x.agent_dims) != len(y.agent_dims)
+                or len(x.goal_dims) != len(y.goal_dims)):  # fmt: skip
+            raise ValueError(f"{resolved.name} has no ground truth that is a linear map of the agent entries with an "
+                             "action map: TruthAlignment needs one (see `gama envs`)")  # fmt: skip
+        self.pair, self.truth = resolved.name, truth
+        self.dims = {"x": (list(x.agent_dims), list(x.goal_dims)), "y": (list(y.agent_dims), list(y.goal_dims))}
+        self.inverse = np.linalg.inv(truth.state_matrix)
+
+    def _map(self, obs: np.ndarray, src: str, dst: str, agent_map) -> np.ndarray:
+        obs = np.asarray(obs, dtype=np.float64)
+        (_, src_goal), (dst_agent, dst_goal) = self.dims[src], self.dims[dst]
+        out = np.zeros(obs.shape[:-1] + (len(dst_agent) + len(dst_goal),))
+        out[..., dst_agent] = agent_map(obs)
+        out[..., dst_goal] = obs[..., src_goal]
+        return out
+
+    def map_states(self, obs: np.ndarray) -> np.ndarray:
+        """``f``: self observations to expert ones."""
+        return self._map(obs, "x", "y", self.truth.state_map)
+
+    def inverse_map_states(self, obs: np.ndarray) -> np.ndarray:
+        """``f^-1``: expert observations to self ones."""
+        return self._map(obs, "y", "x", lambda o: o[..., self.dims["y"][0]] @ self.inverse.T)
+
+    def map_actions(self, act: np.ndarray) -> np.ndarray:
+        """``g``: expert actions to self ones."""
+        return self.truth.action_map(np.asarray(act, dtype=np.float64))

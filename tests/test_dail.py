@@ -11,6 +11,7 @@ import pytest
 
 from gama import cli
 from gama.adapt import adapt_demonstrations, adapt_policy
+from gama.alignment import TruthAlignment
 from gama.cli import dail as cli_dail
 from gama.dail import grid
 from gama.dail.methods import BCSettings, score
@@ -28,24 +29,17 @@ TINY = {"seeds": 1, "alignment_ns": (1, 2), "adaptation_ks": (1,), "episodes": 2
                  "eval_size": 64, "batch_size": 32, "restarts": 1}}  # fmt: skip
 
 
-class TruthAlignment:
-    """The pair's exact ground truth as an alignment: ``f`` on the agent dims (goal copied), ``f^-1``, ``g``."""
-
-    def __init__(self, pair: str):
-        self.truth = get_pair(pair).ground_truth
-        self.inverse = np.linalg.inv(self.truth.state_matrix)
-
-    def map_states(self, obs):
-        obs = np.asarray(obs, dtype=np.float64)
-        return np.concatenate([self.truth.state_map(obs), obs[..., self.inverse.shape[0]:]], axis=-1)
-
-    def inverse_map_states(self, obs):
-        obs = np.asarray(obs, dtype=np.float64)
-        n = self.inverse.shape[0]
-        return np.concatenate([obs[..., :n] @ self.inverse.T, obs[..., n:]], axis=-1)
-
-    def map_actions(self, act):
-        return self.truth.action_map(act)
+@pytest.mark.parametrize("pair", ["pen-pen", "reach2-dyn", "reach2-reach2tp1", VIEW])
+def test_the_truth_alignment_inverts_itself_and_copies_the_goal(pair):
+    x, _ = get_pair(pair).domains
+    obs = np.random.default_rng(0).normal(size=(5, len(x.agent_dims) + len(x.goal_dims)))
+    truth = TruthAlignment(pair)
+    np.testing.assert_allclose(truth.inverse_map_states(truth.map_states(obs)), obs, atol=1e-12)
+    np.testing.assert_array_equal(truth.map_states(obs)[:, list(x.goal_dims)], obs[:, list(x.goal_dims)])
+    np.testing.assert_allclose(truth.map_states(obs)[:, : len(x.agent_dims)],
+                               get_pair(pair).ground_truth.state_map(obs))  # fmt: skip
+    with pytest.raises(ValueError, match="reach2-reach3 has no ground truth"):
+        TruthAlignment("reach2-reach3")
 
 
 def test_every_problem_round_trips_and_names_its_domains():
