@@ -49,13 +49,15 @@ def main(argv: list[str] | None = None) -> int:
     scores, settings = results["scores"], results["settings"]
     bc = BCSettings(steps=settings["bc"]["steps"], hidden=tuple(settings["bc"]["hidden"]))
     n = args.n
-    print(f"| problem | seeds | GAMA-PA, learned | GAMA-PA, truth | GAMA-DA, learned | GAMA-DA, truth | Self-Demo | "
-          f"learned / truth: PA | DA |   (N = {n}, K = {args.k})")  # fmt: skip
+    print(f"N = {n}, K = {args.k}, normalised task scores, mean ± sample std over the seeds:\n")
+    print("| problem | seeds | GAMA-PA, learned | GAMA-PA, truth | GAMA-DA, learned | GAMA-DA, truth | Self-Demo | "
+          "learned / truth: PA | DA |")  # fmt: skip
     print("|---|---|---|---|---|---|---|---|---|")
     for name in args.problems:
         problem = get_problem(name)
         task_set, truth = load_task_set(problem.pair, args.root), TruthAlignment(problem.pair)
-        seeds = [s for s in range(100) if _key(name, "gama-pa", n, args.k, s) in scores]
+        learned_keys = [key for key in scores if key.startswith(_key(name, "gama-pa", n, args.k, 0).removesuffix("0"))]
+        seeds = sorted(int(key.rsplit("seed=", 1)[1]) for key in learned_keys)
         cells: dict[str, list[float]] = {}
         for seed in seeds:
             refs = [scores[_key(name, m, 0, 0, seed)]["score"] for m in ("random-policy", "self-expert")]
