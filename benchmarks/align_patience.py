@@ -26,9 +26,9 @@ from pathlib import Path
 import numpy as np
 
 
-def evaluations(log: Path) -> list[tuple[int, float, float, float]]:
-    """The align stage's evaluations of one restart's log: (step, GAMA loss, truth error or nan, seconds since the
-    restart began, summed over resumed processes)."""
+def evaluations(log: Path) -> tuple[list[tuple[int, float, float, float]], float]:
+    """The align stage's evaluations of one restart's log, (step, GAMA loss, truth error or nan, seconds since the
+    restart began), and the restart's seconds in all, both summed over resumed processes."""
     rows, elapsed, last = [], 0.0, 0.0
     with open(log, newline="") as fh:
         for row in csv.DictReader(fh):
@@ -38,7 +38,7 @@ def evaluations(log: Path) -> list[tuple[int, float, float, float]]:
             if row["stage"] == "align" and row["gama"]:
                 truth = float(row["truth_error"]) if row["truth_error"] else math.nan
                 rows.append((int(row["step"]), float(row["gama"]), truth, elapsed))
-    return rows + [(-1, math.nan, math.nan, elapsed)]  # the restart's total seconds last
+    return rows, elapsed
 
 
 def replay(rows: Sequence[tuple[int, float, float, float]], patience: int, start: int,
@@ -59,23 +59,22 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--runs", nargs="+", type=Path, required=True, help="directories holding GAMA runs")
     parser.add_argument("--patience", nargs="+", type=int, default=[5, 10, 20, 40], help="evaluations to wait")
     args = parser.parse_args(argv)
-    by_pair: dict[str, list[tuple[list, dict]]] = {}
+    by_pair: dict[str, list[tuple[list, float, dict]]] = {}
     found = {Path(p) for d in args.runs for p in glob.glob(str(d / "**" / "log.csv"), recursive=True)}  # links too
     for log in sorted(found):
         if not (log.parent / "alignment.json").exists():
             continue  # an unfinished run
         spec = json.loads((log.parent / "alignment.json").read_text())
-        rows = evaluations(log)
-        if len(rows) > 1:
-            by_pair.setdefault(spec["pair"], []).append((rows, spec["config"]))
+        rows, total = evaluations(log)
+        if rows:
+            by_pair.setdefault(spec["pair"], []).append((rows, total, spec["config"]))
     print("| pair | restarts | full run's kept maps at (min, median, max) | patience | align stage run | seconds saved | "
           "same maps kept | truth error: full -> stopped (mean) | worst truth change | worst GAMA-loss change |")  # fmt: skip
     print("|---|---|---|---|---|---|---|---|---|---|")
     for pair, runs in by_pair.items():
         for patience in args.patience:
             run_share, kept_at, saved, same, full_truth, truth, d_truth, d_loss = [], [], [], 0, [], [], [], []
-            for rows, config in runs:
-                evals, total = rows[:-1], rows[-1][3]
+            for evals, total, config in runs:
                 begin = config["model_steps"] + config["pretrain_steps"]
                 start = begin + math.ceil(config["select_after"] * config["align_steps"])
                 stop, kept = replay(evals, patience, start, config["eval_every"])
