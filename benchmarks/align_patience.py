@@ -61,6 +61,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     by_pair: dict[str, list[tuple[list, float, dict]]] = {}
     found = {Path(p) for d in args.runs for p in glob.glob(str(d / "**" / "log.csv"), recursive=True)}  # links too
+    if not found:
+        parser.error(f"no log.csv under {' '.join(map(str, args.runs))}: --runs takes directories holding GAMA runs")
     for log in sorted(found):
         if not (log.parent / "alignment.json").exists():
             continue  # an unfinished run
@@ -90,7 +92,8 @@ def main(argv: list[str] | None = None) -> int:
                 d_loss.append(kept[0] - full[0])
             have_truth = not all(math.isnan(t) for t in truth)
             at = ", ".join(f"{q:.2f}" for q in np.quantile(kept_at, [0, 0.5, 1]))
-            print(f"| {pair} | {len(runs)} | {at} | {patience} | {np.mean(run_share):.2f} | {sum(a for a, _ in saved) / sum(t for _, t in saved):.2f} | "
+            saved_share = sum(a for a, _ in saved) / sum(t for _, t in saved)
+            print(f"| {pair} | {len(runs)} | {at} | {patience} | {np.mean(run_share):.2f} | {saved_share:.2f} | "
                   f"{same}/{len(runs)} | "
                   + (f"{np.nanmean(full_truth):.4f} -> {np.nanmean(truth):.4f} | {np.nanmax(d_truth):+.4f}"
                      if have_truth else "no ground truth | ")

@@ -17,10 +17,8 @@ import argparse
 import json
 from pathlib import Path
 
-import numpy as np
-
 from gama.alignment import TruthAlignment
-from gama.dail.grid import _key
+from gama.dail.grid import mean_std, score_key
 from gama.dail.methods import BCSettings, eval_seeds, method_policy, score
 from gama.dail.problems import PROBLEMS, get_problem, normalised
 from gama.datasets import load_task_set
@@ -45,10 +43,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--n", type=int, default=12, help="the alignment tasks of the run's learned alignments")
     parser.add_argument("--k", type=int, default=50, help="target demonstrations per target task")
     args = parser.parse_args(argv)
+    if not (args.results / "results.json").is_file():
+        parser.error(f"{args.results / 'results.json'} is missing: --results takes a `gama dail` output directory")
     results = json.loads((args.results / "results.json").read_text())
     scores, settings = results["scores"], results["settings"]
     bc = BCSettings(steps=settings["bc"]["steps"], hidden=tuple(settings["bc"]["hidden"]))
-    n = args.n
+    n = args.n  # the learned alignments' N
     print(f"N = {n}, K = {args.k}, normalised task scores, mean ± sample std over the seeds:\n")
     print("| problem | seeds | GAMA-PA, learned | GAMA-PA, truth | GAMA-DA, learned | GAMA-DA, truth | Self-Demo | "
           "learned / truth: PA | DA |")  # fmt: skip
@@ -56,23 +56,26 @@ def main(argv: list[str] | None = None) -> int:
     for name in args.problems:
         problem = get_problem(name)
         task_set, truth = load_task_set(problem.pair, args.root), TruthAlignment(problem.pair)
-        learned_keys = [key for key in scores if key.startswith(_key(name, "gama-pa", n, args.k, 0).removesuffix("0"))]
+        learned_keys = [key for key in scores if key.startswith(score_key(name, "gama-pa", n, args.k, 0).removesuffix("0"))]
         seeds = sorted(int(key.rsplit("seed=", 1)[1]) for key in learned_keys)
+        if not seeds:
+            parser.error(f"{args.results / 'results.json'} holds no {name} GAMA-PA score at N = {n}, K = {args.k}: "
+                         "choose them with --n and --k")  # fmt: skip
         cells: dict[str, list[float]] = {}
         for seed in seeds:
-            refs = [scores[_key(name, m, 0, 0, seed)]["score"] for m in ("random-policy", "self-expert")]
+            refs = [scores[score_key(name, m, 0, 0, seed)]["score"] for m in ("random-policy", "self-expert")]
             for method in ("gama-pa", "gama-da"):
                 policy_for = method_policy(method, problem, task_set, truth, n, args.k, seed, bc)
                 got = score(problem, policy_for, eval_seeds(seed, settings["rollouts"]))["score"]
                 cells.setdefault(f"{method} truth", []).append(normalised(got, *refs))
-                learned = scores[_key(name, method, n, args.k, seed)]["score"]
+                learned = scores[score_key(name, method, n, args.k, seed)]["score"]
                 cells.setdefault(f"{method} learned", []).append(normalised(learned, *refs))
-            demo = scores[_key(name, "self-demo", 0, args.k, seed)]["score"]
+            demo = scores[score_key(name, "self-demo", 0, args.k, seed)]["score"]
             cells.setdefault("self-demo", []).append(normalised(demo, *refs))
-        mean = {key: float(np.mean(values)) for key, values in cells.items()}
-        shown = [f"{mean[c]:.2f} ± {np.std(cells[c], ddof=1) if len(seeds) > 1 else 0.0:.2f}"
+        stats = {key: mean_std(values) for key, values in cells.items()}
+        shown = [f"{stats[c][0]:.2f} ± {stats[c][1]:.2f}"
                  for c in ("gama-pa learned", "gama-pa truth", "gama-da learned", "gama-da truth", "self-demo")]  # fmt: skip
-        ratios = [mean[f"{m} learned"] / mean[f"{m} truth"] if mean[f"{m} truth"] else float("nan")
+        ratios = [stats[f"{m} learned"][0] / stats[f"{m} truth"][0] if stats[f"{m} truth"][0] else float("nan")
                   for m in ("gama-pa", "gama-da")]  # fmt: skip
         print(f"| {name} | {len(seeds)} | " + " | ".join(shown) + " | " + " | ".join(f"{r:.2f}" for r in ratios) + " |")
     return 0

@@ -146,7 +146,7 @@ def test_a_half_finished_quick_grid_resumes_without_recomputing_anything(root, t
     def interrupted(*args):
         if len(calls) == 3:
             raise KeyboardInterrupt
-        calls.append(grid._key(*args[3:]))
+        calls.append(grid.score_key(*args[3:]))
         return fit(*args)
 
     monkeypatch.setattr(grid, "fit_and_score", interrupted)
@@ -158,9 +158,9 @@ def test_a_half_finished_quick_grid_resumes_without_recomputing_anything(root, t
 
     aligned: list[tuple] = []
     monkeypatch.setattr(grid, "fit_alignment", lambda *a: aligned.append(a) or align(*a))
-    monkeypatch.setattr(grid, "fit_and_score", lambda *a: calls.append(grid._key(*a[3:])) or fit(*a))
+    monkeypatch.setattr(grid, "fit_and_score", lambda *a: calls.append(grid.score_key(*a[3:])) or fit(*a))
     assert cli.main(argv) == 0
-    everything = {grid._key(*p) for p in grid.grid_points(cli_dail.quick_config(problems=("V-R2W",)))}
+    everything = {grid.score_key(*p) for p in grid.grid_points(cli_dail.quick_config(problems=("V-R2W",)))}
     assert not aligned and len(calls) == len(set(calls)) == len(everything)  # the rest, once each
     results = json.loads((tmp_path / "results.json").read_text())
     assert set(results["scores"]) == everything

@@ -52,8 +52,8 @@ from gama.errors import UsageError
 from gama.grid import Job, run_grid
 from gama.rundir import atomic_write
 
-__all__ = ["DailConfig", "full_config", "quick_config", "grid_points", "run", "summarise", "write_tables",
-           "plot_curves", "fit_alignment", "fit_and_score"]  # fmt: skip
+__all__ = ["DailConfig", "full_config", "quick_config", "grid_points", "score_key", "mean_std", "run", "summarise",
+           "write_tables", "plot_curves", "fit_alignment", "fit_and_score"]  # fmt: skip
 
 CURVES = {"alignment": ("gama-pa", "gama-da", "pretrain"),
           "adaptation": ("gama-pa", "gama-da", "self-demo", *PROXY, *ADVERSARIAL)}
@@ -142,7 +142,8 @@ def grid_points(config: DailConfig) -> list[tuple[str, str, int, int, int]]:
     return [(problem, m, n, k, s) for problem in config.problems for s in range(config.seeds) for m, n, k in chosen]
 
 
-def _key(problem: str, method: str, n: int, k: int, seed: int) -> str:
+def score_key(problem: str, method: str, n: int, k: int, seed: int) -> str:
+    """The key of one job's score in ``results.json``'s ``"scores"``."""
     return f"{problem} {method} N={n} K={k} seed={seed}"
 
 
@@ -230,7 +231,7 @@ def run(config: DailConfig, out: Path, root: str | None = None, progress: bool =
     for pair in dict.fromkeys(get_problem(p).pair for p in config.problems):  # no alignments of another GamaConfig
         aligned = any(key.startswith(f"{pair} N=") for key in results["alignments"])
         table1.check_gama_config(results, pair, config.gama, path, aligned)
-    points = [p for p in grid_points(config) if _key(*p) not in results["scores"]]
+    points = [p for p in grid_points(config) if score_key(*p) not in results["scores"]]
     for pair in dict.fromkeys(get_problem(p[0]).pair for p in points):  # made here, once, before any worker
         _task_set(pair, root, config.episodes, max(config.adaptation_ks))
     needed = dict.fromkeys((get_problem(p).pair, n, s) for p, m, n, _, s in points if m in ALIGNED)
@@ -249,12 +250,13 @@ def run(config: DailConfig, out: Path, root: str | None = None, progress: bool =
     # a bar per SAC run where the jobs run in this process (several workers' bars would overwrite each other)
     here = progress and workers == 1 and address is None
     fit = functools.partial(fit_and_score, progress=True) if here else fit_and_score
-    run_grid([Job(_key(*p), fit, (config, out, root, *p)) for p in points], record("scores"), workers=workers,
+    run_grid([Job(score_key(*p), fit, (config, out, root, *p)) for p in points], record("scores"), workers=workers,
              address=address, progress=progress, desc="dail methods")  # fmt: skip
     return results
 
 
-def _stats(values: list[float]) -> tuple[float, float]:
+def mean_std(values: list[float]) -> tuple[float, float]:
+    """Mean and sample standard deviation of the values that are not NaN (0 for one value, NaN for none)."""
     values = [v for v in values if not math.isnan(v)]
     if not values:
         return float("nan"), float("nan")
@@ -269,18 +271,18 @@ def summarise(results: dict[str, Any], config: DailConfig) -> list[dict[str, Any
     rows = []
     for problem in config.problems:
         for curve, method, n, k in _curve_points(config):
-            got = {s: scores[_key(problem, method, n, k, s)] for s in range(config.seeds)
-                   if _key(problem, method, n, k, s) in scores}  # fmt: skip
+            got = {s: scores[score_key(problem, method, n, k, s)] for s in range(config.seeds)
+                   if score_key(problem, method, n, k, s) in scores}  # fmt: skip
             if not got:
                 continue
             norm = []
             for s, r in got.items():
-                lo, hi = (scores.get(_key(problem, m, 0, 0, s)) for m in REFERENCES)
+                lo, hi = (scores.get(score_key(problem, m, 0, 0, s)) for m in REFERENCES)
                 norm.append(normalised(r["score"], lo["score"], hi["score"]) if lo and hi else float("nan"))
             row = {"problem": problem, "curve": curve, "method": method, "N": n, "K": k, "seeds": len(got)}
             for name, values in (("score", [r["score"] for r in got.values()]), ("norm", norm),
                                  ("return", [r["return"] for r in got.values()])):  # fmt: skip
-                row[f"{name}_mean"], row[f"{name}_std"] = _stats(values)
+                row[f"{name}_mean"], row[f"{name}_std"] = mean_std(values)
             rows.append(row)
     return rows
 
