@@ -11,6 +11,10 @@ its per-step cost); steps are Algorithm 1's one-task steps.
 
 With ``--profile STEPS``, instead: per pair and stage, where ``STEPS`` steps of the default spend their time
 (torch.profiler's operators by self CPU time), and the milliseconds of one GAMA loss and one truth error.
+
+With ``--compile STEPS``, instead: per pair and stage, the milliseconds of a step of the default eagerly against the
+same run with every network under ``torch.compile`` (``torch.compile`` of each network, in place), timed over ``STEPS`` steps
+after as many untimed warm-up steps (which include the compilation, whose seconds are printed).
 """
 
 from __future__ import annotations
@@ -76,6 +80,44 @@ def profile(task_set, config: GamaConfig, steps: int) -> None:
         print(f"| {task_set.pair} | {name} | {(time.perf_counter() - began) * 1e3:.0f} | one evaluation |")
 
 
+def compile_networks(run: Run) -> str:
+    """Put each network of ``run`` (the maps, their averages, every policy, the dynamics, and the discriminators
+    unless the R1 penalty needs their double backward, which compiled graphs do not support) under
+    ``torch.compile``, in place; returns what was compiled. (``nn.Module.compile()`` compiles nothing on torch
+    2.13's CPU build: the wrapper ``torch.compile`` returns does.)"""
+    for maps in {id(run.maps): run.maps, id(run.averaged): run.averaged}.values():
+        for name in ("f", "g", "f_inv"):
+            maps[name] = torch.compile(maps[name])
+    groups = [run.policies] + ([run.discriminators] if run.config.grad_penalty == 0 else [])
+    for networks in groups:
+        for i, network in enumerate(networks):
+            networks[i] = torch.compile(network)
+    run.dynamics = torch.compile(run.dynamics)
+    return "maps, policies, dynamics" + (", discriminators" if len(groups) == 2 else "")
+
+
+def compare_compile(task_set, config: GamaConfig, steps: int) -> None:
+    """Print, per stage, a step's milliseconds eagerly and with :func:`compile_networks`, in one process."""
+    runs = {"eager": Run(task_set, 0, config), "compiled": Run(task_set, 0, config)}
+    print(f"{task_set.pair}: compiled {compile_networks(runs['compiled'])}", flush=True)
+    start = 0
+    for stage, n in config.stage_steps.items():
+        ms, warm_up = {}, {}
+        for name, run in runs.items():
+            run.step = start
+            began = time.perf_counter()
+            for _ in range(steps):
+                run.train_step()
+            warm_up[name] = time.perf_counter() - began
+            began = time.perf_counter()
+            for _ in range(steps):
+                run.train_step()
+            ms[name] = (time.perf_counter() - began) / steps * 1e3
+        print(f"| {task_set.pair} | {stage} | {ms['eager']:.1f} | {ms['compiled']:.1f} | "
+              f"{ms['eager'] / ms['compiled']:.2f} | {warm_up['compiled'] - warm_up['eager']:.1f} |", flush=True)
+        start += n
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--root", default=None, help="datasets root holding the pairs' task sets")
@@ -84,12 +126,20 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--repeats", type=int, default=2, help="alternating runs of each loop; the fastest kept")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--profile", type=int, default=None, metavar="STEPS", help="profile the loop's stages instead")
+    parser.add_argument("--compile", type=int, default=None, metavar="STEPS",
+                        help="time each stage eagerly and under torch.compile instead")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)  # align sets it too: one thread, as Table 1's worker processes run
     if args.profile:
         print("| pair | stage | ms a step | self CPU time by operator |\n|---|---|---|---|")
         for pair in args.pairs:
             profile(load_task_set(pair, root=args.root), GamaConfig.for_pair(pair), args.profile)
+        return
+    if args.compile:
+        print(f"torch {torch.__version__}, 1 thread, {args.compile} steps a stage after {args.compile} warm-up steps")
+        print("| pair | stage | eager: ms a step | compiled: ms a step | eager / compiled | compilation s |\n|---|---|---|---|---|---|")
+        for pair in args.pairs:
+            compare_compile(load_task_set(pair, root=args.root), GamaConfig.for_pair(pair), args.compile)
         return
     print(f"steps fraction {args.steps_fraction}, fastest of {args.repeats}, torch {torch.__version__}, 1 thread")
     others = [name for name in SETTINGS if name != "before"]
