@@ -1,6 +1,6 @@
 """DAIL (:mod:`gama.dail`): the problems as data, the target tasks' scores, GAMA-PA and GAMA-DA under the exact
 ground truth of the 180-degree viewpoint pair, and the resumable ``gama dail`` grid on a tiny run (plumbing,
-not numbers: docs/dail.md has the measured tables)."""
+not numbers: docs/experiments/dail-results.md has the measured tables)."""
 
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
 """The transfer baselines' RL step (:mod:`gama.dail.proxy`, :mod:`gama.dail.rl`): the proxy reward on hand-made
 trajectories and through every baseline's state map, the multi-task env's seeded draws, a few hundred SAC steps
 killed and resumed (bit-identical to an uninterrupted run), and one RL method and the sanity row through the
-``gama dail`` grid on a tiny task set (plumbing, not numbers: docs/dail-baselines.md has the measured ones)."""
+``gama dail`` grid on a tiny task set (plumbing, not numbers: docs/experiments/dail-baselines-results.md has the measured ones)."""
 
 from __future__ import annotations
 
