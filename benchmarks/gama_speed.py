@@ -13,8 +13,8 @@ With ``--profile STEPS``, instead: per pair and stage, where ``STEPS`` steps of 
 (torch.profiler's operators by self CPU time), and the milliseconds of one GAMA loss and one truth error.
 
 With ``--compile STEPS``, instead: per pair and stage, the milliseconds of a step of the default eagerly against the
-same run with every network under ``torch.compile`` (``torch.compile`` of each network, in place), timed over ``STEPS`` steps
-after as many untimed warm-up steps (which include the compilation, whose seconds are printed).
+same run with its networks under ``torch.compile`` (:func:`compile_networks`), each timed over ``STEPS`` steps after
+as many untimed ones (which include the compilation: the extra seconds they took are printed).
 """
 
 from __future__ import annotations
