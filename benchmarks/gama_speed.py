@@ -26,7 +26,7 @@ import torch
 
 from gama.align import Run, align
 from gama.config import GamaConfig
-from gama.datasets import load_task_set
+from gama.datasets import DatasetError, load_task_set
 
 PAIRS = ("pen-pen", "pen-cart", "reach2-reach2tp2")
 # Table 1's settings before the half-length align stage (the baseline), the default, and every stage's tasks stacked.
@@ -129,17 +129,24 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--compile", type=int, default=None, metavar="STEPS",
                         help="time each stage eagerly and under torch.compile instead")
     args = parser.parse_args(argv)
+    for name in ("profile", "compile"):
+        if getattr(args, name) is not None and getattr(args, name) < 1:
+            parser.error(f"--{name} takes a number of steps, at least 1; got {getattr(args, name)}")
+    try:
+        task_sets = {pair: load_task_set(pair, root=args.root) for pair in args.pairs}
+    except DatasetError as error:
+        parser.error(str(error))
     torch.set_num_threads(1)  # align sets it too: one thread, as Table 1's worker processes run
-    if args.profile:
+    if args.profile is not None:
         print("| pair | stage | ms a step | self CPU time by operator |\n|---|---|---|---|")
         for pair in args.pairs:
-            profile(load_task_set(pair, root=args.root), GamaConfig.for_pair(pair), args.profile)
+            profile(task_sets[pair], GamaConfig.for_pair(pair), args.profile)
         return
-    if args.compile:
+    if args.compile is not None:
         print(f"torch {torch.__version__}, 1 thread, {args.compile} steps a stage after {args.compile} warm-up steps")
         print("| pair | stage | eager: ms a step | compiled: ms a step | eager / compiled | compilation s |\n|---|---|---|---|---|---|")
         for pair in args.pairs:
-            compare_compile(load_task_set(pair, root=args.root), GamaConfig.for_pair(pair), args.compile)
+            compare_compile(task_sets[pair], GamaConfig.for_pair(pair), args.compile)
         return
     print(f"steps fraction {args.steps_fraction}, fastest of {args.repeats}, torch {torch.__version__}, 1 thread")
     others = [name for name in SETTINGS if name != "before"]
@@ -147,7 +154,7 @@ def main(argv: list[str] | None = None) -> None:
           + " | ".join(f"{n}: steps a seed | {n}: s a seed | before / {n}" for n in others) + " |")  # fmt: skip
     print("|---" * (4 + 3 * len(others)) + "|")
     for pair in args.pairs:
-        task_set = load_task_set(pair, root=args.root)
+        task_set = task_sets[pair]
         full = {name: GamaConfig.for_pair(pair, **options) for name, options in SETTINGS.items()}
         seconds = {name: [] for name in SETTINGS}
         for _ in range(args.repeats):
