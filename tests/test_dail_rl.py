@@ -172,20 +172,30 @@ def test_a_killed_sac_run_resumes_from_its_checkpoint_bit_identically(tmp_path, 
 
 @pytest.mark.filterwarnings("ignore::sklearn.exceptions.ConvergenceWarning")
 def test_the_grid_scores_a_transfer_baseline_and_the_sanity_row_and_resumes(root, tmp_path):
-    config = grid.DailConfig(problems=("D-R2R",), methods=("cca-rl", "sac-true"), seeds=1, alignment_ns=(1,),
-                             adaptation_ks=(1,), rollouts=1, rl=replace(TINY_SAC, steps=60), baselines=TINY_FITS)  # fmt: skip
+    config = grid.DailConfig(problems=("D-R2R",), methods=("cca-rl", "truth-rl", "sac-true"), seeds=1,
+                             alignment_ns=(1,), adaptation_ks=(1,), rollouts=1, rl=replace(TINY_SAC, steps=60),
+                             baselines=TINY_FITS)  # fmt: skip
     out = tmp_path / "out"
     results = grid.run(config, out, root, progress=False)
     assert set(results["scores"]) == {"D-R2R random-policy N=0 K=0 seed=0", "D-R2R self-expert N=0 K=0 seed=0",
-                                      "D-R2R cca-rl N=1 K=1 seed=0", "D-R2R sac-true N=0 K=0 seed=0"}  # fmt: skip
+                                      "D-R2R cca-rl N=1 K=1 seed=0", "D-R2R truth-rl N=1 K=1 seed=0",
+                                      "D-R2R sac-true N=0 K=0 seed=0"}  # fmt: skip
     rows = {r["method"]: r for r in grid.summarise(results, config)}
-    assert (rows["cca-rl"]["curve"], rows["sac-true"]["curve"]) == ("adaptation", "reference")
-    for run in ("D-R2R-cca-rl-n1-k1-seed0", "D-R2R-sac-true-n0-k0-seed0"):
+    assert (rows["cca-rl"]["curve"], rows["truth-rl"]["curve"], rows["sac-true"]["curve"]) == (
+        "adaptation", "adaptation", "reference")  # fmt: skip
+    for run in ("D-R2R-cca-rl-n1-k1-seed0", "D-R2R-truth-rl-n1-k1-seed0", "D-R2R-sac-true-n0-k0-seed0"):
         assert pickle.loads((out / "rl" / run / rl.CHECKPOINT).read_bytes())["finished"]
-    assert "| D-R2R | CCA + SAC |" in grid.write_tables(results, config, out)
+    tables = grid.write_tables(results, config, out)
+    assert "| D-R2R | CCA + SAC |" in tables and "| D-R2R | Exact map + SAC |" in tables
     assert grid.run(config, out, root, progress=False) == json.loads((out / "results.json").read_text()) == results
     with pytest.raises(UsageError, match="other settings"):  # another budget is another grid
         grid.run(replace(config, rl=TINY_SAC), out, root, progress=False)
+
+
+def test_the_exact_map_row_is_refused_where_a_pair_has_no_ground_truth():
+    grid.DailConfig(problems=("D-R2R", "V-R2W"), methods=("truth-rl",))
+    with pytest.raises(UsageError, match="truth-rl needs a pair with an exact ground truth; E-R2R's pair reach2-reach3"):
+        grid.DailConfig(problems=("D-R2R", "E-R2R"), methods=("truth-rl",))
 
 
 def test_the_rl_methods_are_opt_in_and_named_in_the_help(capsys):

@@ -10,7 +10,7 @@ from typing import Any
 
 from gama.cli.args import at_least, gama_arguments, grid_arguments, root_argument, with_gama_overrides
 from gama.dail.grid import full_config, plot_curves, quick_config, run, summarise, write_tables
-from gama.dail.methods import METHODS, PROXY, RL_METHODS
+from gama.dail.methods import METHODS, PROXY, RL_METHODS, TRUTH_PROXY
 from gama.dail.problems import PROBLEMS, get_problem
 from gama.dail.rl import SACSettings
 
@@ -27,7 +27,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "(1): the alignment-complexity curve (score against N, with the most target demonstrations) and the "
         "adaptation-complexity curve (score against K target demonstrations per task, with the largest N). The "
         f"transfer baselines ({' '.join(PROXY)}: SAC on a proxy reward from the baseline's state map and the expert "
-        "demonstrations) and the adversarial ones (tpil: TPIL, domain-confused features; sail: SAIL distilled to "
+        f"demonstrations; {TRUTH_PROXY}: the same through the pair's exact ground truth, their ceiling) and the adversarial ones (tpil: TPIL, domain-confused features; sail: SAIL distilled to "
         "state-occupancy matching; SAC on a discriminator's reward, no alignment task set) join the adaptation "
         "curve, and sac-true (the same SAC on the true reward) the references, "
         "when named in --methods: each is a SAC run of --rl-steps environment steps (docs/dail-baselines.md). Writes "

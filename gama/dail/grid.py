@@ -40,6 +40,7 @@ from gama.dail.methods import (
     PROXY,
     REFERENCES,
     RL_METHODS,
+    TRUTH_PROXY,
     BCSettings,
     eval_seeds,
     method_policy,
@@ -56,7 +57,7 @@ __all__ = ["DailConfig", "full_config", "quick_config", "grid_points", "score_ke
            "write_tables", "plot_curves", "fit_alignment", "fit_and_score"]  # fmt: skip
 
 CURVES = {"alignment": ("gama-pa", "gama-da", "pretrain"),
-          "adaptation": ("gama-pa", "gama-da", "self-demo", *PROXY, *ADVERSARIAL)}
+          "adaptation": ("gama-pa", "gama-da", "self-demo", *PROXY, TRUTH_PROXY, *ADVERSARIAL)}
 UNALIGNED = ("self-demo", *ADVERSARIAL)  # adaptation-curve methods without an alignment task set: N = 0
 # settings younger than some results files: a file without them has no job that depends on them
 NEW_SETTINGS = ("rl", "baselines", "adversarial")
@@ -99,6 +100,15 @@ class DailConfig:
         object.__setattr__(self, "alignment_ns", tuple(sorted(set(self.alignment_ns))))
         object.__setattr__(self, "adaptation_ks", tuple(sorted(set(self.adaptation_ks))))
         GamaConfig(**self.gama)  # a bad override fails here
+        if TRUTH_PROXY in self.methods:
+            from gama.alignment import TruthAlignment
+
+            for problem in map(get_problem, self.problems):
+                try:
+                    TruthAlignment(problem.pair)
+                except ValueError:
+                    raise UsageError(f"methods: {TRUTH_PROXY} needs a pair with an exact ground truth; {problem.name}'s "
+                                     f"pair {problem.pair} has none: drop {problem.name} or {TRUTH_PROXY}") from None
         unknown = [b for b in self.baselines if b not in BASELINES]
         if unknown:
             raise UsageError(f"baselines: unknown baselines {unknown}; choose from: {', '.join(BASELINES)}")
@@ -333,7 +343,7 @@ def format_tables(rows: Sequence[dict[str, Any]], config: DailConfig) -> str:
         if curve not in _curves(config):
             continue
         other = f"K={k_max} target demonstrations" if curve == "alignment" else f"N={n_max} alignment tasks"
-        if curve == "adaptation" and any(m in (*PROXY, *ADVERSARIAL) for m in config.methods):
+        if curve == "adaptation" and any(m in (*PROXY, TRUTH_PROXY, *ADVERSARIAL) for m in config.methods):
             other += f", SAC for {config.rl.steps} environment steps in the + SAC rows"
         lines += ["", f"{curve.capitalize()} complexity: normalised score against {axis} ({other}; Pretrain uses "
                   "none, Self-Demo, TPIL and SAIL no alignment):", "",

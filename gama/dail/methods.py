@@ -27,7 +27,7 @@ from gama.domains import get_domain
 from gama.errors import UnknownName, UsageError
 from gama.rollouts import Policy, UniformPolicy, rollout
 
-__all__ = ["METHODS", "REFERENCES", "PROXY", "ADVERSARIAL", "RL_METHODS", "BCSettings", "eval_seeds",
+__all__ = ["METHODS", "REFERENCES", "PROXY", "TRUTH_PROXY", "ADVERSARIAL", "RL_METHODS", "BCSettings", "eval_seeds",
            "score", "method_policy"]  # fmt: skip
 
 METHODS: dict[str, str] = {
@@ -43,6 +43,10 @@ METHODS: dict[str, str] = {
     "if-rl": "IF + SAC",
     "ifo-rl": "IfO + SAC",
     "gw-rl": "GW + SAC",
+    # The same proxy reward through the pair's exact ground truth (gama.alignment.TruthAlignment; D-R2R, D-R2P,
+    # V-R2R, V-R2W): what a perfect map gives the proxy rows, so that their failure splits into the map's share and
+    # the proxy reward's.
+    "truth-rl": "Exact map + SAC",
     # Adversarial imitation on SAC with no alignment task set (gama.dail.adversarial): TPIL's domain-confused
     # features (Stadie et al. 2017) and SAIL distilled to state-occupancy matching on task space (Liu et al. 2020).
     "tpil": "TPIL + SAC",
@@ -50,8 +54,9 @@ METHODS: dict[str, str] = {
     "sac-true": "SAC, true reward",
 }
 PROXY: dict[str, str] = {"cca-rl": "cca", "uma-rl": "uma", "if-rl": "if", "ifo-rl": "ifo", "gw-rl": "gw"}  # -> baseline
+TRUTH_PROXY = "truth-rl"  # the proxy reward through the exact map: the proxy rows' ceiling
 ADVERSARIAL = ("tpil", "sail")  # SAC on a discriminator's reward; they use no alignment task set (N = 0)
-RL_METHODS = (*PROXY, *ADVERSARIAL, "sac-true")  # opt-in in a grid: each a SAC run of SACSettings.steps env steps
+RL_METHODS = (*PROXY, TRUTH_PROXY, *ADVERSARIAL, "sac-true")  # opt-in in a grid: each a SAC run of SACSettings.steps env steps
 # Not fitted: the ends of the normalised scale (0 and 1), scored on every (problem, seed).
 REFERENCES: dict[str, str] = {"random-policy": "Random policy", "self-expert": "Self expert"}
 ALIGNED = ("gama-pa", "gama-da")  # the methods that need a trained alignment
@@ -118,7 +123,8 @@ def _rl_policy(method: str, problem: Problem, task_set: TaskSet, n: int, k: int,
                run_dir: Path, hyper: Mapping[str, Mapping[str, Any]], progress: bool,
                adversarial: AdversarialSettings) -> Policy:  # fmt: skip
     """One goal-conditioned SAC policy for all target tasks: on each task's proxy reward from the baseline's state
-    map, fitted on the first ``n`` alignment tasks, and that task's first ``k`` expert demonstrations; for TPIL
+    map, fitted on the first ``n`` alignment tasks (truth-rl: the pair's exact map), and that task's first ``k``
+    expert demonstrations; for TPIL
     and SAIL, on the reward of a discriminator of every target task's first ``k`` expert demonstrations against
     the agent (under ``adversarial``); or, for sac-true, on each task's own reward."""
     from gama.dail.rl import train_sac  # torch and SB3, only once a policy is trained
@@ -132,11 +138,13 @@ def _rl_policy(method: str, problem: Problem, task_set: TaskSet, n: int, k: int,
         demos = [e.observations for e in _target_episodes(task_set, problem, 1, k)]
         hook = (adv.tpil(x, y, demos, problem.targets, adversarial, seed) if method == "tpil"
                 else adv.sail(x, y, demos, adversarial, seed))  # fmt: skip
-    if method in PROXY:
+    if method in PROXY or method == TRUTH_PROXY:
+        from gama.alignment import TruthAlignment
         from gama.baselines import fitter
 
         aligned = replace(task_set, alignment={t: task_set.alignment[t] for t in problem.alignment_tasks(n)})
-        state_map = fitter(PROXY[method])(aligned, np.random.default_rng([seed, 1]), **hyper.get(PROXY[method], {}))
+        state_map = (TruthAlignment(problem.pair) if method == TRUTH_PROXY else
+                     fitter(PROXY[method])(aligned, np.random.default_rng([seed, 1]), **hyper.get(PROXY[method], {})))
         demos = {task: [e.observations for e in _task_demos(task_set, task, 1, k)] for task in problem.targets}
         space = ComparisonSpace.fit(state_map.map_states, [d for ds in demos.values() for d in ds],
                                     get_domain(problem.expert_domain).agent_dims)  # fmt: skip
