@@ -56,7 +56,8 @@ METHODS: dict[str, str] = {
 PROXY: dict[str, str] = {"cca-rl": "cca", "uma-rl": "uma", "if-rl": "if", "ifo-rl": "ifo", "gw-rl": "gw"}  # -> baseline
 TRUTH_PROXY = "truth-rl"  # the proxy reward through the exact map: the proxy rows' ceiling
 ADVERSARIAL = ("tpil", "sail")  # SAC on a discriminator's reward; they use no alignment task set (N = 0)
-RL_METHODS = (*PROXY, TRUTH_PROXY, *ADVERSARIAL, "sac-true")  # opt-in in a grid: each a SAC run of SACSettings.steps env steps
+# opt-in in a grid: each a SAC run of SACSettings.steps environment steps
+RL_METHODS = (*PROXY, TRUTH_PROXY, *ADVERSARIAL, "sac-true")
 # Not fitted: the ends of the normalised scale (0 and 1), scored on every (problem, seed).
 REFERENCES: dict[str, str] = {"random-policy": "Random policy", "self-expert": "Self expert"}
 ALIGNED = ("gama-pa", "gama-da")  # the methods that need a trained alignment
@@ -124,9 +125,8 @@ def _rl_policy(method: str, problem: Problem, task_set: TaskSet, n: int, k: int,
                adversarial: AdversarialSettings) -> Policy:  # fmt: skip
     """One goal-conditioned SAC policy for all target tasks: on each task's proxy reward from the baseline's state
     map, fitted on the first ``n`` alignment tasks (truth-rl: the pair's exact map), and that task's first ``k``
-    expert demonstrations; for TPIL
-    and SAIL, on the reward of a discriminator of every target task's first ``k`` expert demonstrations against
-    the agent (under ``adversarial``); or, for sac-true, on each task's own reward."""
+    expert demonstrations; for TPIL and SAIL, on the reward of a discriminator of every target task's first ``k``
+    expert demonstrations against the agent (under ``adversarial``); or, for sac-true, on each task's own reward."""
     from gama.dail.rl import train_sac  # torch and SB3, only once a policy is trained
 
     envs = {task: get_domain(problem.self_domain).make(task) for task in problem.targets}
