@@ -11,7 +11,6 @@ import json
 import tempfile
 import time
 from collections import Counter
-from datetime import timedelta
 from decimal import Decimal
 from fractions import Fraction
 from pathlib import Path
@@ -23,8 +22,10 @@ from mdp_strategies import mdps
 from alignability import FiniteMDP, InvalidMDP, dump, load
 from alignability.rationals import MAX_DIGITS, approximate, short_str
 
-PER_INPUT_S = 2.0  # every input is decided in milliseconds; the bound catches a hang or a blow-up
-FUZZ = settings(max_examples=200, derandomize=True, deadline=timedelta(seconds=PER_INPUT_S))
+# every input is decided in well under 0.1 s of CPU; the bound catches a blow-up. CPU time, not wall time (nor
+# hypothesis's deadline): on a loaded machine one input once took 2.5 s of wall time
+PER_INPUT_S = 2.0
+FUZZ = settings(max_examples=200, derandomize=True, deadline=None)
 
 EXPONENTS = st.integers(-30, 30) | st.integers(MAX_DIGITS - 12, MAX_DIGITS + 3) | st.sampled_from([10**6, 10**8])
 DIGIT_COUNTS = st.sampled_from([1, 2, 17, 4_300, 4_301, MAX_DIGITS - 1, MAX_DIGITS, MAX_DIGITS + 1])
@@ -92,7 +93,7 @@ class Outcomes(Counter):
 
     def decide(self, build, path: Path) -> None:
         """``build()`` gives a FiniteMDP that round-trips and prints, or raises InvalidMDP: tally which."""
-        start = time.perf_counter()
+        start = time.process_time()
         try:
             m = build()
         except InvalidMDP as err:
@@ -103,7 +104,7 @@ class Outcomes(Counter):
         else:
             self["valid"] += 1
             self.check_round_trip(m, path)
-        elapsed = time.perf_counter() - start
+        elapsed = time.process_time() - start
         assert elapsed < PER_INPUT_S, elapsed
 
     def check_round_trip(self, m: FiniteMDP, path: Path) -> None:
