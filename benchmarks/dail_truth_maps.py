@@ -17,22 +17,13 @@ import argparse
 import json
 from pathlib import Path
 
-from gama.alignment import TruthAlignment
+from gama.alignment import TruthAlignment, has_truth_alignment
 from gama.dail.grid import mean_std, score_key
 from gama.dail.methods import BCSettings, eval_seeds, method_policy, score
 from gama.dail.problems import PROBLEMS, get_problem, normalised
 from gama.datasets import load_task_set
 
-
-def _has_truth(pair: str) -> bool:
-    try:
-        TruthAlignment(pair)
-    except ValueError:
-        return False
-    return True
-
-
-WITH_TRUTH = tuple(name for name, problem in PROBLEMS.items() if _has_truth(problem.pair))
+WITH_TRUTH = tuple(name for name, problem in PROBLEMS.items() if has_truth_alignment(problem.pair))
 
 
 def main(argv: list[str] | None = None) -> int:

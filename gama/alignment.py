@@ -19,7 +19,8 @@ from torch import nn
 from gama.networks import Affine, mlp
 from gama.rundir import CheckpointError, atomic_write, check_sha256, content_sha256
 
-__all__ = ["ALIGNMENT_FORMAT", "Alignment", "MeanMap", "StateMapNet", "TruthAlignment", "alignment_modules"]
+__all__ = ["ALIGNMENT_FORMAT", "Alignment", "MeanMap", "StateMapNet", "TruthAlignment", "has_truth_alignment",
+           "alignment_modules"]
 
 ALIGNMENT_FORMAT = "gama-alignment/1"
 
@@ -206,3 +207,12 @@ class TruthAlignment:
     def map_actions(self, act: np.ndarray) -> np.ndarray:
         """``g``: expert actions to self ones."""
         return self.truth.action_map(np.asarray(act, dtype=np.float64))
+
+
+def has_truth_alignment(pair: str) -> bool:
+    """Whether ``pair`` has a :class:`TruthAlignment` (a linear ground truth on the agent entries with an action map)."""
+    try:
+        TruthAlignment(pair)
+    except ValueError:
+        return False
+    return True

@@ -101,14 +101,12 @@ class DailConfig:
         object.__setattr__(self, "adaptation_ks", tuple(sorted(set(self.adaptation_ks))))
         GamaConfig(**self.gama)  # a bad override fails here
         if TRUTH_PROXY in self.methods:
-            from gama.alignment import TruthAlignment
+            from gama.alignment import has_truth_alignment
 
             for problem in map(get_problem, self.problems):
-                try:
-                    TruthAlignment(problem.pair)
-                except ValueError:
+                if not has_truth_alignment(problem.pair):
                     raise UsageError(f"methods: {TRUTH_PROXY} needs a pair with an exact ground truth; {problem.name}'s "
-                                     f"pair {problem.pair} has none: drop {problem.name} or {TRUTH_PROXY}") from None
+                                     f"pair {problem.pair} has none: drop {problem.name} or {TRUTH_PROXY}")
         unknown = [b for b in self.baselines if b not in BASELINES]
         if unknown:
             raise UsageError(f"baselines: unknown baselines {unknown}; choose from: {', '.join(BASELINES)}")

@@ -142,9 +142,11 @@ def _rl_policy(method: str, problem: Problem, task_set: TaskSet, n: int, k: int,
         from gama.alignment import TruthAlignment
         from gama.baselines import fitter
 
-        aligned = replace(task_set, alignment={t: task_set.alignment[t] for t in problem.alignment_tasks(n)})
-        state_map = (TruthAlignment(problem.pair) if method == TRUTH_PROXY else
-                     fitter(PROXY[method])(aligned, np.random.default_rng([seed, 1]), **hyper.get(PROXY[method], {})))
+        if method == TRUTH_PROXY:
+            state_map = TruthAlignment(problem.pair)
+        else:
+            aligned = replace(task_set, alignment={t: task_set.alignment[t] for t in problem.alignment_tasks(n)})
+            state_map = fitter(PROXY[method])(aligned, np.random.default_rng([seed, 1]), **hyper.get(PROXY[method], {}))
         demos = {task: [e.observations for e in _task_demos(task_set, task, 1, k)] for task in problem.targets}
         space = ComparisonSpace.fit(state_map.map_states, [d for ds in demos.values() for d in ds],
                                     get_domain(problem.expert_domain).agent_dims)  # fmt: skip
