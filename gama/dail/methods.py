@@ -139,12 +139,13 @@ def _rl_policy(method: str, problem: Problem, task_set: TaskSet, n: int, k: int,
         hook = (adv.tpil(x, y, demos, problem.targets, adversarial, seed) if method == "tpil"
                 else adv.sail(x, y, demos, adversarial, seed))  # fmt: skip
     if method in PROXY or method == TRUTH_PROXY:
-        from gama.alignment import TruthAlignment
-        from gama.baselines import fitter
-
         if method == TRUTH_PROXY:
+            from gama.alignment import TruthAlignment
+
             state_map = TruthAlignment(problem.pair)
         else:
+            from gama.baselines import fitter
+
             aligned = replace(task_set, alignment={t: task_set.alignment[t] for t in problem.alignment_tasks(n)})
             state_map = fitter(PROXY[method])(aligned, np.random.default_rng([seed, 1]), **hyper.get(PROXY[method], {}))
         demos = {task: [e.observations for e in _task_demos(task_set, task, 1, k)] for task in problem.targets}
