@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import pickle
+import tempfile
 from dataclasses import replace
 
 import gymnasium as gym
@@ -138,6 +139,8 @@ def parameters(policy: rl.SACPolicy) -> dict[str, torch.Tensor]:
 
 
 def test_a_killed_sac_run_resumes_from_its_checkpoint_bit_identically(tmp_path, monkeypatch):
+    (tmp_path / "tmp").mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "tmp"))  # where SB3's default logger would make folders
     whole = rl.train_sac(corners(), tmp_path / "whole", TINY_SAC, seed=3, checkpoint_every=60, progress=False)
     assert whole.model.num_timesteps == TINY_SAC.steps
     saved, save = [], rl._save
@@ -168,6 +171,7 @@ def test_a_killed_sac_run_resumes_from_its_checkpoint_bit_identically(tmp_path, 
     assert finished["finished"] and "replay" not in finished
     with pytest.raises(CheckpointError, match="another run"):
         rl.train_sac(corners(), tmp_path / "killed", TINY_SAC, seed=4, progress=False)
+    assert not list((tmp_path / "tmp").glob("SB3-*"))  # four runs, two of them resumed: no logger folders left
 
 
 @pytest.mark.filterwarnings("ignore::sklearn.exceptions.ConvergenceWarning")

@@ -214,7 +214,7 @@ def _model(state: dict[str, Any], vec_env: Any = None) -> Any:
             (Path(tmp) / "replay.pkl").write_bytes(state["replay"])
             model.load_replay_buffer(Path(tmp) / "replay.pkl")
     model.seed = state["seed"]
-    return model
+    return _unlogged(model)
 
 
 def _restore_random(state: dict[str, Any], model: Any, recorder: _ResetState) -> None:
@@ -231,15 +231,24 @@ def _restore_random(state: dict[str, Any], model: Any, recorder: _ResetState) ->
     recorder.env.unwrapped.np_random = generator  # SB3's first reset (seed None) is the one the run made there
 
 
+def _unlogged(model: Any) -> Any:
+    """``model`` with a logger that writes nothing: SB3's default one makes an empty ``SB3-<time>`` folder in the
+    temporary directory at every ``learn()``, hundreds over a grid."""
+    from stable_baselines3.common.logger import Logger
+
+    model.set_logger(Logger(folder=None, output_formats=[]))
+    return model
+
+
 def new_sac(env: Any, settings: SACSettings, seed: int, replay_buffer_class: type | None = None) -> Any:
     """An untrained SB3 SAC of ``settings`` on ``env`` (a gymnasium env or an SB3 VecEnv), seeded, on the CPU, with
     ``replay_buffer_class`` (None: SB3's)."""
     from stable_baselines3 import SAC
 
-    return SAC("MlpPolicy", env, learning_rate=settings.learning_rate, buffer_size=settings.steps,
+    return _unlogged(SAC("MlpPolicy", env, learning_rate=settings.learning_rate, buffer_size=settings.steps,
                learning_starts=settings.learning_starts, batch_size=settings.batch_size, gamma=settings.gamma,
                replay_buffer_class=replay_buffer_class, policy_kwargs={"net_arch": list(settings.hidden)},
-               seed=int(seed), device="cpu", verbose=0)  # fmt: skip
+               seed=int(seed), device="cpu", verbose=0))  # fmt: skip
 
 
 def train_sac(env: gym.Env, out: Path, settings: SACSettings, seed: int, checkpoint_every: int = 5000,
