@@ -171,7 +171,7 @@ def test_a_killed_sac_run_resumes_from_its_checkpoint_bit_identically(tmp_path, 
     assert finished["finished"] and "replay" not in finished
     with pytest.raises(CheckpointError, match="another run"):
         rl.train_sac(corners(), tmp_path / "killed", TINY_SAC, seed=4, progress=False)
-    assert not list((tmp_path / "tmp").glob("SB3-*"))  # four runs, two of them resumed: no logger folders left
+    assert not list((tmp_path / "tmp").glob("SB3-*"))  # three trainings (one killed, one resumed), a load: no logger folders
 
 
 @pytest.mark.filterwarnings("ignore::sklearn.exceptions.ConvergenceWarning")
