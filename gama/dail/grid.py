@@ -37,9 +37,9 @@ from gama.dail.methods import (
     ADVERSARIAL,
     ALIGNED,
     METHODS,
-    PROXY,
     REFERENCES,
     RL_METHODS,
+    SAC_BASELINES,
     TRUTH_PROXY,
     BCSettings,
     eval_seeds,
@@ -57,7 +57,7 @@ __all__ = ["DailConfig", "full_config", "quick_config", "grid_points", "score_ke
            "write_tables", "plot_curves", "fit_alignment", "fit_and_score"]  # fmt: skip
 
 CURVES = {"alignment": ("gama-pa", "gama-da", "pretrain"),
-          "adaptation": ("gama-pa", "gama-da", "self-demo", *PROXY, TRUTH_PROXY, *ADVERSARIAL)}
+          "adaptation": ("gama-pa", "gama-da", "self-demo", *SAC_BASELINES)}
 UNALIGNED = ("self-demo", *ADVERSARIAL)  # adaptation-curve methods without an alignment task set: N = 0
 # settings younger than some results files: a file without them has no job that depends on them
 NEW_SETTINGS = ("rl", "baselines", "adversarial")
@@ -341,7 +341,7 @@ def format_tables(rows: Sequence[dict[str, Any]], config: DailConfig) -> str:
         if curve not in _curves(config):
             continue
         other = f"K={k_max} target demonstrations" if curve == "alignment" else f"N={n_max} alignment tasks"
-        if curve == "adaptation" and any(m in (*PROXY, TRUTH_PROXY, *ADVERSARIAL) for m in config.methods):
+        if curve == "adaptation" and any(m in SAC_BASELINES for m in config.methods):
             other += f", SAC for {config.rl.steps} environment steps in the + SAC rows"
         lines += ["", f"{curve.capitalize()} complexity: normalised score against {axis} ({other}; Pretrain uses "
                   "none, Self-Demo, TPIL and SAIL no alignment):", "",

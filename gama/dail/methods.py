@@ -27,7 +27,7 @@ from gama.domains import get_domain
 from gama.errors import UnknownName, UsageError
 from gama.rollouts import Policy, UniformPolicy, rollout
 
-__all__ = ["METHODS", "REFERENCES", "PROXY", "TRUTH_PROXY", "ADVERSARIAL", "RL_METHODS", "BCSettings", "eval_seeds",
+__all__ = ["METHODS", "REFERENCES", "PROXY", "TRUTH_PROXY", "ADVERSARIAL", "SAC_BASELINES", "RL_METHODS", "BCSettings", "eval_seeds",
            "score", "method_policy"]  # fmt: skip
 
 METHODS: dict[str, str] = {
@@ -56,8 +56,9 @@ METHODS: dict[str, str] = {
 PROXY: dict[str, str] = {"cca-rl": "cca", "uma-rl": "uma", "if-rl": "if", "ifo-rl": "ifo", "gw-rl": "gw"}  # -> baseline
 TRUTH_PROXY = "truth-rl"  # the proxy reward through the exact map: the proxy rows' ceiling
 ADVERSARIAL = ("tpil", "sail")  # SAC on a discriminator's reward; they use no alignment task set (N = 0)
+SAC_BASELINES = (*PROXY, TRUTH_PROXY, *ADVERSARIAL)  # the transfer baselines' "+ SAC" rows of the adaptation curve
 # opt-in in a grid: each a SAC run of SACSettings.steps environment steps
-RL_METHODS = (*PROXY, TRUTH_PROXY, *ADVERSARIAL, "sac-true")
+RL_METHODS = (*SAC_BASELINES, "sac-true")
 # Not fitted: the ends of the normalised scale (0 and 1), scored on every (problem, seed).
 REFERENCES: dict[str, str] = {"random-policy": "Random policy", "self-expert": "Self expert"}
 ALIGNED = ("gama-pa", "gama-da")  # the methods that need a trained alignment
