@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 import torch
 
+from benchmarks import dail_proxy_returns
 from gama import cli
 from gama.baselines import fitter
 from gama.dail import grid, rl
@@ -175,7 +176,7 @@ def test_a_killed_sac_run_resumes_from_its_checkpoint_bit_identically(tmp_path, 
 
 
 @pytest.mark.filterwarnings("ignore::sklearn.exceptions.ConvergenceWarning")
-def test_the_grid_scores_a_transfer_baseline_and_the_sanity_row_and_resumes(root, tmp_path):
+def test_the_grid_scores_a_transfer_baseline_and_the_sanity_row_and_resumes(root, tmp_path, capsys):
     config = grid.DailConfig(problems=("D-R2R",), methods=("cca-rl", "truth-rl", "sac-true"), seeds=1,
                              alignment_ns=(1,), adaptation_ks=(1,), rollouts=1, rl=replace(TINY_SAC, steps=60),
                              baselines=TINY_FITS)  # fmt: skip
@@ -191,6 +192,13 @@ def test_the_grid_scores_a_transfer_baseline_and_the_sanity_row_and_resumes(root
         assert pickle.loads((out / "rl" / run / rl.CHECKPOINT).read_bytes())["finished"]
     tables = grid.write_tables(results, config, out)
     assert "| D-R2R | CCA + SAC |" in tables and "| D-R2R | Exact map + SAC |" in tables
+    checkpoints = {p: p.read_bytes() for p in (out / "rl").glob("*/" + rl.CHECKPOINT)}
+    assert dail_proxy_returns.main(["--results", str(out), "--root", str(root)]) == 0  # the runs' proxy returns ...
+    printed = [line.split(" | ") for line in capsys.readouterr().out.splitlines() if line.startswith("| D-R2R |")]
+    assert [(row[1], row[5]) for row in printed] == [  # ... of both proxy rows, their SAC's own task scores beside
+        (m, f"{results['scores'][f'D-R2R {m} N=1 K=1 seed=0']['score']:.3f}") for m in ("cca-rl", "truth-rl")]
+    assert all(float(row[8].rstrip(" |")) > 0 for row in printed)  # two negative returns
+    assert {p: p.read_bytes() for p in (out / "rl").glob("*/" + rl.CHECKPOINT)} == checkpoints  # loaded, not trained
     assert grid.run(config, out, root, progress=False) == json.loads((out / "results.json").read_text()) == results
     with pytest.raises(UsageError, match="other settings"):  # another budget is another grid
         grid.run(replace(config, rl=TINY_SAC), out, root, progress=False)

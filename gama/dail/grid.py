@@ -53,7 +53,7 @@ from gama.errors import UsageError
 from gama.grid import Job, run_grid
 from gama.rundir import atomic_write
 
-__all__ = ["DailConfig", "full_config", "quick_config", "grid_points", "score_key", "mean_std", "run", "summarise",
+__all__ = ["DailConfig", "full_config", "quick_config", "grid_points", "score_key", "rl_run_dir", "mean_std", "run", "summarise",
            "write_tables", "plot_curves", "fit_alignment", "fit_and_score"]  # fmt: skip
 
 CURVES = {"alignment": ("gama-pa", "gama-da", "pretrain"),
@@ -155,6 +155,11 @@ def score_key(problem: str, method: str, n: int, k: int, seed: int) -> str:
     return f"{problem} {method} N={n} K={k} seed={seed}"
 
 
+def rl_run_dir(out: Path, problem: str, method: str, n: int, k: int, seed: int) -> Path:
+    """Where one RL job of a grid in ``out`` checkpoints its SAC run."""
+    return Path(out) / "rl" / f"{problem}-{method}-n{n}-k{k}-seed{seed}"
+
+
 def _alignment_dir(out: Path, pair: str, n: int, seed: int) -> Path:
     return out / "alignments" / f"{pair}-n{n}-seed{seed}"
 
@@ -213,7 +218,7 @@ def fit_and_score(config: DailConfig, out: Path, root: str | None, problem_name:
     elif method == "random-map":
         alignment = _random_alignment(_restricted(task_set, problem.alignment_tasks(n)), seed, config)
     policy_for = method_policy(method, problem, task_set, alignment, n, k, seed, config.bc, rl=config.rl,
-                               run_dir=out / "rl" / f"{problem_name}-{method}-n{n}-k{k}-seed{seed}",
+                               run_dir=rl_run_dir(out, problem_name, method, n, k, seed),
                                hyper=config.baselines, progress=progress, adversarial=config.adversarial)  # fmt: skip
     result = score(problem, policy_for, eval_seeds(seed, config.rollouts))
     return {**result, "seconds": round(time.perf_counter() - started, 1)}

@@ -27,7 +27,7 @@ from gama.domains import get_domain
 from gama.errors import UnknownName, UsageError
 from gama.rollouts import Policy, UniformPolicy, rollout
 
-__all__ = ["METHODS", "REFERENCES", "PROXY", "TRUTH_PROXY", "ADVERSARIAL", "SAC_BASELINES", "RL_METHODS", "BCSettings", "eval_seeds",
+__all__ = ["METHODS", "REFERENCES", "PROXY", "TRUTH_PROXY", "ADVERSARIAL", "SAC_BASELINES", "RL_METHODS", "BCSettings", "eval_seeds", "proxy_envs",
            "score", "method_policy"]  # fmt: skip
 
 METHODS: dict[str, str] = {
@@ -121,6 +121,29 @@ def _clone(obs: np.ndarray, act: np.ndarray, seed: int, bc: BCSettings) -> Polic
     return behavioral_cloning(obs, act, seed=seed, steps=bc.steps, hidden=bc.hidden)
 
 
+def proxy_envs(method: str, problem: Problem, task_set: TaskSet, n: int, k: int, seed: int,
+               hyper: Mapping[str, Mapping[str, Any]] | None = None) -> dict[str, ProxyReward]:  # fmt: skip
+    """Each target task's self-domain env paying ``method``'s proxy reward (a :data:`PROXY` row, its baseline's
+    state map fitted on the first ``n`` alignment tasks with ``hyper[baseline]``, or :data:`TRUTH_PROXY`, the
+    pair's exact map) against that task's first ``k`` expert demonstrations: what that row's SAC trains on."""
+    if method == TRUTH_PROXY:
+        from gama.alignment import TruthAlignment
+
+        state_map = TruthAlignment(problem.pair)
+    elif method in PROXY:
+        from gama.baselines import fitter
+
+        aligned = replace(task_set, alignment={t: task_set.alignment[t] for t in problem.alignment_tasks(n)})
+        state_map = fitter(PROXY[method])(aligned, np.random.default_rng([seed, 1]), **(hyper or {}).get(PROXY[method], {}))
+    else:
+        raise UnknownName(f"method {method!r} has no proxy reward; the proxy rows are {', '.join([*PROXY, TRUTH_PROXY])}")
+    demos = {task: [e.observations for e in _task_demos(task_set, task, 1, k)] for task in problem.targets}
+    space = ComparisonSpace.fit(state_map.map_states, [d for ds in demos.values() for d in ds],
+                                get_domain(problem.expert_domain).agent_dims)  # fmt: skip
+    x = get_domain(problem.self_domain)
+    return {task: ProxyReward(x.make(task), space.embed, list(map(space.expert, demos[task]))) for task in problem.targets}
+
+
 def _rl_policy(method: str, problem: Problem, task_set: TaskSet, n: int, k: int, seed: int, rl: SACSettings,
                run_dir: Path, hyper: Mapping[str, Mapping[str, Any]], progress: bool,
                adversarial: AdversarialSettings) -> Policy:  # fmt: skip
@@ -130,7 +153,6 @@ def _rl_policy(method: str, problem: Problem, task_set: TaskSet, n: int, k: int,
     expert demonstrations against the agent (under ``adversarial``); or, for sac-true, on each task's own reward."""
     from gama.dail.rl import train_sac  # torch and SB3, only once a policy is trained
 
-    envs = {task: get_domain(problem.self_domain).make(task) for task in problem.targets}
     hook = None
     if method in ADVERSARIAL:
         from gama.dail import adversarial as adv
@@ -140,19 +162,9 @@ def _rl_policy(method: str, problem: Problem, task_set: TaskSet, n: int, k: int,
         hook = (adv.tpil(x, y, demos, problem.targets, adversarial, seed) if method == "tpil"
                 else adv.sail(x, y, demos, adversarial, seed))  # fmt: skip
     if method in PROXY or method == TRUTH_PROXY:
-        if method == TRUTH_PROXY:
-            from gama.alignment import TruthAlignment
-
-            state_map = TruthAlignment(problem.pair)
-        else:
-            from gama.baselines import fitter
-
-            aligned = replace(task_set, alignment={t: task_set.alignment[t] for t in problem.alignment_tasks(n)})
-            state_map = fitter(PROXY[method])(aligned, np.random.default_rng([seed, 1]), **hyper.get(PROXY[method], {}))
-        demos = {task: [e.observations for e in _task_demos(task_set, task, 1, k)] for task in problem.targets}
-        space = ComparisonSpace.fit(state_map.map_states, [d for ds in demos.values() for d in ds],
-                                    get_domain(problem.expert_domain).agent_dims)  # fmt: skip
-        envs = {task: ProxyReward(env, space.embed, list(map(space.expert, demos[task]))) for task, env in envs.items()}
+        envs = proxy_envs(method, problem, task_set, n, k, seed, hyper)
+    else:
+        envs = {task: get_domain(problem.self_domain).make(task) for task in problem.targets}
     return train_sac(MultiTaskEnv(envs), run_dir, rl, seed, progress=progress, desc=f"{method} N={n} K={k} seed={seed}",
                      hook=hook)  # fmt: skip
 
