@@ -7,7 +7,9 @@ reset seeds, and both proxy returns are printed with their ratio, SAC / expert. 
 ratio above 1 means the expert scores better on the proxy than SAC: the reward points at the task and the RL step
 fell short of it at the run's budget. A ratio below 1 with the task failed means SAC beat the expert on the proxy
 without solving the task: the proxy reward, through its map, pays for something else. The success column is the
-run's own score (``results.json``), the expert's is 1 by definition of the normalisation.
+run's own score (``results.json``), the expert's is 1 by definition of the normalisation. Where a task ends on
+success (write, push), any negative reward pays for ending the episode, so the proxy reward per step is printed as
+well (total reward over total steps, SAC / expert): the reward's own preference, whatever the episodes' lengths.
 
     python -m benchmarks.dail_proxy_returns --results DAIL_OUT [--root DIR] [--problems V-R2W ...] [--methods ...]
 """
@@ -60,22 +62,26 @@ def main(argv: list[str] | None = None) -> int:
     print(f"SAC {rl.steps} steps; proxy return per episode, over the target tasks x {settings['rollouts']} "
           "scored episodes (mean ± sample std over those episodes):\n")
     print("| problem | method | N | K | seed | SAC's task score | SAC's proxy return | expert's proxy return | "
-          "SAC / expert |")  # fmt: skip
-    print("|---|---|---|---|---|---|---|---|---|")
+          "SAC / expert | per step: SAC / expert |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for name, method, n, k, seed in jobs:
         problem = get_problem(name)
         task_set, x = load_task_set(problem.pair, args.root), get_domain(problem.self_domain)
         envs = proxy_envs(method, problem, task_set, n, k, seed, settings["baselines"])
         sac = method_policy(method, problem, task_set, None, n, k, seed, BCSettings(), rl=rl,
                             run_dir=rl_run_dir(args.results, name, method, n, k, seed), progress=False)  # fmt: skip
-        returns = {"sac": [], "expert": []}
+        returns, steps = {"sac": [], "expert": []}, {"sac": 0, "expert": 0}
         for task, env in envs.items():
             for who, policy in (("sac", sac(task)), ("expert", x.expert(task))):
-                returns[who] += [rollout(env, policy, s)["return"] for s in eval_seeds(seed, settings["rollouts"])]
+                for episode in (rollout(env, policy, s) for s in eval_seeds(seed, settings["rollouts"])):
+                    returns[who].append(episode["return"])
+                    steps[who] += len(episode["actions"])
         (sac_mean, sac_std), (expert_mean, expert_std) = mean_std(returns["sac"]), mean_std(returns["expert"])
+        per_step = {who: sum(returns[who]) / steps[who] for who in steps}
         got = scores[score_key(name, method, n, k, seed)]["score"]
         print(f"| {name} | {method} | {n} | {k} | {seed} | {got:.3f} | {sac_mean:.1f} ± {sac_std:.1f} | "
-              f"{expert_mean:.1f} ± {expert_std:.1f} | {sac_mean / expert_mean:.2f} |")  # fmt: skip
+              f"{expert_mean:.1f} ± {expert_std:.1f} | {sac_mean / expert_mean:.2f} | "
+              f"{per_step['sac'] / per_step['expert']:.2f} |")  # fmt: skip
     return 0
 
 

@@ -197,7 +197,8 @@ def test_the_grid_scores_a_transfer_baseline_and_the_sanity_row_and_resumes(root
     printed = [line.split(" | ") for line in capsys.readouterr().out.splitlines() if line.startswith("| D-R2R |")]
     assert [(row[1], row[5]) for row in printed] == [  # ... of both proxy rows, their SAC's own task scores beside
         (m, f"{results['scores'][f'D-R2R {m} N=1 K=1 seed=0']['score']:.3f}") for m in ("cca-rl", "truth-rl")]
-    assert all(float(row[8].rstrip(" |")) > 0 for row in printed)  # two negative returns
+    assert all(float(row[8]) > 0 and float(row[9].rstrip(" |")) == float(row[8]) for row in printed)  # 60-step
+    # episodes: both ratios of two negative returns agree
     assert {p: p.read_bytes() for p in (out / "rl").glob("*/" + rl.CHECKPOINT)} == checkpoints  # loaded, not trained
     assert grid.run(config, out, root, progress=False) == json.loads((out / "results.json").read_text()) == results
     with pytest.raises(UsageError, match="other settings"):  # another budget is another grid
