@@ -20,7 +20,7 @@ from gama import cli
 from gama.baselines import fitter
 from gama.dail import grid, rl
 from gama.dail.methods import PROXY, RL_METHODS
-from gama.dail.problems import get_problem
+from gama.dail.problems import PROBLEMS, get_problem, sanity_problem
 from gama.dail.proxy import ComparisonSpace, MultiTaskEnv, ProxyReward
 from gama.datasets import load_task_set, make_task_set
 from gama.domains import get_domain
@@ -203,6 +203,16 @@ def test_the_grid_scores_a_transfer_baseline_and_the_sanity_row_and_resumes(root
     assert grid.run(config, out, root, progress=False) == json.loads((out / "results.json").read_text()) == results
     with pytest.raises(UsageError, match="other settings"):  # another budget is another grid
         grid.run(replace(config, rl=TINY_SAC), out, root, progress=False)
+
+
+def test_the_sanity_row_is_one_run_for_the_problems_that_share_it(root, tmp_path):
+    assert [sanity_problem(p) for p in PROBLEMS] == ["D-R2R", "D-R2P", "D-R2R", "D-R2P", "D-R2R", "V-R2W"]
+    config = grid.DailConfig(problems=("V-R2R", "D-R2R"), methods=("sac-true",), seeds=1, alignment_ns=(1,),
+                             adaptation_ks=(1,), episodes=2, rollouts=1, rl=replace(TINY_SAC, steps=60))  # fmt: skip
+    out = tmp_path / "out"
+    scores = grid.run(config, out, root, progress=False)["scores"]
+    assert scores["V-R2R sac-true N=0 K=0 seed=0"] == scores["D-R2R sac-true N=0 K=0 seed=0"]
+    assert [p.name for p in (out / "rl").iterdir()] == ["D-R2R-sac-true-n0-k0-seed0"]  # one SAC run, under D-R2R
 
 
 def test_the_exact_map_row_is_refused_where_a_pair_has_no_ground_truth():

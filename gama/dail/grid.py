@@ -46,7 +46,7 @@ from gama.dail.methods import (
     method_policy,
     score,
 )
-from gama.dail.problems import PROBLEMS, get_problem, normalised
+from gama.dail.problems import PROBLEMS, get_problem, normalised, sanity_problem
 from gama.dail.rl import AdversarialSettings, SACSettings
 from gama.demos import TaskSet
 from gama.errors import UsageError
@@ -156,7 +156,9 @@ def score_key(problem: str, method: str, n: int, k: int, seed: int) -> str:
 
 
 def rl_run_dir(out: Path, problem: str, method: str, n: int, k: int, seed: int) -> Path:
-    """Where one RL job of a grid in ``out`` checkpoints its SAC run."""
+    """Where one RL job of a grid in ``out`` checkpoints its SAC run (sac-true: under its :func:`sanity_problem`,
+    one run for the problems that share it)."""
+    problem = sanity_problem(problem) if method == "sac-true" else problem
     return Path(out) / "rl" / f"{problem}-{method}-n{n}-k{k}-seed{seed}"
 
 
@@ -250,9 +252,18 @@ def run(config: DailConfig, out: Path, root: str | None = None, progress: bool =
     needed = dict.fromkeys((get_problem(p).pair, n, s) for p, m, n, _, s in points if m in ALIGNED)
     todo = [a for a in needed if f"{a[0]} N={a[1]} seed={a[2]}" not in results["alignments"]]
 
+    # sac-true is one job per (sanity_problem, seed), its score recorded for every problem that shares it
+    runs: dict[Any, str] = {}  # what a job computes -> the first job's key
+    sharing: dict[str, list[str]] = {}  # a job's key -> the score keys it fills
+    for p in points:
+        key = score_key(*p)
+        job = runs.setdefault((sanity_problem(p[0]), p[4]) if p[1] == "sac-true" else key, key)
+        sharing.setdefault(job, []).append(key)
+
     def record(store: str):
         def on_done(job: Job, result: dict[str, Any]) -> None:
-            results[store][job.key] = result
+            for key in sharing.get(job.key, [job.key]):
+                results[store][key] = result
             _atomic_json(path, results)
 
         return on_done
@@ -263,8 +274,8 @@ def run(config: DailConfig, out: Path, root: str | None = None, progress: bool =
     # a bar per SAC run where the jobs run in this process (several workers' bars would overwrite each other)
     here = progress and workers == 1 and address is None
     fit = functools.partial(fit_and_score, progress=True) if here else fit_and_score
-    run_grid([Job(score_key(*p), fit, (config, out, root, *p)) for p in points], record("scores"), workers=workers,
-             address=address, progress=progress, desc="dail methods")  # fmt: skip
+    jobs = [Job(score_key(*p), fit, (config, out, root, *p)) for p in points if score_key(*p) in sharing]
+    run_grid(jobs, record("scores"), workers=workers, address=address, progress=progress, desc="dail methods")
     return results
 
 
