@@ -53,8 +53,8 @@ from gama.errors import UsageError
 from gama.grid import Job, run_grid
 from gama.rundir import atomic_write
 
-__all__ = ["DailConfig", "full_config", "quick_config", "grid_points", "score_key", "rl_run_dir", "mean_std", "run", "summarise",
-           "write_tables", "plot_curves", "fit_alignment", "fit_and_score"]  # fmt: skip
+__all__ = ["DailConfig", "full_config", "quick_config", "grid_points", "score_key", "rl_run_dir", "mean_std", "run",
+           "summarise", "write_tables", "plot_curves", "fit_alignment", "fit_and_score"]  # fmt: skip
 
 CURVES = {"alignment": ("gama-pa", "gama-da", "pretrain"),
           "adaptation": ("gama-pa", "gama-da", "self-demo", *SAC_BASELINES)}

@@ -27,8 +27,8 @@ from gama.domains import get_domain
 from gama.errors import UnknownName, UsageError
 from gama.rollouts import Policy, UniformPolicy, rollout
 
-__all__ = ["METHODS", "REFERENCES", "PROXY", "TRUTH_PROXY", "ADVERSARIAL", "SAC_BASELINES", "RL_METHODS", "BCSettings", "eval_seeds", "proxy_envs",
-           "score", "method_policy"]  # fmt: skip
+__all__ = ["METHODS", "REFERENCES", "PROXY", "TRUTH_PROXY", "ADVERSARIAL", "SAC_BASELINES", "RL_METHODS",
+           "BCSettings", "eval_seeds", "proxy_envs", "score", "method_policy"]  # fmt: skip
 
 METHODS: dict[str, str] = {
     "gama-pa": "GAMA-PA",  # g . pi_y,T . f, pi_y,T cloned on the expert-domain target demonstrations
@@ -134,14 +134,17 @@ def proxy_envs(method: str, problem: Problem, task_set: TaskSet, n: int, k: int,
         from gama.baselines import fitter
 
         aligned = replace(task_set, alignment={t: task_set.alignment[t] for t in problem.alignment_tasks(n)})
-        state_map = fitter(PROXY[method])(aligned, np.random.default_rng([seed, 1]), **(hyper or {}).get(PROXY[method], {}))
+        fit_kwargs = (hyper or {}).get(PROXY[method], {})
+        state_map = fitter(PROXY[method])(aligned, np.random.default_rng([seed, 1]), **fit_kwargs)
     else:
-        raise UnknownName(f"method {method!r} has no proxy reward; the proxy rows are {', '.join([*PROXY, TRUTH_PROXY])}")
+        raise UnknownName(f"method {method!r} has no proxy reward; the proxy rows are "
+                          f"{', '.join([*PROXY, TRUTH_PROXY])}")  # fmt: skip
     demos = {task: [e.observations for e in _task_demos(task_set, task, 1, k)] for task in problem.targets}
     space = ComparisonSpace.fit(state_map.map_states, [d for ds in demos.values() for d in ds],
                                 get_domain(problem.expert_domain).agent_dims)  # fmt: skip
     x = get_domain(problem.self_domain)
-    return {task: ProxyReward(x.make(task), space.embed, list(map(space.expert, demos[task]))) for task in problem.targets}
+    return {task: ProxyReward(x.make(task), space.embed, [space.expert(d) for d in demos[task]])
+            for task in problem.targets}  # fmt: skip
 
 
 def _rl_policy(method: str, problem: Problem, task_set: TaskSet, n: int, k: int, seed: int, rl: SACSettings,

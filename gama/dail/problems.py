@@ -18,7 +18,8 @@ from gama.domains import get_pair
 from gama.envs.reacher import WRITE_WAYPOINTS
 from gama.errors import UnknownName, UsageError
 
-__all__ = ["WALL_ORDER", "CRITERIA", "Problem", "PROBLEMS", "get_problem", "sanity_problem", "task_kind", "task_score", "normalised"]
+__all__ = ["WALL_ORDER", "CRITERIA", "Problem", "PROBLEMS", "get_problem", "sanity_problem", "task_kind", "task_score",
+           "normalised"]
 
 # The 12 wall goals in the order alignment tasks are added. Every block of four covers the four directions
 # (e, w, n, s); the first block already covers the three radii; over the three blocks each direction takes each
@@ -137,8 +138,8 @@ def sanity_problem(name: str) -> str:
     """The first problem with ``name``'s self domain and target tasks: SAC on the true reward (the transfer
     baselines' sanity row) sees neither the expert domain nor its demonstrations, so on all those problems it is
     one run and one scoring, kept under this name (D-R2R for the three reach problems, D-R2P for push)."""
-    problem = get_problem(name)
-    return next(p.name for p in PROBLEMS.values() if (p.self_domain, p.targets) == (problem.self_domain, problem.targets))
+    same = (get_problem(name).self_domain, get_problem(name).targets)
+    return next(p.name for p in PROBLEMS.values() if (p.self_domain, p.targets) == same)
 
 
 def task_kind(task: str) -> str:
