@@ -12,6 +12,7 @@ success (write, push), any negative reward pays for ending the episode, so the p
 well (total reward over total steps, SAC / expert): the reward's own preference, whatever the episodes' lengths.
 
     python -m benchmarks.dail_proxy_returns --results DAIL_OUT [--root DIR] [--problems V-R2W ...] [--methods ...]
+        [--seeds 0 1]
 """
 
 from __future__ import annotations
@@ -31,12 +32,13 @@ from gama.rollouts import rollout
 ROWS = (*PROXY, TRUTH_PROXY)
 
 
-def _finished(scores: dict, problems: list[str], methods: list[str]) -> list[tuple[str, str, int, int, int]]:
-    """(problem, method, N, K, seed) of every score in ``scores`` of the chosen proxy rows."""
+def _finished(scores: dict, problems: list[str], methods: list[str],
+              seeds: list[int] | None) -> list[tuple[str, str, int, int, int]]:  # fmt: skip
+    """(problem, method, N, K, seed) of every score in ``scores`` of the chosen proxy rows and seeds (None: all)."""
     jobs = []
     for key in scores:
         problem, method, n, k, seed = key.split(" ")
-        if problem in problems and method in methods:
+        if problem in problems and method in methods and (seeds is None or int(seed[5:]) in seeds):
             jobs.append((problem, method, int(n[2:]), int(k[2:]), int(seed[5:])))
     return sorted(jobs)
 
@@ -50,15 +52,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--root", default=None, help="datasets root holding the problems' task sets")
     parser.add_argument("--problems", nargs="+", default=list(PROBLEMS), choices=list(PROBLEMS))
     parser.add_argument("--methods", nargs="+", default=list(ROWS), choices=list(ROWS))
+    parser.add_argument("--seeds", nargs="+", type=int, default=None, help="grid seeds (default: every finished one)")
     args = parser.parse_args(argv)
     if not (args.results / "results.json").is_file():
         parser.error(f"{args.results / 'results.json'} is missing: --results takes a `gama dail` output directory")
     results = json.loads((args.results / "results.json").read_text())
     scores, settings = results["scores"], results["settings"]
     rl = SACSettings(**{**settings["rl"], "hidden": tuple(settings["rl"]["hidden"])})
-    jobs = _finished(scores, args.problems, args.methods)
+    jobs = _finished(scores, args.problems, args.methods, args.seeds)
     if not jobs:
-        parser.error(f"{args.results / 'results.json'} holds no finished score of {args.methods} on {args.problems}")
+        parser.error(f"{args.results / 'results.json'} holds no finished score of {args.methods} on {args.problems}"
+                     + ("" if args.seeds is None else f" for seeds {args.seeds}"))
     print(f"SAC {rl.steps} steps; proxy return per episode, over the target tasks x {settings['rollouts']} "
           "scored episodes (mean ± sample std over those episodes):\n")
     print("| problem | method | N | K | seed | SAC's task score | SAC's proxy return | expert's proxy return | "
