@@ -24,7 +24,7 @@ from pathlib import Path
 from gama.dail.grid import mean_std, rl_run_dir, score_key
 from gama.dail.methods import PROXY, TRUTH_PROXY, BCSettings, eval_seeds, method_policy, proxy_envs
 from gama.dail.problems import PROBLEMS, get_problem
-from gama.dail.rl import SACSettings
+from gama.dail.rl import CHECKPOINT, SACSettings
 from gama.datasets import load_task_set
 from gama.domains import get_domain
 from gama.rollouts import rollout
@@ -68,12 +68,18 @@ def main(argv: list[str] | None = None) -> int:
     print("| problem | method | N | K | seed | SAC's task score | SAC's proxy return | expert's proxy return | "
           "SAC / expert | per step: SAC / expert |")  # fmt: skip
     print("|---|---|---|---|---|---|---|---|---|---|")
-    for name, method, n, k, seed in jobs:
+    runs = {job: rl_run_dir(args.results, *job) for job in jobs}
+    missing = [str(run) for run in runs.values() if not (run / CHECKPOINT).is_file()]
+    if missing:  # method_policy would train it again
+        parser.error(f"{missing[0]} holds no SAC checkpoint although results.json scores it: --results takes the "
+                     "`gama dail` output directory as the grid left it")  # fmt: skip
+    task_sets = {pair: load_task_set(pair, args.root) for pair in {get_problem(job[0]).pair for job in jobs}}
+    for (name, method, n, k, seed), run in runs.items():
         problem = get_problem(name)
-        task_set, x = load_task_set(problem.pair, args.root), get_domain(problem.self_domain)
+        task_set, x = task_sets[problem.pair], get_domain(problem.self_domain)
         envs = proxy_envs(method, problem, task_set, n, k, seed, settings["baselines"])
-        sac = method_policy(method, problem, task_set, None, n, k, seed, BCSettings(), rl=rl,
-                            run_dir=rl_run_dir(args.results, name, method, n, k, seed), progress=False)  # fmt: skip
+        sac = method_policy(method, problem, task_set, None, n, k, seed, BCSettings(), rl=rl, run_dir=run,
+                            progress=False)  # fmt: skip
         returns, steps = {"sac": [], "expert": []}, {"sac": 0, "expert": 0}
         for task, env in envs.items():
             for who, policy in (("sac", sac(task)), ("expert", x.expert(task))):

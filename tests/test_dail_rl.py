@@ -203,6 +203,10 @@ def test_the_grid_scores_a_transfer_baseline_and_the_sanity_row_and_resumes(root
     assert grid.run(config, out, root, progress=False) == json.loads((out / "results.json").read_text()) == results
     with pytest.raises(UsageError, match="other settings"):  # another budget is another grid
         grid.run(replace(config, rl=TINY_SAC), out, root, progress=False)
+    (out / "rl" / "D-R2R-truth-rl-n1-k1-seed0" / rl.CHECKPOINT).unlink()  # the benchmark refuses, not retrains
+    with pytest.raises(SystemExit) as refused:
+        dail_proxy_returns.main(["--results", str(out), "--root", str(root)])
+    assert refused.value.code == 2 and "holds no SAC checkpoint" in capsys.readouterr().err
 
 
 def test_the_sanity_row_is_one_run_for_the_problems_that_share_it(root, tmp_path):
