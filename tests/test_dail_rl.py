@@ -1,7 +1,8 @@
 """The transfer baselines' RL step (:mod:`gama.dail.proxy`, :mod:`gama.dail.rl`): the proxy reward on hand-made
 trajectories and through every baseline's state map, the multi-task env's seeded draws, a few hundred SAC steps
 killed and resumed (bit-identical to an uninterrupted run), and one RL method and the sanity row through the
-``gama dail`` grid on a tiny task set (plumbing, not numbers: docs/experiments/dail-baselines-results.md has the measured ones)."""
+``gama dail`` grid on a tiny task set, and the sanity-curve benchmark on a problem it is given (plumbing, not
+numbers: docs/experiments/dail-baselines-results.md has the measured ones)."""
 
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ import numpy as np
 import pytest
 import torch
 
-from benchmarks import dail_proxy_returns
+from benchmarks import dail_proxy_returns, dail_sac
 from gama import cli
 from gama.baselines import fitter
 from gama.dail import grid, rl
@@ -231,3 +232,12 @@ def test_the_rl_methods_are_opt_in_and_named_in_the_help(capsys):
         cli.main(["dail", "--help"])
     text = " ".join(capsys.readouterr().out.split())
     assert all(m in text for m in RL_METHODS) and "--rl-steps" in text
+
+
+def test_the_sanity_curve_benchmark_scores_the_problem_it_is_given(capsys):
+    dail_sac.main(["--problem", "V-R2W", "--steps", "40", "--every", "20", "--rollouts", "1", "--hidden", "8"])
+    rows = [line.split("|")[1:-1] for line in capsys.readouterr().out.splitlines() if line.startswith("| ")][1:]
+    assert [int(r[0]) for r in rows] == [20, 40] and all(0 <= float(r[1]) <= 1 for r in rows)
+    with pytest.raises(SystemExit) as refused:
+        dail_sac.main(["--problem", "V-R2X"])
+    assert refused.value.code == 2 and "invalid choice: 'V-R2X'" in capsys.readouterr().err
