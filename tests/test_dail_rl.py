@@ -238,6 +238,8 @@ def test_the_sanity_curve_benchmark_scores_the_problem_it_is_given(capsys):
     dail_sac.main(["--problem", "V-R2W", "--steps", "40", "--every", "20", "--rollouts", "1", "--hidden", "8"])
     rows = [line.split("|")[1:-1] for line in capsys.readouterr().out.splitlines() if line.startswith("| ")][1:]
     assert [int(r[0]) for r in rows] == [20, 40] and all(0 <= float(r[1]) <= 1 for r in rows)
+    # write's return (-1 a step off the vertices over 500 steps), not the default D-R2R's 60-step reach return
+    assert all(float(r[2]) < -100 for r in rows)
     with pytest.raises(SystemExit) as refused:
         dail_sac.main(["--problem", "V-R2X"])
     assert refused.value.code == 2 and "invalid choice: 'V-R2X'" in capsys.readouterr().err
