@@ -58,7 +58,7 @@ def run_lock(out: Path | None):
             holder = os.pread(fd, 32, 0).decode(errors="replace").strip()
             os.close(fd)
             raise CheckpointError(
-                f"{out} is in use by another GAMA run (process {holder or 'unknown'}); wait for it to finish or "
+                f"{out} is in use by another run (process {holder or 'unknown'}); wait for it to finish or "
                 "choose another output directory"
             ) from None
         # a holder that released meanwhile removed the file we opened: a lock on it would lock nothing

@@ -5,6 +5,7 @@ not numbers: docs/experiments/dail-results.md has the measured tables)."""
 from __future__ import annotations
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -21,6 +22,7 @@ from gama.domains import get_domain, get_pair
 from gama.envs.reacher import wall_goals
 from gama.errors import UnknownName, UsageError
 from gama.rollouts import UniformPolicy, rollout
+from gama.rundir import CheckpointError, run_lock
 
 VIEW = "reach2-reach2tp2"
 TINY = {"seeds": 1, "alignment_ns": (1, 2), "adaptation_ks": (1,), "episodes": 2, "rollouts": 1,
@@ -197,6 +199,35 @@ def test_the_grid_refuses_other_settings_in_the_same_directory(root, tmp_path):
         (tmp_path / "results.json").write_text(json.dumps(edited))
         with pytest.raises(UsageError, match=message):
             grid.run(config, tmp_path, str(root), progress=False)
+
+
+def test_only_seeds_computes_those_seeds_alone_and_an_out_of_range_one_is_refused(root, tmp_path, monkeypatch,
+                                                                                   capsys):  # fmt: skip
+    monkeypatch.setattr(cli_dail, "quick_config", lambda **o: grid.quick_config(**{**TINY, **o}))
+    calls: list[str] = []
+    fit = grid.fit_and_score
+    monkeypatch.setattr(grid, "fit_and_score", lambda *a: calls.append(grid.score_key(*a[3:])) or fit(*a))
+    argv = ["dail", "--quick", "V-R2W", "--methods", "self-demo", "--seeds", "2", "--root", str(root), "--out",
+            str(tmp_path), "--no-progress", "--json"]  # fmt: skip
+    assert cli.main([*argv, "--only-seeds", "1"]) == 0
+    saved = json.loads((tmp_path / "results.json").read_text())["scores"]
+    assert calls and sorted(calls) == sorted(saved) and all(key.endswith("seed=1") for key in calls)
+    assert {r["seeds"] for r in json.loads(capsys.readouterr().out)["rows"]} == {1}
+    calls.clear()
+    assert cli.main(argv) == 0  # the rest of the grid: seed 0 alone, seed 1 kept
+    assert calls and all(key.endswith("seed=0") for key in calls)
+    assert {r["seeds"] for r in json.loads(capsys.readouterr().out)["rows"]} == {2}
+
+    assert cli.main([*argv, "--only-seeds", "2"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "--only-seeds [2]" in err and "raise --seeds to 3" in err and "\n" not in err
+
+
+def test_a_grid_refuses_an_output_directory_that_another_run_holds(root, tmp_path):
+    config = grid.quick_config(**{**TINY, "problems": ("V-R2W",), "methods": ("self-demo",)})
+    with run_lock(tmp_path), pytest.raises(CheckpointError, match=f"in use by another run \\(process {os.getpid()}"):
+        grid.run(config, tmp_path, str(root), progress=False)
+    assert not (tmp_path / "results.json").exists()
 
 
 def test_every_dail_pair_has_measured_gama_settings():

@@ -505,7 +505,7 @@ def test_saved_alignment_round_trips(tiny_run, tmp_path, task_set):
 
 
 def test_a_run_directory_in_use_is_refused_and_a_stale_lock_taken_over(task_set, tmp_path):
-    with run_lock(tmp_path), pytest.raises(CheckpointError, match=f"in use by another GAMA run \\(process {os.getpid()}"):
+    with run_lock(tmp_path), pytest.raises(CheckpointError, match=f"in use by another run \\(process {os.getpid()}"):
         align(task_set, seed=3, config=TINY, out=tmp_path, progress=False)
     assert not (tmp_path / "checkpoint.pt").exists()
     finished = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)

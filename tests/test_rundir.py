@@ -44,7 +44,7 @@ def _exited_pid() -> str:
 def test_a_held_lock_is_refused_naming_its_process_and_a_stale_file_is_free(tmp_path):
     with run_lock(tmp_path):
         assert (tmp_path / "run.lock").read_text() == str(os.getpid())
-        with pytest.raises(CheckpointError, match=f"in use by another GAMA run \\(process {os.getpid()}\\)"), run_lock(tmp_path):
+        with pytest.raises(CheckpointError, match=f"in use by another run \\(process {os.getpid()}\\)"), run_lock(tmp_path):
             pass
     assert not (tmp_path / "run.lock").exists()
     for stale in (_exited_pid(), "not a process id"):  # left by a killed run, or anything else

@@ -41,7 +41,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--methods", nargs="+", default=fitted, choices=list(METHODS), metavar="METHOD",
                    help=f"methods (default: {' '.join(fitted)}; also: {' '.join(RL_METHODS)}, SAC runs); the random "
                    "policy and the self expert always run")  # fmt: skip
-    p.add_argument("--seeds", type=at_least(1), default=None, help="seeds (default 5; 2 with --quick)")
+    p.add_argument("--seeds", type=at_least(1), default=None, help="grid seeds 0..SEEDS-1 (default 5; 2 with --quick)")
+    p.add_argument("--only-seeds", dest="only_seeds", type=at_least(0), nargs="+", default=None, metavar="S",
+                   help="compute only these of the grid's seeds (0 to --seeds minus 1): one seed of every row "
+                   "first, or a long grid in pieces; the tables show every finished seed of --out")  # fmt: skip
     p.add_argument("--n", dest="alignment_ns", type=at_least(1), nargs="+", default=None, metavar="N",
                    help="alignment-curve N values (default 1 2 4 8 12; 2 12 with --quick); the largest is the "
                    "adaptation curve's N")  # fmt: skip
@@ -68,7 +71,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def _main(args: argparse.Namespace) -> int:
     overrides: dict[str, Any] = {"methods": tuple(args.methods)}
-    for name in ("seeds", "alignment_ns", "adaptation_ks", "episodes"):
+    for name in ("seeds", "only_seeds", "alignment_ns", "adaptation_ks", "episodes"):
         if getattr(args, name) is not None:
             value = getattr(args, name)
             overrides[name] = tuple(value) if isinstance(value, list) else value

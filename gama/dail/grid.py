@@ -51,7 +51,7 @@ from gama.dail.rl import AdversarialSettings, SACSettings
 from gama.demos import TaskSet
 from gama.errors import UsageError
 from gama.grid import Job, run_grid
-from gama.rundir import atomic_write
+from gama.rundir import atomic_write, run_lock
 
 __all__ = ["DailConfig", "full_config", "quick_config", "grid_points", "score_key", "rl_run_dir", "mean_std", "run",
            "summarise", "write_tables", "plot_curves", "fit_alignment", "fit_and_score"]  # fmt: skip
@@ -71,6 +71,7 @@ class DailConfig:
     # names in gama.dail.methods.METHODS (the references always run); the RL methods only when named
     methods: tuple[str, ...] = tuple(m for m in METHODS if m not in RL_METHODS)
     seeds: int = 5  # grid seeds 0..seeds-1: alignment, cloning and scored episodes all follow the seed
+    only_seeds: tuple[int, ...] = ()  # the seeds of 0..seeds-1 this run computes (empty: all); tables show every one
     alignment_ns: tuple[int, ...] = (1, 2, 4, 8, 12)  # N of the alignment curve; the largest is the adaptation's N
     adaptation_ks: tuple[int, ...] = (1, 2, 5, 10, 25, 50)  # K of the adaptation curve; the largest is "ample"
     episodes: int | None = None  # alignment demos per task and side for a task set made here (None: ~1e5 steps)
@@ -99,6 +100,11 @@ class DailConfig:
                 raise UsageError(f"problems of pair {problem.pair!r} take their alignment tasks in different orders")
         object.__setattr__(self, "alignment_ns", tuple(sorted(set(self.alignment_ns))))
         object.__setattr__(self, "adaptation_ks", tuple(sorted(set(self.adaptation_ks))))
+        outside = [s for s in self.only_seeds if not 0 <= s < self.seeds]
+        if outside:
+            raise UsageError(f"--only-seeds {outside}: the grid's seeds are 0..{self.seeds - 1}; raise --seeds to "
+                             f"{max(outside) + 1} or drop them")  # fmt: skip
+        object.__setattr__(self, "only_seeds", tuple(sorted(set(self.only_seeds))))
         GamaConfig(**self.gama)  # a bad override fails here
         if TRUTH_PROXY in self.methods:
             from gama.alignment import has_truth_alignment
@@ -135,7 +141,8 @@ def quick_config(**overrides: Any) -> DailConfig:
 
 
 def grid_points(config: DailConfig) -> list[tuple[str, str, int, int, int]]:
-    """Every (problem, method, N, K, seed) job of the grid, references first; N = 0 or K = 0 where unused."""
+    """Every (problem, method, N, K, seed) job of the grid (of ``only_seeds`` where given), references first; N = 0
+    or K = 0 where unused."""
     n_max, k_max = max(config.alignment_ns), max(config.adaptation_ks)
     points: dict[tuple[str, int, int], None] = {}
     for method in CURVES["alignment"]:
@@ -147,7 +154,8 @@ def grid_points(config: DailConfig) -> list[tuple[str, str, int, int, int]]:
     points["random-map", n_max, k_max] = None
     points["sac-true", 0, 0] = None
     chosen = [(m, 0, 0) for m in REFERENCES] + [p for p in points if p[0] in config.methods]
-    return [(problem, m, n, k, s) for problem in config.problems for s in range(config.seeds) for m, n, k in chosen]
+    seeds = config.only_seeds or range(config.seeds)
+    return [(problem, m, n, k, s) for problem in config.problems for s in seeds for m, n, k in chosen]
 
 
 def score_key(problem: str, method: str, n: int, k: int, seed: int) -> str:
@@ -234,49 +242,52 @@ def run(config: DailConfig, out: Path, root: str | None = None, progress: bool =
         address: str | None = None) -> dict[str, Any]:  # fmt: skip
     """Fit and score every job of ``config`` not already in ``out/results.json``; return the results:
     ``{"settings", "alignments": {key: {seconds, gama_loss}}, "scores": {key: {score, return, tasks, seconds}}}``."""
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / "results.json"
-    settings = config.settings()
-    results = json.loads(path.read_text()) if path.exists() else {"settings": settings, "alignments": {}, "scores": {}}
-    # a file older than the RL methods has no RL job, so any RL settings agree with it: record them
-    results["settings"] |= {k: settings[k] for k in NEW_SETTINGS if k not in results["settings"]}
-    if results["settings"] != settings:
-        raise UsageError(f"{path} holds results made with other settings ({results['settings']}, now {settings}); "
-                         "choose another --out or delete it")  # fmt: skip
-    for pair in dict.fromkeys(get_problem(p).pair for p in config.problems):  # no alignments of another GamaConfig
-        aligned = any(key.startswith(f"{pair} N=") for key in results["alignments"])
-        table1.check_gama_config(results, pair, config.gama, path, aligned)
-    points = [p for p in grid_points(config) if score_key(*p) not in results["scores"]]
-    for pair in dict.fromkeys(get_problem(p[0]).pair for p in points):  # made here, once, before any worker
-        _task_set(pair, root, config.episodes, max(config.adaptation_ks))
-    needed = dict.fromkeys((get_problem(p).pair, n, s) for p, m, n, _, s in points if m in ALIGNED)
-    todo = [a for a in needed if f"{a[0]} N={a[1]} seed={a[2]}" not in results["alignments"]]
+    with run_lock(out):  # one grid process per --out: results.json is read once and rewritten
+        path = out / "results.json"
+        settings = config.settings()
+        fresh = {"settings": settings, "alignments": {}, "scores": {}}
+        results = json.loads(path.read_text()) if path.exists() else fresh
+        # a file older than the RL methods has no RL job, so any RL settings agree with it: record them
+        results["settings"] |= {k: settings[k] for k in NEW_SETTINGS if k not in results["settings"]}
+        if results["settings"] != settings:
+            raise UsageError(f"{path} holds results made with other settings ({results['settings']}, now "
+                             f"{settings}); choose another --out or delete it")  # fmt: skip
+        for pair in dict.fromkeys(get_problem(p).pair for p in config.problems):  # no alignment of another GamaConfig
+            aligned = any(key.startswith(f"{pair} N=") for key in results["alignments"])
+            table1.check_gama_config(results, pair, config.gama, path, aligned)
+        points = [p for p in grid_points(config) if score_key(*p) not in results["scores"]]
+        for pair in dict.fromkeys(get_problem(p[0]).pair for p in points):  # made here, once, before any worker
+            _task_set(pair, root, config.episodes, max(config.adaptation_ks))
+        needed = dict.fromkeys((get_problem(p).pair, n, s) for p, m, n, _, s in points if m in ALIGNED)
+        todo = [a for a in needed if f"{a[0]} N={a[1]} seed={a[2]}" not in results["alignments"]]
 
-    # sac-true is one job per (sanity_problem, seed), its score recorded for every problem that shares it
-    runs: dict[Any, str] = {}  # what a job computes -> the first job's key
-    sharing: dict[str, list[str]] = {}  # a job's key -> the score keys it fills
-    for p in points:
-        key = score_key(*p)
-        job = runs.setdefault((sanity_problem(p[0]), p[4]) if p[1] == "sac-true" else key, key)
-        sharing.setdefault(job, []).append(key)
+        # sac-true is one job per (sanity_problem, seed), its score recorded for every problem that shares it
+        runs: dict[Any, str] = {}  # what a job computes -> the first job's key
+        sharing: dict[str, list[str]] = {}  # a job's key -> the score keys it fills
+        for p in points:
+            key = score_key(*p)
+            job = runs.setdefault((sanity_problem(p[0]), p[4]) if p[1] == "sac-true" else key, key)
+            sharing.setdefault(job, []).append(key)
 
-    def record(store: str):
-        def on_done(job: Job, result: dict[str, Any]) -> None:
-            for key in sharing.get(job.key, [job.key]):
-                results[store][key] = result
-            _atomic_json(path, results)
+        def record(store: str):
+            def on_done(job: Job, result: dict[str, Any]) -> None:
+                for key in sharing.get(job.key, [job.key]):
+                    results[store][key] = result
+                _atomic_json(path, results)
 
-        return on_done
+            return on_done
 
-    _atomic_json(path, results)
-    run_grid([Job(f"{pair} N={n} seed={s}", fit_alignment, (config, out, root, pair, n, s)) for pair, n, s in todo],
-             record("alignments"), workers=workers, address=address, progress=progress, desc="dail alignments")  # fmt: skip
-    # a bar per SAC run where the jobs run in this process (several workers' bars would overwrite each other)
-    here = progress and workers == 1 and address is None
-    fit = functools.partial(fit_and_score, progress=True) if here else fit_and_score
-    jobs = [Job(score_key(*p), fit, (config, out, root, *p)) for p in points if score_key(*p) in sharing]
-    run_grid(jobs, record("scores"), workers=workers, address=address, progress=progress, desc="dail methods")
-    return results
+        _atomic_json(path, results)
+        alignments = [Job(f"{pair} N={n} seed={s}", fit_alignment, (config, out, root, pair, n, s))
+                      for pair, n, s in todo]  # fmt: skip
+        run_grid(alignments, record("alignments"), workers=workers, address=address, progress=progress,
+                 desc="dail alignments")  # fmt: skip
+        # a bar per SAC run where the jobs run in this process (several workers' bars would overwrite each other)
+        here = progress and workers == 1 and address is None
+        fit = functools.partial(fit_and_score, progress=True) if here else fit_and_score
+        jobs = [Job(score_key(*p), fit, (config, out, root, *p)) for p in points if score_key(*p) in sharing]
+        run_grid(jobs, record("scores"), workers=workers, address=address, progress=progress, desc="dail methods")
+        return results
 
 
 def mean_std(values: list[float]) -> tuple[float, float]:
