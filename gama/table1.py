@@ -30,7 +30,7 @@ from gama.demos import held_out_split
 from gama.domains import get_domain, get_pair
 from gama.errors import UsageError
 from gama.grid import Job, run_grid
-from gama.rundir import atomic_write
+from gama.rundir import atomic_write, run_lock
 
 __all__ = [
     "PAPER",
@@ -176,46 +176,46 @@ def run(
     "errors_up_to_symmetry": {...}, "errors_held_out": {...}}``: the error on the expert's rollouts, the same
     against the nearest of the ground truth and its symmetries, and the error on the held-out demonstrations.
     Pairs, methods and seeds may be added between runs into the same ``out``; the fitting
-    settings may not. The fits run on ``workers`` processes (or the Ray cluster at ``address``, see
+    settings may not, and a second process into the same ``out`` is refused while one runs. The fits run on ``workers`` processes (or the Ray cluster at ``address``, see
     :func:`gama.grid.run_grid`); each finished one is saved at once, and the numbers do not depend on how many.
 
     Seed 0's predictions on the expert's rollouts by :data:`FIGURE_METHODS` are kept in ``out/maps/`` for
     :func:`plot_maps`.
     """
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "maps").mkdir(exist_ok=True)
-    path = out / "results.json"
-    settings = {k: v for k, v in config.to_dict().items() if k in ("gama", "hyper", "episodes", "eval_episodes")}
-    results = json.loads(path.read_text()) if path.exists() else {"settings": settings, "data": {}, "errors": {}}
-    if results["settings"] != settings:
-        raise UsageError(
-            f"{path} holds results fitted with other settings ({results['settings']}, now {settings}); choose "
-            "another --out or delete it"
-        )
-    if "gama" in config.methods:
-        for pair in config.pairs:
-            check_gama_config(results, pair, config.gama, path, bool(results["errors"].get(pair, {}).get("gama")))
-    jobs = [(p, m, s) for p in config.pairs for m in config.methods for s in range(config.seeds)]
-    todo = [(p, m, s) for p, m, s in jobs if str(s) not in results["errors"].get(p, {}).get(m, {})]
-    for pair in dict.fromkeys(p for p, _, _ in todo):  # made here, once, before any worker needs them
-        ts = _task_set(pair, root, config.episodes, progress)
-        results["data"][pair] = {
-            "tasks": len(ts.alignment),
-            "self_episodes": sum(len(x) for x, _ in ts.alignment.values()),
-            "expert_episodes": sum(len(y) for _, y in ts.alignment.values()),
-            "self_transitions": sum(len(e) for x, _ in ts.alignment.values() for e in x),
-        }
+    with run_lock(out):  # one table1 process per --out: results.json is read once and rewritten
+        (out / "maps").mkdir(exist_ok=True)
+        path = out / "results.json"
+        settings = {k: v for k, v in config.to_dict().items() if k in ("gama", "hyper", "episodes", "eval_episodes")}
+        results = json.loads(path.read_text()) if path.exists() else {"settings": settings, "data": {}, "errors": {}}
+        if results["settings"] != settings:
+            raise UsageError(
+                f"{path} holds results fitted with other settings ({results['settings']}, now {settings}); choose "
+                "another --out or delete it"
+            )
+        if "gama" in config.methods:
+            for pair in config.pairs:
+                check_gama_config(results, pair, config.gama, path, bool(results["errors"].get(pair, {}).get("gama")))
+        jobs = [(p, m, s) for p in config.pairs for m in config.methods for s in range(config.seeds)]
+        todo = [(p, m, s) for p, m, s in jobs if str(s) not in results["errors"].get(p, {}).get(m, {})]
+        for pair in dict.fromkeys(p for p, _, _ in todo):  # made here, once, before any worker needs them
+            ts = _task_set(pair, root, config.episodes, progress)
+            results["data"][pair] = {
+                "tasks": len(ts.alignment),
+                "self_episodes": sum(len(x) for x, _ in ts.alignment.values()),
+                "expert_episodes": sum(len(y) for _, y in ts.alignment.values()),
+                "self_transitions": sum(len(e) for x, _ in ts.alignment.values() for e in x),
+            }
 
-    def record(job: Job, errors: dict[str, float]) -> None:
-        pair, method, seed = job.args[3:6]
-        for key, error in errors.items():
-            results.setdefault(key, {}).setdefault(pair, {}).setdefault(method, {})[str(seed)] = error
-        _atomic_json(path, results)
+        def record(job: Job, errors: dict[str, float]) -> None:
+            pair, method, seed = job.args[3:6]
+            for key, error in errors.items():
+                results.setdefault(key, {}).setdefault(pair, {}).setdefault(method, {})[str(seed)] = error
+            _atomic_json(path, results)
 
-    grid = [Job(f"{p} {m} seed {s}", fit_and_score, (config, out, root, p, m, s, progress and workers == 1))
-            for p, m, s in todo]  # fmt: skip
-    run_grid(grid, record, workers=workers, address=address, progress=progress, desc="table1")
-    return results
+        grid = [Job(f"{p} {m} seed {s}", fit_and_score, (config, out, root, p, m, s, progress and workers == 1))
+                for p, m, s in todo]  # fmt: skip
+        run_grid(grid, record, workers=workers, address=address, progress=progress, desc="table1")
+        return results
 
 
 @functools.lru_cache(maxsize=8)

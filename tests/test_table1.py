@@ -9,6 +9,7 @@ from __future__ import annotations
 import csv
 import inspect
 import json
+import os
 
 import numpy as np
 import pytest
@@ -17,6 +18,7 @@ from gama import table1
 from gama.baselines import fitter
 from gama.cli import main
 from gama.datasets import load_task_set, make_task_set
+from gama.rundir import CheckpointError, run_lock
 
 TINY_GAMA = {"model_steps": 20, "pretrain_steps": 10, "align_steps": 20, "inverse_steps": 0, "eval_every": 10,
              "eval_size": 64, "batch_size": 32}  # fmt: skip
@@ -95,6 +97,12 @@ def test_run_scores_every_method_and_seed_then_resumes_without_refitting(root, t
     (out / "results.json").write_text(json.dumps(edited))
     with pytest.raises(ValueError, match="no GamaConfig recorded"):
         table1.run(tiny(), out, root=str(root), progress=False)
+
+
+def test_a_table_refuses_an_output_directory_that_another_run_holds(root, tmp_path):
+    with run_lock(tmp_path), pytest.raises(CheckpointError, match=f"in use by another run \\(process {os.getpid()}"):
+        table1.run(tiny(methods=("random",)), tmp_path, root=str(root), progress=False)
+    assert not (tmp_path / "results.json").exists()
 
 
 def test_tables_and_figure_are_written_from_the_results(root, tmp_path):
