@@ -175,9 +175,10 @@ def run(
     results: ``{"settings", "data": {pair: {...}}, "errors": {pair: {method: {seed: error}}},
     "errors_up_to_symmetry": {...}, "errors_held_out": {...}}``: the error on the expert's rollouts, the same
     against the nearest of the ground truth and its symmetries, and the error on the held-out demonstrations.
-    Pairs, methods and seeds may be added between runs into the same ``out``; the fitting
-    settings may not, and a second process into the same ``out`` is refused while one runs. The fits run on ``workers`` processes (or the Ray cluster at ``address``, see
-    :func:`gama.grid.run_grid`); each finished one is saved at once, and the numbers do not depend on how many.
+    Pairs, methods and seeds may be added between runs into the same ``out``; the fitting settings may not, and a
+    second process into the same ``out`` is refused while one runs. The fits run on ``workers`` processes (or the
+    Ray cluster at ``address``, see :func:`gama.grid.run_grid`); each finished one is saved at once, and the numbers
+    do not depend on how many.
 
     Seed 0's predictions on the expert's rollouts by :data:`FIGURE_METHODS` are kept in ``out/maps/`` for
     :func:`plot_maps`.
