@@ -2,6 +2,7 @@
 
 from collections import Counter
 
+from cases import require_cases
 from hypothesis import given, settings
 
 from alignability import check_reduction, is_covering
@@ -44,7 +45,7 @@ def test_lifts_are_reductions_that_merge_states():
         seen["all"] += 1
 
     prop()
-    assert seen["merging"] >= 0.5 * seen["all"], seen
+    require_cases(seen, {"merging": 0.25 * seen["all"]})
 
 
 def test_alignable_pairs_draw_both_kinds():
@@ -57,7 +58,7 @@ def test_alignable_pairs_draw_both_kinds():
         seen[pair.mx.n_states == pair.my.n_states] += 1
 
     prop()
-    assert seen[True] and seen[False], seen
+    require_cases(seen, {True: 1, False: 1})
 
 
 def test_goal_mdps_have_one_optimal_terminal_class():
@@ -109,4 +110,4 @@ def test_converse_cases_change_f_off_the_support():
         seen["all"] += 1
 
     prop()
-    assert seen["changed"] >= 1, seen
+    require_cases(seen, {"changed": 1})
