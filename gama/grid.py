@@ -8,21 +8,31 @@ here), which is also what keeps those numbers identical. The caller records each
 worker that dies (killed, out of memory) takes only its job with it: the job is retried on a fresh worker, up to
 ``retries`` times; a job that raises stops the grid, since that is a bug or a user error, not a lost worker.
 
-Backends: ``workers=1`` runs the jobs here, in order; more workers use Ray when it is installed (``pip install
--e '.[cluster]'``; a local cluster started here, or the one at ``address``), else a local process pool.
+Where the jobs run is a :class:`Backend`: ``workers=1`` runs them here, in order; more workers use a local process
+pool (``engine="pool"``, the default) or Ray (``engine="ray"``, ``pip install -e '.[cluster]'``: a local cluster
+started here, or the running one at ``address``, which implies Ray). :meth:`Backend.check` refuses a backend that
+cannot work (Ray missing, nothing or no Ray cluster answering at the address) in one line, within
+``connect_timeout`` seconds, before any work is done.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as futures
 import multiprocessing
+import socket
+import subprocess
+import sys
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 from tqdm.auto import tqdm
 
-__all__ = ["Job", "LostWorker", "run_grid"]
+from gama.errors import UsageError
+
+__all__ = ["ENGINES", "Backend", "Job", "LostWorker", "run_grid"]
+
+ENGINES = ("pool", "ray")
 
 
 @dataclass(frozen=True)
@@ -36,6 +46,98 @@ class Job:
 
 class LostWorker(RuntimeError):
     """A job whose worker died on every try."""
+
+
+@dataclass(frozen=True)
+class Backend:
+    """Where a grid's jobs run: ``workers`` at a time, on ``engine`` ("pool" or "ray"; ``None``: Ray when an
+    ``address`` is given, else the pool), the Ray cluster at ``address`` (``HOST:PORT``, as ``ray start --head``
+    prints it) or a local one; ``connect_timeout`` bounds the wait for that cluster, in seconds."""
+
+    workers: int = 1
+    engine: str | None = None
+    address: str | None = None
+    connect_timeout: float = 30.0
+
+    def __post_init__(self) -> None:
+        if self.workers < 1:
+            raise UsageError(f"workers must be >= 1, got {self.workers}")
+        if self.engine not in (None, *ENGINES):
+            raise UsageError(f"engine must be one of {', '.join(ENGINES)}, got {self.engine!r}")
+        if self.address is not None and self.engine == "pool":
+            raise UsageError("--address names a Ray cluster: use it with --engine ray (or leave --engine out)")
+        if self.address is not None:
+            _host_port(self.address)
+        if not self.connect_timeout > 0:
+            raise UsageError(f"connect timeout must be > 0 seconds, got {self.connect_timeout}")
+
+    @property
+    def ray(self) -> bool:
+        """Whether the jobs run on Ray."""
+        return self.engine == "ray" or (self.engine is None and self.address is not None)
+
+    def check(self) -> None:
+        """Refuse, in one line and within ``connect_timeout`` seconds, a backend that cannot run: Ray not
+        installed, nothing listening at ``address``, or no Ray cluster answering there."""
+        if not self.ray:
+            return
+        _import_ray()
+        if self.address is None:
+            return
+        try:
+            socket.create_connection(_host_port(self.address), timeout=self.connect_timeout).close()
+        except OSError as err:
+            raise UsageError(
+                f"--address {self.address}: nothing answers there ({err.strerror or err}); start a "
+                "cluster with `ray start --head` and pass the address it prints"
+            ) from None
+        _probe(self.address, self.connect_timeout)
+
+
+def _host_port(address: str) -> tuple[str, int]:
+    host, sep, port = address.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise UsageError(f"--address takes HOST:PORT (as `ray start --head` prints it), got {address!r}")
+    return host, int(port)
+
+
+def _import_ray() -> Any:
+    try:
+        import ray
+    except ImportError:
+        raise UsageError("--engine ray and --address need Ray: pip install -e '.[cluster]'") from None
+    return ray
+
+
+_PROBE = """
+import sys
+import ray
+ray.init(address=sys.argv[1], include_dashboard=False, log_to_driver=False, configure_logging=False)
+ray.shutdown()
+"""
+
+
+def _probe(address: str, timeout: float) -> None:
+    """Connect to the Ray cluster at ``address`` from a child process, refused in one line if that fails or does
+    not finish within ``timeout`` seconds (``ray.init`` retries for minutes at an address that is not a Ray
+    cluster's, and its own logs would fill the terminal): the child is killed and its output kept from the user."""
+    where = f"the Ray cluster at {address}"
+    try:
+        argv = [sys.executable, "-c", _PROBE, address]
+        done = subprocess.run(argv, capture_output=True, text=True, timeout=timeout, check=False)
+    except subprocess.TimeoutExpired:
+        raise UsageError(
+            f"{where} did not answer within {timeout:g} s: is it a Ray cluster's address (`ray status` on its head "
+            "node)? --connect-timeout waits longer"
+        ) from None
+    if done.returncode != 0:
+        lines = [line.strip() for line in done.stderr.splitlines() if line.strip()]
+        raise UsageError(f"cannot connect to {where}: {lines[-1] if lines else f'exit {done.returncode}'}")
+
+
+def _connect(ray: Any, backend: Backend) -> None:
+    local = {} if backend.address else {"num_cpus": backend.workers, "_node_ip_address": "127.0.0.1"}  # this machine
+    ray.init(address=backend.address, include_dashboard=False, log_to_driver=False, configure_logging=False, **local)
 
 
 def _one_thread() -> None:
@@ -54,16 +156,14 @@ def _call(job: Job) -> Any:
 def run_grid(
     jobs: Sequence[Job],
     on_done: Callable[[Job, Any], None],
-    workers: int = 1,
-    address: str | None = None,
+    backend: Backend | None = None,
     retries: int = 2,
     progress: bool = True,
     desc: str = "grid",
 ) -> None:
-    """Run every job of ``jobs`` and call ``on_done(job, result)`` here as each finishes (in any order when
-    ``workers > 1``). ``address`` names a running Ray cluster (``ray start --head`` prints it)."""
-    if workers < 1:
-        raise ValueError(f"workers must be >= 1, got {workers}")
+    """Run every job of ``jobs`` on ``backend`` (default: here, in order) and call ``on_done(job, result)`` here
+    as each finishes (in any order when ``backend.workers > 1``)."""
+    backend = backend or Backend()
     if len({job.key for job in jobs}) != len(jobs):
         raise ValueError("every job of a grid needs its own key")
     with tqdm(total=len(jobs), desc=desc, disable=not progress) as bar:
@@ -72,19 +172,14 @@ def run_grid(
             on_done(job, result)
             bar.update(1)
 
-        if address is None and (workers == 1 or len(jobs) <= 1):
+        if backend.ray:
+            _ray(_import_ray(), jobs, done, backend, retries)
+        elif backend.workers == 1 or len(jobs) <= 1:
             for job in jobs:
                 bar.set_postfix_str(job.key)
                 done(job, _call(job))
-            return
-        try:
-            import ray
-        except ImportError:
-            if address is not None:
-                raise ValueError("--address needs Ray: pip install -e '.[cluster]'") from None
-            _pool(jobs, done, workers, retries)
         else:
-            _ray(ray, jobs, done, workers, address, retries)
+            _pool(jobs, done, backend.workers, retries)
 
 
 def _pool(jobs: Sequence[Job], done: Callable[[Job, Any], None], workers: int, retries: int) -> None:
@@ -131,13 +226,11 @@ def _waits(job: Job, running: Iterable[Job], suspects: set[str]) -> bool:
     return bool(running) and (job.key in suspects or any(other.key in suspects for other in running))
 
 
-def _ray(ray: Any, jobs: Sequence[Job], done: Callable[[Job, Any], None], workers: int, address: str | None,
-         retries: int) -> None:  # fmt: skip
+def _ray(ray: Any, jobs: Sequence[Job], done: Callable[[Job, Any], None], backend: Backend, retries: int) -> None:
     """Ray retries a task whose worker died (``max_retries``); a task that raised fails the grid."""
     started = not ray.is_initialized()
     if started:
-        local = {} if address else {"num_cpus": workers, "_node_ip_address": "127.0.0.1"}  # this machine only
-        ray.init(address=address, include_dashboard=False, log_to_driver=False, configure_logging=False, **local)
+        _connect(ray, backend)
     try:
         remote = ray.remote(num_cpus=1, max_retries=retries, retry_exceptions=False)(_call)
         pending = {remote.remote(job): job for job in jobs}

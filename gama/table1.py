@@ -29,7 +29,7 @@ from gama.config import QUICK_GAMA, GamaConfig
 from gama.demos import held_out_split
 from gama.domains import get_domain, get_pair
 from gama.errors import UsageError
-from gama.grid import Job, run_grid
+from gama.grid import Backend, Job, run_grid
 from gama.rundir import atomic_write, run_lock
 
 __all__ = [
@@ -168,17 +168,15 @@ def run(
     out: Path,
     root: str | None = None,
     progress: bool = True,
-    workers: int = 1,
-    address: str | None = None,
+    backend: Backend | None = None,
 ) -> dict[str, Any]:
     """Fit and score every (pair, method, seed) of ``config`` not already in ``out/results.json``; return the
     results: ``{"settings", "data": {pair: {...}}, "errors": {pair: {method: {seed: error}}},
     "errors_up_to_symmetry": {...}, "errors_held_out": {...}}``: the error on the expert's rollouts, the same
     against the nearest of the ground truth and its symmetries, and the error on the held-out demonstrations.
     Pairs, methods and seeds may be added between runs into the same ``out``; the fitting settings may not, and a
-    second process into the same ``out`` is refused while one runs. The fits run on ``workers`` processes (or the
-    Ray cluster at ``address``, see :func:`gama.grid.run_grid`); each finished one is saved at once, and the numbers
-    do not depend on how many.
+    second process into the same ``out`` is refused while one runs. The fits run on ``backend`` (default: here; see
+    :class:`gama.grid.Backend`); each finished one is saved at once, and the numbers do not depend on where.
 
     Seed 0's predictions on the expert's rollouts by :data:`FIGURE_METHODS` are kept in ``out/maps/`` for
     :func:`plot_maps`.
@@ -213,9 +211,10 @@ def run(
                 results.setdefault(key, {}).setdefault(pair, {}).setdefault(method, {})[str(seed)] = error
             _atomic_json(path, results)
 
-        grid = [Job(f"{p} {m} seed {s}", fit_and_score, (config, out, root, p, m, s, progress and workers == 1))
+        here = backend is None or (backend.workers == 1 and not backend.ray)  # a bar per fit only in this process
+        grid = [Job(f"{p} {m} seed {s}", fit_and_score, (config, out, root, p, m, s, progress and here))
                 for p, m, s in todo]  # fmt: skip
-        run_grid(grid, record, workers=workers, address=address, progress=progress, desc="table1")
+        run_grid(grid, record, backend, progress=progress, desc="table1")
         return results
 
 

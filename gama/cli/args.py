@@ -4,14 +4,25 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import sys
 from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any, TypeVar
 
 from gama.config import GamaConfig
 from gama.errors import UsageError
+from gama.grid import ENGINES, Backend
 
-__all__ = ["at_least", "sizes", "root_argument", "grid_arguments", "gama_arguments", "with_gama_overrides"]
+__all__ = [
+    "at_least",
+    "sizes",
+    "root_argument",
+    "show_progress",
+    "grid_arguments",
+    "grid_backend",
+    "gama_arguments",
+    "with_gama_overrides",
+]
 
 Grid = TypeVar("Grid")  # a grid's frozen config dataclass with a ``gama`` dict of GamaConfig overrides
 
@@ -52,14 +63,46 @@ def root_argument(parser: argparse.ArgumentParser, old_name: bool = False) -> No
         parser.add_argument("--data", dest="root", type=Path, help=argparse.SUPPRESS)
 
 
+def show_progress(args: argparse.Namespace) -> bool:
+    """Whether a command draws progress bars: not with ``--no-progress``, and only where stderr is a terminal (a
+    redirected stream, a log file, gets none)."""
+    return not args.no_progress and sys.stderr.isatty()
+
+
 def grid_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--workers`` and ``--address``, for a command that runs a grid of fits (:func:`gama.grid.run_grid`)."""
-    parser.add_argument("--workers", type=at_least(1), default=1,
-                        help="fit this many jobs at a time, on Ray when it is installed (pip install -e "
-                        "'.[cluster]'), else on a local process pool; the numbers do not depend on it (default 1: "
-                        "in this process)")  # fmt: skip
-    parser.add_argument("--address", default=None, metavar="HOST:PORT",
-                        help="run the jobs on the Ray cluster at this address instead of a local one")  # fmt: skip
+    """``--workers``, ``--engine``, ``--address`` and ``--connect-timeout``, for a command that runs a grid of fits
+    (:class:`gama.grid.Backend`); :func:`grid_backend` reads them."""
+    parser.add_argument(
+        "--workers",
+        type=at_least(1),
+        default=1,
+        help="fit this many jobs at a time; the numbers do not depend on it (default 1: in this process)",
+    )
+    parser.add_argument(
+        "--engine",
+        choices=ENGINES,
+        default=None,
+        help="where the workers run: pool, processes on this machine, or ray, a Ray cluster (pip install -e "
+        "'.[cluster]'; a local one unless --address names one) (default: ray with --address, else pool)",
+    )
+    parser.add_argument(
+        "--address", default=None, metavar="HOST:PORT", help="run the jobs on the running Ray cluster at this address"
+    )
+    parser.add_argument(
+        "--connect-timeout",
+        type=float,
+        default=30.0,
+        metavar="SECONDS",
+        help="give up on the Ray cluster if it has not answered within this many seconds (default 30)",
+    )
+
+
+def grid_backend(args: argparse.Namespace) -> Backend:
+    """The :class:`Backend` that :func:`grid_arguments`' flags name, checked before any work is done: Ray missing,
+    or nothing or no Ray cluster answering at ``--address``, is one line within ``--connect-timeout``."""
+    backend = Backend(args.workers, args.engine, args.address, args.connect_timeout)
+    backend.check()
+    return backend
 
 
 _GAMA_FIELDS = {f.name: f.default for f in dataclasses.fields(GamaConfig)}

@@ -8,7 +8,15 @@ import math
 from pathlib import Path
 from typing import Any
 
-from gama.cli.args import at_least, gama_arguments, grid_arguments, root_argument, with_gama_overrides
+from gama.cli.args import (
+    at_least,
+    gama_arguments,
+    grid_arguments,
+    grid_backend,
+    root_argument,
+    show_progress,
+    with_gama_overrides,
+)
 from gama.dail.grid import full_config, plot_curves, quick_config, run, summarise, write_tables
 from gama.dail.methods import METHODS, PROXY, RL_METHODS, TRUTH_PROXY
 from gama.dail.problems import PROBLEMS, get_problem
@@ -81,14 +89,17 @@ def _main(args: argparse.Namespace) -> int:
         overrides["problems"] = tuple(get_problem(name).name for name in args.problems)
     config = (quick_config if args.quick else full_config)(**overrides)
     config = with_gama_overrides(config, args.gama, {get_problem(p).pair for p in config.problems})
+    backend = grid_backend(args)
     out = args.out or Path("results/dail-quick" if args.quick else "results/dail")
     args.interrupted = f"every finished job is kept in {out / 'results.json'}: rerun the same command to resume"
-    results = run(config, out, args.root, progress=not args.no_progress, workers=args.workers, address=args.address)
+    results = run(config, out, args.root, progress=show_progress(args), backend=backend)
     table = write_tables(results, config, out)
     figures = plot_curves(results, config, out)
     if args.json:
-        rows = [{k: None if isinstance(v, float) and not math.isfinite(v) else v for k, v in row.items()}
-                for row in summarise(results, config)]  # JSON has no NaN: a cell without a value is null
+        rows = [
+            {k: None if isinstance(v, float) and not math.isfinite(v) else v for k, v in row.items()}
+            for row in summarise(results, config)
+        ]  # JSON has no NaN: a cell without a value is null
         print(json.dumps({"rows": rows}, indent=2, allow_nan=False))
         return 0
     print(table)

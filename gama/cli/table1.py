@@ -7,7 +7,15 @@ import json
 from pathlib import Path
 from typing import Any
 
-from gama.cli.args import at_least, gama_arguments, grid_arguments, root_argument, with_gama_overrides
+from gama.cli.args import (
+    at_least,
+    gama_arguments,
+    grid_arguments,
+    grid_backend,
+    root_argument,
+    show_progress,
+    with_gama_overrides,
+)
 from gama.domains import get_pair
 from gama.errors import UsageError
 from gama.table1 import METHODS, PAIRS, full_config, plot_maps, quick_config, run, summarise, write_tables
@@ -64,9 +72,10 @@ def _main(args: argparse.Namespace) -> int:
     for pair in config.pairs:
         get_pair(pair)  # an unknown name fails here, before anything runs
     config = with_gama_overrides(config, args.gama, config.pairs)
+    backend = grid_backend(args)
     out = args.out or Path("results/table1-quick" if args.quick else "results/table1")
     args.interrupted = f"every finished fit is kept in {out / 'results.json'}: rerun the same command to resume"
-    results = run(config, out, args.root, progress=not args.no_progress, workers=args.workers, address=args.address)
+    results = run(config, out, args.root, progress=show_progress(args), backend=backend)
     table = write_tables(results, config, out)
     figure = plot_maps(out, config.pairs, out / "table1-maps.png")
     if args.json:

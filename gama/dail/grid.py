@@ -50,7 +50,7 @@ from gama.dail.problems import PROBLEMS, get_problem, normalised, sanity_problem
 from gama.dail.rl import AdversarialSettings, SACSettings
 from gama.demos import TaskSet
 from gama.errors import UsageError
-from gama.grid import Job, run_grid
+from gama.grid import Backend, Job, run_grid
 from gama.rundir import atomic_write, run_lock
 
 __all__ = ["DailConfig", "full_config", "quick_config", "grid_points", "score_key", "rl_run_dir", "mean_std", "run",
@@ -238,10 +238,12 @@ def _atomic_json(path: Path, obj: Any) -> None:
     atomic_write(path, lambda tmp: tmp.write_text(json.dumps(obj, indent=1)))
 
 
-def run(config: DailConfig, out: Path, root: str | None = None, progress: bool = True, workers: int = 1,
-        address: str | None = None) -> dict[str, Any]:  # fmt: skip
+def run(
+    config: DailConfig, out: Path, root: str | None = None, progress: bool = True, backend: Backend | None = None
+) -> dict[str, Any]:
     """Fit and score every job of ``config`` not already in ``out/results.json``; return the results:
-    ``{"settings", "alignments": {key: {seconds, gama_loss}}, "scores": {key: {score, return, tasks, seconds}}}``."""
+    ``{"settings", "alignments": {key: {seconds, gama_loss}}, "scores": {key: {score, return, tasks, seconds}}}``.
+    The jobs run on ``backend`` (default: here; see :class:`gama.grid.Backend`)."""
     with run_lock(out):  # one grid process per --out: results.json is read once and rewritten
         path = out / "results.json"
         settings = config.settings()
@@ -280,13 +282,12 @@ def run(config: DailConfig, out: Path, root: str | None = None, progress: bool =
         _atomic_json(path, results)
         alignments = [Job(f"{pair} N={n} seed={s}", fit_alignment, (config, out, root, pair, n, s))
                       for pair, n, s in todo]  # fmt: skip
-        run_grid(alignments, record("alignments"), workers=workers, address=address, progress=progress,
-                 desc="dail alignments")  # fmt: skip
+        run_grid(alignments, record("alignments"), backend, progress=progress, desc="dail alignments")
         # a bar per SAC run where the jobs run in this process (several workers' bars would overwrite each other)
-        here = progress and workers == 1 and address is None
+        here = progress and (backend is None or (backend.workers == 1 and not backend.ray))
         fit = functools.partial(fit_and_score, progress=True) if here else fit_and_score
         jobs = [Job(score_key(*p), fit, (config, out, root, *p)) for p in points if score_key(*p) in sharing]
-        run_grid(jobs, record("scores"), workers=workers, address=address, progress=progress, desc="dail methods")
+        run_grid(jobs, record("scores"), backend, progress=progress, desc="dail methods")
         return results
 
 
