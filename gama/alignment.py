@@ -20,7 +20,7 @@ from gama.networks import Affine, mlp
 from gama.rundir import CheckpointError, atomic_write, check_sha256, content_sha256
 
 __all__ = ["ALIGNMENT_FORMAT", "Alignment", "MeanMap", "StateMapNet", "TruthAlignment", "has_truth_alignment",
-           "alignment_modules"]
+           "alignment_directory", "alignment_modules"]
 
 ALIGNMENT_FORMAT = "gama-alignment/1"
 
@@ -144,10 +144,10 @@ class Alignment:
 
     @classmethod
     def load(cls, directory: str | os.PathLike) -> Alignment:
-        """Read an alignment written by :meth:`save` (or by a finished :func:`align` run directory); weights
-        that do not match their recorded SHA-256 are refused (:class:`CheckpointError`), and an alignment saved
-        before checksums were recorded loads with a warning."""
-        directory = Path(directory)
+        """Read an alignment written by :meth:`save` (or by a finished :func:`align` run directory), named by its
+        directory or by one of its two files; weights that do not match their recorded SHA-256 are refused
+        (:class:`CheckpointError`), and an alignment saved before checksums were recorded loads with a warning."""
+        directory = alignment_directory(directory)
         spec_path, weights_path = directory / "alignment.json", directory / "alignment.pt"
         for path in (spec_path, weights_path):
             if not path.is_file():
@@ -166,6 +166,13 @@ class Alignment:
         if spec.get("format") != ALIGNMENT_FORMAT:
             raise CheckpointError(f"{spec_path} has format {spec.get('format')!r}, expected {ALIGNMENT_FORMAT!r}")
         return cls(spec, modules)
+
+
+def alignment_directory(path: str | os.PathLike) -> Path:
+    """The directory of a saved alignment named by the directory or by one of its files (``alignment.json``,
+    ``alignment.pt``), as a user may name either."""
+    path = Path(path)
+    return path.parent if path.name in ("alignment.json", "alignment.pt") and path.is_file() else path
 
 
 class TruthAlignment:

@@ -10,7 +10,7 @@ from typing import Any
 from tqdm.auto import tqdm
 
 from gama.adapt import adapt_policy, behavioral_cloning
-from gama.alignment import Alignment
+from gama.alignment import Alignment, alignment_directory
 from gama.datasets import load_task_set
 from gama.demos import transitions
 from gama.domains import get_pair
@@ -31,10 +31,12 @@ def evaluate(
     seed: int = 0,
     progress: bool = False,
 ) -> dict[str, Any]:
-    """The numbers ``gama evaluate`` prints, as a dict (also written to ``directory/evaluation.json``)."""
+    """The numbers ``gama evaluate`` prints, as a dict (also written to ``directory/evaluation.json``);
+    ``directory`` may also name one of the saved alignment's files."""
     if rollouts < 1 or state_episodes < 1 or bc_steps < 1:
         raise UsageError(f"rollouts, state_episodes and bc_steps must be >= 1, got {rollouts}, {state_episodes}, "
                          f"{bc_steps}")  # fmt: skip
+    directory = alignment_directory(directory)
     alignment = Alignment.load(directory)
     pair = get_pair(alignment.pair)
     x, y = pair.domains
@@ -67,5 +69,5 @@ def evaluate(
             bar.update()
     bar.close()
     text = json.dumps(result, indent=2, allow_nan=False)
-    atomic_write(Path(directory, "evaluation.json"), lambda tmp: tmp.write_text(text))
+    atomic_write(directory / "evaluation.json", lambda tmp: tmp.write_text(text))
     return result

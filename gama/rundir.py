@@ -48,6 +48,8 @@ def run_lock(out: Path | None):
     if out is None:
         yield
         return
+    if out.exists() and not out.is_dir():
+        raise CheckpointError(f"{out} is a file, not a run directory: choose another output directory")
     out.mkdir(parents=True, exist_ok=True)
     path = out / "run.lock"
     while True:

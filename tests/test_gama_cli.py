@@ -4,11 +4,17 @@ gama`` enough for ``gymnasium.make``."""
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import importlib
 import json
+import os
+import pty
 import shutil
+import struct
 import subprocess
 import sys
+import termios
 from pathlib import Path
 
 import pytest
@@ -195,3 +201,61 @@ def test_gama_overrides_go_over_the_grids_own():
     config = with_gama_overrides(table1.quick_config(), parsed[:1], ["pen-pen"])
     assert config.gama == {**QUICK_GAMA, "inverse_steps": 0, "align_patience": 20}
     assert with_gama_overrides(table1.full_config(), [], ["pen-pen"]) == table1.full_config()
+
+
+def test_evaluate_takes_a_saved_alignments_file(capsys, root: Path, run: Path, tmp_path: Path):
+    """`gama evaluate DIR/alignment.json` (or alignment.pt), as --help says a saved Alignment is accepted."""
+    saved = tmp_path / "saved"
+    shutil.copytree(run, saved)
+    for name in ("alignment.json", "alignment.pt"):
+        (saved / "evaluation.json").unlink(missing_ok=True)
+        flags = ["--rollouts", "1", "--state-episodes", "1", "--bc-steps", "5", "--no-progress", "--json"]
+        argv = ["evaluate", str(saved / name), "--root", str(root), *flags]
+        assert cli.main(argv) == 0
+        assert json.loads(capsys.readouterr().out)["pair"] == "pen-pen"
+        assert (saved / "evaluation.json").is_file()  # beside the alignment, not inside a file
+
+
+def test_an_out_that_is_a_file_says_so(capsys, root: Path, tmp_path: Path):
+    afile = tmp_path / "afile"
+    afile.write_text("mine")
+    argv = ["align", "pen-pen", "--out", str(afile), "--root", str(root), *TINY_ALIGN]
+    _refused(capsys, argv, f"{afile} is a file, not a run directory", "choose another output directory")
+    assert afile.read_text() == "mine"
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [["table1", "--pairs", "nopair"], ["dail", "NOPE"], ["align", "nopair", "--out", "x"], ["data", "make", "nopair"]],
+)
+def test_an_unknown_name_is_refused_before_torch_is_imported(argv):
+    """An unknown pair or problem costs what argparse's own refusals cost: torch (seconds to import) stays out."""
+    code = (
+        "import sys\n"
+        "from gama import cli\n"
+        f"assert cli.main({argv!r}) == 2\n"
+        "assert 'torch' not in sys.modules, 'torch was imported to refuse a name'\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
+    assert done.returncode == 0, done.stderr
+    assert "unknown" in done.stderr and len(done.stderr.strip().splitlines()) == 1, done.stderr
+
+
+def test_progress_bars_only_on_a_terminal(tmp_path: Path):
+    """`gama data make` draws its bar where stderr is a terminal, and none into a pipe or a log file."""
+    argv = [sys.executable, "-m", "gama", "data", "make", "pen-pen", "--tasks", "1", "--episodes", "2"]
+    piped = subprocess.run([*argv, "--root", str(tmp_path / "a")], capture_output=True, text=True, check=False)
+    assert piped.returncode == 0, piped.stderr
+    assert "demos pen-pen" not in piped.stderr and "it/s" not in piped.stderr, piped.stderr
+    leader, follower = pty.openpty()
+    fcntl.ioctl(follower, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))  # a terminal 100 columns wide
+    argv = [*argv, "--root", str(tmp_path / "b")]
+    done = subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=follower, check=False)
+    os.close(follower)
+    drawn = b""
+    with contextlib.suppress(OSError):  # EIO once everything written is read
+        while chunk := os.read(leader, 4096):
+            drawn += chunk
+    os.close(leader)
+    assert done.returncode == 0
+    assert b"demos pen-pen" in drawn, drawn  # on a terminal, the bar is there

@@ -49,11 +49,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _user_errors() -> tuple[type[BaseException], ...]:
-    """Evaluated only when a command fails, so that ``gama envs`` need not import torch."""
-    from gama.align import NonFiniteLossError
-    from gama.datasets import DatasetError
-
-    return (UsageError, UnknownName, CheckpointError, DatasetError, NonFiniteLossError, FileExistsError)
+    """The errors printed in one line. A library module's own error can only have been raised once the module was
+    imported, so none is imported here: a mistake found before the work (an unknown name) costs no torch import."""
+    errors: list[type[BaseException]] = [UsageError, UnknownName, CheckpointError, FileExistsError]
+    for module, name in (("gama.align", "NonFiniteLossError"), ("gama.datasets", "DatasetError")):
+        if module in sys.modules:
+            errors.append(getattr(sys.modules[module], name))
+    return tuple(errors)
 
 
 def main(argv: list[str] | None = None) -> int:

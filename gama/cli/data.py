@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from gama import datasets, demos
-from gama.cli.args import at_least, root_argument
+from gama.cli.args import at_least, root_argument, show_progress
 from gama.domains import get_pair, pairs
 from gama.errors import UsageError
 
@@ -132,7 +132,7 @@ def _make(args: argparse.Namespace) -> int:
             episodes=episodes,
             seed=args.seed,
             root=args.root,
-            progress=not args.no_progress,
+            progress=show_progress(args),
             overwrite=args.force,
             target_episodes=args.target_episodes,
             variation=variation,

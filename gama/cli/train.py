@@ -9,7 +9,7 @@ import dataclasses
 import json
 from pathlib import Path
 
-from gama.cli.args import at_least, root_argument, sizes
+from gama.cli.args import at_least, root_argument, show_progress, sizes
 from gama.config import QUICK_GAMA, GamaConfig
 from gama.datasets import load_task_set
 from gama.domains import get_pair
@@ -74,7 +74,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "demonstrations and run g . pi_y,T . f in the self domain (mean undiscounted return over the rollouts), "
         "next to the self expert's return. Writes DIR/evaluation.json.",
     )
-    p.add_argument("dir", type=Path, help="a finished `gama align` run directory (or a saved Alignment)")
+    p.add_argument(
+        "dir",
+        type=Path,
+        help="a finished `gama align` run directory, or a saved Alignment's directory or one of its files "
+        "(alignment.json, alignment.pt)",
+    )
     root_argument(p, old_name=True)
     p.add_argument("--rollouts", type=at_least(1), default=5, help="GAMA-PA rollouts per target task (paper: 5)")
     p.add_argument("--state-episodes", type=at_least(1), default=5,
@@ -91,8 +96,6 @@ def _fmt(sizes: tuple[int, ...]) -> str:
 
 
 def _align_command(args: argparse.Namespace) -> int:
-    from gama.align import align
-
     overrides = {
         f.name: getattr(args, f.name) for f in dataclasses.fields(GamaConfig) if getattr(args, f.name) is not None
     }
@@ -102,9 +105,11 @@ def _align_command(args: argparse.Namespace) -> int:
     except ValueError as err:
         raise UsageError(str(err)) from None
     task_set = load_task_set(pair, root=args.root)
+    from gama.align import align  # torch, once the names and the data are known to be good
+
     args.interrupted = (f"the run is kept in {args.out} up to its last checkpoint (every {config.checkpoint_every} "
                         "steps): rerun the same command to resume")  # fmt: skip
-    alignment = align(task_set, seed=args.seed, config=config, out=args.out, progress=not args.no_progress,
+    alignment = align(task_set, seed=args.seed, config=config, out=args.out, progress=show_progress(args),
                       max_steps=args.max_steps, tensorboard=args.tensorboard)  # fmt: skip
     info = alignment.info
     if not info["complete"]:
@@ -126,7 +131,7 @@ def _evaluate_command(args: argparse.Namespace) -> int:
     from gama.evaluate import evaluate
 
     result = evaluate(args.dir, args.root, args.rollouts, args.state_episodes, args.bc_steps, args.seed,
-                      progress=not args.no_progress)  # fmt: skip
+                      progress=show_progress(args))  # fmt: skip
     if args.json:
         print(json.dumps(result, indent=2))
         return 0
