@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import stat
 import unicodedata
 from collections.abc import Callable, Hashable, Mapping, Sequence
 from dataclasses import dataclass
@@ -333,6 +334,8 @@ def load(path: str | os.PathLike[str]) -> FiniteMDP:
     """
     path = Path(path)
     try:
+        if not stat.S_ISREG(os.stat(path).st_mode):  # a FIFO would block the read, a device never end it
+            raise InvalidMDP(f"{path}: not a regular file (a directory, a FIFO or a device); give a JSON file")
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise InvalidMDP(f"{path}: no such file") from None
@@ -355,8 +358,16 @@ def load(path: str | os.PathLike[str]) -> FiniteMDP:
 
 
 def dump(mdp: FiniteMDP, path: str | os.PathLike[str]) -> None:
-    """Write ``mdp`` to a JSON file, atomically (a temporary file renamed into place)."""
+    """Write ``mdp`` to a JSON file, atomically (a temporary file renamed into place). The temporary file is made
+    new, never opened through a link (a leftover of its name, a planted link included, is removed first), and the
+    rename replaces ``path`` itself: no write follows a symbolic link."""
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(mdp.to_dict(), indent=1) + "\n")
-    os.replace(tmp, path)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        tmp.unlink(missing_ok=True)
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o644)
+        with os.fdopen(fd, "w") as file:
+            file.write(json.dumps(mdp.to_dict(), indent=1) + "\n")
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)

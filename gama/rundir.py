@@ -1,23 +1,27 @@
 """Run directories: atomic writes, the one-process lock, and the training log (CSV, optionally TensorBoard).
 
 Everything a long run writes goes through :func:`atomic_write`, so an interrupted write (Ctrl-C, a killed
-job) leaves the previous file in place, never half of a new one.
+job) leaves the previous file in place, never half of a new one. A run directory may come from someone else, so
+no file in it is opened for writing through a symbolic link or as a special file (:func:`open_for_writing`): a
+link planted as ``run.lock`` or ``log.csv`` would otherwise have its target overwritten, a FIFO would block.
 """
 
 from __future__ import annotations
 
 import contextlib
 import csv
+import errno
 import fcntl
 import hashlib
 import os
+import stat
 import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 __all__ = ["LOG_COLUMNS", "CheckpointError", "RunLog", "atomic_write", "check_sha256", "check_tensorboard",
-           "content_sha256", "run_lock"]
+           "content_sha256", "open_for_writing", "run_lock"]
 
 LOG_COLUMNS = ("step", "stage", "policy", "dynamics", "bc", "discriminator", "generator", "gama", "inverse",
                "truth_error", "seconds")  # fmt: skip
@@ -27,12 +31,34 @@ class CheckpointError(ValueError):
     """A run directory or saved alignment that cannot be used: corrupt, truncated, or from another run."""
 
 
+def open_for_writing(path: Path, flags: int = os.O_WRONLY | os.O_CREAT | os.O_TRUNC) -> int:
+    """``os.open(path, flags)`` for writing, refused (:class:`CheckpointError`) where ``path`` is a symbolic link
+    or not a regular file: ``O_NOFOLLOW`` keeps a link from being followed, ``O_NONBLOCK`` a FIFO from blocking the
+    open, and the open file is checked to be regular before anything is written. Returns a blocking descriptor."""
+    refusal = f"{path} is a symbolic link or a special file, not a run's file: nothing is written through it; remove it"
+    try:
+        fd = os.open(path, flags | os.O_NOFOLLOW | os.O_NONBLOCK, 0o644)
+    except OSError as err:
+        if err.errno in (errno.ELOOP, errno.ENXIO, errno.EISDIR):  # a link; a FIFO without a reader; a directory
+            raise CheckpointError(refusal) from None
+        raise
+    if not stat.S_ISREG(os.fstat(fd).st_mode):
+        os.close(fd)
+        raise CheckpointError(refusal)
+    os.set_blocking(fd, True)
+    return fd
+
+
 def atomic_write(path: Path, write: Callable[[Path], Any]) -> None:
     """Call ``write(tmp)`` on a temporary file beside ``path``, then rename it to ``path`` (atomic on POSIX).
-    The temporary name carries the process id, so two processes writing the same file do not collide."""
+    The temporary name carries the process id, so two processes writing the same file do not collide. The
+    temporary file is made new (``O_EXCL``; a leftover of that name, a planted link included, is removed first),
+    and the rename replaces ``path`` itself, never a link's target."""
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     try:
+        tmp.unlink(missing_ok=True)  # unlinks a link itself, not what it points to
+        os.close(open_for_writing(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL))
         write(tmp)
         os.replace(tmp, path)
     finally:
@@ -53,7 +79,7 @@ def run_lock(out: Path | None):
     out.mkdir(parents=True, exist_ok=True)
     path = out / "run.lock"
     while True:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        fd = open_for_writing(path, os.O_RDWR | os.O_CREAT)
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -142,7 +168,7 @@ class RunLog:
         if resume_step > 0 and path.is_file():
             with path.open(newline="") as fh:
                 rows = [r for r in csv.DictReader(fh) if r.get("step", "").isdigit() and int(r["step"]) <= resume_step]
-        with path.open("w", newline="") as fh:
+        with os.fdopen(open_for_writing(path), "w", newline="") as fh:
             writer = csv.DictWriter(fh, LOG_COLUMNS)
             writer.writeheader()
             writer.writerows(rows)
@@ -156,7 +182,7 @@ class RunLog:
     def write(self, row: dict[str, Any]) -> None:
         if self.path is None:
             return
-        with self.path.open("a", newline="") as fh:
+        with os.fdopen(open_for_writing(self.path, os.O_WRONLY | os.O_APPEND), "a", newline="") as fh:
             csv.DictWriter(fh, LOG_COLUMNS, extrasaction="ignore").writerow(row)
         if self.tensorboard is not None:
             for name in LOG_COLUMNS[2:-1]:  # the numbers between (step, stage) and seconds

@@ -187,6 +187,18 @@ def test_dump_and_load_round_trip_exactly(tmp_path):
     assert not [p for p in os.listdir(tmp_path) if p != "m.json"]  # no temporary file left
 
 
+def test_dump_never_writes_through_a_link(tmp_path):
+    victim = tmp_path / "victim.txt"
+    victim.write_text("the user's own file")
+    (tmp_path / f".m.json.tmp-{os.getpid()}").symlink_to(victim)  # the temporary name, planted
+    (tmp_path / "n.json").symlink_to(victim)
+    m = FiniteMDP.from_dict(replaced())
+    for name in ("m.json", "n.json"):
+        dump(m, tmp_path / name)
+        assert load(tmp_path / name) == m and not (tmp_path / name).is_symlink()
+    assert victim.read_text() == "the user's own file"
+
+
 @settings(max_examples=60, derandomize=True, deadline=None)
 @given(mdps(max_states=5, max_actions=3), st.booleans())
 def test_networkx_round_trip(m, named):

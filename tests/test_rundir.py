@@ -10,7 +10,7 @@ import time
 import pytest
 import torch
 
-from gama.rundir import CheckpointError, atomic_write, content_sha256, run_lock
+from gama.rundir import CheckpointError, RunLog, atomic_write, content_sha256, run_lock
 
 
 def test_atomic_write_replaces_the_file(tmp_path):
@@ -104,3 +104,41 @@ def test_content_sha256_changes_with_one_bit_dtype_shape_or_structure():
               {**state, "modules": {"f": weights.reshape(4, 3)}}, {**state, "step": 4}, {**state, "best": []},
               {**state, "modules": [weights]}]  # fmt: skip
     assert len({digest, *map(content_sha256, others)}) == 1 + len(others)
+
+
+def _planted(tmp_path):
+    """A file of the user's that a planted link in a run directory points at."""
+    victim = tmp_path / "victim.txt"
+    victim.write_text("the user's own file")
+    run = tmp_path / "run"
+    run.mkdir()
+    return victim, run
+
+
+def test_no_write_follows_a_link_planted_in_a_run_directory(tmp_path):
+    victim, run = _planted(tmp_path)
+    (run / "run.lock").symlink_to(victim)
+    with pytest.raises(CheckpointError, match="run.lock is a symbolic link or a special file"), run_lock(run):
+        pass
+    (run / "log.csv").symlink_to(victim)
+    with pytest.raises(CheckpointError, match="log.csv is a symbolic link or a special file"):
+        RunLog(run / "log.csv", resume_step=0)
+    (run / f".results.json.tmp-{os.getpid()}").symlink_to(victim)  # atomic_write's temporary name
+    (run / "alignment.json").symlink_to(victim)
+    for name in ("results.json", "alignment.json"):
+        atomic_write(run / name, lambda tmp: tmp.write_text("new"))
+        assert (run / name).read_text() == "new" and not (run / name).is_symlink()  # the link itself replaced
+    assert victim.read_text() == "the user's own file"
+
+
+def test_a_fifo_in_a_run_directory_is_refused_not_waited_on(tmp_path):
+    run = tmp_path / "run"
+    run.mkdir()
+    for name in ("run.lock", "log.csv"):
+        os.mkfifo(run / name)
+    started = time.monotonic()
+    with pytest.raises(CheckpointError, match="run.lock is a symbolic link or a special file"), run_lock(run):
+        pass
+    with pytest.raises(CheckpointError, match="log.csv is a symbolic link or a special file"):
+        RunLog(run / "log.csv", resume_step=0)
+    assert time.monotonic() - started < 5
