@@ -495,6 +495,8 @@ class Run:
         return {**state, "sha256": content_sha256(state)}
 
     def restore(self, path: Path) -> None:
+        if not path.is_file():  # a FIFO would block torch.load forever, a device never end it
+            raise CheckpointError(f"{path} is not a regular file (a directory, a FIFO or a device); remove it")
         try:
             state = torch.load(path, weights_only=True)
             if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:

@@ -1,6 +1,8 @@
 """The ``alignability`` command line, run in-process through ``main``."""
 
 import json
+import os
+import time
 from importlib import resources
 
 import pytest
@@ -228,3 +230,14 @@ def test_ctrl_c_prints_one_line_and_exits_130(tmp_path, command):
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, (proc.returncode, err)
     assert err == "alignability: interrupted; nothing was printed or saved\n" and not out
+
+
+def test_a_special_file_is_refused_not_read(capsys, tmp_path):
+    """A FIFO would block the read forever and a device never end it: both refused at once, in one line."""
+    fifo = tmp_path / "fifo.json"
+    os.mkfifo(fifo)
+    started = time.monotonic()
+    for argv in (["solve", str(fifo)], ["reductions", str(fifo), Y], ["solve", "/dev/zero"], ["solve", str(tmp_path)]):
+        code, _, err = run(capsys, *argv)
+        assert code == 2 and "not a regular file" in err and err.count("\n") == 1, (argv, err)
+    assert time.monotonic() - started < 5

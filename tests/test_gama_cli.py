@@ -259,3 +259,11 @@ def test_progress_bars_only_on_a_terminal(tmp_path: Path):
     os.close(leader)
     assert done.returncode == 0
     assert b"demos pen-pen" in drawn, drawn  # on a terminal, the bar is there
+
+
+def test_a_checkpoint_that_is_a_fifo_is_refused_not_waited_on(capsys, root: Path, tmp_path: Path):
+    out = tmp_path / "run"
+    (out / "restart-0").mkdir(parents=True)
+    os.mkfifo(out / "restart-0" / "checkpoint.pt")  # a run of restarts keeps one checkpoint per restart
+    argv = ["align", "pen-pen", "--out", str(out), "--root", str(root), *TINY_ALIGN]
+    _refused(capsys, argv, "checkpoint.pt is not a regular file")
