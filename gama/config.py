@@ -188,7 +188,7 @@ def trained_config(config: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in config.items() if k not in _UNTRAINED_FIELDS}
 
 
-# A short run to try GAMA out (`gama align --quick`, and `gama table1 --quick` without f^-1): about a minute on
+# A short run to try GAMA out (`gama align --quick`, and `gama table1 --quick` without f^-1): about 1.5 minutes on
 # pen<->pen's quick task set on a 2-core CPU, far from Table 1's accuracy.
 QUICK_GAMA: dict[str, Any] = {"model_steps": 1000, "pretrain_steps": 500, "align_steps": 3000, "inverse_steps": 500,
                               "restarts": 1, "discriminator_steps": 1}  # fmt: skip

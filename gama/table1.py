@@ -101,8 +101,8 @@ def full_config(**overrides: Any) -> Table1Config:
 
 
 def quick_config(**overrides: Any) -> Table1Config:
-    """A few-minute run: 2 seeds, the quick task sets, short GAMA (one restart, one-step discriminators) and
-    neural-baseline training."""
+    """A short run (about 15 minutes on a 2-core CPU, docs/experiments/command-times.md): 2 seeds, the quick task
+    sets, short GAMA (one restart, one-step discriminators) and neural-baseline training."""
     quick = {
         "seeds": 2,
         "episodes": 10,

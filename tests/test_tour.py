@@ -1,7 +1,7 @@
 """The README's tour, end to end, as a new user runs it: every command of its ``A tour`` block, in a fresh working
 directory, with relative paths and the default datasets root (``./datasets``). Slow commands get extra flags
 that make them small (:data:`SMALLER`); the README's own flags are kept, so a flag the README names that stops
-working fails here."""
+working fails here. And the times the README states are those measured (docs/experiments/command-times.md)."""
 
 from __future__ import annotations
 
@@ -13,9 +13,12 @@ import subprocess
 import sys
 from pathlib import Path
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+import benchmarks.command_times
 
-# Flags appended to the README's commands so that the tour takes about a minute.
+README = Path(__file__).resolve().parents[1] / "README.md"
+RECORD = README.parent / "docs" / "experiments" / "command-times.md"
+
+# Flags appended to the README's commands so that the tour runs in a minute or two.
 SMALLER: dict[str, list[str]] = {
     "alignability audit": ["--max-states", "1"],
     "gama data make": ["--no-progress"],
@@ -40,10 +43,7 @@ EXPECTED: dict[str, str] = {
 
 
 def tour_commands() -> list[str]:
-    """The commands of the README's ``A tour`` code block, comments removed."""
-    section = README.read_text().split("## A tour", 1)[1]
-    block = re.search(r"```bash\n(.*?)```", section, re.S).group(1)
-    return [line.split("#", 1)[0].strip() for line in block.splitlines() if line.split("#", 1)[0].strip()]
+    return benchmarks.command_times.tour_commands(README.read_text())
 
 
 def _program(command: str) -> str:
@@ -70,8 +70,24 @@ def test_readme_tour_runs_from_a_fresh_directory(tmp_path: Path):
         assert "Traceback" not in done.stderr, f"{command}:\n{done.stderr[-3000:]}"
         assert re.search(EXPECTED[program], done.stdout), f"{command} printed:\n{done.stdout[-3000:]}"
     # What the tour made is where a user looks for it, relative to the working directory.
+    saved = sorted(path.name for path in (tmp_path / "mdps").iterdir())
+    assert saved == ["figure2_wait_x.json", "figure2_wait_y.json", "figure2_x.json", "figure2_y.json"]
+    assert "--save also writes its four MDPs" in README.read_text()  # as the README's first tour line says
     assert (tmp_path / "datasets" / "dail" / "pen-pen" / "namespace_metadata.json").is_file()
     evaluation = json.loads((tmp_path / "runs" / "pen-pen" / "0" / "evaluation.json").read_text())
     assert set(evaluation["target"]) == {"swingup+0.3", "swingup-0.3"}
     rows = (tmp_path / "results" / "table1-quick" / "table1.csv").read_text().splitlines()
     assert [r.split(",")[:2] for r in rows[1:]] == [["pen-pen", "cca"], ["pen-pen", "random"]]
+
+
+def test_readme_times_are_the_measured_ones():
+    """Every time the README states is within 20% of the recorded measurement, and every tour command measured
+    at 30 s or more has one."""
+    claims = benchmarks.command_times.claimed_seconds(README.read_text())
+    record = {c: float(s) for c, s in re.findall(r"^\| `([^`]+)` \| (\d+(?:\.\d+)?) \|", RECORD.read_text(), re.M)}
+    assert len(claims) >= 5, claims
+    for command, claim in claims.items():
+        assert command in record, f"the README gives {command!r} a time that {RECORD.name} does not record"
+        assert abs(claim - record[command]) <= 0.2 * record[command], (command, claim, record[command])
+    slow = [c for c in tour_commands() if record.get(c, 0) >= 30 and c not in claims]
+    assert not slow, f"the README gives no time for {slow}, measured at 30 s or more"

@@ -59,8 +59,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--k", dest="adaptation_ks", type=at_least(1), nargs="+", default=None, metavar="K",
                    help="adaptation-curve K values (default 1 2 5 10 25 50; 1 5 with --quick); the largest is the "
                    "alignment curve's K")  # fmt: skip
-    p.add_argument("--quick", action="store_true", help="a few-minute run: D-R2R and D-R2P, 2 seeds, N 2 12, K 1 5, "
-                   "10-episode task sets, short GAMA (gama.config.QUICK_GAMA) and cloning, 2 episodes per task")  # fmt: skip
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="a short run (about 10 minutes on a 2-core CPU): D-R2R and D-R2P, 2 seeds, N 2 12, K 1 5, 10-episode "
+        "task sets, short GAMA (gama.config.QUICK_GAMA) and cloning, 2 episodes per task",
+    )
     p.add_argument("--episodes", type=at_least(1), default=None, metavar="E",
                    help="alignment episodes per task and side when a task set must be generated (default: about "
                    "1e5 transitions per domain; 10 with --quick)")  # fmt: skip

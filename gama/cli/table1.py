@@ -43,9 +43,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS), metavar="METHOD",
                    help=f"methods (default: all of {' '.join(METHODS)})")  # fmt: skip
     p.add_argument("--seeds", type=at_least(1), default=None, help="seeds per method (default 5; 2 with --quick)")
-    p.add_argument("--quick", action="store_true", help="a few-minute run: 2 seeds, 10-episode task sets, short "
-                   "training (GAMA: 1000 model, 500 pretrain, 3000 alignment steps, one restart, one-step "
-                   "discriminators)")  # fmt: skip
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="a short run (about 15 minutes on a 2-core CPU): 2 seeds, 10-episode task sets, short training (GAMA: "
+        "1000 model, 500 pretrain, 3000 alignment steps, one restart, one-step discriminators)",
+    )
     p.add_argument("--episodes", type=at_least(2), default=None, metavar="K",
                    help="episodes per task and side when a task set must be generated (default: about 1e5 "
                    "transitions per domain; 10 with --quick)")  # fmt: skip

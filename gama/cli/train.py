@@ -25,9 +25,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Learn an MDP alignment (f, g, f^-1) from the pair's alignment task set by GAMA. The run "
         "directory receives checkpoint.pt (resumable: rerun the same command after an interruption), "
         "log.csv (and with --tensorboard the same numbers for TensorBoard), and when done the alignment "
-        "(alignment.json, alignment.pt) for `gama evaluate`. A full run takes 5-15 minutes on a 2-core CPU; "
-        "--quick takes about a minute. "
-        "Every GamaConfig field can be overridden. The defaults are the paper's where they worked and measured "
+        "(alignment.json, alignment.pt) for `gama evaluate`. A full run takes about 9 minutes on pen-pen on a "
+        "2-core CPU; --quick about 1.5 minutes. Every GamaConfig field can be overridden. The defaults are the paper's where they worked and measured "
         "departures where they did not; each pair adds its own measured settings (gama.config.PAIR_DEFAULTS: the "
         "discriminators compare windows of the demonstrations themselves, the reachers' take a gradient penalty). "
         "See docs/gama.md.",
@@ -39,7 +38,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--quick",
         action="store_true",
-        help="a short run to try things out (about a minute on pen-pen; far from Table 1's accuracy): "
+        help="a short run to try things out (about 1.5 minutes on pen-pen; far from Table 1's accuracy): "
         + ", ".join(f"{k.replace('_', '-')} {v}" for k, v in QUICK_GAMA.items())
         + "; flags given explicitly still win",
     )

@@ -131,9 +131,10 @@ def full_config(**overrides: Any) -> DailConfig:
 
 
 def quick_config(**overrides: Any) -> DailConfig:
-    """A few-minute grid on a 2-core CPU (docs/dail.md): D-R2R and D-R2P (one shared alignment per N and seed),
-    2 seeds, N in {2, 12}, K in {1, 5}, 10-episode task sets, short GAMA and cloning, 2 scored episodes per task,
-    Table 1's quick baseline fits for the RL methods (when named; their SAC budget is the default's)."""
+    """A short grid (about 10 minutes on a 2-core CPU, docs/experiments/command-times.md): D-R2R and D-R2P (one
+    shared alignment per N and seed), 2 seeds, N in {2, 12}, K in {1, 5}, 10-episode task sets, short GAMA and
+    cloning, 2 scored episodes per task, Table 1's quick baseline fits for the RL methods (when named; their SAC
+    budget is the default's)."""
     quick = {"problems": ("D-R2R", "D-R2P"), "seeds": 2, "alignment_ns": (2, 12), "adaptation_ks": (1, 5), "episodes": 10,
              "rollouts": 2, "bc": BCSettings(steps=1000, hidden=(64, 64)), "gama": dict(QUICK_GAMA),
              "baselines": table1.quick_config().hyper}  # fmt: skip
