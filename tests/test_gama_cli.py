@@ -267,3 +267,25 @@ def test_a_checkpoint_that_is_a_fifo_is_refused_not_waited_on(capsys, root: Path
     os.mkfifo(out / "restart-0" / "checkpoint.pt")  # a run of restarts keeps one checkpoint per restart
     argv = ["align", "pen-pen", "--out", str(out), "--root", str(root), *TINY_ALIGN]
     _refused(capsys, argv, "checkpoint.pt is not a regular file")
+
+
+def test_the_python_example_of_docs_gama_md_gets_gama_align_quicks_settings(monkeypatch, root: Path, tmp_path: Path):
+    """docs/gama.md's Python example builds its config as `gama align --quick` does."""
+    from gama.config import QUICK_GAMA, GamaConfig
+
+    page = (Path(__file__).resolve().parents[1] / "docs" / "gama.md").read_text()
+    line = next(line for line in page.splitlines() if line.startswith("config = "))
+    documented = eval(line.split("=", 1)[1].split("#")[0], {"GamaConfig": GamaConfig, "QUICK_GAMA": QUICK_GAMA})
+    seen = []
+
+    class Stop(Exception):
+        pass
+
+    def record(task_set, seed, config, **kwargs):
+        seen.append(config)
+        raise Stop
+
+    monkeypatch.setattr(importlib.import_module("gama.align"), "align", record)
+    with pytest.raises(Stop):
+        cli.main(["align", "pen-pen", "--quick", "--out", str(tmp_path / "q"), "--root", str(root)])
+    assert seen == [documented]

@@ -47,3 +47,13 @@ def test_the_oldest_constraints_pin_the_lower_bounds():
         if name != "torch" and name != "ruff":  # both installed at exactly one version (the README pins torch)
             lower[name] = Version(bound)
     assert pinned == lower
+
+
+def test_getting_started_puts_each_dependency_where_pyproject_does():
+    """hypothesis is a main dependency (alignability.strategies is public API), not the test extra's."""
+    requirements = _requirements()
+    main = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["dependencies"]
+    assert any(line.startswith("hypothesis") for line in main) and "hypothesis" in requirements
+    page = (ROOT / "docs" / "getting-started.md").read_text()
+    test_line = next(line for line in page.splitlines() if "'.[test]'" in line)
+    assert "hypothesis is a main dependency" in test_line, test_line
