@@ -9,6 +9,7 @@ environments and stay pendulum-sized.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import os
 import shutil
@@ -231,24 +232,59 @@ def test_missing_task_set(tmp_path):
                               f"Make one with `gama data make {PAIR} --root {tmp_path}`")  # fmt: skip
 
 
+def _rehash(root, ds_id: str) -> None:
+    """Record a dataset's files as they are now in the manifest (sizes and SHA-256), as someone who edits a set on
+    purpose would, so that the checks after the checksum are what refuses the edit."""
+    directory = datasets.task_set_dir(PAIR, root)
+    manifest = _manifest(directory)
+    data = directory / ds_id.rsplit("/", 1)[1] / "data"
+    for prefix, path in (("", data / "main_data.hdf5"), ("metadata_", data / "metadata.json")):
+        manifest["datasets"][ds_id][f"{prefix}bytes"] = path.stat().st_size
+        manifest["datasets"][ds_id][f"{prefix}sha256"] = hashlib.sha256(path.read_bytes()).hexdigest()
+    _write_manifest(directory, manifest)
+
+
 def test_truncated_file(copy_root):
-    h5 = copy_root / datasets.dataset_id(PAIR, "g10", "self") / "data" / "main_data.hdf5"
-    h5.write_bytes(h5.read_bytes()[: h5.stat().st_size // 2])
-    with pytest.raises(DatasetError, match="unreadable, probably truncated") as err:
+    ds_id = datasets.dataset_id(PAIR, "g10", "self")
+    h5 = copy_root / ds_id / "data" / "main_data.hdf5"
+    size = h5.stat().st_size
+    h5.write_bytes(h5.read_bytes()[: size // 2])
+    with pytest.raises(DatasetError, match=rf"is {size // 2} bytes, the manifest says {size} \(cut short") as err:
         load_task_set(PAIR, root=copy_root)
     assert err.value.path == h5 and "--force" in str(err.value)
+    _rehash(copy_root, ds_id)  # the checksum passes: h5py is what fails
+    with pytest.raises(DatasetError, match=f"dataset {ds_id} is unreadable"):
+        load_task_set(PAIR, root=copy_root)
 
 
 def test_episode_removed(copy_root):
-    data = copy_root / datasets.dataset_id(PAIR, "g9", "expert") / "data"
+    ds_id = datasets.dataset_id(PAIR, "g9", "expert")
+    data = copy_root / ds_id / "data"
     with h5py.File(data / "main_data.hdf5", "a") as f:
         del f[f"episode_{EPISODES - 1}"]
     meta = json.loads((data / "metadata.json").read_text())  # a consistent Minari edit: counts updated too
     meta["total_episodes"] -= 1
     (data / "metadata.json").write_text(json.dumps(meta))
-    with pytest.raises(DatasetError, match=rf"holds {EPISODES - 1} episodes .* manifest says {EPISODES}") as err:
+    with pytest.raises(DatasetError, match="after it was made") as err:  # its size or its checksum
         load_task_set(PAIR, root=copy_root)
     assert err.value.path == data / "main_data.hdf5"
+    _rehash(copy_root, ds_id)
+    with pytest.raises(DatasetError, match=rf"total_episodes={EPISODES - 1}, the manifest says {EPISODES}") as err:
+        load_task_set(PAIR, root=copy_root)
+    assert err.value.path == data / "metadata.json"
+
+
+def test_episode_shortened(copy_root):
+    ds_id = datasets.dataset_id(PAIR, "g9", "self")
+    with h5py.File(copy_root / ds_id / "data" / "main_data.hdf5", "a") as f:
+        for key in ("observations", "actions", "rewards", "terminations", "truncations"):
+            shorter = f[f"episode_0/{key}"][:-1]
+            del f[f"episode_0/{key}"]
+            f[f"episode_0/{key}"] = shorter
+    _rehash(copy_root, ds_id)
+    steps = datasets.read_manifest(datasets.task_set_dir(PAIR, copy_root), PAIR)["datasets"][ds_id]["steps"]
+    with pytest.raises(DatasetError, match=f"holds {EPISODES} episodes / {steps - 1} steps, the manifest says"):
+        load_task_set(PAIR, root=copy_root)
 
 
 def test_dataset_deleted(copy_root):
@@ -265,6 +301,179 @@ def test_modified_file(copy_root):
         load_task_set(PAIR, root=copy_root)
 
 
+def _set(field: str, value: float):
+    """An edit of episode 1 of a dataset: one entry of ``field`` set to ``value``."""
+
+    def edit(episode) -> None:
+        episode[field][3] = value
+
+    return edit
+
+
+def _wider_observations(episode) -> None:
+    wider = np.hstack([episode["observations"][:], episode["observations"][:, :1]])
+    del episode["observations"]
+    episode["observations"] = wider
+
+
+@pytest.mark.parametrize(
+    ("task", "side", "field", "edit", "message"),
+    [
+        ("g9", "self", "observations", _set("observations", np.nan), "hold NaN"),
+        ("g10", "expert", "actions", _set("actions", np.inf), "hold an infinite value"),
+        ("g11", "self", "rewards", _set("rewards", -np.inf), "hold an infinite value"),
+        ("g9", "expert", "observations", _set("observations", 3e38), r"hold 3e\+38, beyond the loader's bound of 1e\+"),
+        ("g11", "expert", "actions", _set("actions", -2e6), r"hold 2e\+06, beyond the loader's bound"),
+        ("g10", "self", "observations", _wider_observations, r"are float32 of shape \(\d+, 4\), not numbers of shape"),
+    ],
+    ids=["NaN", "inf", "-inf in a target demonstration", "3e38", "-2e6", "an observation too wide"],
+)
+def test_non_finite_huge_or_misshapen_values_are_refused(copy_root, capsys, task, side, field, edit, message):
+    """A value check runs on what was loaded after the checksum matched: the manifest is rewritten to match, as
+    someone who edits the data on purpose would."""
+    from gama import cli
+
+    ds_id = datasets.dataset_id(PAIR, task, side)
+    h5 = copy_root / ds_id / "data" / "main_data.hdf5"
+    with h5py.File(h5, "a") as f:
+        edit(f["episode_1"])
+    _rehash(copy_root, ds_id)
+    with pytest.raises(DatasetError, match=f"dataset {ds_id} episode 1: {field} {message}") as err:
+        load_task_set(PAIR, root=copy_root)
+    assert err.value.path == h5 and "Rebuild it with" in str(err.value)
+    assert cli.main(["data", "info", PAIR, "--root", str(copy_root)]) == 2
+    out, stderr = capsys.readouterr()
+    assert out == "" and stderr.count("\n") == 1 and f"episode 1: {field}" in stderr
+
+
+def test_an_empty_episode_is_refused(copy_root):
+    h5 = copy_root / _G9_SELF / "data" / "main_data.hdf5"
+    with h5py.File(h5, "a") as f:
+        for key in ("observations", "actions", "rewards", "terminations", "truncations"):
+            empty = f[f"episode_1/{key}"][: 1 if key == "observations" else 0]
+            del f[f"episode_1/{key}"]
+            f[f"episode_1/{key}"] = empty
+        steps = sum(len(f[f"episode_{i}/rewards"]) for i in range(EPISODES))
+    _rehash(copy_root, _G9_SELF)
+    directory = datasets.task_set_dir(PAIR, copy_root)
+    manifest = _manifest(directory)
+    manifest["datasets"][_G9_SELF]["steps"] = steps
+    _write_manifest(directory, manifest)
+    with pytest.raises(DatasetError, match=f"dataset {_G9_SELF} episode 1 has no steps"):
+        load_task_set(PAIR, root=copy_root)
+
+
+def test_a_file_is_checked_before_it_is_read(copy_root, monkeypatch):
+    """A small HDF5 file declaring a (2**29 + 1, 3) array it never wrote (6 GB once read) is refused from its size
+    and checksum, and, with the manifest rewritten to match, from its arrays' headers: nothing reads its content."""
+    ds_id = datasets.dataset_id(PAIR, "g9", "self")
+    h5 = copy_root / ds_id / "data" / "main_data.hdf5"
+    with h5py.File(h5, "a") as f:
+        del f["episode_0/observations"]
+        f["episode_0"].create_dataset("observations", shape=(2**29 + 1, 3), dtype=np.float32, chunks=True)
+    assert h5.stat().st_size < 1_000_000
+    reads = []
+    monkeypatch.setattr(h5py.Dataset, "__getitem__", lambda self, key: reads.append(self.name))
+    with pytest.raises(DatasetError, match=f"dataset {ds_id} was modified after it was made"):
+        load_task_set(PAIR, root=copy_root)
+    assert reads == []
+    _rehash(copy_root, ds_id)
+    with pytest.raises(DatasetError, match=r"arrays declare \d+ bytes, more than the file's \d+ \(space") as err:
+        load_task_set(PAIR, root=copy_root)
+    assert err.value.path == h5 and reads == []
+
+
+def _soft_link(f, tmp_path) -> None:
+    del f["episode_0/observations"]
+    f["episode_0/observations"] = h5py.SoftLink("/episode_1/observations")
+
+
+def _external_link(f, tmp_path) -> None:
+    with h5py.File(tmp_path / "other.hdf5", "w") as other:
+        f.copy(f["episode_1"], other, "/episode")
+    del f["episode_1"]
+    f["episode_1"] = h5py.ExternalLink(str(tmp_path / "other.hdf5"), "/episode")
+
+
+def _external_storage(f, tmp_path) -> None:
+    observations, raw = f["episode_0/observations"][:], tmp_path / "raw"
+    raw.write_bytes(observations.tobytes())
+    del f["episode_0/observations"]
+    external = [(str(raw), 0, observations.nbytes)]
+    f["episode_0"].create_dataset("observations", observations.shape, observations.dtype, external=external)
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (_soft_link, "/episode_0/observations is not one of an episode's arrays"),
+        (_external_link, "/episode_1 is not an episode group"),
+        (_external_storage, "/episode_0/observations is not an array stored in the file"),
+    ],
+    ids=["soft link", "external link", "external storage"],
+)
+def test_an_hdf5_file_reading_elsewhere_is_refused(copy_root, tmp_path, edit, message):
+    """Links and data kept outside the file would read what no checksum covers, or one array for many."""
+    h5 = copy_root / _G9_SELF / "data" / "main_data.hdf5"
+    with h5py.File(h5, "a") as f:
+        edit(f, tmp_path)
+    _rehash(copy_root, _G9_SELF)
+    with pytest.raises(DatasetError, match=f"dataset {_G9_SELF} is not laid out as make writes it: {message}") as err:
+        load_task_set(PAIR, root=copy_root)
+    assert err.value.path == h5
+
+
+def _hostile_spec(env_spec: str) -> str:
+    """``env_spec`` naming ``os.system`` as the environment's entry point: building it runs a command."""
+    return json.dumps({**json.loads(env_spec), "entry_point": "os:system", "kwargs": {"command": "true"}})
+
+
+@pytest.mark.parametrize(
+    "edit",
+    [
+        lambda m: m["dail"]["episodes"][0].update(effort=0.01),  # shown by `gama data info`
+        lambda m: m["dail"]["episodes"][1].update(hold=7),
+        lambda m: m.update(observation_space=m["observation_space"].replace('"float32"', '"float64"')),
+        lambda m: m.update(observation_space=m["observation_space"].replace("-8.0", "-800.0")),
+        lambda m: m.update(total_steps=m["total_steps"] + 1),
+        lambda m: m.update(env_spec=_hostile_spec(m["env_spec"])),
+    ],
+    ids=["effort", "hold", "space dtype", "space bounds", "total_steps", "entry_point"],
+)
+def test_an_edited_metadata_json_is_refused(copy_root, edit):
+    path = copy_root / _G9_SELF / "data" / "metadata.json"
+    meta = json.loads(path.read_text())
+    edit(meta)
+    path.write_text(json.dumps(meta))
+    with pytest.raises(DatasetError, match=rf"the metadata of dataset {_G9_SELF} (was modified|is \d+ bytes)") as err:
+        load_task_set(PAIR, root=copy_root)
+    assert err.value.path == path and "Rebuild it with `gama data make" in str(err.value)
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (lambda m: m.pop("observation_space"), "records no observation_space"),
+        (lambda m: m.update(data_format="arrow"), "data_format='arrow', the manifest says 'hdf5'"),
+    ],
+    ids=["no observation_space", "arrow"],
+)
+def test_metadata_matching_a_rewritten_manifest_is_still_checked(copy_root, monkeypatch, edit, message):
+    """Without its spaces Minari would build the environment that ``env_spec`` names (any importable callable), and
+    another ``data_format`` would read files no checksum covers."""
+    calls = []
+    monkeypatch.setattr(os, "system", lambda command: calls.append(command))
+    path = copy_root / _G9_SELF / "data" / "metadata.json"
+    meta = json.loads(path.read_text())
+    edit(meta)
+    meta["env_spec"] = _hostile_spec(meta["env_spec"])
+    path.write_text(json.dumps(meta))
+    _rehash(copy_root, _G9_SELF)
+    with pytest.raises(DatasetError, match=message) as err:
+        load_task_set(PAIR, root=copy_root)
+    assert err.value.path == path and calls == []
+
+
 def test_mismatched_pair_and_metadata(copy_root):
     shutil.copytree(copy_root / "dail" / PAIR, copy_root / "dail" / OTHER_PAIR)
     with pytest.raises(DatasetError, match=f"holds the task set of pair '{PAIR}', not '{OTHER_PAIR}'"):
@@ -273,6 +482,7 @@ def test_mismatched_pair_and_metadata(copy_root):
     meta = json.loads(meta_path.read_text())
     meta["dail"]["domain"] = "test-pen"
     meta_path.write_text(json.dumps(meta))
+    _rehash(copy_root, datasets.dataset_id(PAIR, "g10", "expert"))
     with pytest.raises(DatasetError, match="metadata says domain='test-pen', the manifest says 'test-pen-heavy'") as e:
         load_task_set(PAIR, root=copy_root)
     assert e.value.path == meta_path
@@ -382,7 +592,13 @@ _G9_SELF = datasets.dataset_id(PAIR, "g9", "self")
         (lambda m: m["datasets"][_G9_SELF].update(episodes=True), "'episodes' is true, not a count"),
         (lambda m: m.update(target_tasks=["g9"]), "lists task 'g9' in target_tasks, but .* is in the alignment split"),
         (lambda m: m.update(seed=None), "field 'seed' is null, not an integer"),
-        (lambda m: m.update(format_version="0"), "made by generator version 0, this code reads version 0"),
+        (
+            lambda m: m.update(format_version=str(datasets.FORMAT_VERSION)),
+            f"made by generator version {datasets.FORMAT_VERSION}, this code reads version {datasets.FORMAT_VERSION}",
+        ),
+        (lambda m: m.update(format_version=0), f"version 0, this code reads version {datasets.FORMAT_VERSION}"),
+        (lambda m: m["datasets"][_G9_SELF].pop("bytes"), f"no field datasets\\['{_G9_SELF}'\\].'bytes'"),
+        (lambda m: m["datasets"][_G9_SELF].pop("metadata_sha256"), f"no field datasets\\['{_G9_SELF}'\\].'metadata_"),
     ],
 )
 def test_a_manifest_of_the_wrong_structure_names_the_field(copy_root, damage, message):
