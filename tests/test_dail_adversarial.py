@@ -5,7 +5,7 @@ through the ``gama dail`` grid on a tiny task set (plumbing, not numbers: docs/e
 
 from __future__ import annotations
 
-import pickle
+import json
 from dataclasses import replace
 
 import numpy as np
@@ -184,8 +184,10 @@ def test_a_killed_adversarial_run_resumes_bit_identically(tmp_path, monkeypatch)
         rl.train_sac(corners(), tmp_path / "killed", TINY_SAC, seed=3, checkpoint_every=60, progress=False,
                      hook=tpil_hook())  # fmt: skip
     assert saved == [60, 120]
-    checkpoint = pickle.loads((tmp_path / "killed" / rl.CHECKPOINT).read_bytes())
-    assert checkpoint["hook_state"]["network"].keys() == initial.keys()  # the discriminator is in the checkpoint
+    checkpoint = {p: p.read_bytes() for p in (tmp_path / "killed").glob("checkpoint*")}  # the record, the tensors
+    record = json.loads((tmp_path / "killed" / rl.CHECKPOINT).read_text())
+    tensors = torch.load(rl._tensor_path(tmp_path / "killed", record["sha256"]), weights_only=True)
+    assert tensors["hook"]["network"].keys() == initial.keys()  # the discriminator is in the checkpoint
     monkeypatch.setattr(rl, "_save", save)
     resumed_hook = tpil_hook()  # a fresh process's: the discriminator comes from the checkpoint
     resumed = rl.train_sac(corners(), tmp_path / "killed", TINY_SAC, seed=3, checkpoint_every=60, progress=False,
@@ -199,7 +201,8 @@ def test_a_killed_adversarial_run_resumes_bit_identically(tmp_path, monkeypatch)
     adam = [(s["exp_avg"], s["exp_avg_sq"]) for s in a["optimiser"]["state"].values()]
     adam_resumed = [(s["exp_avg"], s["exp_avg_sq"]) for s in b["optimiser"]["state"].values()]
     assert adam and all(torch.equal(x, y) for pair, other in zip(adam, adam_resumed) for x, y in zip(pair, other))
-    (tmp_path / "killed" / rl.CHECKPOINT).write_bytes(pickle.dumps(checkpoint))  # the unfinished one again
+    for path, data in checkpoint.items():  # the unfinished one again
+        path.write_bytes(data)
     with pytest.raises(CheckpointError, match="another run"):  # other discriminator settings: another run
         rl.train_sac(corners(), tmp_path / "killed", TINY_SAC, seed=3, progress=False,
                      hook=tpil_hook(replace(TINY_ADV, updates=4)))  # fmt: skip
@@ -221,7 +224,7 @@ def test_the_grid_scores_tpil_and_sail_without_an_alignment(root, tmp_path):
     assert not results["alignments"]  # neither needs GAMA's alignment
     assert results["settings"]["adversarial"]["update_every"] == TINY_ADV.update_every
     for run in ("D-R2R-tpil-n0-k1-seed0", "D-R2R-sail-n0-k1-seed0"):
-        assert pickle.loads((out / "rl" / run / rl.CHECKPOINT).read_bytes())["finished"]
+        assert json.loads((out / "rl" / run / rl.CHECKPOINT).read_text())["finished"]
     table = grid.write_tables(results, config, out)
     assert "| D-R2R | TPIL + SAC |" in table and "| D-R2R | SAIL + SAC |" in table
     assert "Alignment complexity" not in table  # no method of this grid is on that curve: no empty table, no figure

@@ -1,20 +1,33 @@
 """The transfer baselines' RL step (:mod:`gama.dail.proxy`, :mod:`gama.dail.rl`): the proxy reward on hand-made
 trajectories and through every baseline's state map, the multi-task env's seeded draws, a few hundred SAC steps
-killed and resumed (bit-identical to an uninterrupted run), and one RL method and the sanity row through the
-``gama dail`` grid on a tiny task set, and the sanity-curve benchmark on a problem it is given (plumbing, not
-numbers: docs/experiments/dail-baselines-results.md has the measured ones)."""
+killed and resumed (bit-identical to an uninterrupted run), checkpoints holding code, forged or damaged (fuzzed)
+refused or loaded without unpickling anything, and one RL method and the sanity row through the ``gama dail`` grid
+on a tiny task set, and the sanity-curve benchmark on a problem it is given (plumbing, not numbers:
+docs/experiments/dail-baselines-results.md has the measured ones)."""
 
 from __future__ import annotations
 
+import copy
+import hashlib
+import io
 import json
 import pickle
+import shutil
 import tempfile
+import time
+from collections import Counter
+from collections.abc import Callable
 from dataclasses import replace
+from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 import pytest
 import torch
+from cases import require_cases
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from benchmarks import dail_proxy_returns, dail_sac
 from gama import cli
@@ -157,7 +170,7 @@ def test_a_killed_sac_run_resumes_from_its_checkpoint_bit_identically(tmp_path, 
     with pytest.raises(KeyboardInterrupt):
         rl.train_sac(corners(), tmp_path / "killed", TINY_SAC, seed=3, checkpoint_every=60, progress=False)
     assert saved == [60, 120]  # episode boundaries (60-step episodes), past learning_starts: updates happened
-    assert pickle.loads((tmp_path / "killed" / rl.CHECKPOINT).read_bytes())["steps"] == 120
+    assert json.loads((tmp_path / "killed" / rl.CHECKPOINT).read_text())["steps"] == 120
     monkeypatch.setattr(rl, "_save", save)
     resumed = rl.train_sac(corners(), tmp_path / "killed", TINY_SAC, seed=3, checkpoint_every=60, progress=False)
     assert resumed.model.num_timesteps == TINY_SAC.steps and resumed.model._n_updates == whole.model._n_updates
@@ -169,11 +182,214 @@ def test_a_killed_sac_run_resumes_from_its_checkpoint_bit_identically(tmp_path, 
     assert all(torch.equal(parameters(whole)[k], v) for k, v in parameters(again).items())
     obs, _ = corners().reset(seed=0)
     assert np.array_equal(again.act(obs), whole.act(obs)) and np.all(np.abs(again.act(obs)) <= 0.5)
-    finished = pickle.loads((tmp_path / "killed" / rl.CHECKPOINT).read_bytes())
+    finished = json.loads((tmp_path / "killed" / rl.CHECKPOINT).read_text())
     assert finished["finished"] and "replay" not in finished
     with pytest.raises(CheckpointError, match="another run"):
         rl.train_sac(corners(), tmp_path / "killed", TINY_SAC, seed=4, progress=False)
     assert not list((tmp_path / "tmp").glob("SB3-*"))  # three trainings (one killed, one resumed), a load: no logger folders
+
+
+@pytest.fixture(scope="module")
+def checkpointed(tmp_path_factory) -> Path:
+    """A run directory as a run killed after its first checkpoint (60 of TINY_SAC's 180 steps) left it."""
+    out = tmp_path_factory.mktemp("checkpointed")
+    save = rl._save
+
+    def killed(*args):
+        save(*args)
+        raise KeyboardInterrupt
+
+    with pytest.MonkeyPatch.context() as patch, pytest.raises(KeyboardInterrupt):
+        patch.setattr(rl, "_save", killed)
+        rl.train_sac(corners(), out, TINY_SAC, seed=3, checkpoint_every=60, progress=False)
+    return out
+
+
+class Payload:
+    """What a planted checkpoint could run when unpickled: here, create ``marker``."""
+
+    def __init__(self, marker: Path):
+        self.marker = marker
+
+    def __reduce__(self):
+        return Path.touch, (self.marker,)
+
+
+def test_no_file_of_a_checkpoint_is_unpickled(checkpointed, tmp_path):
+    marker, run = tmp_path / "MARKER", tmp_path / "run"
+    payload = pickle.dumps(Payload(marker), protocol=2)
+    pickle.loads(payload)  # the payload is live: unpickled, it runs
+    assert marker.exists()
+    marker.unlink()
+    record = json.loads((checkpointed / rl.CHECKPOINT).read_text())
+
+    def refused(files: dict[str, bytes], match: str) -> str:
+        shutil.rmtree(run, ignore_errors=True)
+        shutil.copytree(checkpointed, run)
+        for name, data in files.items():
+            (run / name).write_bytes(data)
+        with pytest.raises(CheckpointError, match=match) as err:
+            rl.train_sac(corners(), run, TINY_SAC, seed=3, checkpoint_every=60, progress=False)
+        assert not marker.exists()
+        return str(err.value)
+
+    old = refused({"checkpoint.pkl": payload}, "checkpoint.pkl is a checkpoint in an old, unsafe format")
+    assert "\n" not in old and "delete it" in old
+    (run / "checkpoint.pkl").unlink()
+    (run / "checkpoint.pkl").symlink_to(tmp_path / "missing")  # refused by its name alone: never opened
+    with pytest.raises(CheckpointError, match="old, unsafe format"):
+        rl.train_sac(corners(), run, TINY_SAC, seed=3, progress=False)
+    refused({rl.CHECKPOINT: payload}, "checkpoint.json is not a readable SAC checkpoint")
+    refused({rl._tensor_path(run, record["sha256"]).name: payload}, "SHA-256 is not the one checkpoint.json recorded")
+    # with the record's hash forged to match, torch's weights-only loader refuses them
+    for data in (payload, tensor_file(Payload(marker))):
+        assert "could run code" in refused(forged(record, data), "holds more than tensors and plain values and is not")
+
+
+def forged(record: dict, data: bytes) -> dict[str, bytes]:
+    """The files of a checkpoint whose tensor file is ``data``, with the ``record``'s hash forged to match."""
+    sha256 = hashlib.sha256(data).hexdigest()
+    return {rl.CHECKPOINT: json.dumps(record | {"sha256": sha256}).encode(), f"checkpoint-{sha256[:16]}.pt": data}
+
+
+def test_a_forged_checkpoint_whose_tensors_do_not_fit_is_refused(checkpointed, tmp_path):
+    record = json.loads((checkpointed / rl.CHECKPOINT).read_text())
+    tensors = torch.load(rl._tensor_path(checkpointed, record["sha256"]), weights_only=True)
+
+    def load(edit: Callable[[dict], Any]) -> Any:
+        edited = copy.deepcopy(tensors)
+        edit(edited)
+        for name, data in forged(record, tensor_file(edited)).items():
+            (tmp_path / name).write_bytes(data)
+        return rl._resume(tmp_path, record["identity"], corners(), TINY_SAC, 3, None)
+
+    assert load(lambda t: None)[0].num_timesteps == 60  # as saved: it loads
+    for edit, match in [
+        (lambda t: t["policy"].popitem(), "Missing key"),
+        (lambda t: t["critic_optimiser"]["state"][0].update(exp_avg=torch.zeros(1)), "optimiser's state does not fit"),
+        (lambda t: t["critic_optimiser"]["state"].update({0: []}), "optimiser's state is list"),
+        (lambda t: t["actor_optimiser"]["param_groups"][0].update(betas=(0.5, 0.5)), "hyper-parameters"),
+        (lambda t: t.update(log_ent_coef=torch.zeros(())), "log_ent_coef has shape"),
+        (lambda t: t["replay"].update(rewards=t["replay"]["rewards"].double()), "replay rewards is float64"),
+        (lambda t: t["replay"].pop("dones"), "KeyError"),
+        (lambda t: t.update(torch_random=torch.zeros(3, dtype=torch.uint8)), "RuntimeError"),
+    ]:
+        with pytest.raises(CheckpointError, match=f"checkpoint.json does not fit this run .*{match}"):
+            load(edit)
+
+
+JSON = st.recursive(
+    st.none() | st.booleans() | st.integers() | st.sampled_from([-1, 2**64]) | st.floats() | st.text(max_size=6),
+    lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=6), inner, max_size=3),
+    max_leaves=6,
+)
+
+
+def edit(draw, tree: dict, value: Callable[[Any], st.SearchStrategy], most: int = 3) -> dict:
+    """A copy of ``tree`` with one to ``most`` entries at any depth (of its dicts and lists; mostly deep, where the
+    numbers are) deleted or replaced by a draw of ``value`` (given the entry it replaces)."""
+    tree = copy.deepcopy(tree)
+    for _ in range(draw(st.integers(1, most))):
+        parent, key, node = None, None, tree
+        while isinstance(node, (dict, list)) and node and (parent is None or draw(st.integers(0, 3)) > 0):
+            parent, key = node, draw(st.sampled_from(list(node) if isinstance(node, dict) else range(len(node))))
+            node = parent[key]
+        if isinstance(parent, dict) and draw(st.booleans()):
+            del parent[key]
+        elif parent is not None:
+            parent[key] = draw(value(node))
+    return tree
+
+
+def other_tensors(node: Any) -> st.SearchStrategy:
+    """In the place of ``node``: a tensor of another shape, plain JSON, or if ``node`` is a tensor its zeros or itself
+    as another dtype."""
+    others = st.lists(st.integers(0, 3), max_size=3).map(torch.zeros) | JSON
+    alike = st.sampled_from([torch.zeros_like(node), node.double()]) if isinstance(node, torch.Tensor) else JSON
+    return alike | others
+
+
+def tensor_file(tensors: Any) -> bytes:
+    """``tensors`` as ``torch.save`` writes them."""
+    data = io.BytesIO()
+    torch.save(tensors, data)
+    return data.getvalue()
+
+
+@st.composite
+def damaged(draw, record: dict, tensors: bytes) -> tuple[bytes, bytes, bool]:
+    """A checkpoint's record and tensor file, one of them damaged: the record as random bytes, cut short, with some of
+    its fields deleted or replaced by random JSON, or some numbers of its random states replaced by others; the
+    tensor file cut short, with bytes flipped, random bytes, or its tensors edited (some deleted or replaced by others
+    or by plain values) and saved again, and then maybe with the record's hash forged to match (whether it was is the
+    third item)."""
+    kinds = ["record bytes", "record cut", "record edits", "tensor bytes", *["random states", "tensor edits"] * 3]
+    kind, text = draw(st.sampled_from(kinds)), json.dumps(record)  # thrice the two that can load
+    if kind == "record bytes":
+        return draw(st.binary(max_size=64)), tensors, False
+    if kind == "record cut":
+        return text[: draw(st.integers(0, len(text) - 1))].encode(), tensors, False
+    if kind == "record edits":
+        return json.dumps(edit(draw, record, lambda _: JSON)).encode(), tensors, False
+    if kind == "random states":
+        states = edit(draw, record["random"], lambda _: st.integers(0, 2**32 - 1))
+        return json.dumps(record | {"random": states}).encode(), tensors, False
+    if kind == "tensor edits":
+        data = tensor_file(edit(draw, torch.load(io.BytesIO(tensors), weights_only=True), other_tensors, most=1))
+    elif draw(st.booleans()):
+        data = tensors[: draw(st.integers(0, len(tensors) - 1))] if draw(st.booleans()) else draw(st.binary())
+    else:
+        data = bytearray(tensors)
+        for _ in range(draw(st.integers(1, 3))):
+            data[draw(st.integers(0, len(data) - 1))] ^= draw(st.integers(1, 255))
+        data = bytes(data)
+    forge = kind == "tensor edits" or draw(st.booleans())
+    return (json.dumps(record | {"sha256": hashlib.sha256(data).hexdigest()}) if forge else text).encode(), data, forge
+
+
+@pytest.mark.filterwarnings("ignore::UserWarning")  # torch's, on some of the junk
+def test_fuzzed_checkpoints_load_or_raise_checkpoint_error(checkpointed, tmp_path):
+    record = json.loads((checkpointed / rl.CHECKPOINT).read_text())
+    tensors = rl._tensor_path(checkpointed, record["sha256"]).read_bytes()
+    seen = Counter()
+
+    @settings(max_examples=150, derandomize=True, deadline=None, database=None)
+    @given(damaged(record, tensors))
+    def check(case):
+        text, data, forge = case
+        for stale in tmp_path.glob("checkpoint*"):
+            stale.unlink()
+        (tmp_path / rl.CHECKPOINT).write_bytes(text)
+        rl._tensor_path(tmp_path, hashlib.sha256(data).hexdigest() if forge else record["sha256"]).write_bytes(data)
+        start = time.process_time()
+        try:
+            model, _, finished = rl._resume(tmp_path, record["identity"], corners(), TINY_SAC, 3, None)
+        except CheckpointError as err:
+            message = str(err)
+            assert message.startswith(str(tmp_path)) and message.endswith("to start over") and "\n" not in message
+            fits = "does not fit this run" not in message
+            seen["refused: the record"] += fits and message.startswith(str(tmp_path / rl.CHECKPOINT))
+            seen["refused: the tensor file"] += message.startswith(str(tmp_path / "checkpoint-"))
+            seen["refused: its state does not fit"] += not fits
+        else:  # what loads can be used: it acts, and unless it finished it trains on
+            assert rl.SACPolicy(model).act(corners().reset(seed=0)[0]).shape == (2,)
+            if not finished:
+                model.learn(2, reset_num_timesteps=False)
+            seen["loaded"] += 1
+            seen["loaded with a forged hash"] += forge
+        assert time.process_time() - start < 2.0  # CPU time: a blow-up, not a loaded machine
+
+    check()
+    require_cases(
+        seen,
+        {
+            "loaded": 7,
+            "loaded with a forged hash": 3,
+            "refused: the record": 14,
+            "refused: the tensor file": 6,
+            "refused: its state does not fit": 45,
+        },
+    )
 
 
 @pytest.mark.filterwarnings("ignore::sklearn.exceptions.ConvergenceWarning")
@@ -190,17 +406,21 @@ def test_the_grid_scores_a_transfer_baseline_and_the_sanity_row_and_resumes(root
     assert (rows["cca-rl"]["curve"], rows["truth-rl"]["curve"], rows["sac-true"]["curve"]) == (
         "adaptation", "adaptation", "reference")  # fmt: skip
     for run in ("D-R2R-cca-rl-n1-k1-seed0", "D-R2R-truth-rl-n1-k1-seed0", "D-R2R-sac-true-n0-k0-seed0"):
-        assert pickle.loads((out / "rl" / run / rl.CHECKPOINT).read_bytes())["finished"]
+        assert json.loads((out / "rl" / run / rl.CHECKPOINT).read_text())["finished"]
     tables = grid.write_tables(results, config, out)
     assert "| D-R2R | CCA + SAC |" in tables and "| D-R2R | Exact map + SAC |" in tables
-    checkpoints = {p: p.read_bytes() for p in (out / "rl").glob("*/" + rl.CHECKPOINT)}
+
+    def checkpoints() -> dict:  # bytes and inode: a run trained again would write the same bytes to a new file
+        return {p: (p.read_bytes(), p.stat().st_ino) for p in (out / "rl").glob("*/" + rl.CHECKPOINT)}
+
+    saved = checkpoints()
     assert dail_proxy_returns.main(["--results", str(out), "--root", str(root)]) == 0  # the runs' proxy returns ...
     printed = [line.split(" | ") for line in capsys.readouterr().out.splitlines() if line.startswith("| D-R2R |")]
     assert [(row[1], row[5]) for row in printed] == [  # ... of both proxy rows, their SAC's own task scores beside
         (m, f"{results['scores'][f'D-R2R {m} N=1 K=1 seed=0']['score']:.3f}") for m in ("cca-rl", "truth-rl")]
     assert all(float(row[8]) > 0 and float(row[9].rstrip(" |")) == float(row[8]) for row in printed)  # 60-step
     # episodes: both ratios of two negative returns agree
-    assert {p: p.read_bytes() for p in (out / "rl").glob("*/" + rl.CHECKPOINT)} == checkpoints  # loaded, not trained
+    assert checkpoints() == saved  # loaded, not trained
     assert grid.run(config, out, root, progress=False) == json.loads((out / "results.json").read_text()) == results
     with pytest.raises(UsageError, match="other settings"):  # another budget is another grid
         grid.run(replace(config, rl=TINY_SAC), out, root, progress=False)

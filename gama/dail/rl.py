@@ -6,26 +6,37 @@ off-policy learner for continuous control today and is used here for every metho
 :func:`train_sac` returns the learned actor as a :class:`gama.rollouts.Policy` (:class:`SACPolicy`, deterministic
 actions), which :func:`gama.dail.methods.score` scores like any other method's policy.
 
-**Checkpoints and resume.** ``out/checkpoint.pkl`` (written atomically) holds the model (networks, optimisers,
-entropy coefficient, step and update counts), the replay buffer, the global random states SB3 draws from (numpy:
-replay sampling; torch: the actor's exploration; Python's), the action space's (warm-up actions), the
-environment's generator state from just before its last reset and, for a run with a :class:`TrainingHook` (TPIL's
-and SAIL's discriminator, :mod:`gama.dail.adversarial`), the hook's state. It is written at the first episode
-boundary at or after every ``checkpoint_every`` steps, between a training step and the next collection, so the
-resumed run starts with the reset that the uninterrupted run made there. **A run killed and rerun is
-bit-identical to an uninterrupted one** (same parameters, same replay buffer), on the same machine and library versions, as long as
-every random draw of the environment comes from its ``unwrapped.np_random`` (true of this project's envs and of
-:class:`gama.dail.proxy.MultiTaskEnv`, which reseeds each task's env from its own generator); the test checks it.
-A finished run keeps only the model, and a rerun loads it without training.
+**Checkpoints and resume.** A checkpoint is plain data, so that a run directory from someone else can run no
+code: ``out/checkpoint-<hash>.pt``, tensors only, read with ``torch.load(..., weights_only=True)`` (the policy's
+networks, the optimisers' states and the entropy coefficient, the replay buffer's filled rows, torch's generator
+state and, for a run with a :class:`TrainingHook` (TPIL's and SAIL's discriminator, :mod:`gama.dail.adversarial`),
+the hook's state), and ``out/checkpoint.json``, the record (the format, the run's identity, the step, update and
+episode counts, whether it finished, the replay buffer's position, the other random states SB3 draws from (numpy:
+replay sampling; Python's; the action space's: warm-up actions; the environment's from just before its last
+reset) and the SHA-256 of the tensor file, checked before the tensors are read). The tensor file is named by its
+hash and written before the record, each atomically, so a crash between the two leaves the previous checkpoint
+whole. A damaged, truncated or other run's checkpoint is refused with a :class:`gama.rundir.CheckpointError`, and
+so is a ``checkpoint.pkl`` of version 0.1 (a pickle, which can run code), unopened. The checkpoint is written at
+the first episode boundary at or after every ``checkpoint_every`` steps, between a training step and the next
+collection, so the resumed run starts with the reset that the uninterrupted run made there. **A run killed and
+rerun is bit-identical to an uninterrupted one** (same parameters, same replay buffer), on the same machine and
+library versions, as long as every random draw of the environment comes from its ``unwrapped.np_random`` (true of
+this project's envs and of :class:`gama.dail.proxy.MultiTaskEnv`, which reseeds each task's env from its own
+generator); the test checks it. A finished run keeps only the policy's networks, and a rerun loads them without
+training.
 """
 
 from __future__ import annotations
 
 import copy
 import dataclasses
-import pickle
+import hashlib
+import io
+import json
+import os
+import pickle  # its error class only: nothing is unpickled here but by torch's weights-only loader
 import random
-import tempfile
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -39,8 +50,10 @@ from gama.rundir import CheckpointError, atomic_write, run_lock
 __all__ = ["SACSettings", "AdversarialSettings", "TrainingHook", "SACPolicy", "new_sac", "train_sac",
            "CHECKPOINT"]
 
-CHECKPOINT = "checkpoint.pkl"
-_FORMAT = 1
+CHECKPOINT = "checkpoint.json"  # the record; it names the tensor file (module docstring)
+_OLD_CHECKPOINT = "checkpoint.pkl"  # version 0.1's pickle: refused, never opened
+_FORMAT = 2
+_REPLAY = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")  # the buffer's arrays
 
 
 @dataclass(frozen=True)
@@ -166,69 +179,227 @@ def _callbacks(out: Path, identity: dict[str, Any], recorder: _ResetState, every
     return [*([] if hook is None else [hook.callback()]), Checkpoints(), Bar()]
 
 
-def _random_states(model: Any) -> dict[str, Any]:
-    import torch
-
-    return {"python": random.getstate(), "numpy": np.random.get_state(), "torch": torch.get_rng_state(),
-            "action_space": copy.deepcopy(model.action_space.np_random.bit_generator.state)}  # fmt: skip
+def _tensor_path(out: Path, sha256: str) -> Path:
+    """The tensor file of a checkpoint whose record holds ``sha256``: named by its hash, so that a new checkpoint's
+    never replaces the one the current record names."""
+    return out / f"checkpoint-{sha256[:16]}.pt"
 
 
 def _save(out: Path, identity: dict[str, Any], model: Any, recorder: _ResetState | None,
           hook: TrainingHook | None = None) -> None:  # fmt: skip
-    """Write the checkpoint: everything to resume (``recorder`` given; ``hook``'s state too), or the finished model
-    alone (None)."""
-    with tempfile.TemporaryDirectory(dir=out) as tmp:
-        model.save(Path(tmp) / "model.zip")
-        state = {"format": _FORMAT, **identity, "steps": int(model.num_timesteps), "finished": recorder is None,
-                 "model": (Path(tmp) / "model.zip").read_bytes()}  # fmt: skip
-        if recorder is not None:
-            model.save_replay_buffer(Path(tmp) / "replay.pkl")
-            state |= {"replay": (Path(tmp) / "replay.pkl").read_bytes(), "random": _random_states(model),
-                      "env": recorder.state_before_reset}  # fmt: skip
-            if hook is not None:
-                state["hook_state"] = hook.state_dict()
-    atomic_write(out / CHECKPOINT, lambda path: path.write_bytes(pickle.dumps(state)))
+    """Write the checkpoint (module docstring): everything to resume (``recorder`` given; ``hook``'s state too), or
+    the finished policy alone (None); then remove the tensor files that the record no longer names."""
+    import torch
+
+    record = {"format": _FORMAT, "identity": identity, "steps": int(model.num_timesteps), "finished": recorder is None}
+    tensors = {"policy": model.policy.state_dict()}
+    if recorder is not None:
+        buffer = model.replay_buffer
+        filled = buffer.buffer_size if buffer.full else buffer.pos
+        record |= {
+            "updates": int(model._n_updates),
+            "episodes": int(model._episode_num),
+            "replay": {"pos": int(buffer.pos), "full": bool(buffer.full)},
+            "random": {
+                "python": random.getstate(),
+                "numpy": np.random.get_state(),
+                "action_space": model.action_space.np_random.bit_generator.state,
+                "env": recorder.state_before_reset,
+            },
+        }
+        tensors |= {
+            "actor_optimiser": model.actor.optimizer.state_dict(),
+            "critic_optimiser": model.critic.optimizer.state_dict(),
+            "ent_coef_optimiser": model.ent_coef_optimizer.state_dict(),
+            "log_ent_coef": model.log_ent_coef.detach().clone(),
+            "replay": {name: torch.tensor(getattr(buffer, name)[:filled]) for name in _REPLAY},
+            "torch_random": torch.get_rng_state(),
+        }
+        if hook is not None:
+            tensors["hook"] = hook.state_dict()
+    data = io.BytesIO()
+    torch.save(tensors, data)
+    record["sha256"] = hashlib.sha256(data.getvalue()).hexdigest()
+    path = _tensor_path(out, record["sha256"])
+    atomic_write(path, lambda tmp: tmp.write_bytes(data.getvalue()))
+    # numpy's state holds an array: as a list
+    atomic_write(out / CHECKPOINT, lambda tmp: tmp.write_text(json.dumps(record, default=lambda a: a.tolist())))
+    for stale in out.glob("checkpoint-*.pt"):
+        if stale != path:
+            stale.unlink()
 
 
-def _load(path: Path, identity: dict[str, Any]) -> dict[str, Any]:
+def _why(err: Exception) -> str:
+    """``err`` on one line, for the message that refuses a checkpoint."""
+    return f"{type(err).__name__}: {' '.join(str(err).split())}"
+
+
+def _read(path: Path) -> bytes:
+    """The bytes of ``path``, refused unless it is a regular file (a FIFO would block the read forever)."""
+    if not path.is_file():
+        raise CheckpointError(f"{path} is not a regular file (missing, a directory, a FIFO or a device)")
+    return path.read_bytes()
+
+
+def _load(out: Path, identity: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]] | None:
+    """The checkpoint in ``out``, its record and its tensors (module docstring), or None if it has none. Refused with
+    a :class:`CheckpointError` naming the file and the fix: a version 0.1 pickle (never opened), another run's
+    (``identity`` differs), one whose tensor file does not match the record's SHA-256, anything unreadable."""
+    import torch
+
+    old, path = out / _OLD_CHECKPOINT, out / CHECKPOINT
+    if os.path.lexists(old):
+        raise CheckpointError(
+            f"{old} is a checkpoint in an old, unsafe format (a pickle, which can run code) and is not read; "
+            "delete it to start over"
+        )
+    if not os.path.lexists(path):
+        return None
+    fix = f"delete {path} to start over"
     try:
-        state = pickle.loads(path.read_bytes())
+        record = json.loads(_read(path))
+        if not isinstance(record, dict):
+            raise ValueError("not a JSON object")
     except Exception as err:  # a file that is not ours, or damaged: name it and the fix
-        raise CheckpointError(f"{path} is not a readable SAC checkpoint ({err}); delete it to start over") from err
-    mine = {k: state.get(k) for k in identity}
-    if state.get("format") != _FORMAT or mine != identity:
-        raise CheckpointError(f"{path} is a checkpoint of another run ({mine}, now {identity}); choose another "
-                              "directory or delete it to start over")  # fmt: skip
-    return state
+        raise CheckpointError(f"{path} is not a readable SAC checkpoint ({_why(err)}); {fix}") from err
+    if record.get("format") != _FORMAT or record.get("identity") != identity:
+        raise CheckpointError(
+            f"{path} is a checkpoint of another run ({record.get('identity')}, now {identity}); "
+            "choose another directory or delete it to start over"
+        )
+    sha256, finished = record.get("sha256"), record.get("finished")
+    if not (isinstance(finished, bool) and isinstance(sha256, str) and re.fullmatch("[0-9a-f]{64}", sha256)):
+        raise CheckpointError(f"{path} is damaged: its 'finished' or 'sha256' field is missing or invalid; {fix}")
+    tensor_path = _tensor_path(out, sha256)
+    try:
+        data = _read(tensor_path)
+        if hashlib.sha256(data).hexdigest() != sha256:
+            raise ValueError(f"its SHA-256 is not the one {path.name} recorded")
+        tensors = torch.load(io.BytesIO(data), weights_only=True)
+        if not isinstance(tensors, dict):
+            raise ValueError("not a dict of tensors")
+    except pickle.UnpicklingError as err:  # torch's message would suggest loading it unsafely
+        raise CheckpointError(
+            f"{tensor_path}, the tensors of {path}, holds more than tensors and plain values and is not loaded "
+            f"(loading it could run code); {fix}"
+        ) from err
+    except Exception as err:  # missing, damaged or truncated
+        raise CheckpointError(
+            f"{tensor_path}, the tensors of {path}, is unreadable or damaged ({_why(err)}); {fix}"
+        ) from err
+    return record, tensors
 
 
-def _model(state: dict[str, Any], vec_env: Any = None) -> Any:
-    """The SAC model of a checkpoint, on ``vec_env`` (None: for acting only) with its replay buffer if it has one."""
-    from stable_baselines3 import SAC
-
-    with tempfile.TemporaryDirectory() as tmp:
-        (Path(tmp) / "model.zip").write_bytes(state["model"])
-        # seed=None: SB3 would otherwise reseed every generator (and the env's next reset) from the run's seed
-        model = SAC.load(Path(tmp) / "model.zip", env=vec_env, device="cpu", seed=None)
-        if "replay" in state:
-            (Path(tmp) / "replay.pkl").write_bytes(state["replay"])
-            model.load_replay_buffer(Path(tmp) / "replay.pkl")
-    model.seed = state["seed"]
-    return _unlogged(model)
+def _count(value: Any) -> int:
+    """``value`` if it is a count (an int >= 0) as a checkpoint records it, else ValueError."""
+    if type(value) is not int or value < 0:
+        raise ValueError(f"{value!r} is not a count")
+    return value
 
 
-def _restore_random(state: dict[str, Any], model: Any, recorder: _ResetState) -> None:
+def _load_optimiser(optimiser: Any, state: Any) -> None:
+    """Load an Adam ``state`` into ``optimiser``, refused (ValueError) unless its hyper-parameters are the
+    optimiser's own and each parameter's state is none or Adam's (a scalar step, moments of the parameter's shape):
+    torch loads others that fail only at the next step."""
+    import torch
+
+    groups = optimiser.state_dict()["param_groups"]
+    optimiser.load_state_dict(state)
+    if optimiser.state_dict()["param_groups"] != groups:
+        raise ValueError("an optimiser's hyper-parameters are not this run's")
+    for param in (p for group in optimiser.param_groups for p in group["params"]):
+        adam = optimiser.state.get(param, {})
+        if not isinstance(adam, dict):
+            raise ValueError(f"an optimiser's state is {type(adam).__name__}, not a dict")
+        stepped = (
+            set(adam) == {"step", "exp_avg", "exp_avg_sq"}
+            and all(isinstance(value, torch.Tensor) for value in adam.values())
+            and adam["step"].shape == ()
+            and adam["exp_avg"].shape == adam["exp_avg_sq"].shape == param.shape
+        )
+        if adam and not stepped:  # {}: no step yet
+            raise ValueError(f"an optimiser's state does not fit a parameter of shape {tuple(param.shape)}")
+
+
+def _restore_replay(buffer: Any, position: dict[str, Any], arrays: dict[str, Any]) -> None:
+    """Put the filled rows ``arrays`` back into a new replay ``buffer`` and its ``position`` (pos, full), refused
+    (ValueError) unless they fit it."""
+    pos, full = _count(position["pos"]), position["full"]
+    if not isinstance(full, bool) or pos >= buffer.buffer_size:
+        raise ValueError(f"replay position {position} does not fit a buffer of {buffer.buffer_size}")
+    filled = buffer.buffer_size if full else pos
+    for name in _REPLAY:
+        saved, rows = arrays[name].numpy(), getattr(buffer, name)[:filled]
+        if saved.shape != rows.shape or saved.dtype != rows.dtype:
+            raise ValueError(f"replay {name} is {saved.dtype} {saved.shape}, not {rows.dtype} {rows.shape}")
+        rows[...] = saved
+    buffer.pos, buffer.full = pos, full
+
+
+def _restore_random(states: dict[str, Any], torch_state: Any, model: Any, recorder: _ResetState) -> None:
     """Put back the random states of the checkpoint's moment, the environment's included."""
     import torch
 
-    rs = state["random"]
-    random.setstate(rs["python"])
-    np.random.set_state(rs["numpy"])
-    torch.set_rng_state(rs["torch"])
-    model.action_space.np_random.bit_generator.state = rs["action_space"]
-    generator = np.random.Generator(getattr(np.random, state["env"]["bit_generator"])())
-    generator.bit_generator.state = state["env"]
-    recorder.env.unwrapped.np_random = generator  # SB3's first reset (seed None) is the one the run made there
+    version, internal, gauss = states["python"]
+    random.setstate((version, tuple(internal), gauss))
+    np.random.set_state(tuple(states["numpy"]))
+    torch.set_rng_state(torch_state)
+    model.action_space.np_random.bit_generator.state = states["action_space"]
+    # SB3's first reset (seed None) is the one the run made there
+    recorder.env.unwrapped.np_random.bit_generator.state = states["env"]
+
+
+def _restore(
+    path: Path,
+    checkpoint: tuple[dict[str, Any], dict[str, Any]],
+    model: Any,
+    recorder: _ResetState,
+    hook: TrainingHook | None,
+) -> None:
+    """Put the state of ``checkpoint`` (:func:`_load`, from ``path``) into ``model``, new from :func:`new_sac` on
+    ``recorder``'s env, and into ``hook``: the policy's networks, and unless the run finished all the rest. A state
+    that does not fit is refused with a :class:`CheckpointError`."""
+    import torch
+
+    record, tensors = checkpoint
+    try:
+        model.policy.load_state_dict(tensors["policy"])
+        model.num_timesteps = _count(record["steps"])
+        if record["finished"]:
+            return
+        model._n_updates, model._episode_num = _count(record["updates"]), _count(record["episodes"])
+        _load_optimiser(model.actor.optimizer, tensors["actor_optimiser"])
+        _load_optimiser(model.critic.optimizer, tensors["critic_optimiser"])
+        _load_optimiser(model.ent_coef_optimizer, tensors["ent_coef_optimiser"])
+        if tensors["log_ent_coef"].shape != model.log_ent_coef.shape:
+            raise ValueError(f"log_ent_coef has shape {tuple(tensors['log_ent_coef'].shape)}")
+        with torch.no_grad():
+            model.log_ent_coef.copy_(tensors["log_ent_coef"])
+        _restore_replay(model.replay_buffer, record["replay"], tensors["replay"])
+        if hook is not None:
+            hook.load_state_dict(tensors["hook"])
+        _restore_random(record["random"], tensors["torch_random"], model, recorder)
+    except Exception as err:  # well-formed files whose content does not fit this run
+        raise CheckpointError(f"{path} does not fit this run ({_why(err)}); delete it to start over") from err
+
+
+def _resume(
+    out: Path, identity: dict[str, Any], env: gym.Env, settings: SACSettings, seed: int, hook: TrainingHook | None
+) -> tuple[Any, _ResetState, bool]:
+    """SAC on ``env`` from the checkpoint in ``out`` if there is one (refused unless it is this run's and fits), else
+    new from ``seed``; with the wrapper that records the env's generator states, and whether the run finished."""
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    checkpoint = _load(out, identity)
+    recorder = _ResetState(env)
+    vec_env = DummyVecEnv([lambda: Monitor(recorder)])
+    buffer_class = None if hook is None else hook.replay_buffer_class
+    model = new_sac(vec_env, settings, seed if checkpoint is None else None, buffer_class)
+    if checkpoint is None:
+        return model, recorder, False
+    _restore(out / CHECKPOINT, checkpoint, model, recorder, hook)
+    return model, recorder, checkpoint[0]["finished"]
 
 
 def _unlogged(model: Any) -> Any:
@@ -240,15 +411,16 @@ def _unlogged(model: Any) -> Any:
     return model
 
 
-def new_sac(env: Any, settings: SACSettings, seed: int, replay_buffer_class: type | None = None) -> Any:
+def new_sac(env: Any, settings: SACSettings, seed: int | None, replay_buffer_class: type | None = None) -> Any:
     """An untrained SB3 SAC of ``settings`` on ``env`` (a gymnasium env or an SB3 VecEnv), seeded, on the CPU, with
-    ``replay_buffer_class`` (None: SB3's)."""
+    ``replay_buffer_class`` (None: SB3's). ``seed`` None, for a model whose state is loaded next: SB3 would otherwise
+    reseed every generator (and the env's next reset)."""
     from stable_baselines3 import SAC
 
     return _unlogged(SAC("MlpPolicy", env, learning_rate=settings.learning_rate, buffer_size=settings.steps,
                learning_starts=settings.learning_starts, batch_size=settings.batch_size, gamma=settings.gamma,
                replay_buffer_class=replay_buffer_class, policy_kwargs={"net_arch": list(settings.hidden)},
-               seed=int(seed), device="cpu", verbose=0))  # fmt: skip
+               seed=None if seed is None else int(seed), device="cpu", verbose=0))  # fmt: skip
 
 
 def train_sac(env: gym.Env, out: Path, settings: SACSettings, seed: int, checkpoint_every: int = 5000,
@@ -260,8 +432,6 @@ def train_sac(env: gym.Env, out: Path, settings: SACSettings, seed: int, checkpo
     ``hook`` (e.g. an adversarial reward, :mod:`gama.dail.adversarial`) sets SAC's replay buffer class, runs its
     callback, and its identity and state join the checkpoint's, so a resumed run resumes it too."""
     import torch
-    from stable_baselines3.common.monitor import Monitor
-    from stable_baselines3.common.vec_env import DummyVecEnv
 
     if checkpoint_every < 1:
         raise ValueError(f"checkpoint_every must be >= 1 environment step, got {checkpoint_every}")
@@ -269,21 +439,12 @@ def train_sac(env: gym.Env, out: Path, settings: SACSettings, seed: int, checkpo
     identity = {"settings": dataclasses.asdict(settings), "seed": int(seed)}
     if hook is not None:
         identity["hook"] = hook.identity()
+    identity = json.loads(json.dumps(identity))  # as the checkpoint's record reads back: tuples are lists
     torch.set_num_threads(1)
     with run_lock(out):
-        state = _load(out / CHECKPOINT, identity) if (out / CHECKPOINT).exists() else None
-        if state is not None and state["finished"]:
-            return SACPolicy(_model(state))
-        recorder = _ResetState(env)
-        vec_env = DummyVecEnv([lambda: Monitor(recorder)])
-        if state is None:
-            model = new_sac(vec_env, settings, seed, None if hook is None else hook.replay_buffer_class)
-        else:
-            model = _model(state, vec_env)
-            _restore_random(state, model, recorder)
-            if hook is not None:
-                hook.load_state_dict(state["hook_state"])
-        model.learn(settings.steps - model.num_timesteps, reset_num_timesteps=False,
-                    callback=_callbacks(out, identity, recorder, checkpoint_every, settings.steps, progress, desc, hook))  # fmt: skip
-        _save(out, identity, model, None)
+        model, recorder, finished = _resume(out, identity, env, settings, seed, hook)
+        if not finished:
+            callbacks = _callbacks(out, identity, recorder, checkpoint_every, settings.steps, progress, desc, hook)
+            model.learn(settings.steps - model.num_timesteps, reset_num_timesteps=False, callback=callbacks)
+            _save(out, identity, model, None)
     return SACPolicy(model)
