@@ -161,7 +161,7 @@ def test_bad_input_names_field_index_and_fix(d, needle):
 def test_load_reports_unreadable_files_clearly(tmp_path):
     with pytest.raises(InvalidMDP, match="no such file"):
         load(tmp_path / "missing.json")
-    with pytest.raises(InvalidMDP, match="cannot be read"):
+    with pytest.raises(InvalidMDP, match="not a regular file"):
         load(tmp_path)  # a directory
     (tmp_path / "bin.json").write_bytes(b"\xff\xfe\x00")
     with pytest.raises(InvalidMDP, match="not UTF-8"):
