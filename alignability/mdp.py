@@ -31,6 +31,13 @@ OPTIONAL_KEYS = ("states", "actions")
 # Unicode categories refused in names: control characters (NUL, tab, newline...), lone surrogates (not
 # encodable as UTF-8) and line/paragraph separators; each would break a one-line table cell.
 BAD_NAME_CATEGORIES = ("Cc", "Cs", "Zl", "Zp")
+# Invisible format characters refused in names: bidi embeddings, overrides and isolates (U+202A-U+202E,
+# U+2066-U+2069) and marks (U+200E, U+200F, U+061C) reorder the text around them, and zero-width spaces and
+# joiners (U+200B-U+200D, U+2060, U+FEFF) make two names that print alike differ.
+BAD_NAME_CHARS = frozenset(
+    "\u202a\u202b\u202c\u202d\u202e\u2066\u2067\u2068\u2069\u200e\u200f\u061c\u200b\u200c\u200d\u2060\ufeff"
+)
+MAX_NAME_LENGTH = 200  # characters: names are labels in one-line tables and messages, which quote them whole
 
 
 T = TypeVar("T")
@@ -78,12 +85,25 @@ def _names(value: Any, count: int, field: str) -> tuple[str, ...] | None:
             raise InvalidMDP(f"{field}[{i}]: {shown(name)} is not a string; names are strings")
         if not name:
             raise InvalidMDP(f"{field}[{i}]: is empty; give every name at least one character")
+        if len(name) > MAX_NAME_LENGTH:
+            raise InvalidMDP(
+                f"{field}[{i}]: {shown(name[:MAX_NAME_LENGTH])}... is {len(name)} characters long; "
+                f"names are at most {MAX_NAME_LENGTH}"
+            )
         bad = next((c for c in name if unicodedata.category(c) in BAD_NAME_CATEGORIES), None)
         if bad is not None:
             raise InvalidMDP(
                 f"{field}[{i}]: {shown(name)} contains {bad!r} (a control character, line break or lone "
                 "surrogate); a name is one line of printable text"
             )
+        bad = next((c for c in name if c in BAD_NAME_CHARS), None)
+        if bad is not None:
+            raise InvalidMDP(
+                f"{field}[{i}]: {shown(name)} contains {ascii(bad)} (a bidi control or zero-width character, "
+                "which hides or reorders text); a name is one line of visible text"
+            )
+        if name.isspace():
+            raise InvalidMDP(f"{field}[{i}]: {shown(name)} is only whitespace; give every name a visible character")
     if len(names) != count:
         raise InvalidMDP(f"{field}: has {len(names)} names but the MDP has {count}; give one name each")
     seen: dict[str, int] = {}

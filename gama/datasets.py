@@ -66,7 +66,14 @@ class DatasetError(Exception):
 
 
 def _slug(name: str) -> str:
-    return re.sub(r"[^-\w]", "_", name)
+    """``name`` made file- and id-safe: every character outside ``[-_A-Za-z0-9]`` becomes ``_`` (ASCII only, so no
+    letter a file system might normalise or fold survives). Not injective: :func:`_pair_tasks` refuses collisions."""
+    return re.sub(r"[^-_A-Za-z0-9]", "_", name)
+
+
+def _slug_key(name: str) -> str:
+    """What two names must not share: their slug up to case, since macOS and Windows file systems ignore case."""
+    return _slug(name).casefold()
 
 
 def dataset_id(pair: str, task: str, side: str) -> str:
@@ -97,9 +104,19 @@ def _pair_tasks(pair: Pair) -> tuple[Domain, Domain, list[str], list[str]]:
             f"pair {pair.name!r}: domains {x.name!r} and {y.name!r} share no alignment task name "
             f"({list(x.alignment_tasks)} vs {list(y.alignment_tasks)})"
         )
-    slugs = [_slug(t) for t in alignment + target]
-    if len(set(slugs)) != len(slugs):
-        raise ValueError(f"pair {pair.name!r}: task names {alignment + target} collide once made file-safe")
+    slugs = [_slug_key(t) for t in alignment + target]
+    if "" in slugs or len(set(slugs)) != len(slugs):
+        raise ValueError(
+            f"pair {pair.name!r}: task names {alignment + target} collide once made file-safe (characters outside "
+            "[-_A-Za-z0-9] become '_', case is ignored) or one is empty; rename the tasks"
+        )
+    key = _slug_key(pair.name)
+    others = sorted({q.name for q in pairs().values() if q.name != pair.name and _slug_key(q.name) == key})
+    if not _slug(pair.name) or others:
+        raise ValueError(
+            f"pair {pair.name!r} would share its task-set directory {_slug(pair.name)!r} with pairs {others} (characters "
+            "outside [-_A-Za-z0-9] become '_', case is ignored) or its name is empty; rename the pair"
+        )
     return x, y, alignment, target
 
 
@@ -458,11 +475,13 @@ def read_manifest(directory: Path, pair: str) -> dict[str, Any]:
         raise DatasetError(path, f"unreadable manifest ({type(err).__name__}: {err})", _remake(pair, directory)) from err
     if not isinstance(manifest, dict):
         raise DatasetError(path, "not a task-set manifest (not a JSON object)", _remake(pair, directory))
-    if manifest.get("format_version") != FORMAT_VERSION:  # first: another version may have another structure
+    version = manifest.get("format_version")
+    # first: another version may have another structure. By type, too: JSON true and 1.0 equal 1 in Python.
+    if type(version) is not int or version != FORMAT_VERSION:
+        shown = str(version)
+        shown = shown if len(shown) <= 60 and shown.isprintable() else json.dumps(version)[:57] + "..."
         raise DatasetError(
-            path,
-            f"made by generator version {manifest.get('format_version')}, this code reads version {FORMAT_VERSION}",
-            _remake(pair, directory),
+            path, f"made by generator version {shown}, this code reads version {FORMAT_VERSION}", _remake(pair, directory)
         )
     _check_fields(manifest, _MANIFEST_FIELDS, "", path, pair)
     for ds_id, entry in manifest["datasets"].items():

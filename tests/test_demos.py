@@ -597,6 +597,9 @@ _G9_SELF = datasets.dataset_id(PAIR, "g9", "self")
             f"made by generator version {datasets.FORMAT_VERSION}, this code reads version {datasets.FORMAT_VERSION}",
         ),
         (lambda m: m.update(format_version=0), f"version 0, this code reads version {datasets.FORMAT_VERSION}"),
+        (lambda m: m.update(format_version=True), f"version True, this code reads version {datasets.FORMAT_VERSION}"),
+        (lambda m: m.update(format_version=1.0), f"version 1.0, this code reads version {datasets.FORMAT_VERSION}"),
+        (lambda m: m.update(format_version="1\n" * 50), "version \"1\\\\n1\\\\n.*\\.\\.\\., this code reads"),
         (lambda m: m["datasets"][_G9_SELF].pop("bytes"), f"no field datasets\\['{_G9_SELF}'\\].'bytes'"),
         (lambda m: m["datasets"][_G9_SELF].pop("metadata_sha256"), f"no field datasets\\['{_G9_SELF}'\\].'metadata_"),
     ],
@@ -641,6 +644,46 @@ def test_bad_arguments(tmp_path):
     with pytest.raises(ValueError, match="observations"):
         Episode(np.zeros((3, 2)), np.zeros((3, 1)), np.zeros(3))
     assert not (tmp_path / "dail" / PAIR).exists()
+
+
+def _with_tasks(name: str, tasks: list[str]) -> Domain:
+    return dataclasses.replace(_domain(name, 0.0), alignment_tasks={t: {"g": 10.0} for t in tasks}, target_tasks={})
+
+
+@pytest.mark.parametrize(
+    "tasks",
+    [["swingup+0.3", "swingup_0.3"], ["g9", "G9"], ["gé", "gè"], ["g9", ""]],
+)
+def test_task_names_sharing_a_dataset_id_are_refused_at_make_time(tmp_path, monkeypatch, tasks):
+    """Slugs are not injective (``+``, ``.``, ``_`` all become ``_``; case folds on macOS/Windows file systems)."""
+    from gama import domains
+
+    monkeypatch.setattr(domains, "_DOMAINS", dict(domains._DOMAINS))
+    monkeypatch.setattr(domains, "_PAIRS", dict(domains._PAIRS))
+    register_domain(_with_tasks("test-collide", tasks))
+    register_pair(Pair("test-collide-pair", "test-collide", "test-collide"))
+    with pytest.raises(ValueError, match="collide once made file-safe"):
+        make_task_set("test-collide-pair", episodes=1, root=tmp_path, progress=False)
+    assert not (tmp_path / "dail" / "test-collide-pair").exists()
+
+
+@pytest.mark.parametrize("names", [("test+pen", "test_pen"), ("test-Pen", "test-pen"), ("", "test-pen-ok")])
+def test_pairs_sharing_a_task_set_directory_are_refused_at_make_time(tmp_path, monkeypatch, names):
+    from gama import domains
+
+    monkeypatch.setattr(domains, "_PAIRS", dict(domains._PAIRS))
+    for name in names:
+        register_pair(Pair(name, "test-pen", "test-pen-heavy"))
+    with pytest.raises(ValueError, match="would share its task-set directory"):
+        make_task_set(names[0], episodes=1, root=tmp_path, progress=False)
+    assert not (tmp_path / "dail").exists() or not any((tmp_path / "dail").iterdir())
+
+
+def test_slugs_are_ascii_and_keep_the_registered_ids():
+    """Only ``[-_A-Za-z0-9]`` survives (``\\w`` would keep letters a file system may normalise or fold)."""
+    assert datasets.dataset_id("pen-pen", "swingup+0.3", "self") == "dail/pen-pen/swingup_0_3-self-v1"
+    assert datasets.dataset_id("reach2-reach3", "wall-0.15-e", "expert") == "dail/reach2-reach3/wall-0_15-e-expert-v1"
+    assert datasets.dataset_id("p", "gé\u0301٣", "self") == "dail/p/g___-self-v1"
 
 
 def test_effort_floors_raise_the_range():

@@ -374,6 +374,14 @@ def test_load_refuses_duplicate_keys_and_floats_that_are_not_their_literal(tmp_p
         (["a", "b\nc"], r"states\[1\]: .* contains '\\n'"),
         (["\ud800", "b"], r"states\[0\]: .* contains '\\ud800'"),
         (["a\u2028", "b"], r"states\[0\]: .* contains"),
+        (["a\u202eb", "b"], r"states\[0\]: 'a\\u202eb' contains '\\u202e' \(a bidi control or zero-width"),
+        (["a", "\u2066b\u2069"], r"states\[1\]: .* contains '\\u2066'"),
+        (["a\u200bb", "ab"], r"states\[0\]: .* contains '\\u200b'"),
+        (["a\u200db", "b"], r"states\[0\]: .* contains '\\u200d'"),
+        (["\ufeffa", "b"], r"states\[0\]: .* contains '\\ufeff'"),
+        (["a", " "], r"states\[1\]: ' ' is only whitespace"),
+        (["a", "\u3000\u00a0"], r"states\[1\]: .* is only whitespace"),
+        (["a", "b" * 201], r"states\[1\]: 'b{79}\.\.\. is 201 characters long; names are at most 200"),
         (
             ["\u00e9", "e\u0301"],
             r"states\[1\]: duplicate name .* \(also at index 0, equal after Unicode NFC normalisation\)",
@@ -387,3 +395,37 @@ def test_names_are_nonempty_printable_lines_unique_after_nfc(names, needle):
         "é",
         "e",
     )
+
+
+_HOSTILE = "x\n\u202e\x1b[2J" * 1_000_000  # 8 M characters: newlines, a bidi override, a terminal escape
+
+
+@pytest.mark.parametrize(
+    "build",
+    [
+        lambda: FiniteMDP.from_dict(replaced(states=[_HOSTILE, "b"])),
+        lambda: FiniteMDP.from_dict(replaced(states=["a", "b"], actions=["x", "\u202e" + "y" * 10_000_000])),
+        lambda: FiniteMDP.from_dict(replaced(states=[1, "b"])),
+        lambda: FiniteMDP.from_dict({**replaced(), _HOSTILE: 1}),
+        lambda: FiniteMDP.from_dict(replaced(gamma=_HOSTILE)),
+        lambda: FiniteMDP.from_dict(replaced(rewards=[[0, _HOSTILE], [0, 0]])),
+        lambda: FiniteMDP.from_dict(replaced(initial=[[_HOSTILE], 0])),
+        lambda: FiniteMDP.from_dict(replaced(transitions=[_HOSTILE, [0, 1]])),
+    ],
+)
+def test_refusals_quoting_input_are_one_bounded_line(build):
+    """A message quotes at most a few hundred characters of the input, escaped: no line break, terminal escape or
+    bidi control of the input reaches the terminal, and a huge name or value does not make a huge message."""
+    with pytest.raises(InvalidMDP) as err:
+        build()
+    message = str(err.value)
+    assert len(message) < 600 and message.isprintable(), message[:1000]
+
+
+def test_a_duplicate_key_in_a_file_is_quoted_on_one_bounded_line(tmp_path):
+    path = tmp_path / "m.json"
+    key = json.dumps("k\n\u202e" * 1_000_000)
+    path.write_text(json.dumps(VALID)[:-1] + f", {key}: 1, {key}: 2}}")
+    with pytest.raises(InvalidMDP, match="duplicate key") as err:
+        load(path)
+    assert len(str(err.value)) < 600 and str(err.value).isprintable()
