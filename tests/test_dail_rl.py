@@ -278,6 +278,20 @@ def test_a_forged_checkpoint_whose_tensors_do_not_fit_is_refused(checkpointed, t
             load(edit)
 
 
+def test_a_random_state_past_its_key_is_refused_before_it_crashes_the_process(checkpointed, tmp_path):
+    """numpy's set_state takes a legacy state whose position lies past its key, and the next draw then reads past
+    the key's memory (a segmentation fault, found by the fuzz test below on numpy 1.26): refused."""
+    record = json.loads((checkpointed / rl.CHECKPOINT).read_text())
+    data = rl._tensor_path(checkpointed, record["sha256"]).read_bytes()
+    for field, value in [(2, 10**6), (2, -1), (1, [0] * 10), (0, "PCG64")]:
+        edited = copy.deepcopy(record)
+        edited["random"]["numpy"][field] = value
+        for name, content in forged(edited, data).items():
+            (tmp_path / name).write_bytes(content)
+        with pytest.raises(CheckpointError, match="numpy's random state is not an MT19937 state"):
+            rl._resume(tmp_path, record["identity"], corners(), TINY_SAC, 3, None)
+
+
 JSON = st.recursive(
     st.none() | st.booleans() | st.integers() | st.sampled_from([-1, 2**64]) | st.floats() | st.text(max_size=6),
     lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=6), inner, max_size=3),
@@ -380,14 +394,15 @@ def test_fuzzed_checkpoints_load_or_raise_checkpoint_error(checkpointed, tmp_pat
         assert time.process_time() - start < 2.0  # CPU time: a blow-up, not a loaded machine
 
     check()
+    # about half the smallest counts over hypothesis 6.100-6.177 (docs/experiments/case-counts.md)
     require_cases(
         seen,
         {
-            "loaded": 7,
-            "loaded with a forged hash": 3,
-            "refused: the record": 14,
-            "refused: the tensor file": 6,
-            "refused: its state does not fit": 45,
+            "loaded": 1,
+            "loaded with a forged hash": 1,
+            "refused: the record": 7,
+            "refused: the tensor file": 1,
+            "refused: its state does not fit": 42,
         },
     )
 

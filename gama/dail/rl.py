@@ -336,13 +336,32 @@ def _restore_replay(buffer: Any, position: dict[str, Any], arrays: dict[str, Any
     buffer.pos, buffer.full = pos, full
 
 
+def _legacy_numpy_state(value: Any) -> tuple:
+    """numpy's legacy global state as :func:`numpy.random.set_state` takes it, refused (ValueError) unless it is an
+    MT19937 state: numpy accepts a position past the 624-word key and then reads past it, a crash of the process."""
+    name, key, pos, has_gauss, cached = value
+    key = np.asarray(key)
+    if not (
+        name == "MT19937"
+        and key.shape == (624,)
+        and key.dtype.kind in "iu"
+        and 0 <= key.min() <= key.max() < 2**32
+        and type(pos) is int
+        and 0 <= pos <= 624
+        and has_gauss in (0, 1)
+        and isinstance(cached, float)
+    ):
+        raise ValueError("numpy's random state is not an MT19937 state (its key of 624 words and a position in it)")
+    return name, key.astype(np.uint32), pos, has_gauss, cached
+
+
 def _restore_random(states: dict[str, Any], torch_state: Any, model: Any, recorder: _ResetState) -> None:
     """Put back the random states of the checkpoint's moment, the environment's included."""
     import torch
 
     version, internal, gauss = states["python"]
     random.setstate((version, tuple(internal), gauss))
-    np.random.set_state(tuple(states["numpy"]))
+    np.random.set_state(_legacy_numpy_state(states["numpy"]))
     torch.set_rng_state(torch_state)
     model.action_space.np_random.bit_generator.state = states["action_space"]
     # SB3's first reset (seed None) is the one the run made there
