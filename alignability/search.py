@@ -58,6 +58,30 @@ MAX_PAIRS = 20_000_000
 MAX_WIDTH = 16
 
 
+class _Descend:
+    """A subtree for :func:`_depth_first` to search before the rest of its parent."""
+
+    __slots__ = ("child",)
+
+    def __init__(self, child: Iterator):
+        self.child = child
+
+
+def _depth_first(root: Iterator) -> Iterator:
+    """The items of a tree of generators (each yields items and :class:`_Descend` subtrees), in the order nested
+    ``yield from`` would give them, on an explicit stack: the tree is as deep as an MDP has actions, which can be
+    more than Python's recursion limit."""
+    stack = [root]
+    while stack:
+        item = next(stack[-1], _Descend)
+        if item is _Descend:
+            stack.pop()
+        elif isinstance(item, _Descend):
+            stack.append(item.child)
+        else:
+            yield item
+
+
 class _Compat:
     """Which ``s_y`` each ``s_x`` may map to, from exact state signatures: the signatures (ids of
     isomorphism invariants, where eq. 1 is an equality) must agree, and the optimal pairs of ``s_y``
@@ -296,10 +320,13 @@ class Problem:
                 if not _Compat(nx_sig, nx_mask, ny_sig, ny_mask).feasible(self.req_states, self.bijective):
                     continue
                 psi[a] = ay
-                yield from extend(a + 1, nx_sig, nx_mask, ny_sig, ny_mask, covered | {ay} if req_a[ay] else covered)
+                yield _Descend(
+                    extend(a + 1, nx_sig, nx_mask, ny_sig, ny_mask, covered | {ay} if req_a[ay] else covered)
+                )
 
         zero_x, zero_y = np.zeros(self.nx, dtype=np.int64), np.zeros(self.ny, dtype=np.int64)
-        yield from extend(0, zero_x, np.zeros(self.nx, mask_type), zero_y, np.zeros(self.ny, mask_type), frozenset())
+        root = extend(0, zero_x, np.zeros(self.nx, mask_type), zero_y, np.zeros(self.ny, mask_type), frozenset())
+        yield from _depth_first(root)
 
     def _refined(self, psi, pairs, x_sig, y_sig) -> tuple[np.ndarray, np.ndarray]:
         """The signatures refined to the stable colouring of both graphs of optimal edges, ``M_y``'s

@@ -495,6 +495,10 @@ class Run:
         return {**state, "sha256": content_sha256(state)}
 
     def restore(self, path: Path) -> None:
+        """Resume from the checkpoint ``path``, refusing (a :class:`CheckpointError`, nothing restored) one that is
+        damaged, altered, of another run, or re-signed with a step outside the run."""
+        from gama.alignment import load_error, unsafe_pickle
+
         if not path.is_file():  # a FIFO would block torch.load forever, a device never end it
             raise CheckpointError(f"{path} is not a regular file (a directory, a FIFO or a device); remove it")
         try:
@@ -504,9 +508,12 @@ class Run:
         except CheckpointError:
             raise
         except Exception as exc:  # torch.load raises many types on a damaged file
-            raise CheckpointError(
-                f"{path} is corrupt or truncated ({type(exc).__name__}: {exc}); delete it to start over"
-            ) from exc
+            if unsafe_pickle(exc):  # torch's several-line refusal would suggest loading it unsafely
+                raise CheckpointError(
+                    f"{path} holds more than tensors and plain values and is not loaded (loading it could run code); "
+                    "delete it to start over"
+                ) from exc
+            raise CheckpointError(f"{path} is corrupt or truncated ({load_error(exc)}); delete it to start over") from exc
         check_sha256({k: v for k, v in state.items() if k != "sha256"}, state.get("sha256"), path,
                      "delete it to start the run over, or put back a copy")  # fmt: skip
         for key, value in self.fingerprint.items():
@@ -520,6 +527,12 @@ class Run:
                     f"{path} belongs to another run: its {key} does not match ({detail}); use a new output "
                     f"directory or the original settings to resume"
                 )
+        step = state.get("step")
+        if isinstance(step, bool) or not isinstance(step, int) or not 0 <= step <= self.total_steps:
+            raise CheckpointError(
+                f"{path} records step {str(step)[:40]}, outside this run's 0..{self.total_steps} steps; delete it to "
+                "start over"
+            )
         for name, module_state in state["modules"].items():
             getattr(self, name).load_state_dict(module_state)
         self.sync_tasks(to_stacked=True)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import pickle
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -157,15 +158,64 @@ class Alignment:
             weights = torch.load(weights_path, weights_only=True)
             check_sha256(weights, spec.pop("weights_sha256", None), weights_path,
                          "rerun the `gama align` command that made it (it saves it again from its checkpoint) or restore a copy")  # fmt: skip
+            _check_finite(weights, weights_path)
+            _check_tasks(spec, spec_path)
             modules = alignment_modules(spec)
             modules.load_state_dict(weights)
         except CheckpointError:
             raise
         except Exception as exc:  # json, torch.load and load_state_dict raise many types on a damaged file
-            raise CheckpointError(f"cannot load the alignment in {directory}: {type(exc).__name__}: {exc}") from exc
+            if unsafe_pickle(exc):
+                raise CheckpointError(
+                    f"{weights_path} holds more than tensors and plain values and is not loaded (loading it could "
+                    "run code); rerun the `gama align` command that made it or restore a copy"
+                ) from exc
+            raise CheckpointError(f"cannot load the alignment in {directory}: {load_error(exc)}") from exc
         if spec.get("format") != ALIGNMENT_FORMAT:
             raise CheckpointError(f"{spec_path} has format {spec.get('format')!r}, expected {ALIGNMENT_FORMAT!r}")
         return cls(spec, modules)
+
+
+def unsafe_pickle(exc: BaseException) -> bool:
+    """Whether ``exc`` is torch.load's ``weights_only`` refusal of a file that holds objects (a global other than
+    tensors and plain values), as opposed to a damaged file, which torch reports in the same exception type."""
+    return isinstance(exc, pickle.UnpicklingError) and "Unsupported global" in str(exc)
+
+
+def load_error(exc: BaseException) -> str:
+    """``exc`` in one line for a message: torch's several-line ``weights_only`` text cut to its cause (e.g.
+    "Unsupported operand 110" for a damaged file), any other error's text with its lines joined."""
+    text = str(exc)
+    if isinstance(exc, pickle.UnpicklingError) and "WeightsUnpickler error:" in text:
+        cause = text.split("WeightsUnpickler error:", 1)[1].strip().split("\n", 1)[0].strip()
+        return f"{type(exc).__name__}: {cause or 'the file is not a valid torch file'}"
+    return f"{type(exc).__name__}: {' '.join(text.split())}"
+
+
+def _check_finite(weights: Any, path: Path) -> None:
+    """Refuse weights holding NaN or infinity: a map with them makes NaN states, which crash the experts later."""
+    if not isinstance(weights, dict):
+        raise CheckpointError(f"{path} is not a dict of tensors; rerun the `gama align` command that made it")
+    for name, value in weights.items():
+        if isinstance(value, torch.Tensor) and value.is_floating_point() and not bool(torch.isfinite(value).all()):
+            raise CheckpointError(
+                f"{path}: {str(name)[:80]} holds NaN or infinite values (a diverged or altered alignment); rerun "
+                "the `gama align` command that made it or restore a copy"
+            )
+
+
+def _check_tasks(spec: Any, path: Path) -> None:
+    """Refuse an ``info.tasks`` that is not a non-empty list of distinct task names (strings)."""
+    info = spec.get("info") if isinstance(spec, dict) else None
+    if not isinstance(info, dict) or "tasks" not in info:
+        return  # an alignment without the record (not written by `gama align`) names no tasks
+    tasks = info["tasks"]
+    names = isinstance(tasks, list) and all(isinstance(t, str) and t.strip() for t in tasks)
+    if not names or not tasks or len(set(tasks)) != len(tasks):
+        raise CheckpointError(
+            f"{path}: info.tasks is {json.dumps(tasks)[:80]}, not a non-empty list of distinct task names; rerun the "
+            "`gama align` command that made it or restore a copy"
+        )
 
 
 def alignment_directory(path: str | os.PathLike) -> Path:

@@ -14,6 +14,7 @@ import errno
 import fcntl
 import hashlib
 import os
+import shutil
 import stat
 import warnings
 from collections.abc import Callable
@@ -53,7 +54,9 @@ def atomic_write(path: Path, write: Callable[[Path], Any]) -> None:
     """Call ``write(tmp)`` on a temporary file beside ``path``, then rename it to ``path`` (atomic on POSIX).
     The temporary name carries the process id, so two processes writing the same file do not collide. The
     temporary file is made new (``O_EXCL``; a leftover of that name, a planted link included, is removed first),
-    and the rename replaces ``path`` itself, never a link's target."""
+    and the rename replaces ``path`` itself, never a link's target. A write that fails for want of space
+    (``ENOSPC``, ``EDQUOT``, or torch's own report of a failed write) is a :class:`CheckpointError` naming the path
+    and the space left, the previous file kept; any other error is raised as it is (a bug keeps its traceback)."""
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     try:
@@ -61,6 +64,27 @@ def atomic_write(path: Path, write: Callable[[Path], Any]) -> None:
         os.close(open_for_writing(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL))
         write(tmp)
         os.replace(tmp, path)
+    except (OSError, RuntimeError) as err:
+        if isinstance(err, OSError):
+            full = err.errno in (errno.ENOSPC, errno.EDQUOT)
+        else:
+            # torch.save (2.13) reports a failed write from its zip writer as a RuntimeError such as
+            # "[enforce fail at inline_container.cc:672] . PytorchStreamWriter failed writing file data/0: file
+            # write failed" (or "unexpected pos N vs M"); it carries no errno, so only that text is taken to mean
+            # the disk. A full file system could not be tried here, hence the narrow match.
+            text = str(err)
+            full = "inline_container.cc" in text and ("file write failed" in text or "unexpected pos" in text)
+        if not full:
+            raise
+        try:
+            left = f"{shutil.disk_usage(path.parent).free:,} bytes"
+        except OSError:
+            left = "unknown space"
+        reason = err.strerror if isinstance(err, OSError) and err.strerror else "the write failed"
+        raise CheckpointError(
+            f"{path}: could not be written ({reason}; {left} free on its file system); the previous file is kept: "
+            "free some space (or choose another output directory) and run again"
+        ) from None
     finally:
         tmp.unlink(missing_ok=True)
 

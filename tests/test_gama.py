@@ -25,7 +25,7 @@ from gama.domains import get_domain
 from gama.metrics import expert_states, state_map_error
 from gama.networks import TaskInput, mlp
 from gama.rollouts import mean_return, rollout
-from gama.rundir import CheckpointError, run_lock
+from gama.rundir import CheckpointError, content_sha256, run_lock
 from gama.training import window_starts
 
 SMALL = dict(map_hidden=(32, 32), dynamics_hidden=(32, 32), discriminator_hidden=(32, 32), policy_hidden=(32, 32))
@@ -738,3 +738,67 @@ def test_changing_how_often_a_run_logs_or_checkpoints_resumes_it(task_set, tiny_
     align(task_set, seed=3, config=TINY, out=tmp_path, progress=False, max_steps=75)
     config = dataclasses.replace(TINY, log_every=7, checkpoint_every=11)
     assert _same(align(task_set, seed=3, config=config, out=tmp_path, progress=False), reference)
+
+
+@pytest.mark.parametrize("step", [10**9, -1])
+def test_a_resigned_checkpoint_with_a_step_outside_the_run_is_refused(task_set, tmp_path, step):
+    """A checkpoint re-signed (its checksum recomputed) with a step outside ``0..total steps`` is refused in one
+    line naming the file and the fix, not resumed (a negative step) nor a traceback (a step past the end)."""
+    align(task_set, seed=3, config=TINY, out=tmp_path, progress=False, max_steps=30)
+    state = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
+    state["step"] = step
+    state["sha256"] = content_sha256({k: v for k, v in state.items() if k != "sha256"})
+    torch.save(state, tmp_path / "checkpoint.pt")
+    with pytest.raises(CheckpointError, match=rf"checkpoint\.pt records step {step}, outside .*delete it") as e:
+        align(task_set, seed=3, config=TINY, out=tmp_path, progress=False)
+    assert "\n" not in str(e.value)
+
+
+def _resave(directory, weights: dict, spec: dict) -> None:
+    """Write an alignment's weights and spec back, re-signed (the weights' checksum recomputed)."""
+    torch.save(weights, directory / "alignment.pt")
+    spec["weights_sha256"] = content_sha256(weights)
+    (directory / "alignment.json").write_text(json.dumps(spec))
+
+
+def test_a_resigned_alignment_with_nan_weights_or_bad_tasks_is_refused(tiny_run, tmp_path):
+    """Non-finite weights (they crashed `gama evaluate` in the expert) and a malformed ``info.tasks`` are refused
+    by ``Alignment.load`` in one line naming the file, even with a recomputed checksum."""
+    alignment, _ = tiny_run
+    alignment.save(tmp_path)
+    spec = json.loads((tmp_path / "alignment.json").read_text())
+    weights = torch.load(tmp_path / "alignment.pt", weights_only=True)
+    assert spec["info"]["tasks"] == ["swingup"] or all(isinstance(t, str) for t in spec["info"]["tasks"])
+    name = next(k for k, v in weights.items() if v.is_floating_point() and v.numel())
+    bad = {**weights, name: weights[name].clone()}
+    bad[name].view(-1)[0] = float("nan")
+    _resave(tmp_path, bad, dict(spec))
+    with pytest.raises(CheckpointError, match=r"alignment\.pt: .* holds NaN or infinite values") as e:
+        Alignment.load(tmp_path)
+    assert "\n" not in str(e.value)
+    for tasks in ("swingup", [], [1], [""], ["swingup", "swingup"]):
+        _resave(tmp_path, weights, {**spec, "info": {**spec["info"], "tasks": tasks}})
+        with pytest.raises(CheckpointError, match=r"alignment\.json: info\.tasks is .* not a non-empty list"):
+            Alignment.load(tmp_path)
+    _resave(tmp_path, weights, dict(spec))
+    assert _same(Alignment.load(tmp_path), alignment)
+
+
+def test_a_checkpoint_or_alignment_holding_objects_is_refused_in_one_line(task_set, tiny_run, tmp_path):
+    """torch's several-line weights_only refusal becomes one line saying why the file is not loaded."""
+    align(task_set, seed=3, config=TINY, out=tmp_path / "run", progress=False, max_steps=30)
+    state = torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=True)
+    torch.save({**state, "best": types.SimpleNamespace()}, tmp_path / "run" / "checkpoint.pt")
+    with pytest.raises(CheckpointError, match="holds more than tensors and plain values and is not loaded") as e:
+        align(task_set, seed=3, config=TINY, out=tmp_path / "run", progress=False)
+    assert "\n" not in str(e.value)
+    alignment, _ = tiny_run
+    alignment.save(tmp_path / "saved")
+    torch.save({"f": types.SimpleNamespace()}, tmp_path / "saved" / "alignment.pt")
+    with pytest.raises(CheckpointError, match=r"alignment\.pt holds more than tensors") as e:
+        Alignment.load(tmp_path / "saved")
+    assert "\n" not in str(e.value)
+    (tmp_path / "run" / "checkpoint.pt").write_bytes(b"not a checkpoint")  # damaged: torch says so in several lines
+    with pytest.raises(CheckpointError, match=r"corrupt or truncated \(UnpicklingError: Unsupported operand") as e:
+        align(task_set, seed=3, config=TINY, out=tmp_path / "run", progress=False)
+    assert "\n" not in str(e.value)

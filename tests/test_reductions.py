@@ -446,3 +446,21 @@ def test_adapted_stochastic_policy_is_optimal(seed):
     pi_y = tuple(tuple(Fraction(int(o), int(row.sum())) for o in row) for row in opt)  # uniform over optimal actions
     pi_x = adapt_policy(projection, action_section(projection, base.n_actions), pi_y)
     assert is_optimal_policy(base, pi_y) and is_optimal_policy(lifted, pi_x)
+
+
+def test_search_over_more_actions_than_the_recursion_limit():
+    """The search for psi goes one level per action of M_x on an explicit stack, not Python's: an MDP with more
+    actions than the recursion limit (the limit lowered here, so the MDP stays small) is searched, not a
+    RecursionError (``alignability reductions X X`` on a one-state MDP with 10**6 actions gave one)."""
+    import inspect
+    import sys
+
+    n = 150
+    mdp = FiniteMDP.from_dict({"transitions": [[0] * n], "rewards": [[0] * n], "initial": [1], "gamma": "1/2"})
+    limit = sys.getrecursionlimit()
+    try:
+        sys.setrecursionlimit(len(inspect.stack()) + 100)
+        found = list(itertools.islice(reductions(mdp, mdp), 2))
+    finally:
+        sys.setrecursionlimit(limit)
+    assert len(found) == 2

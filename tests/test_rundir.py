@@ -1,6 +1,7 @@
 """gama.rundir: atomic_write keeps the previous file when a write fails (or is interrupted); run_lock is held by
 exactly one process; content_sha256 tells apart what differs in one bit."""
 
+import errno
 import multiprocessing
 import os
 import subprocess
@@ -142,3 +143,47 @@ def test_a_fifo_in_a_run_directory_is_refused_not_waited_on(tmp_path):
     with pytest.raises(CheckpointError, match="log.csv is a symbolic link or a special file"):
         RunLog(run / "log.csv", resume_step=0)
     assert time.monotonic() - started < 5
+
+
+@pytest.mark.parametrize(
+    "error",
+    [
+        OSError(errno.ENOSPC, "No space left on device"),
+        RuntimeError(
+            "[enforce fail at inline_container.cc:672] . PytorchStreamWriter failed writing file data/0: file write "
+            "failed"
+        ),
+    ],
+)
+def test_a_full_disk_is_one_line_keeping_the_old_file(tmp_path, error):
+    """A write that fails for want of space is a CheckpointError naming the file and the free space left."""
+    path = tmp_path / "checkpoint.pt"
+    path.write_text("old")
+
+    def full(tmp):
+        tmp.write_text("ne")
+        raise error
+
+    with pytest.raises(CheckpointError, match=r"checkpoint\.pt: could not be written .* free on its file system") as e:
+        atomic_write(path, full)
+    assert "\n" not in str(e.value)
+    assert path.read_text() == "old"
+    assert [p.name for p in tmp_path.iterdir()] == ["checkpoint.pt"]
+
+
+@pytest.mark.parametrize(
+    "error",
+    [TypeError("a bug"), RuntimeError("a bug"), OSError(errno.EACCES, "Permission denied"), KeyboardInterrupt()],
+)
+def test_other_write_errors_propagate_unchanged(tmp_path, error):
+    """Only a full disk is translated: a bug in the callback, or another OS error, keeps its own exception."""
+    path = tmp_path / "checkpoint.pt"
+    path.write_text("old")
+
+    def broken(tmp):
+        raise error
+
+    with pytest.raises(type(error)) as e:
+        atomic_write(path, broken)
+    assert e.value is error
+    assert path.read_text() == "old"
