@@ -12,6 +12,7 @@ import hashlib
 import io
 import json
 import pickle
+import pickletools
 import shutil
 import tempfile
 import time
@@ -218,9 +219,10 @@ class Payload:
 def test_no_file_of_a_checkpoint_is_unpickled(checkpointed, tmp_path):
     marker, run = tmp_path / "MARKER", tmp_path / "run"
     payload = pickle.dumps(Payload(marker), protocol=2)
-    pickle.loads(payload)  # the payload is live: unpickled, it runs
-    assert marker.exists()
-    marker.unlink()
+    # the payload is live, read without running it: loading it would look up Path.touch and call it on the marker
+    ops = [(op.name, arg) for op, arg, _ in pickletools.genops(payload)]
+    assert ("GLOBAL", "pathlib Path") in ops and ("BINUNICODE", "touch") in ops and ("REDUCE", None) in ops
+    assert ("BINUNICODE", marker.name) in ops
     record = json.loads((checkpointed / rl.CHECKPOINT).read_text())
 
     def refused(files: dict[str, bytes], match: str) -> str:
