@@ -26,11 +26,15 @@ README = Path(__file__).resolve().parents[1] / "README.md"
 _TIME = r"about (\d+(?:\.\d+)?) (s|min)\b"
 
 
+def _tour_block(readme: str) -> list[str]:
+    """The lines of the README's ``A tour`` code block."""
+    section = readme.split("## A tour", 1)[1]
+    return re.search(r"```bash\n(.*?)```", section, re.S).group(1).splitlines()
+
+
 def tour_commands(readme: str) -> list[str]:
     """The commands of the README's ``A tour`` code block, comments removed."""
-    section = readme.split("## A tour", 1)[1]
-    block = re.search(r"```bash\n(.*?)```", section, re.S).group(1)
-    return [line.split("#", 1)[0].strip() for line in block.splitlines() if line.split("#", 1)[0].strip()]
+    return [line.split("#", 1)[0].strip() for line in _tour_block(readme) if line.split("#", 1)[0].strip()]
 
 
 def _seconds(number: str, unit: str) -> float:
@@ -42,9 +46,7 @@ def claimed_seconds(readme: str) -> dict[str, float]:
     (or ``N s``; ``without --quick about N min`` is the same command's full run), and a backticked command in the
     prose followed by a parenthesis holding ``about N min``."""
     claims: dict[str, float] = {}
-    section = readme.split("## A tour", 1)[1]
-    block = re.search(r"```bash\n(.*?)```", section, re.S).group(1)
-    for line in block.splitlines():
+    for line in _tour_block(readme):
         command, _, comment = (part.strip() for part in line.partition("#"))
         quick, _, full = comment.partition("without --quick")
         if found := re.search(_TIME, quick):

@@ -43,7 +43,7 @@ from torch import nn
 from tqdm.auto import tqdm
 
 from gama import batched_steps
-from gama.alignment import ALIGNMENT_FORMAT, Alignment, MeanMap, alignment_modules
+from gama.alignment import ALIGNMENT_FORMAT, Alignment, MeanMap, alignment_modules, load_error, unsafe_pickle
 from gama.config import GamaConfig, trained_config
 from gama.demos import transitions
 from gama.domains import get_domain
@@ -497,8 +497,6 @@ class Run:
     def restore(self, path: Path) -> None:
         """Resume from the checkpoint ``path``, refusing (a :class:`CheckpointError`, nothing restored) one that is
         damaged, altered, of another run, or re-signed with a step outside the run."""
-        from gama.alignment import load_error, unsafe_pickle
-
         if not path.is_file():  # a FIFO would block torch.load forever, a device never end it
             raise CheckpointError(f"{path} is not a regular file (a directory, a FIFO or a device); remove it")
         try:
