@@ -46,6 +46,7 @@ from .consistency import (
 from .covering import covering_count
 from .maps import Reduction
 from .mdp import FiniteMDP
+from .progress import Progress
 from .refinement import refine
 from .solve import optimality
 
@@ -67,10 +68,10 @@ class _Descend:
         self.child = child
 
 
-def _depth_first(root: Iterator) -> Iterator:
+def _depth_first(root: Iterator, progress: Progress) -> Iterator:
     """The items of a tree of generators (each yields items and :class:`_Descend` subtrees), in the order nested
     ``yield from`` would give them, on an explicit stack: the tree is as deep as an MDP has actions, which can be
-    more than Python's recursion limit."""
+    more than Python's recursion limit. Each subtree entered counts in ``progress``, with its depth."""
     stack = [root]
     while stack:
         item = next(stack[-1], _Descend)
@@ -78,6 +79,7 @@ def _depth_first(root: Iterator) -> Iterator:
             stack.pop()
         elif isinstance(item, _Descend):
             stack.append(item.child)
+            progress.update(depth=len(stack) - 1)
         else:
             yield item
 
@@ -326,7 +328,8 @@ class Problem:
 
         zero_x, zero_y = np.zeros(self.nx, dtype=np.int64), np.zeros(self.ny, dtype=np.int64)
         root = extend(0, zero_x, np.zeros(self.nx, mask_type), zero_y, np.zeros(self.ny, mask_type), frozenset())
-        yield from _depth_first(root)
+        with Progress(f"searching psi over {self.ax:,} actions", unit="choice") as progress:
+            yield from _depth_first(root, progress)
 
     def _refined(self, psi, pairs, x_sig, y_sig) -> tuple[np.ndarray, np.ndarray]:
         """The signatures refined to the stable colouring of both graphs of optimal edges, ``M_y``'s

@@ -31,6 +31,7 @@ tests computes the same function.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections import deque
 from collections.abc import Callable, Iterable, Sequence
@@ -41,8 +42,11 @@ import numpy as np
 
 from .chains import InvalidPolicy, stochastic_policy
 from .mdp import FiniteMDP
+from .progress import Progress
 
 __all__ = [
+    "MAX_EXACT_BITS",
+    "ExactSizeError",
     "policy_values",
     "optimal_values",
     "q_values",
@@ -57,6 +61,18 @@ T = TypeVar("T")
 # float filter margin: > 9x the worst-case relative rounding error of r + gamma * v (about 5 ulps)
 MARGIN = 1e-14
 TINY = 1e-300  # absolute slack for underflow
+
+MAX_EXACT_BITS = 2**30
+"""The most bits (numerators and denominators together, 128 MiB) the exact values of one policy may take.
+
+Exact values can be far larger than the file that defines them: with ``gamma = p/q``, a value ``L`` steps
+from its cycle has a denominator up to ``q**L``, so a 1.4 MB chain of 10^5 states with ``gamma = 1/2``
+has 5 * 10^9 bits of values (600 MB), and a longer chain would exhaust any machine's memory. Past this
+bound the solver stops with :class:`ExactSizeError` instead; raise it here for a larger machine."""
+
+
+class ExactSizeError(ValueError):
+    """The exact values of an MDP would take more than :data:`MAX_EXACT_BITS`: refused, not run out of memory."""
 
 
 def _cached(m: FiniteMDP, key: str, compute: Callable[[], T]) -> T:
@@ -78,7 +94,8 @@ def policy_values(m: FiniteMDP, policy: Sequence[int]) -> tuple[Fraction, ...]:
         if isinstance(a, bool) or not isinstance(a, (int, np.integer)) or not 0 <= a < k:
             raise InvalidPolicy(f"policy[{s}]: {a!r} is not an action index 0..{k - 1}")
     values: list[Fraction | None] = [None] * n
-    _evaluate(m, [int(a) for a in policy], values, range(n))
+    with Progress("exact values", unit="state") as progress:
+        _evaluate(m, [int(a) for a in policy], values, range(n), progress)
     return tuple(values)  # type: ignore[arg-type]
 
 
@@ -101,9 +118,12 @@ def _reduced(num: int, den: int) -> Fraction:
     return f
 
 
-def _evaluate(m: FiniteMDP, policy: Sequence[int], values: list[Fraction | None], todo: Iterable[int]) -> None:
+def _evaluate(
+    m: FiniteMDP, policy: Sequence[int], values: list[Fraction | None], todo: Iterable[int], progress: Progress
+) -> None:
     """Fill ``values[s]`` for ``s`` in ``todo``; the other entries must already hold their exact values
-    and their policy paths must avoid ``todo``.
+    and their policy paths must avoid ``todo``. Counts each value in ``progress``; :class:`ExactSizeError`
+    once the values filled pass :data:`MAX_EXACT_BITS`.
 
     Cycle values are computed with Fractions. Along the trees hanging off the cycles, with
     ``gamma = p/q``, ``R(s) = rho/L`` and ``V(t) = a/b`` in lowest terms,
@@ -120,6 +140,16 @@ def _evaluate(m: FiniteMDP, policy: Sequence[int], values: list[Fraction | None]
     todo = list(todo)
     for s in todo:
         state_of[s] = 0
+    size = 0  # bits of the values filled so far
+
+    def filled(c: int) -> None:
+        nonlocal size
+        state_of[c] = 2
+        size += values[c].numerator.bit_length() + values[c].denominator.bit_length()  # type: ignore[union-attr]
+        progress.update()
+        if size > MAX_EXACT_BITS:
+            raise ExactSizeError(_too_large(m, sum(state_of[s] == 2 for s in todo), len(todo)))
+
     for start in todo:
         if state_of[start]:
             continue
@@ -136,10 +166,10 @@ def _evaluate(m: FiniteMDP, policy: Sequence[int], values: list[Fraction | None]
                 total += weight * m.rewards[c][policy[c]]
                 weight *= m.gamma
             values[cycle[0]] = total / (1 - weight)
+            filled(cycle[0])
             for c in reversed(cycle[1:]):
                 values[c] = m.rewards[c][policy[c]] + m.gamma * values[succ[c]]
-            for c in cycle:
-                state_of[c] = 2
+                filled(c)
         for c in reversed(path):
             v = values[succ[c]]
             a, b = v.numerator, v.denominator  # type: ignore[union-attr]
@@ -149,7 +179,17 @@ def _evaluate(m: FiniteMDP, policy: Sequence[int], values: list[Fraction | None]
                 g = math.gcd(num % g, den % g, g)
                 num, den = num // g, den // g
             values[c] = _reduced(num, den)
-            state_of[c] = 2
+            filled(c)
+
+
+def _too_large(m: FiniteMDP, done: int, todo: int) -> str:
+    digits = int(m.gamma.denominator.bit_length() * math.log10(2)) + 1
+    return (
+        f"the exact values pass {MAX_EXACT_BITS:,} bits (about {int(MAX_EXACT_BITS * math.log10(2)):,} digits) after "
+        f"{done:,} of {todo:,} states: with gamma = p/q (here q has about {digits:,} digits), a value L steps from "
+        "a cycle has a denominator up to q**L; give the MDP shorter paths or a gamma with fewer digits, or raise "
+        "alignability.solve.MAX_EXACT_BITS on a machine with more memory"
+    )
 
 
 def _ancestors(m: FiniteMDP, policy: Sequence[int], changed: Iterable[int]) -> list[int]:
@@ -263,28 +303,31 @@ def _solve(m: FiniteMDP) -> tuple[tuple[Fraction, ...], np.ndarray]:
     values: list[Fraction | None] = [None] * n
     todo: Sequence[int] = range(n)
     vf: np.ndarray | None = np.zeros(n)
-    while True:
-        _evaluate(m, policy, values, todo)
-        update = _to_floats(values[s] for s in todo)  # type: ignore[misc]
-        if update is None or vf is None:
-            vf = None
-        else:
-            vf[list(todo)] = update
-        opt = ~_certainly_below(m, r, vf)
-        better: dict[int, int] = {}
-        for s, a in zip(*np.nonzero(opt)):
-            s, a = int(s), int(a)
-            if a == policy[s]:
-                continue
-            sign = _sign_of_advantage(m, values, policy, s, a)  # type: ignore[arg-type]
-            opt[s, a] = sign == 0
-            if sign > 0 and (s not in better or _exact_q(m, values, s, a) > _exact_q(m, values, s, better[s])):
-                better[s] = a
-        if not better:
-            return tuple(values), _read_only(opt)  # type: ignore[arg-type]
-        for s, a in better.items():
-            policy[s] = a
-        todo = _ancestors(m, policy, better)
+    with Progress("solving exactly") as progress:
+        for rounds in itertools.count(1):  # each round improves the policy strictly: they end
+            progress.update(0, round=rounds)
+            _evaluate(m, policy, values, todo, progress)
+            update = _to_floats(values[s] for s in todo)  # type: ignore[misc]
+            if update is None or vf is None:
+                vf = None
+            else:
+                vf[list(todo)] = update
+            opt = ~_certainly_below(m, r, vf)
+            better: dict[int, int] = {}
+            for s, a in zip(*np.nonzero(opt)):
+                s, a = int(s), int(a)
+                if a == policy[s]:
+                    continue
+                sign = _sign_of_advantage(m, values, policy, s, a)  # type: ignore[arg-type]
+                progress.update()
+                opt[s, a] = sign == 0
+                if sign > 0 and (s not in better or _exact_q(m, values, s, a) > _exact_q(m, values, s, better[s])):
+                    better[s] = a
+            if not better:
+                return tuple(values), _read_only(opt)  # type: ignore[arg-type]
+            for s, a in better.items():
+                policy[s] = a
+            todo = _ancestors(m, policy, better)
 
 
 def _solution(m: FiniteMDP) -> tuple[tuple[Fraction, ...], np.ndarray]:

@@ -199,35 +199,41 @@ READY = (
 )
 
 
-@pytest.mark.parametrize("command", ["reductions", "audit"])
+def _mdp_file(path, transitions, rewards, gamma="1/2"):
+    n = len(transitions)
+    path.write_text(json.dumps({"transitions": transitions, "rewards": rewards, "initial": [1] + [0] * (n - 1), "gamma": gamma}))
+    return str(path)
+
+
+@pytest.mark.parametrize("command", ["reductions", "count over many actions", "solve", "audit"])
 def test_ctrl_c_prints_one_line_and_exits_130(tmp_path, command):
+    """Work that is long for a small file (12! * 3! reductions to list, 300! maps of 300 actions to count,
+    200 states of 3,000-bit rewards to solve exactly, an audit) stops at Ctrl-C with one line."""
+    import random
     import signal
     import subprocess
     import sys
     import time
 
-    if command == "reductions":  # 12 states, 3 actions, every pair optimal: 12! * 3! reductions to list
-        path = tmp_path / "loops.json"
-        path.write_text(
-            json.dumps(
-                {
-                    "transitions": [[s] * 3 for s in range(12)],
-                    "rewards": [[0] * 3] * 12,
-                    "initial": [1] + [0] * 11,
-                    "gamma": "1/2",
-                }
-            )
-        )
-        argv = ["reductions", str(path), str(path)]
+    path, busy = tmp_path / "mdp.json", 1  # seconds of work before Ctrl-C
+    if command == "reductions":
+        argv = ["reductions", *[_mdp_file(path, [[s] * 3 for s in range(12)], [[0] * 3] * 12)] * 2]
+    elif command == "count over many actions":
+        argv = ["reductions", "--count", *[_mdp_file(path, [[0] * 300], [[0] * 300])] * 2]
+    elif command == "solve":  # about 4 s to read the file and take the rewards' common denominator, then minutes
+        rng = random.Random(0)
+        big = [[f"{rng.getrandbits(3000)}/{rng.getrandbits(3000) | 1}" for _ in range(2)] for _ in range(200)]
+        argv = ["solve", _mdp_file(path, [[rng.randrange(200), rng.randrange(200)] for _ in range(200)], big)]
+        busy = 8
     else:
         argv = ["audit", "--max-states", "4", "--max-actions", "3"]
     proc = subprocess.Popen(
         [sys.executable, "-c", READY, *argv], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
     assert proc.stdout.readline() == "ready\n"
-    time.sleep(1)
+    time.sleep(busy)
     proc.send_signal(signal.SIGINT)
-    out, err = proc.communicate(timeout=60)
+    out, err = proc.communicate(timeout=30)
     assert proc.returncode == 130, (proc.returncode, err)
     assert err == "alignability: interrupted; nothing was printed or saved\n" and not out
 
@@ -241,3 +247,18 @@ def test_a_special_file_is_refused_not_read(capsys, tmp_path):
         code, _, err = run(capsys, *argv)
         assert code == 2 and "not a regular file" in err and err.count("\n") == 1, (argv, err)
     assert time.monotonic() - started < 5
+
+
+def test_a_chain_whose_exact_values_outgrow_memory_is_refused_in_one_line(tmp_path):
+    """A 1.4 MB file, a chain of 10^5 states with gamma = 1/2: its exact values would take 600 MB (and a longer
+    chain any machine's memory). The solver refuses past alignability.solve.MAX_EXACT_BITS, within seconds."""
+    import subprocess
+    import sys
+
+    n = 10**5
+    path = _mdp_file(tmp_path / "chain.json", [[min(s + 1, n - 1)] for s in range(n)], [[0]] * (n - 1) + [[1]])
+    started = time.monotonic()
+    done = subprocess.run([sys.executable, "-m", "alignability", "solve", path], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2 and done.stderr.count("\n") == 1 and not done.stdout, done.stderr
+    assert "alignability: error: the exact values pass 1,073,741,824 bits" in done.stderr
+    assert time.monotonic() - started < 60

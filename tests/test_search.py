@@ -196,3 +196,21 @@ def test_covering_count_matches_enumeration():
         assert covering_count(domains, cover) == expected
 
     check()
+
+
+def test_the_search_shows_its_progress_on_a_terminal(monkeypatch):
+    """The psi search over many actions shows its count and depth on a terminal (a fake one, with no delay)."""
+    import io
+    import sys
+
+    from alignability import FiniteMDP, progress
+
+    class Terminal(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    monkeypatch.setattr(progress, "DELAY", 0)
+    monkeypatch.setattr(sys, "stderr", Terminal())
+    m = FiniteMDP([[0] * 4], [[0] * 4], [1], "1/2")
+    assert count_reductions(m, m) == 24  # every permutation of the 4 actions
+    assert "searching psi over 4 actions" in sys.stderr.getvalue() and "depth=" in sys.stderr.getvalue()

@@ -228,3 +228,42 @@ def test_discount_below_float_range_is_solved_exactly():
     assert optimal_actions(m)[0].tolist() == [True, True]
     v_star, om = brute_optimality(m)
     assert optimal_values(m) == v_star and np.array_equal(optimality(m), om)
+
+
+def _chain(n: int, gamma: str = "1/2") -> FiniteMDP:
+    """``n`` states in a line ending in a self-loop with reward 1: ``V(s) = 2**-(n-1-s) * 2``, so the exact values take
+    about ``n**2 / 2`` bits in all."""
+    rewards = [[0]] * (n - 1) + [[1]]
+    return FiniteMDP([[min(s + 1, n - 1)] for s in range(n)], rewards, [1] + [0] * (n - 1), gamma)
+
+
+def test_values_past_the_size_bound_are_refused_not_run_out_of_memory(monkeypatch):
+    """A 10^5-state chain's exact values would take 600 MB; past MAX_EXACT_BITS the solver stops with a message
+    naming the cause. Here the bound is lowered to 10,000 bits: a 100-state chain (5,000 bits) passes, 200 do not."""
+    from alignability import solve
+
+    monkeypatch.setattr(solve, "MAX_EXACT_BITS", 10_000)
+    assert optimal_values(_chain(100))[0] == Fraction(2, 2**99)
+    with pytest.raises(solve.ExactSizeError, match=r"pass 10,000 bits .* after 1\d\d of 200 states: .* q\*\*L"):
+        optimal_values(_chain(200))
+    with pytest.raises(solve.ExactSizeError):
+        policy_values(_chain(200), [0] * 200)
+
+
+def test_progress_appears_on_a_terminal_only_after_the_delay(monkeypatch):
+    """Long exact work shows a bar on a terminal (here a fake one, with no delay); a pipe, or work shorter than the
+    delay, gets none."""
+    import io
+    import sys
+
+    from alignability import progress
+
+    class Terminal(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    for delay, stderr, shown in ((0, Terminal(), True), (0, io.StringIO(), False), (60, Terminal(), False)):
+        monkeypatch.setattr(progress, "DELAY", delay)
+        monkeypatch.setattr(sys, "stderr", stderr)
+        optimal_values(_chain(50))
+        assert ("solving exactly" in stderr.getvalue()) is shown, (delay, stderr.getvalue())
