@@ -45,10 +45,19 @@ from tqdm.auto import tqdm
 from gama import batched_steps
 from gama.alignment import ALIGNMENT_FORMAT, Alignment, MeanMap, alignment_modules, load_error, unsafe_pickle
 from gama.config import GamaConfig, trained_config
-from gama.demos import transitions
+from gama.demos import MAX_ABS_VALUE, check_demonstrations, transitions
 from gama.domains import get_domain
 from gama.networks import Affine, BCPolicy, TaskInput, mlp
-from gama.rundir import CheckpointError, RunLog, atomic_write, check_sha256, check_tensorboard, content_sha256, run_lock
+from gama.rundir import (
+    CheckpointError,
+    RunLog,
+    atomic_write,
+    check_sha256,
+    check_tensorboard,
+    content_sha256,
+    load_optimiser,
+    run_lock,
+)
 from gama.training import cosine_rate, window, window_starts
 
 __all__ = ["align", "Run", "NonFiniteLossError"]
@@ -58,7 +67,8 @@ CHECKPOINT_FORMAT = "gama-checkpoint/1"
 
 class NonFiniteLossError(FloatingPointError, ValueError):
     """A loss became NaN or infinite: :func:`align` stopped before checkpointing that step, so the run
-    directory keeps its last good checkpoint. A ``ValueError`` too: the cause is the settings or the data."""
+    directory keeps its last good checkpoint. A ``ValueError`` too: the cause is the settings (the demonstrations
+    were checked finite and bounded before training)."""
 
 
 class Dynamics(nn.Module):
@@ -531,11 +541,15 @@ class Run:
                 f"{path} records step {str(step)[:40]}, outside this run's 0..{self.total_steps} steps; delete it to "
                 "start over"
             )
-        for name, module_state in state["modules"].items():
-            getattr(self, name).load_state_dict(module_state)
-        self.sync_tasks(to_stacked=True)
-        for name, opt_state in state["optimizers"].items():
-            self.optimizers[name].load_state_dict(opt_state)
+        try:  # re-signed content of other shapes: torch raises at load, or at the next step for an optimiser
+            for name, module_state in state["modules"].items():
+                getattr(self, name).load_state_dict(module_state)
+            self.sync_tasks(to_stacked=True)
+            for name, opt_state in state["optimizers"].items():
+                load_optimiser(self.optimizers[name], opt_state)
+        except (RuntimeError, ValueError, KeyError, TypeError, AttributeError) as exc:
+            raise CheckpointError(f"{path} does not fit this run's networks ({load_error(exc)}); delete it to start "
+                                  "over") from exc  # fmt: skip
         self.rng.bit_generator.state = json.loads(state["rng"]["numpy"])
         self.noise.set_state(state["rng"]["torch"])
         self.step, self.best = int(state["step"]), state["best"]
@@ -592,8 +606,11 @@ def align(
     either reuses the restarts already trained (a one-restart run's files move to ``out/restart-0`` when
     ``restarts`` is raised, and with ``restart-0`` present ``restarts = 1`` keeps restart 0 from there).
 
-    A NaN or infinite loss stops the run with :class:`NonFiniteLossError` before that step is checkpointed.
+    Demonstrations holding NaN, infinity or a magnitude above :data:`gama.demos.MAX_ABS_VALUE` are refused
+    (``ValueError``) before any training, whatever built the task set. A NaN or infinite loss then stops the run with
+    :class:`NonFiniteLossError` before that step is checkpointed.
     """
+    check_demonstrations(task_set)
     config = GamaConfig.for_pair(task_set.pair) if config is None else config
     out = Path(out) if out is not None else None
     if tensorboard:
@@ -688,9 +705,10 @@ def _check_finite(losses: dict[str, Any], step: int, stage: str, checkpoint: Pat
                 kept = (f"the last good checkpoint, {checkpoint} (step {saved}), was kept: the same command resumes "
                         "from it but, runs being deterministic, meets the same loss again")  # fmt: skip
             raise NonFiniteLossError(
-                f"the {name} loss is {value} at step {step} ({stage} stage), so training stopped; {kept}. Change the "
-                "settings (e.g. a lower map_lr or discriminator_lr, a grad_penalty, another seed) in a new output "
-                "directory, or check the demonstrations for non-finite values"
+                f"the {name} loss is {value} at step {step} ({stage} stage), so training stopped; {kept}. The "
+                f"demonstrations were checked finite and within {MAX_ABS_VALUE:g} in magnitude before training, so the "
+                "suspects are the settings: change them (e.g. a lower map_lr or discriminator_lr, a grad_penalty, "
+                "another seed) in a new output directory"
             )
 
 

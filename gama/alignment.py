@@ -146,8 +146,8 @@ class Alignment:
     @classmethod
     def load(cls, directory: str | os.PathLike) -> Alignment:
         """Read an alignment written by :meth:`save` (or by a finished :func:`align` run directory), named by its
-        directory or by one of its two files; weights that do not match their recorded SHA-256 are refused
-        (:class:`CheckpointError`), and an alignment saved before checksums were recorded loads with a warning."""
+        directory or by one of its two files; weights that do not match their recorded SHA-256, or whose SHA-256 record
+        is missing, are refused (:class:`CheckpointError`)."""
         directory = alignment_directory(directory)
         spec_path, weights_path = directory / "alignment.json", directory / "alignment.pt"
         for path in (spec_path, weights_path):

@@ -29,6 +29,7 @@ from tqdm.auto import tqdm
 
 from gama.demos import (
     ALIGNMENT_VARIATION,
+    MAX_ABS_VALUE,
     SIDES,
     SPLITS,
     TARGET_VARIATION,
@@ -37,6 +38,7 @@ from gama.demos import (
     TaskSet,
     Variation,
     demonstrate,
+    value_problem,
     variation_for,
 )
 from gama.domains import Domain, Pair, domains, get_domain, get_pair, pairs
@@ -46,11 +48,6 @@ __all__ = ["FORMAT_VERSION", "MAX_ABS_VALUE", "DEFAULT_EPISODES", "FULL_TRANSITI
 
 FORMAT_VERSION = 1  # the generator's version: the "-v" suffix of every dataset id; bump when output changes
 # (1: the manifest records each dataset's file sizes and the SHA-256 of its metadata.json)
-# The largest magnitude the loader accepts in observations, actions and rewards. The project's environments stay
-# within 100 (the reachers' goal reward; velocities reach 17, the cart-pole's force 20), so 1e6 leaves a wide margin
-# for new domains while squares and sums over a full set (1e12 * 1e5 transitions) stay far inside float32's 3.4e38:
-# normalisers and losses computed from the data stay finite.
-MAX_ABS_VALUE = 1e6
 DEFAULT_EPISODES = 10  # per task and side: a quick task set (a few thousand transitions for pendulum)
 FULL_TRANSITIONS = 100_000  # per domain in the alignment set, as in the released code
 NAMESPACE = "dail"
@@ -484,6 +481,12 @@ def read_manifest(directory: Path, pair: str) -> dict[str, Any]:
             path, f"made by generator version {shown}, this code reads version {FORMAT_VERSION}", _remake(pair, directory)
         )
     _check_fields(manifest, _MANIFEST_FIELDS, "", path, pair)
+    names = sorted(set(manifest["alignment_tasks"] + manifest["target_tasks"]))  # one in both splits: refused later
+    keys = {_slug_key(task) for task in names}
+    if "" in keys or len(keys) != len(names):  # make refuses such names (_pair_tasks); an edited manifest may not
+        raise DatasetError(path, f"task names {json.dumps(names)[:80]} collide once made file-safe (characters outside "
+                           "[-_A-Za-z0-9] become '_', case is ignored): two tasks would read one dataset",
+                           _remake(pair, directory))  # fmt: skip
     for ds_id, entry in manifest["datasets"].items():
         if not isinstance(entry, dict):
             raise DatasetError(path, f"the manifest's entry for {ds_id!r} is {json.dumps(entry)[:60]}, not an object",
@@ -592,20 +595,6 @@ def _check_layout(h5: Path, ds_id: str, remedy: str) -> None:
         raise DatasetError(h5, f"dataset {ds_id} is not laid out as make writes it: {problem}", remedy)
 
 
-def _value_problem(values: np.ndarray, shape: tuple[int, ...]) -> str | None:
-    """What is wrong with an episode's array as loaded, which should be numbers of ``shape``, or None."""
-    if values.dtype.kind not in "biuf" or values.shape != shape:
-        return f"are {values.dtype} of shape {values.shape}, not numbers of shape {shape}"
-    magnitude = np.abs(values.astype(np.float64))  # in float64: no integer wraps around, no float32 overflows
-    if np.isnan(magnitude).any():
-        return "hold NaN"
-    if np.isinf(magnitude).any():
-        return "hold an infinite value"
-    if magnitude.max() > MAX_ABS_VALUE:
-        return f"hold {magnitude.max():.3g}, beyond the loader's bound of {MAX_ABS_VALUE:g} in magnitude"
-    return None
-
-
 def _checked_episode(
     raw: Any, index: int, spaces: tuple, info: dict[str, Any], ds_id: str, h5: Path, remedy: str
 ) -> Episode:
@@ -617,7 +606,7 @@ def _checked_episode(
         raise DatasetError(h5, f"dataset {ds_id} episode {index} has no steps", remedy)
     shapes = {"observations": (steps + 1, *spaces[0]), "actions": (steps, *spaces[1]), "rewards": (steps,)}
     for field, values in arrays.items():
-        problem = _value_problem(values, shapes[field])
+        problem = value_problem(values, shapes[field])
         if problem:
             raise DatasetError(h5, f"dataset {ds_id} episode {index}: {field} {problem}", remedy)
     return Episode(*arrays.values(), bool(raw.terminations[-1]), info)

@@ -21,9 +21,15 @@ import numpy as np
 
 from gama.domains import Pair, get_pair
 
-__all__ = ["Episode", "Demos", "TaskSet", "SIDES", "SPLITS", "Variation", "ALIGNMENT_VARIATION", "TARGET_VARIATION", "EFFORT_FLOORS", "variation_for", "transitions", "demonstrate", "held_out_split"]
+__all__ = ["Episode", "Demos", "TaskSet", "SIDES", "SPLITS", "MAX_ABS_VALUE", "Variation", "ALIGNMENT_VARIATION", "TARGET_VARIATION", "EFFORT_FLOORS", "variation_for", "transitions", "value_problem", "check_demonstrations", "demonstrate", "held_out_split"]
 SIDES = ("self", "expert")
 SPLITS = ("alignment", "target")
+# The largest magnitude accepted in demonstrations' observations, actions and rewards, by the loader and before
+# training (check_demonstrations). The project's environments stay within 100 (the reachers' goal reward; velocities
+# reach 17, the cart-pole's force 20), so 1e6 leaves a wide margin for new domains while squares and sums over a full
+# set (1e12 * 1e5 transitions) stay far inside float32's 3.4e38: normalisers and losses computed from the data stay
+# finite.
+MAX_ABS_VALUE = 1e6
 
 
 @dataclass(frozen=True, eq=False)
@@ -113,6 +119,36 @@ def transitions(episodes: Iterable[Episode]) -> tuple[np.ndarray, np.ndarray, np
     act = np.concatenate([e.actions for e in episodes])
     next_obs = np.concatenate([e.observations[1:] for e in episodes])
     return obs, act, next_obs
+
+
+def value_problem(values: np.ndarray, shape: tuple[int, ...] | None = None) -> str | None:
+    """What is wrong with an episode's array, which should be finite numbers of magnitude at most
+    :data:`MAX_ABS_VALUE` (and of ``shape``, if given), or None; the loader and :func:`check_demonstrations` use it."""
+    expected = values.shape if shape is None else shape
+    if values.dtype.kind not in "biuf" or values.shape != expected:
+        return f"are {values.dtype} of shape {values.shape}, not numbers of shape {expected}"
+    magnitude = np.abs(values.astype(np.float64))  # in float64: no integer wraps around, no float32 overflows
+    if np.isnan(magnitude).any():
+        return "hold NaN"
+    if np.isinf(magnitude).any():
+        return "hold an infinite value"
+    if magnitude.size and magnitude.max() > MAX_ABS_VALUE:
+        return f"hold {magnitude.max():.3g}, beyond the demonstrations' bound of {MAX_ABS_VALUE:g} in magnitude"
+    return None
+
+
+def check_demonstrations(task_set: TaskSet) -> None:
+    """Refuse (``ValueError``, naming the task, side, episode and field) a task set whose observations, actions or
+    rewards :func:`value_problem` refuses: the loader checks what it reads, this checks a set built in Python
+    before anything trains on it (a NaN would otherwise surface only as a NaN loss)."""
+    for split, tasks in zip(SPLITS, (task_set.alignment, task_set.target)):
+        for task, sides in tasks.items():
+            for side, episodes in zip(SIDES, sides):
+                for index, episode in enumerate(episodes):
+                    for name in ("observations", "actions", "rewards"):
+                        if problem := value_problem(np.asarray(getattr(episode, name))):
+                            where = f"task set {task_set.pair!r}, {split} task {task!r}, {side} episode {index}"
+                            raise ValueError(f"{where}: {name} {problem}; fix or drop that episode before training")
 
 
 @dataclass(frozen=True)

@@ -13,16 +13,16 @@ import csv
 import errno
 import fcntl
 import hashlib
+import math
 import os
 import shutil
 import stat
-import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 __all__ = ["LOG_COLUMNS", "CheckpointError", "RunLog", "atomic_write", "check_sha256", "check_tensorboard",
-           "content_sha256", "open_for_writing", "run_lock"]
+           "content_sha256", "load_optimiser", "open_for_writing", "run_lock"]
 
 LOG_COLUMNS = ("step", "stage", "policy", "dynamics", "bc", "discriminator", "generator", "gama", "inverse",
                "truth_error", "seconds")  # fmt: skip
@@ -158,12 +158,46 @@ def content_sha256(obj: Any) -> str:
 
 def check_sha256(obj: Any, recorded: Any, path: Path, remedy: str) -> None:
     """Refuse ``obj`` loaded from ``path`` unless its :func:`content_sha256` is the one ``recorded`` at save time.
-    A file saved before checksums were recorded (``recorded`` None) loads unverified, with a warning."""
-    if recorded is None:
-        warnings.warn(f"{path} has no recorded checksum (saved by an earlier version): loaded unverified", stacklevel=3)
-    elif recorded != content_sha256(obj):
+    A missing record (``recorded`` not a string) is refused too: deleting it must not be a way to load edited
+    content unverified."""
+    if not isinstance(recorded, str):
+        raise CheckpointError(f"{path}: its checksum record is missing, so the file cannot be verified; {remedy}")
+    if recorded != content_sha256(obj):
         raise CheckpointError(f"{path} is damaged: its content does not match the checksum recorded when it was saved; "
                               f"{remedy}")  # fmt: skip
+
+
+def load_optimiser(optimiser: Any, state: Any) -> None:
+    """Load an Adam ``state`` into ``optimiser``, refused (ValueError) unless its hyper-parameters are the
+    optimiser's own (the learning rate, which a schedule moves, need only be finite and >= 0) and each parameter's
+    state is none or Adam's (a scalar step, moments of the parameter's shape), all finite: torch loads others that
+    fail only at the next step, or train on from a NaN. GAMA's, SAC's and TPIL's and SAIL's optimisers load through it."""
+    import torch
+
+    def settings() -> list[dict[str, Any]]:  # the learning rate is a schedule's current value: checked apart
+        return [{k: v for k, v in group.items() if k != "lr"} for group in optimiser.state_dict()["param_groups"]]
+
+    groups = settings()
+    optimiser.load_state_dict(state)
+    if settings() != groups:
+        raise ValueError("an optimiser's hyper-parameters are not this run's")
+    rates = [group["lr"] for group in optimiser.param_groups]
+    if not all(isinstance(lr, float) and math.isfinite(lr) and lr >= 0 for lr in rates):
+        raise ValueError(f"an optimiser's learning rate is {str(rates)[:40]}")
+    for param in (p for group in optimiser.param_groups for p in group["params"]):
+        adam = optimiser.state.get(param, {})
+        if not isinstance(adam, dict):
+            raise ValueError(f"an optimiser's state is {type(adam).__name__}, not a dict")
+        stepped = (
+            set(adam) == {"step", "exp_avg", "exp_avg_sq"}
+            and all(isinstance(value, torch.Tensor) for value in adam.values())
+            and adam["step"].shape == ()
+            and adam["exp_avg"].shape == adam["exp_avg_sq"].shape == param.shape
+        )
+        if adam and not stepped:  # {}: no step yet
+            raise ValueError(f"an optimiser's state does not fit a parameter of shape {tuple(param.shape)}")
+        if not all(bool(value.isfinite().all()) for value in adam.values()):
+            raise ValueError("an optimiser's state holds NaN or infinite values")
 
 
 def check_tensorboard(out: Path | None) -> None:

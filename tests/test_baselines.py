@@ -240,3 +240,14 @@ def test_bad_input_errors_name_the_problem(goal_task_set):
     empty = TaskSet("syn-goal", {"a": (goal_task_set.alignment["a"][0], [])})
     with pytest.raises(ValueError, match="alignment task 'a'"):
         alignment_data(empty)
+
+
+@pytest.mark.parametrize("name", list(BASELINES))
+def test_every_baseline_refuses_a_nan_before_fitting(name, goal_task_set):
+    """Each baseline fits through alignment_data, which checks the demonstrations as align() does."""
+    expert = goal_task_set.alignment["b"][1]
+    observations = expert[2].observations.copy()
+    observations[3, 1] = np.nan
+    edited = {**goal_task_set.alignment, "b": (goal_task_set.alignment["b"][0], [*expert[:2], Episode(observations)])}
+    with pytest.raises(ValueError, match="alignment task 'b', expert episode 2: observations hold NaN"):
+        fitter(name)(TaskSet("syn-goal", edited), np.random.default_rng(0), **TINY.get(name, {}))

@@ -5,6 +5,9 @@ through the ``gama dail`` grid on a tiny task set (plumbing, not numbers: docs/e
 
 from __future__ import annotations
 
+import copy
+import hashlib
+import io
 import json
 from dataclasses import replace
 
@@ -206,6 +209,37 @@ def test_a_killed_adversarial_run_resumes_bit_identically(tmp_path, monkeypatch)
     with pytest.raises(CheckpointError, match="another run"):  # other discriminator settings: another run
         rl.train_sac(corners(), tmp_path / "killed", TINY_SAC, seed=3, progress=False,
                      hook=tpil_hook(replace(TINY_ADV, updates=4)))  # fmt: skip
+
+
+def test_a_forged_discriminator_adam_state_of_another_shape_or_non_finite_is_refused(tmp_path, monkeypatch):
+    """The discriminator's Adam state is checked against its parameters as SAC's is: a checkpoint forged to pass its
+    hash whose ``exp_avg`` has another shape, or holds NaN, is refused in one line naming the checkpoint."""
+    save = rl._save
+
+    def killed(*args):
+        save(*args)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(rl, "_save", killed)
+    with pytest.raises(KeyboardInterrupt):  # after the first checkpoint, at step 60: the discriminator has stepped
+        rl.train_sac(corners(), tmp_path, TINY_SAC, seed=3, checkpoint_every=60, progress=False, hook=sail_hook())
+    monkeypatch.setattr(rl, "_save", save)
+    record = json.loads((tmp_path / rl.CHECKPOINT).read_text())
+    tensors = torch.load(rl._tensor_path(tmp_path, record["sha256"]), weights_only=True)
+    adam = tensors["hook"]["optimiser"]["state"][0]
+    for moment, match in [(adam["exp_avg"][:1], "does not fit a parameter of shape"),
+                          (torch.full_like(adam["exp_avg"], torch.nan), "holds NaN or infinite values")]:  # fmt: skip
+        edited = copy.deepcopy(tensors)
+        edited["hook"]["optimiser"]["state"][0]["exp_avg"] = moment
+        data = io.BytesIO()
+        torch.save(edited, data)
+        sha256 = hashlib.sha256(data.getvalue()).hexdigest()  # the record's hash forged to match
+        rl._tensor_path(tmp_path, sha256).write_bytes(data.getvalue())
+        (tmp_path / rl.CHECKPOINT).write_text(json.dumps(record | {"sha256": sha256}))
+        with pytest.raises(CheckpointError, match=f"checkpoint.json does not fit this run .*optimiser's state {match}"
+                           ) as err:  # fmt: skip
+            rl.train_sac(corners(), tmp_path, TINY_SAC, seed=3, checkpoint_every=60, progress=False, hook=sail_hook())
+        assert "\n" not in str(err.value) and "delete it to start over" in str(err.value)
 
 
 @pytest.fixture(scope="module")

@@ -12,6 +12,7 @@ import dataclasses
 import hashlib
 import json
 import os
+import re
 import shutil
 
 import gymnasium as gym
@@ -322,8 +323,8 @@ def _wider_observations(episode) -> None:
         ("g9", "self", "observations", _set("observations", np.nan), "hold NaN"),
         ("g10", "expert", "actions", _set("actions", np.inf), "hold an infinite value"),
         ("g11", "self", "rewards", _set("rewards", -np.inf), "hold an infinite value"),
-        ("g9", "expert", "observations", _set("observations", 3e38), r"hold 3e\+38, beyond the loader's bound of 1e\+"),
-        ("g11", "expert", "actions", _set("actions", -2e6), r"hold 2e\+06, beyond the loader's bound"),
+        ("g9", "expert", "observations", _set("observations", 3e38), r"hold 3e\+38, beyond the demonstrations' bound of 1e\+"),
+        ("g11", "expert", "actions", _set("actions", -2e6), r"hold 2e\+06, beyond the demonstrations' bound"),
         ("g10", "self", "observations", _wider_observations, r"are float32 of shape \(\d+, 4\), not numbers of shape"),
     ],
     ids=["NaN", "inf", "-inf in a target demonstration", "3e38", "-2e6", "an observation too wide"],
@@ -448,6 +449,23 @@ def test_an_edited_metadata_json_is_refused(copy_root, edit):
     with pytest.raises(DatasetError, match=rf"the metadata of dataset {_G9_SELF} (was modified|is \d+ bytes)") as err:
         load_task_set(PAIR, root=copy_root)
     assert err.value.path == path and "Rebuild it with `gama data make" in str(err.value)
+
+
+@pytest.mark.parametrize("deep", [False, True], ids=["edited", "nested past the parser's recursion limit"])
+def test_gama_data_info_on_one_dataset_checks_its_metadata_before_parsing_it(copy_root, capsys, deep):
+    """`gama data info DATASET_DIR` finds the dataset by its directory's name, so its metadata.json is parsed only by
+    the loader, after its size and SHA-256 matched the manifest: an edit, or JSON whose parsing would raise a
+    RecursionError, is one line and exit 2."""
+    from gama import cli
+
+    path = copy_root / _G9_SELF / "data" / "metadata.json"
+    meta = json.loads(path.read_text())
+    meta["dail"]["episodes"][0]["effort"] = 0.01
+    path.write_text("[" * 100_000 if deep else json.dumps(meta))
+    assert cli.main(["data", "info", str(path.parent.parent)]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and err.count("\n") == 1 and "Traceback" not in err, err
+    assert re.search(rf"{path}: the metadata of dataset {_G9_SELF} (was modified|is \d+ bytes)", err), err
 
 
 @pytest.mark.parametrize(

@@ -20,7 +20,7 @@ from gama.alignment import Alignment
 from gama.cli import main
 from gama.config import GamaConfig
 from gama.datasets import load_task_set, make_task_set
-from gama.demos import transitions
+from gama.demos import Episode, transitions
 from gama.domains import get_domain
 from gama.metrics import expert_states, state_map_error
 from gama.networks import TaskInput, mlp
@@ -341,23 +341,26 @@ def test_interrupted_run_resumes_to_the_uninterrupted_result(task_set, tiny_run,
     assert _log(tmp_path / "log.csv") == _log(reference_dir / "log.csv")
 
 
-@pytest.mark.filterwarnings("ignore:.*no recorded checksum")
+def _resign(path, state: dict) -> None:
+    """Write a checkpoint's ``state`` to ``path`` with its checksum recomputed (as a version that saved it would)."""
+    state["sha256"] = content_sha256({k: v for k, v in state.items() if k != "sha256"})
+    torch.save(state, path)
+
+
 def test_run_from_before_an_option_existed_resumes_and_an_unknown_option_is_refused(task_set, tiny_run, tmp_path):
     reference, _ = tiny_run
     align(task_set, seed=3, config=TINY, out=tmp_path, progress=False, max_steps=75)
     state = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
     del state["fingerprint"]["config"]["shared_discriminator"]  # as saved by a version without the option
-    del state["sha256"]  # nor the checksum: such a checkpoint loads unverified, with a warning
-    torch.save(state, tmp_path / "checkpoint.pt")
-    with pytest.warns(UserWarning, match="no recorded checksum"):
-        assert _same(align(task_set, seed=3, config=TINY, out=tmp_path, progress=False), reference)
+    _resign(tmp_path / "checkpoint.pt", state)
+    assert _same(align(task_set, seed=3, config=TINY, out=tmp_path, progress=False), reference)
     # a run from before model_lr_decay fitted its models at a constant rate: not the new default's run
     before = tmp_path / "before"
     constant = dataclasses.replace(TINY, model_lr_decay=False)
     align(task_set, seed=3, config=constant, out=before, progress=False, max_steps=75)
     state = torch.load(before / "checkpoint.pt", weights_only=True)
-    del state["fingerprint"]["config"]["model_lr_decay"], state["sha256"]
-    torch.save(state, before / "checkpoint.pt")
+    del state["fingerprint"]["config"]["model_lr_decay"]
+    _resign(before / "checkpoint.pt", state)
     with pytest.raises(CheckpointError, match="model_lr_decay"):
         align(task_set, seed=3, config=TINY, out=before, progress=False)
     assert align(task_set, seed=3, config=constant, out=before, progress=False).info["complete"]
@@ -365,8 +368,7 @@ def test_run_from_before_an_option_existed_resumes_and_an_unknown_option_is_refu
     align(task_set, seed=3, config=TINY, out=other, progress=False, max_steps=75)
     state = torch.load(other / "checkpoint.pt", weights_only=True)
     state["fingerprint"]["config"]["option_from_the_future"] = 1
-    del state["sha256"]
-    torch.save(state, other / "checkpoint.pt")
+    _resign(other / "checkpoint.pt", state)
     with pytest.raises(CheckpointError, match="its config does not match"):
         align(task_set, seed=3, config=TINY, out=other, progress=False)
 
@@ -669,17 +671,6 @@ def test_a_flipped_bit_in_a_checkpoint_or_saved_alignment_is_refused(task_set, t
         Alignment.load(tmp_path / "saved")
 
 
-def test_an_alignment_saved_without_a_checksum_loads_with_a_warning(tiny_run, tmp_path):
-    alignment, _ = tiny_run
-    alignment.save(tmp_path)
-    spec = json.loads((tmp_path / "alignment.json").read_text())
-    del spec["weights_sha256"]  # as saved before checksums were recorded
-    (tmp_path / "alignment.json").write_text(json.dumps(spec))
-    with pytest.warns(UserWarning, match="alignment.pt has no recorded checksum"):
-        loaded = Alignment.load(tmp_path)
-    assert _same(loaded, alignment) and loaded.spec == alignment.spec
-
-
 def test_a_non_finite_loss_stops_the_run_and_keeps_the_last_good_checkpoint(task_set, tiny_run, tmp_path, monkeypatch):
     reference, _ = tiny_run
     assert math.isfinite(reference.info["gama_loss"]) and reference.info["best_step"] >= 0
@@ -692,7 +683,8 @@ def test_a_non_finite_loss_stops_the_run_and_keeps_the_last_good_checkpoint(task
 
     monkeypatch.setattr(Run, "_align_step", diverging)
     with pytest.raises(NonFiniteLossError, match=r"generator loss is nan at step 71 \(align stage\).*checkpoint.pt "
-                                                 r"\(step 60\), was kept.*Change the settings") as err:  # fmt: skip
+                                                 r"\(step 60\), was kept.*demonstrations were checked finite and "
+                                                 r"within 1e\+06 .*suspects are the settings") as err:  # fmt: skip
         align(task_set, seed=3, config=TINY, out=tmp_path, progress=False)
     assert isinstance(err.value, FloatingPointError) and isinstance(err.value, ValueError)
     assert (tmp_path / "checkpoint.pt").read_bytes() == good and not (tmp_path / "alignment.json").exists()
@@ -700,6 +692,24 @@ def test_a_non_finite_loss_stops_the_run_and_keeps_the_last_good_checkpoint(task
         align(task_set, seed=3, config=TINY, progress=False)
     monkeypatch.undo()
     assert _same(align(task_set, seed=3, config=TINY, out=tmp_path, progress=False), reference)
+
+
+@pytest.mark.parametrize(("value", "problem"), [(math.nan, "hold NaN"),
+                                              (1e7, r"hold 1e\+07, beyond the demonstrations' bound of 1e\+06")])
+def test_a_task_set_built_in_python_with_a_nan_or_huge_value_is_refused_before_training(task_set, tmp_path,
+                                                                                      monkeypatch, value, problem):
+    """align() checks the demonstrations whatever built the task set (here Python, not the loader): the value is
+    refused by where it is, before any step and before the run directory is made, not met later as a NaN loss."""
+    self_eps, expert_eps = task_set.alignment["swingup"]
+    observations = self_eps[1].observations.copy()
+    observations[4, 0] = value
+    edited = [self_eps[0], Episode(observations, self_eps[1].actions, self_eps[1].rewards), *self_eps[2:]]
+    built = dataclasses.replace(task_set, alignment={**task_set.alignment, "swingup": (edited, expert_eps)})
+    steps = _count_steps(monkeypatch)
+    with pytest.raises(ValueError, match=rf"task set 'pen-pen', alignment task 'swingup', self episode 1: "
+                                         rf"observations {problem}") as err:  # fmt: skip
+        align(built, seed=3, config=TINY, out=tmp_path / "run", progress=False)
+    assert "\n" not in str(err.value) and steps == [] and not (tmp_path / "run").exists()
 
 
 def test_an_empty_run_is_refused():
@@ -747,9 +757,27 @@ def test_a_resigned_checkpoint_with_a_step_outside_the_run_is_refused(task_set, 
     align(task_set, seed=3, config=TINY, out=tmp_path, progress=False, max_steps=30)
     state = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
     state["step"] = step
-    state["sha256"] = content_sha256({k: v for k, v in state.items() if k != "sha256"})
-    torch.save(state, tmp_path / "checkpoint.pt")
+    _resign(tmp_path / "checkpoint.pt", state)
     with pytest.raises(CheckpointError, match=rf"checkpoint\.pt records step {step}, outside .*delete it") as e:
+        align(task_set, seed=3, config=TINY, out=tmp_path, progress=False)
+    assert "\n" not in str(e.value)
+
+
+@pytest.mark.parametrize("part", ["module", "optimiser moment", "optimiser NaN"])
+def test_a_resigned_checkpoint_whose_tensors_do_not_fit_the_networks_is_refused(task_set, tmp_path, part):
+    """Re-signed weights of another shape are a one-line refusal, not torch's traceback at load; an optimiser's
+    moments of another shape (which torch loads and fails on at the next step) or holding NaN are refused too."""
+    align(task_set, seed=3, config=TINY, out=tmp_path, progress=False, max_steps=30)
+    state = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
+    if part == "module":
+        weights = state["modules"]["policies"]
+        name = next(iter(weights))
+        weights[name] = torch.zeros(3, 3)
+    else:
+        moments = next(iter(state["optimizers"]["models"]["state"].values()))
+        moments["exp_avg"] = torch.zeros(3, 3) if part == "optimiser moment" else moments["exp_avg"] * float("nan")
+    _resign(tmp_path / "checkpoint.pt", state)
+    with pytest.raises(CheckpointError, match=r"checkpoint\.pt does not fit this run's networks .*delete it") as e:
         align(task_set, seed=3, config=TINY, out=tmp_path, progress=False)
     assert "\n" not in str(e.value)
 

@@ -97,6 +97,27 @@ def test_missing_and_damaged_data_and_runs(capsys, root: Path, run: Path, tmp_pa
     assert "stopped at step 0" in capsys.readouterr().out
 
 
+def test_a_checkpoint_or_alignment_without_its_checksum_is_refused(capsys, root: Path, run: Path, tmp_path: Path):
+    """Deleting the recorded checksum (or replacing it with a non-string) is no way to load edited content: the
+    file cannot be verified, so it is refused in one line naming it and the remedy."""
+    import torch
+
+    copy = tmp_path / "run"
+    shutil.copytree(run, copy)
+    spec = json.loads((copy / "alignment.json").read_text())
+    for recorded in ({}, {"weights_sha256": None}, {"weights_sha256": 7}):
+        spec.pop("weights_sha256", None)
+        (copy / "alignment.json").write_text(json.dumps({**spec, **recorded}))
+        _refused(capsys, ["evaluate", str(copy), "--root", str(root)], "alignment.pt: its checksum record is missing",
+                 "cannot be verified", "rerun the `gama align` command")  # fmt: skip
+    checkpoint = copy / "restart-1" / "checkpoint.pt"  # pen-pen's default of two restarts keeps one each
+    state = torch.load(checkpoint, weights_only=True)
+    del state["sha256"]
+    torch.save(state, checkpoint)
+    _refused(capsys, ["align", "pen-pen", "--out", str(copy), "--root", str(root), *TINY_ALIGN],
+             "checkpoint.pt: its checksum record is missing", "cannot be verified", "delete it")  # fmt: skip
+
+
 def test_an_unwritable_output_is_one_line(capsys, root: Path, tmp_path: Path):
     blocker = tmp_path / "a-file"
     blocker.write_text("")

@@ -10,6 +10,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from gama.demos import check_demonstrations
+
 __all__ = ["StateMap", "AlignmentData", "alignment_data", "FunctionStateMap", "Standardizer"]
 
 
@@ -49,7 +51,10 @@ class AlignmentData:
 
 def alignment_data(task_set: Any) -> AlignmentData:
     """Agent-dim trajectories of ``task_set.alignment`` (a ``gama.demos.TaskSet``), with the dims its pair's
-    domains declare. Raises ``ValueError`` naming the task when a task has no demonstrations on a side."""
+    domains declare. Raises ``ValueError`` naming the task when a task has no demonstrations on a side, or naming the
+    episode and field where a value is not finite or beyond ``gama.demos.MAX_ABS_VALUE`` (every baseline fits
+    through here, so none trains on such data, whatever built the task set)."""
+    check_demonstrations(task_set)
     pair = task_set.spec
     dom_x, dom_y = pair.domains
     if len(dom_x.goal_dims) != len(dom_y.goal_dims):

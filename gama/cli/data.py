@@ -146,11 +146,19 @@ def _make(args: argparse.Namespace) -> int:
 
 
 def _info(args: argparse.Namespace) -> int:
-    target, only = args.task_set, None
+    target, dataset, only = args.task_set, None, None
     if (Path(target) / "data" / "metadata.json").is_file():  # one dataset: check its whole task set
-        only = json.loads((Path(target) / "data" / "metadata.json").read_text()).get("dataset_id")
-        target = str(Path(target).parent)
-    _print_summary(_summary(datasets.load_task_set(target, root=args.root), only), args.json)
+        dataset = Path(target)
+        target = str(dataset.parent)
+    # the loader compares each file with the manifest's size and SHA-256 before parsing it: nothing of the dataset is
+    # read before that, so the dataset is found by its directory's name, as the loader finds it
+    task_set = datasets.load_task_set(target, root=args.root)
+    if dataset is not None:
+        only = next((ds_id for ds_id in task_set.metadata["datasets"] if ds_id.rsplit("/", 1)[1] == dataset.name), None)
+        if only is None:
+            raise UsageError(f"{dataset} is not a dataset of the task set in {dataset.parent} (its manifest lists none "
+                             "of that name)")  # fmt: skip
+    _print_summary(_summary(task_set, only), args.json)
     return 0
 
 

@@ -46,6 +46,7 @@ from gama.baselines.common import Standardizer
 from gama.dail.rl import AdversarialSettings
 from gama.domains import Domain
 from gama.rollouts import UniformPolicy, rollout
+from gama.rundir import load_optimiser
 
 __all__ = ["AdversarialSettings", "AdversarialImitation", "RelabelledReplayBuffer", "Discriminator", "tpil", "sail",
            "failure_states", "pad"]  # fmt: skip
@@ -218,8 +219,10 @@ class AdversarialImitation:
                               "rng": self.rng.bit_generator.state})  # fmt: skip
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        """Restore :meth:`state_dict`'s copy; Adam's state is refused (``ValueError``) unless it fits the network's
+        parameters and is finite (``train_sac`` reports it as a ``CheckpointError`` naming the checkpoint)."""
         self.network.load_state_dict(state["network"])
-        self.optimiser.load_state_dict(state["optimiser"])
+        load_optimiser(self.optimiser, state["optimiser"])
         self.rng.bit_generator.state = copy.deepcopy(state["rng"])
 
     def callback(self) -> BaseCallback:

@@ -45,7 +45,7 @@ import gymnasium as gym
 import numpy as np
 from tqdm.auto import tqdm
 
-from gama.rundir import CheckpointError, atomic_write, run_lock
+from gama.rundir import CheckpointError, atomic_write, load_optimiser, run_lock
 
 __all__ = ["SACSettings", "AdversarialSettings", "TrainingHook", "SACPolicy", "new_sac", "train_sac",
            "CHECKPOINT"]
@@ -297,30 +297,6 @@ def _count(value: Any) -> int:
     return value
 
 
-def _load_optimiser(optimiser: Any, state: Any) -> None:
-    """Load an Adam ``state`` into ``optimiser``, refused (ValueError) unless its hyper-parameters are the
-    optimiser's own and each parameter's state is none or Adam's (a scalar step, moments of the parameter's shape):
-    torch loads others that fail only at the next step."""
-    import torch
-
-    groups = optimiser.state_dict()["param_groups"]
-    optimiser.load_state_dict(state)
-    if optimiser.state_dict()["param_groups"] != groups:
-        raise ValueError("an optimiser's hyper-parameters are not this run's")
-    for param in (p for group in optimiser.param_groups for p in group["params"]):
-        adam = optimiser.state.get(param, {})
-        if not isinstance(adam, dict):
-            raise ValueError(f"an optimiser's state is {type(adam).__name__}, not a dict")
-        stepped = (
-            set(adam) == {"step", "exp_avg", "exp_avg_sq"}
-            and all(isinstance(value, torch.Tensor) for value in adam.values())
-            and adam["step"].shape == ()
-            and adam["exp_avg"].shape == adam["exp_avg_sq"].shape == param.shape
-        )
-        if adam and not stepped:  # {}: no step yet
-            raise ValueError(f"an optimiser's state does not fit a parameter of shape {tuple(param.shape)}")
-
-
 def _restore_replay(buffer: Any, position: dict[str, Any], arrays: dict[str, Any]) -> None:
     """Put the filled rows ``arrays`` back into a new replay ``buffer`` and its ``position`` (pos, full), refused
     (ValueError) unless they fit it."""
@@ -387,9 +363,9 @@ def _restore(
         if record["finished"]:
             return
         model._n_updates, model._episode_num = _count(record["updates"]), _count(record["episodes"])
-        _load_optimiser(model.actor.optimizer, tensors["actor_optimiser"])
-        _load_optimiser(model.critic.optimizer, tensors["critic_optimiser"])
-        _load_optimiser(model.ent_coef_optimizer, tensors["ent_coef_optimiser"])
+        load_optimiser(model.actor.optimizer, tensors["actor_optimiser"])
+        load_optimiser(model.critic.optimizer, tensors["critic_optimiser"])
+        load_optimiser(model.ent_coef_optimizer, tensors["ent_coef_optimiser"])
         if tensors["log_ent_coef"].shape != model.log_ent_coef.shape:
             raise ValueError(f"log_ent_coef has shape {tuple(tensors['log_ent_coef'].shape)}")
         with torch.no_grad():
