@@ -22,7 +22,7 @@ from typing import Any, NoReturn
 from .generators import figure2, joint_example
 from .maps import InvalidReduction, Reduction
 from .mdp import FiniteMDP, InvalidMDP, dump, load
-from .rationals import approximate, fraction_to_json, short_str
+from .rationals import approximate, fraction_to_json, short_str, shown
 from .reductions import (
     alignable,
     check_reduction,
@@ -120,7 +120,9 @@ def _parse_map(text: str, labels: Sequence[str], size: int, field: str, what: st
         elif re.fullmatch("-?[0-9]{1,18}", tok):
             out.append(int(tok))
         else:
-            raise CliError(f"{field}[{i}]: {tok!r} is neither an index nor a {what} name of M_y ({', '.join(labels)})")
+            names = ", ".join(labels)
+            names = names if len(names) <= 80 else names[:77] + "..."  # a 10^6-action MDP has 10^6 names
+            raise CliError(f"{field}[{i}]: {shown(tok)} is neither an index nor {'an' if what == 'action' else 'a'} {what} name of M_y ({names})")
     return out
 
 

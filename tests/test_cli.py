@@ -262,3 +262,11 @@ def test_a_chain_whose_exact_values_outgrow_memory_is_refused_in_one_line(tmp_pa
     assert done.returncode == 2 and done.stderr.count("\n") == 1 and not done.stdout, done.stderr
     assert "alignability: error: the exact values pass 1,073,741,824 bits" in done.stderr
     assert time.monotonic() - started < 60
+
+
+def test_a_bad_map_entry_lists_few_of_many_names(capsys, tmp_path):
+    """The error names M_y's actions it would accept, cut to one short line when there are thousands."""
+    many = _mdp_file(tmp_path / "many.json", [[0] * 5000], [[0] * 5000])
+    code, _, err = run(capsys, "check", many, many, "--phi", "0", "--psi", ",".join(["0"] * 4999 + ["x" * 10**5]))
+    assert code == 2 and err.count("\n") == 1 and len(err) < 400, err[:400]
+    assert "--psi[4999]: 'xxxx" in err and "is neither an index nor an action name of M_y (0, 1, 2," in err
