@@ -10,7 +10,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -87,14 +87,3 @@ def adapt_demonstrations(
 ) -> tuple[np.ndarray, np.ndarray]:
     """GAMA-DA: expert ``(s_y, a_y)`` pairs carried into the self domain as ``(f^-1(s_y), g(a_y))``."""
     return alignment.inverse_map_states(observations), alignment.map_actions(actions)
-
-
-def __getattr__(name: str) -> Any:
-    if name in ("rollout", "mean_return"):  # moved to gama.rollouts
-        import warnings
-
-        from gama import rollouts
-
-        warnings.warn(f"gama.adapt.{name} moved: use gama.rollouts.{name}", DeprecationWarning, stacklevel=2)
-        return getattr(rollouts, name)
-    raise AttributeError(f"module 'gama.adapt' has no attribute {name!r}")

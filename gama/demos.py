@@ -285,17 +285,3 @@ def held_out_split(
         held += [self_eps[i].observations for i in order[:n_held]]
         alignment[task] = ([self_eps[i] for i in sorted(order[n_held:])], expert_eps)
     return replace(task_set, alignment=alignment), np.concatenate(held)
-
-# Moved to gama.datasets (still importable from here, with a DeprecationWarning).
-_MOVED = frozenset(('FORMAT_VERSION', 'DEFAULT_EPISODES', 'FULL_TRANSITIONS', 'NAMESPACE', 'MANIFEST', 'DatasetError', 'dataset_id', 'datasets_root', 'task_set_dir', 'episodes_for_transitions', 'make_task_set', 'load_task_set', 'local_task_sets', 'read_manifest', 'summary'))
-
-
-def __getattr__(name: str) -> Any:
-    if name in _MOVED:
-        import warnings
-
-        from gama import datasets
-
-        warnings.warn(f"gama.demos.{name} moved: use gama.datasets.{name}", DeprecationWarning, stacklevel=2)
-        return getattr(datasets, name)
-    raise AttributeError(f"module 'gama.demos' has no attribute {name!r}")

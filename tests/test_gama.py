@@ -598,14 +598,14 @@ def test_cli_align_then_evaluate(data_root, tmp_path, capsys):
              "--align-steps", "20", "--inverse-steps", "10", "--eval-every", "10", "--eval-size", "64"]  # fmt: skip
     out = tmp_path / "run"
     assert (
-        main(["align", "pen-pen", "--seed", "1", "--out", str(out), "--data", str(data_root), "--no-progress", *flags])
+        main(["align", "pen-pen", "--seed", "1", "--out", str(out), "--root", str(data_root), "--no-progress", *flags])
         == 0
     )
     assert "pen-pen seed 1: finished" in capsys.readouterr().out
-    assert main(["align", "pen-pen", "--seed", "1", "--out", str(tmp_path / "two"), "--data", str(data_root),
+    assert main(["align", "pen-pen", "--seed", "1", "--out", str(tmp_path / "two"), "--root", str(data_root),
                  "--no-progress", "--restarts", "2", "--average-restarts-within", "100", "--tensorboard", *flags]) == 0  # fmt: skip
     assert "(mean of restarts [0, 1] of 2; losses [" in capsys.readouterr().out
-    assert main(["align", "pen-pen", "--seed", "1", "--out", str(tmp_path / "two"), "--data", str(data_root),
+    assert main(["align", "pen-pen", "--seed", "1", "--out", str(tmp_path / "two"), "--root", str(data_root),
                  "--no-progress", "--restarts", "2", "--average-restarts-within", "0", *flags]) == 0  # fmt: skip
     printed = capsys.readouterr().out  # the same restarts, the lowest-loss one alone
     assert " of 2; losses [" in printed and "(restart " in printed and "mean of" not in printed
@@ -614,7 +614,7 @@ def test_cli_align_then_evaluate(data_root, tmp_path, capsys):
     args = [
         "evaluate",
         str(out),
-        "--data",
+        "--root",
         str(data_root),
         "--rollouts",
         "1",

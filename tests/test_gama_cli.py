@@ -91,10 +91,6 @@ def test_missing_and_damaged_data_and_runs(capsys, root: Path, run: Path, tmp_pa
     shutil.copy(run / "alignment.pt", broken / "alignment.pt")
     (broken / "alignment.json").write_text((run / "alignment.json").read_text()[:40])
     _refused(capsys, ["evaluate", str(broken), "--root", str(root)], "broken-run")
-    # --data, the old name of --root, still works
-    assert cli.main(["align", "pen-pen", "--out", str(tmp_path / "old"), "--data", str(root), "--max-steps", "0",
-                     *TINY_ALIGN]) == 0  # fmt: skip
-    assert "stopped at step 0" in capsys.readouterr().out
 
 
 def test_a_checkpoint_or_alignment_without_its_checksum_is_refused(capsys, root: Path, run: Path, tmp_path: Path):

@@ -1,9 +1,8 @@
 """The packages' layout: data flows down, no module imports one that (directly or not) imports it back.
 
 Every import counts, at module level or inside a function (a function-level import hides a circle, it does not
-remove it), except the forwarding of a moved name in a module's ``__getattr__`` (a deprecation, pointing at the
-new home). ``from pkg import sub`` counts as an import of ``pkg.sub``, not of ``pkg`` (a package is always loaded
-before its modules).
+remove it). ``from pkg import sub`` counts as an import of ``pkg.sub``, not of ``pkg`` (a package is always loaded
+before its modules). Version 0.1 keeps no forwarding of moved names (module ``__getattr__`` shims).
 """
 
 from __future__ import annotations
@@ -23,12 +22,10 @@ def _module_name(path: Path) -> str:
 
 
 def _imports(tree: ast.Module, module: str, is_package: bool, known: set[str]) -> set[str]:
-    """The project modules that ``module`` imports anywhere but in a module-level ``__getattr__``."""
+    """The project modules that ``module`` imports anywhere."""
     found: set[str] = set()
     package = module if is_package else module.rpartition(".")[0]
     for node in tree.body:
-        if isinstance(node, ast.FunctionDef) and node.name == "__getattr__":
-            continue
         for child in ast.walk(node):
             if isinstance(child, ast.Import):
                 found |= {alias.name for alias in child.names}
@@ -64,14 +61,13 @@ def test_no_import_circle(package: str):
 
 
 def test_the_check_sees_a_circle(tmp_path: Path):
-    """The walk on a made-up circle: a imports b, b imports a in a function; c only forwards a moved name."""
+    """The walk on a made-up circle: a imports b, b imports a in a function."""
     graph = nx.DiGraph()
-    modules = {"pkg.a": "from pkg import b\n", "pkg.b": "def f():\n    import pkg.a\n",
-               "pkg.c": "def __getattr__(name):\n    import pkg.a\n"}  # fmt: skip
+    modules = {"pkg.a": "from pkg import b\n", "pkg.b": "def f():\n    import pkg.a\n"}
     for name, text in modules.items():
         for target in _imports(ast.parse(text), name, False, set(modules)):
             graph.add_edge(name, target)
-    assert list(nx.simple_cycles(graph)) and not graph.has_edge("pkg.c", "pkg.a")
+    assert list(nx.simple_cycles(graph))
 
 
 def test_alignability_never_imports_gama():
@@ -81,31 +77,17 @@ def test_alignability_never_imports_gama():
     assert graph.number_of_nodes() > 5
 
 
-@pytest.mark.parametrize(
-    ("old", "name", "new"),
-    [
-        ("gama.demos", "load_task_set", "gama.datasets"),
-        ("gama.demos", "DatasetError", "gama.datasets"),
-        ("gama.adapt", "rollout", "gama.rollouts"),
-        ("gama.adapt", "mean_return", "gama.rollouts"),
-        ("gama.train_cli", "evaluate", "gama.evaluate"),
-        ("gama.envs.wrappers", "LinearObservationPolicy", "gama.experts.linear"),
-    ],
-)
-def test_a_moved_name_still_works_and_says_where_it_went(old: str, name: str, new: str):
-    import importlib
-
-    with pytest.warns(DeprecationWarning, match=f"use {new}"):
-        found = getattr(importlib.import_module(old), name)
-    assert found is getattr(importlib.import_module(new), name)
-
-
-def test_alignability_examples_moved_to_generators():
-    import alignability.examples
-    import alignability.generators
-
-    with pytest.warns(DeprecationWarning, match="use alignability.generators.figure2"):
-        assert alignability.examples.figure2 is alignability.generators.figure2
+@pytest.mark.parametrize("package", ["alignability", "gama"])
+def test_no_module_forwards_moved_names(package: str):
+    """No ``__getattr__`` shim: the one module-level ``__getattr__`` left is ``gama``'s lazy ``gama.Alignment``
+    (it keeps ``import gama`` free of torch), which forwards nothing that moved."""
+    shims = [
+        path.relative_to(ROOT).as_posix()
+        for path in (ROOT / package).rglob("*.py")
+        for node in ast.parse(path.read_text()).body
+        if isinstance(node, ast.FunctionDef) and node.name == "__getattr__"
+    ]
+    assert shims == (["gama/__init__.py"] if package == "gama" else []), shims
 
 
 def test_no_file_holds_a_merge_conflict_marker():

@@ -54,13 +54,10 @@ def sizes(text: str) -> tuple[int, ...]:
     return values
 
 
-def root_argument(parser: argparse.ArgumentParser, old_name: bool = False) -> None:
-    """``--root``, the datasets root, as every command names it; ``old_name`` also accepts ``--data``, its name
-    on ``gama align`` and ``gama evaluate`` before, hidden from ``--help``."""
+def root_argument(parser: argparse.ArgumentParser) -> None:
+    """``--root``, the datasets root, as every command names it."""
     parser.add_argument("--root", type=Path, default=None,
                         help="datasets root (default: $MINARI_DATASETS_PATH, else ./datasets)")  # fmt: skip
-    if old_name:
-        parser.add_argument("--data", dest="root", type=Path, help=argparse.SUPPRESS)
 
 
 def show_progress(args: argparse.Namespace) -> bool:

@@ -34,7 +34,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("pair", help="a registered pair, e.g. pen-pen (see `gama envs`)")
     p.add_argument("--seed", type=int, default=0, help="random seed (same seed and data: same result)")
     p.add_argument("--out", required=True, type=Path, help="run directory (created; resumed if it holds a checkpoint)")
-    root_argument(p, old_name=True)
+    root_argument(p)
     p.add_argument(
         "--quick",
         action="store_true",
@@ -79,7 +79,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="a finished `gama align` run directory, or a saved Alignment's directory or one of its files "
         "(alignment.json, alignment.pt)",
     )
-    root_argument(p, old_name=True)
+    root_argument(p)
     p.add_argument("--rollouts", type=at_least(1), default=5, help="GAMA-PA rollouts per target task (paper: 5)")
     p.add_argument("--state-episodes", type=at_least(1), default=5,
                    help="expert episodes per alignment task for the metric")  # fmt: skip

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -108,15 +107,3 @@ class PermuteObservation(LinearObservation):
 
     def observation(self, observation: np.ndarray) -> np.ndarray:
         return np.asarray(observation)[list(self.order)].astype(self.observation_space.dtype)
-
-
-def __getattr__(name: str) -> Any:
-    if name == "LinearObservationPolicy":  # a policy, not a wrapper: moved to gama.experts.linear
-        import warnings
-
-        from gama.experts.linear import LinearObservationPolicy
-
-        warnings.warn("gama.envs.wrappers.LinearObservationPolicy moved: use gama.experts.linear", DeprecationWarning,
-                      stacklevel=2)  # fmt: skip
-        return LinearObservationPolicy
-    raise AttributeError(f"module 'gama.envs.wrappers' has no attribute {name!r}")
