@@ -47,6 +47,12 @@ _BEFORE_FIELD: dict[str, Any] = {"model_lr_decay": False}
 _UNTRAINED_FIELDS = ("restarts", "average_restarts_within", "log_every", "checkpoint_every")
 
 
+def _setting(default: Any, doc: str) -> Any:
+    """A :class:`GamaConfig` field: its default and, as ``metadata["help"]``, what it does and why (``gama align
+    --help`` prints that text for the field's flag, followed by the default)."""
+    return dataclasses.field(default=default, metadata={"help": doc})
+
+
 @dataclass(frozen=True)
 class GamaConfig:
     """GAMA's hyperparameters; defaults follow the paper's appendix except where docs/gama.md says why not.
@@ -54,49 +60,151 @@ class GamaConfig:
     Steps count minibatch updates. Like Algorithm 1's loop over tasks (with M = 1), step ``k`` of a
     stage uses alignment task ``k mod N``: one BC update of ``pi_y,Ti`` (with one of ``P_x``) in
     ``models``, and one discriminator update then one map update (1:1, as in the released code) in
-    ``align``.
+    ``align``. Each field's ``dataclasses.fields(GamaConfig)[i].metadata["help"]`` says what it does (the text
+    of its ``gama align`` flag); :data:`PAIR_DEFAULTS` holds each pair's departures from these defaults.
     """
 
-    map_hidden: tuple[int, ...] = (200, 200)  # f, g, f^-1 (appendix)
-    dynamics_hidden: tuple[int, ...] = (200, 200)  # P_x (appendix)
-    discriminator_hidden: tuple[int, ...] = (200, 200)  # D_i (appendix; the released code had (64, 64))
-    policy_hidden: tuple[int, ...] = (300, 200)  # pi_y,Ti (appendix)
-    batch_size: int = 256  # transitions per minibatch, each domain (the released code's 256)
-    map_lr: float = 3e-4  # departure (appendix: 1e-4; released code: 1e-5), see docs
-    discriminator_lr: float = 3e-4  # departure (appendix: 1e-5), see docs
-    model_lr: float = 1e-3  # pi_y,Ti and P_x (the released code's dynamics rate; departure, see docs)
-    adversarial_weight: float = 1.0  # lambda: generator loss = lambda * BCE + BC (released code: 1e-3), see docs
-    grad_penalty: float = 0.0  # R1 penalty weight on the discriminators (0: none, as in the paper)
-    map_average: float = 0.999  # EMA decay of (f, g) used for selection and the result (0: the raw maps)
-    lr_decay: bool = True  # cosine decay of the map and discriminator rates over the align stage
-    model_lr_decay: bool = True  # cosine decay of the fitted models' rate over the models stage, see docs
-    select_after: float = 0.5  # fraction of the align stage before the lowest-GAMA-loss selection starts
-    # option: the align stage ends once this many GAMA-loss evaluations since selection started have brought no new
-    # lowest one (0: never); its rates still decay over all align_steps, so a stopped run is the full run's prefix
-    align_patience: int = 0
-    match_action_noise: bool = False  # option: fake actions get the expert data's BC residual noise
-    transition_features: bool = False  # option: D sees each later state s_t+1 as its step (s_t+1 - s_t) / its scale
-    shared_discriminator: bool = False  # option: one discriminator for all tasks, told the task (one-hot)
-    shared_policy: bool = False  # option: one fitted expert policy pi_y for all tasks, told the task (one-hot)
-    discriminator_steps: int = 1  # option: D sees k consecutive steps (s_0, a_0, ..., s_k); 1: (s, a, s')
-    demo_discriminator: bool = False  # option: D compares f(self demo states s_0..s_k) with expert demo states
-    # option: every step updates all N tasks at once (stacked networks, gama.batched_steps), a step counting as N of
-    # Algorithm 1's one-task steps, so each task gets the same number of updates and the maps N times fewer, on N
-    # times the data; a departure, see docs/gama.md ("Batched tasks")
-    batched_tasks: bool = False
-    # option: the models stage alone as batched_tasks does it: each pi_y,Ti gets the same updates as in the loop, on
-    # its own minibatches (only the draws differ); P_x, where used, gets N times fewer on N times the data
-    batched_models: bool = False
-    restarts: int = 1  # independent runs (derived seeds); the one with the lowest GAMA loss is kept, see docs
-    average_restarts_within: float = 0.0  # restarts whose f is this near the kept one's are averaged with it, see docs
-    model_steps: int = 3000  # stage "models": BC updates of the expert policies pi_y,Ti (and of P_x), task k mod N
-    pretrain_steps: int = 1000  # stage "pretrain": updates of (f, g) by the BC term alone, before any discriminator
-    align_steps: int = 20000  # stage "align": discriminator-then-map updates (Algorithm 1's loop); >= 1
-    inverse_steps: int = 2000  # stage "inverse": updates of f^-1 towards the selected f (for GAMA-DA; 0: none)
-    eval_every: int = 100  # steps between GAMA-loss evaluations on the fixed batch (selection and the log)
-    eval_size: int = 1024  # self states per task in that fixed evaluation batch
-    checkpoint_every: int = 500  # steps between checkpoints (changes no result, so not in the fingerprint)
-    log_every: int = 50  # steps between rows of log.csv (changes no result)
+    map_hidden: tuple[int, ...] = _setting(
+        (200, 200),
+        "hidden layer sizes of the state map f, the action map g and the inverse state map f^-1 (the paper's "
+        'appendix, "GAMA model architecture")',
+    )
+    dynamics_hidden: tuple[int, ...] = _setting(
+        (200, 200),
+        "hidden layer sizes of the fitted self-domain dynamics model P_x(s, a) = s + net(s, a) (appendix); "
+        "demo_discriminator's windows use no P_x, so it is then not fitted",
+    )
+    discriminator_hidden: tuple[int, ...] = _setting(
+        (200, 200), "hidden layer sizes of each task's discriminator D_i (appendix; the released code had 64,64)"
+    )
+    policy_hidden: tuple[int, ...] = _setting(
+        (300, 200), "hidden layer sizes of each task's fitted expert policy pi_y,Ti (appendix)"
+    )
+    batch_size: int = _setting(256, "transitions per minibatch, in each domain (as in the released code)")
+    map_lr: float = _setting(
+        3e-4,
+        "Adam learning rate of f, g and f^-1; a measured departure (appendix: 1e-4; released code: 1e-5), "
+        "see docs/gama.md",
+    )
+    discriminator_lr: float = _setting(
+        3e-4, "Adam learning rate of the discriminators D_i; a measured departure (appendix: 1e-5), see docs/gama.md"
+    )
+    model_lr: float = _setting(
+        1e-3,
+        "Adam learning rate of the fitted models pi_y,Ti and P_x (the released code's rate for its dynamics model; a "
+        "measured departure from the appendix's 1e-5, see docs/gama.md)",
+    )
+    adversarial_weight: float = _setting(
+        1.0,
+        "lambda, the adversarial term's weight in the maps' loss: lambda * generator BCE + BC (released code: "
+        "1e-3; a measured departure, see docs/gama.md); >= 0",
+    )
+    grad_penalty: float = _setting(
+        0.0,
+        "weight of an R1 gradient penalty (Mescheder et al. 2018, on the real tuples) on the discriminators; "
+        "0: none, as in the paper and the released code",
+    )
+    map_average: float = _setting(
+        0.999,
+        "decay, in [0, 1), of the exponential moving average of (f, g) that the GAMA-loss selection evaluates and "
+        "the result keeps (0: the raw trained maps); not in the paper",
+    )
+    lr_decay: bool = _setting(
+        True, "cosine decay of the map and discriminator learning rates to 0 over the align stage (not in the paper)"
+    )
+    model_lr_decay: bool = _setting(
+        True,
+        "cosine decay of the fitted models' learning rate to 0 over the models stage (not in the paper; measured, "
+        "see docs/gama.md)",
+    )
+    select_after: float = _setting(
+        0.5,
+        "fraction, in [0, 1), of the align stage that passes before the lowest-GAMA-loss selection of (f, g) "
+        "starts (the released code's model selection, delayed; not in the paper)",
+    )
+    align_patience: int = _setting(
+        0,
+        "an option: end the align stage once this many GAMA-loss evaluations since selection started have brought "
+        "no new lowest one (0: never); the rates still decay over all align_steps, so a stopped run is the full "
+        "run's prefix",
+    )
+    match_action_noise: bool = _setting(
+        False, "an option: fake actions get the expert data's BC residual noise (not with demo_discriminator)"
+    )
+    transition_features: bool = _setting(
+        False,
+        "an option: the discriminators see each later state s_t+1 as its step (s_t+1 - s_t), scaled by the "
+        "expert steps' spread, instead of the state itself",
+    )
+    shared_discriminator: bool = _setting(
+        False, "an option: one discriminator for all tasks, told the task (one-hot), instead of one D_i per task"
+    )
+    shared_policy: bool = _setting(
+        False,
+        "an option: one fitted expert policy pi_y for all tasks, told the task (one-hot), instead of one pi_y,Ti "
+        "per task (not with batched_tasks or batched_models)",
+    )
+    discriminator_steps: int = _setting(
+        1,
+        "an option: each D_i sees k >= 1 consecutive steps (s_0, a_0, ..., s_k), the fake window rolled out k "
+        "steps through P_x; 1: the paper's (s, a, s')",
+    )
+    demo_discriminator: bool = _setting(
+        False,
+        "an option: each D_i compares f of k + 1 consecutive self demonstration states with k + 1 consecutive "
+        "expert demonstration states (k: discriminator_steps), no fitted policy or P_x in the fake tuple",
+    )
+    batched_tasks: bool = _setting(
+        False,
+        "an option: every step updates all N tasks at once (stacked networks, gama.batched_steps), a step counting "
+        "as N of Algorithm 1's one-task steps, so each task gets the same number of updates and the maps N times "
+        'fewer, on N times the data; a departure, faster but less accurate (docs/gama.md, "Batched tasks")',
+    )
+    batched_models: bool = _setting(
+        False,
+        "an option: the models stage alone as batched_tasks does it: each pi_y,Ti gets the same updates as in the "
+        "loop, on its own minibatches (only the draws differ); P_x, where used, gets N times fewer on N times the "
+        "data",
+    )
+    restarts: int = _setting(
+        1,
+        "independent alignments inside the seed (derived seeds), the one with the lowest GAMA loss kept (not in "
+        "the paper; see docs/gama.md); a run directory stays resumable when it changes",
+    )
+    average_restarts_within: float = _setting(
+        0.0,
+        "restarts whose f is within this distance of the kept one's (mean l2 in the expert's standardised "
+        "coordinates, on the evaluation states) are averaged with it, f^-1 refitted to the mean (0: the kept "
+        "restart alone); see docs/gama.md",
+    )
+    model_steps: int = _setting(
+        3000,
+        'stage "models": behavioural-cloning updates of the expert policies pi_y,Ti (and of P_x, where used), '
+        "step k on task k mod N",
+    )
+    pretrain_steps: int = _setting(
+        1000,
+        'stage "pretrain": updates of (f, g) by the BC term alone, |g(pi_y,Ti(f(s_x))) - a_x|^2, before any '
+        "discriminator",
+    )
+    align_steps: int = _setting(
+        20000,
+        'stage "align": discriminator-then-map updates (1:1, Algorithm 1\'s loop); >= 1, since the result is '
+        "this stage's lowest-GAMA-loss alignment",
+    )
+    inverse_steps: int = _setting(
+        2000,
+        'stage "inverse": updates of f^-1 towards the left inverse of the selected f, |f^-1(f(s_x)) - s_x|^2 '
+        "(for GAMA-DA; 0: none)",
+    )
+    eval_every: int = _setting(
+        100, "steps between GAMA-loss evaluations on the fixed evaluation batch (for the selection and the log)"
+    )
+    eval_size: int = _setting(1024, "self-domain states per task in the fixed GAMA-loss evaluation batch")
+    checkpoint_every: int = _setting(
+        500, "steps between checkpoints; changes no result, so not in the fingerprint (a run resumes when it changes)"
+    )
+    log_every: int = _setting(50, "steps between rows of log.csv; changes no result, so not in the fingerprint")
 
     def __post_init__(self) -> None:
         for field in dataclasses.fields(self):

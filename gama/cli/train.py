@@ -10,7 +10,7 @@ import json
 from pathlib import Path
 
 from gama.cli.args import at_least, root_argument, show_progress, sizes
-from gama.config import QUICK_GAMA, GamaConfig
+from gama.config import PAIR_DEFAULTS, QUICK_GAMA, GamaConfig
 from gama.datasets import load_task_set
 from gama.domains import get_pair
 from gama.errors import UsageError
@@ -32,7 +32,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "See docs/gama.md.",
     )
     p.add_argument("pair", help="a registered pair, e.g. pen-pen (see `gama envs`)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (same seed and data: same result)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (same seed and data: same result; default: 0)")
     p.add_argument("--out", required=True, type=Path, help="run directory (created; resumed if it holds a checkpoint)")
     root_argument(p)
     p.add_argument(
@@ -42,7 +42,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         + ", ".join(f"{k.replace('_', '-')} {v}" for k, v in QUICK_GAMA.items())
         + "; flags given explicitly still win",
     )
-    p.add_argument("--max-steps", type=at_least(0), default=None, help="stop after this many steps (resume later)")
+    p.add_argument("--max-steps", type=at_least(0), default=None,
+                   help="stop after this many steps, counted over all stages, and keep the checkpoint to resume "
+                   "from (default: run to the end)")  # fmt: skip
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.add_argument(
         "--tensorboard",
@@ -50,17 +52,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="also write the log's losses as TensorBoard scalars to OUT/tensorboard (needs `pip install "
         "tensorboard`); view them with `tensorboard --logdir OUT`",
     )
-    config = p.add_argument_group("GAMA hyperparameters (GamaConfig)")
+    config = p.add_argument_group(
+        "GAMA hyperparameters (GamaConfig)",
+        "Each flag sets one GamaConfig field, over --quick's value, the pair's own (gama.config.PAIR_DEFAULTS, "
+        "listed after the default) and GamaConfig's default, in that order.",
+    )
     for field in dataclasses.fields(GamaConfig):
         flag = "--" + field.name.replace("_", "-")
+        text = _field_help(field)
         if isinstance(field.default, bool):
-            config.add_argument(
-                flag, action=argparse.BooleanOptionalAction, default=None, help=f"default {field.default}"
-            )
+            config.add_argument(flag, action=argparse.BooleanOptionalAction, default=None, help=text)
         elif isinstance(field.default, tuple):
-            config.add_argument(flag, type=sizes, default=None, metavar="N,N", help=f"default {_fmt(field.default)}")
+            config.add_argument(flag, type=sizes, default=None, metavar="N,N", help=text)
         else:
-            config.add_argument(flag, type=type(field.default), default=None, help=f"default {field.default}")
+            config.add_argument(flag, type=type(field.default), default=None, help=text)
     p.set_defaults(func=_align_command)
 
     p = subparsers.add_parser(
@@ -92,6 +97,25 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def _fmt(sizes: tuple[int, ...]) -> str:
     return ",".join(map(str, sizes))
+
+
+def _show(value: object) -> str:
+    """A field's value as its flag takes it: ``200,200``, ``on``/``off``, ``0.0003``."""
+    if isinstance(value, bool):
+        return "on" if value else "off"
+    return _fmt(value) if isinstance(value, tuple) else str(value)
+
+
+def _field_help(field: dataclasses.Field) -> str:
+    """A GamaConfig field's flag help: the field's ``metadata["help"]`` (gama.config), then its default and the
+    pairs whose PAIR_DEFAULTS set another value, e.g. ``... (default: 0.0; 10.0 for reach2-dyn, ...)``."""
+    by_value: dict[str, list[str]] = {}
+    for pair, adjusted in PAIR_DEFAULTS.items():
+        if field.name in adjusted:
+            by_value.setdefault(_show(adjusted[field.name]), []).append(pair)
+    pairs = "".join(f"; {value} for {', '.join(names)}" for value, names in by_value.items())
+    # argparse %-formats help strings: a literal % in the text must reach it doubled
+    return f"{field.metadata['help']} (default: {_show(field.default)}{pairs})".replace("%", "%%")
 
 
 def _align_command(args: argparse.Namespace) -> int:
