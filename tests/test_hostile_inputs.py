@@ -201,8 +201,11 @@ def root(pen_pen_root: Path, tmp_path: Path) -> Path:
 
 @pytest.fixture
 def run(pen_pen_run: Path, tmp_path: Path) -> Path:
-    """A copy of the finished tiny `gama align` run on it, to damage."""
-    return _copy(pen_pen_run, tmp_path / "run")
+    """A copy of the finished tiny `gama align` run on it, to damage; without the evaluation.json that another test
+    may have written into the shared run (the tests here check that none is written)."""
+    copy = _copy(pen_pen_run, tmp_path / "run")
+    (copy / "evaluation.json").unlink(missing_ok=True)
+    return copy
 
 
 @pytest.fixture
