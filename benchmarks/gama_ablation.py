@@ -64,7 +64,6 @@ ROWS: dict[str, tuple[str, dict]] = {
                  {**_DEFAULTS, "grad_penalty": 1.0, "discriminator_lr": 1e-3}),
     "reacher": ("defaults + R1 penalty 10, discriminator rate 1e-3", {**_DEFAULTS, **_R1}),
     "reacher-models20k": ("+ 20k model steps", _REACHER),
-    "reacher-shared": ("+ one task-conditioned discriminator", {**_REACHER, "shared_discriminator": True}),
     "reacher-steps3": ("+ three-step discriminators", {**_REACHER, "discriminator_steps": 3}),
     "reacher-lambda3": ("+ lambda 3", {**_REACHER, "adversarial_weight": 3.0}),
     "reacher-demo": ("+ demonstration-window discriminators", {**_REACHER, "demo_discriminator": True}),
@@ -80,14 +79,11 @@ ROWS: dict[str, tuple[str, dict]] = {
                            {**_REACHER_WINDOWS, "grad_penalty": 1.0}),
     "reacher-demo-tf-lambda0.5": ("+ demonstration windows with transition features, lambda 0.5",
                                   {**_REACHER_WINDOWS, "adversarial_weight": 0.5}),
-    "reacher-demo-tf-shared": ("+ demonstration windows with transition features, one task-conditioned "
-                               "discriminator", {**_REACHER_WINDOWS, "shared_discriminator": True}),
     "reacher-demo-tf-models40k": ("+ demonstration windows with transition features, 40k model steps",
                                   {**_REACHER_WINDOWS, "model_steps": 40000}),
     "reacher-demo-tf-decay40k": ("+ demonstration windows with transition features, 40k model steps on a cosine "
                                  "rate (the reachers' PAIR_DEFAULTS, one restart)",
                                  {**_REACHER_WINDOWS, "model_steps": 40000, "model_lr_decay": True}),
-    "reacher-sharedpolicy": ("+ one task-conditioned expert policy", {**_REACHER, "shared_policy": True}),
     "reacher-models40k": ("with 40k model steps", {**_REACHER, "model_steps": 40000}),
 }  # fmt: skip
 

@@ -84,7 +84,7 @@ def compare_losses(run: Run, learned: nn.ModuleDict, held_out: dict[str, tuple] 
             ux = data[1][run.eval_idx[i]]
             row = []
             for maps in (learned, ground_truth):
-                fake, ux_hat = run.fake(i, run.eval_idx[i], None, maps)
+                fake, ux_hat = run.fake(i, run.eval_idx[i], maps)
                 row.append((F.mse_loss(ux_hat, ux).item(), run.generator_loss(i, fake).item()))
             rows.append([row[0][0], row[1][0], row[0][1], row[1][1]])
             if held_out is not None:

@@ -1,6 +1,6 @@
 """GAMA's training speed per seed: the default (``GamaConfig.for_pair``: half-length align stage for pen↔pen and the
 reachers, the reachers' models stage batched) against the settings Table 1 had before (the one-task loop, 20,000 align
-steps) and against ``batched_tasks`` (every stage's tasks in one step), per Table 1 pair, in one run on one machine.
+steps), per Table 1 pair, in one run on one machine.
 
 Each pair's seed is trained as ``gama align`` trains it (its restarts, f^-1 included) with every stage cut to
 ``--steps-fraction`` of its steps; the settings alternate, ``--repeats`` times, and the fastest of each is kept (the
@@ -29,8 +29,8 @@ from gama.config import GamaConfig
 from gama.datasets import DatasetError, load_task_set
 
 PAIRS = ("pen-pen", "pen-cart", "reach2-reach2tp2")
-# Table 1's settings before the half-length align stage (the baseline), the default, and every stage's tasks stacked.
-SETTINGS = {"before": {"align_steps": 20000, "batched_models": False}, "default": {}, "batched": {"batched_tasks": True}}
+# Table 1's settings before the half-length align stage (the baseline) and the default.
+SETTINGS = {"before": {"align_steps": 20000, "batched_models": False}, "default": {}}
 
 
 def seed_steps(config: GamaConfig) -> int:

@@ -42,12 +42,12 @@ import torch.nn.functional as F
 from torch import nn
 from tqdm.auto import tqdm
 
-from gama import batched_steps
 from gama.alignment import ALIGNMENT_FORMAT, Alignment, MeanMap, alignment_modules, load_error, unsafe_pickle
+from gama.batched import StackedMLP, TaskBatches, models_step
 from gama.config import GamaConfig, trained_config
 from gama.demos import MAX_ABS_VALUE, check_demonstrations, transitions
 from gama.domains import get_domain
-from gama.networks import Affine, BCPolicy, TaskInput, mlp
+from gama.networks import Affine, BCPolicy, mlp
 from gama.rundir import (
     CheckpointError,
     RunLog,
@@ -173,29 +173,17 @@ class Run:
             torch.manual_seed(init_seed)
             self.maps = alignment_modules(self.spec, norms)
             n = len(self.tasks)
-            if config.shared_policy:  # every models step fits the one network, on all tasks' data in turn
-                shared = mlp(y["obs_dim"] + n, y["act_dim"], config.policy_hidden, squash=True)
-                self.policies = nn.ModuleList(TaskInput(shared, i, n) for i in range(n))
-            else:
-                self.policies = nn.ModuleList(
-                    BCPolicy(norms["y_obs"], norms["y_act"], config.policy_hidden) for _ in self.tasks
-                )
+            self.policies = nn.ModuleList(
+                BCPolicy(norms["y_obs"], norms["y_act"], config.policy_hidden) for _ in self.tasks
+            )
             self.dynamics = Dynamics(x["obs_dim"], x["act_dim"], config.dynamics_hidden)
             d_in = (k + 1) * y["obs_dim"] + (0 if config.demo_discriminator else k * y["act_dim"])
-            if config.shared_discriminator:
-                shared = mlp(d_in + n, 1, config.discriminator_hidden)
-                self.discriminators = nn.ModuleList(TaskInput(shared, i, n) for i in range(n))
-            else:
-                self.discriminators = nn.ModuleList(mlp(d_in, 1, config.discriminator_hidden) for _ in range(n))
-        # with batched_tasks (or batched_models, the policies only), the per-task networks are trained as stacked
-        # copies (gama.batched_steps); the per-task modules above keep the saved format and are synchronised with
-        # them (sync_tasks)
-        per_task = {"policies": self.policies, "discriminators": self.discriminators}
-        stacked = [n for n, on in (("policies", config.batched_models or config.batched_tasks),
-                                   ("discriminators", config.batched_tasks)) if on]  # fmt: skip
-        self.stacked = batched_steps.stacked_modules({n: per_task[n] for n in stacked}) if stacked else None
-        self.batches = batched_steps.batches(self) if stacked else None
-        per_task.update(self.stacked or {})
+            self.discriminators = nn.ModuleList(mlp(d_in, 1, config.discriminator_hidden) for _ in range(n))
+        # with batched_models, the models stage trains the policies as one stacked network (gama.batched); the
+        # per-task modules keep the saved format and are synchronised with it (sync_tasks)
+        self.stacked = StackedMLP([p.net for p in self.policies]) if config.batched_models else None
+        self.batches = TaskBatches(self.y_data) if config.batched_models else None
+        policies = self.policies if self.stacked is None else self.stacked
         f, g, f_inv = self.maps["f"], self.maps["g"], self.maps["f_inv"]
         # The exponential moving average of (f, g) (Yazici et al. 2019: averaging a GAN's generator damps the
         # oscillation around the equilibrium); with map_average = 0 it is the raw maps themselves. It starts
@@ -208,14 +196,13 @@ class Run:
         self.optimizers = {
             name: torch.optim.Adam(params, lr=lr, foreach=True)
             for name, params, lr in (
-                ("models", [*per_task["policies"].parameters(), *self.dynamics.parameters()], config.model_lr),
+                ("models", [*policies.parameters(), *self.dynamics.parameters()], config.model_lr),
                 ("maps", [*f.parameters(), *g.parameters()], config.map_lr),
-                ("discriminators", per_task["discriminators"].parameters(), config.discriminator_lr),
+                ("discriminators", self.discriminators.parameters(), config.discriminator_lr),
                 ("inverse", f_inv.parameters(), config.map_lr),
             )
         }
         self.rng = np.random.default_rng([self.seed, 0] + ([restart] if restart else []))  # minibatches
-        self.noise = torch.Generator().manual_seed(init_seed)  # fake-action noise
         # the fixed evaluation batch for the GAMA loss: the same for every restart, so their losses compare
         eval_rng = np.random.default_rng([self.seed, 1])
         self.eval_idx = [s[torch.as_tensor(eval_rng.integers(len(s), size=config.eval_size))] for s in self.x_starts]
@@ -224,11 +211,11 @@ class Run:
         self.best: dict[str, Any] = {"loss": math.inf, "step": -1, "f": None, "g": None}
 
     def sync_tasks(self, to_stacked: bool = False) -> None:
-        """With ``batched_tasks`` or ``batched_models``: copy the stacked networks' weights into the per-task modules (or, with
-        ``to_stacked``, back), so that what is saved, read or restored is the same either way."""
-        for name, stacked in (self.stacked or {}).items():
-            modules = [p.net for p in self.policies] if name == "policies" else self.discriminators
-            stacked.stack_from(modules) if to_stacked else stacked.unstack_into(modules)
+        """With ``batched_models``: copy the stacked policies' weights into the per-task ones (or, with ``to_stacked``,
+        back), so that what is saved, read or restored is the same either way."""
+        if self.stacked is not None:
+            modules = [p.net for p in self.policies]
+            self.stacked.stack_from(modules) if to_stacked else self.stacked.unstack_into(modules)
 
     # ------------------------------------------------------------------ schedule
 
@@ -251,16 +238,12 @@ class Run:
 
     # ------------------------------------------------------------------ losses
 
-    def fake(
-        self, i: int, start: torch.Tensor, noise_std: torch.Tensor | None, maps: nn.ModuleDict | None = None
-    ) -> tuple[torch.Tensor, torch.Tensor]:
+    def fake(self, i: int, start: torch.Tensor, maps: nn.ModuleDict | None = None) -> tuple[torch.Tensor, torch.Tensor]:
         """For the self transitions ``start`` of task ``i``: the fake tuple
         ``(f(s), pi(f(s)), f(P_x(s, g(pi(f(s))))))`` and the composite's actions ``g(pi(f(s)))``.
 
         With ``discriminator_steps = k > 1`` the tuple goes on for k steps of the composite policy through
-        ``P_x``: ``(f(s_0), pi(f(s_0)), f(s_1), ..., f(s_k))``. With ``noise_std``, the fake actions get
-        Gaussian noise of that size, as the expert's demonstrations carry execution noise that a
-        deterministic ``pi`` lacks. With ``demo_discriminator`` the tuple is instead the self demonstration's
+        ``P_x``: ``(f(s_0), pi(f(s_0)), f(s_1), ..., f(s_k))``. With ``demo_discriminator`` the tuple is instead the self demonstration's
         own next k states from ``start``, mapped: ``(f(s_0), ..., f(s_k))``, with no fitted policy or model in
         it: under an exact reduction, at the ground truth it has the expert windows' distribution whatever the
         fitted models' errors.
@@ -281,9 +264,6 @@ class Run:
             uy = self.policies[i](z)
             u = g(uy)
             ux = u if ux is None else ux
-            if noise_std is not None:
-                uy = (uy + torch.randn(uy.shape, generator=self.noise) * noise_std).clamp(-1, 1)
-                u = g(uy)
             x = self.dynamics(x, u)
             z = f(x)
             states.append(z)
@@ -322,20 +302,18 @@ class Run:
                            (self.discriminators, False), (self.maps["f_inv"], stage == "inverse")):  # fmt: skip
             module.requires_grad_(on)
         if self.stacked is not None:
-            self.stacked["policies"].requires_grad_(stage == "models")
-            if "discriminators" in self.stacked:
-                self.stacked["discriminators"].requires_grad_(False)
-            elif stage != "models":  # batched_models: the one-task stages use the per-task policies
+            self.stacked.requires_grad_(stage == "models")
+            if stage != "models":  # the one-task stages use the per-task policies
                 self.sync_tasks()
 
     def train_step(self) -> tuple[str, int, dict[str, float]]:
         """One update; returns the stage, how many of its steps are now done, and the losses. With
-        ``batched_tasks`` a models, pretrain or align update is of every task and counts as N steps (fewer at the
-        stage's end, which it does not pass)."""
+        ``batched_models`` a models update is of every task and counts as N steps (fewer at the stage's end, which it
+        does not pass)."""
         stage, k = self.stage_at(self.step)
         self._set_trainable(stage)
-        if self.config.batched_tasks and stage != "inverse" or self.config.batched_models and stage == "models":
-            losses = getattr(batched_steps, f"{stage}_step")(self, k)
+        if self.stacked is not None and stage == "models":
+            losses = models_step(self, k)
             n = min(len(self.tasks), self.config.stage_steps[stage] - k)
         else:
             losses, n = getattr(self, f"_{stage}_step")(k), 1
@@ -379,11 +357,7 @@ class Run:
         start = starts[torch.as_tensor(self.rng.integers(len(starts), size=c.batch_size))]
         ux = self.x_data[i][1][start]
         states, actions = self._real(i)
-        noise_std = None
-        if c.match_action_noise:
-            with torch.no_grad():
-                noise_std = (actions[0] - self.policies[i](states[0])).std(dim=0)
-        fake, ux_hat = self.fake(i, start, noise_std)
+        fake, ux_hat = self.fake(i, start)
         real = self._tuple(states, actions).requires_grad_(c.grad_penalty > 0)
         D = self.discriminators[i]
         D.requires_grad_(True)
@@ -431,11 +405,9 @@ class Run:
     @torch.no_grad()
     def gama_loss(self) -> float:
         """BC + lambda * generator loss, summed over tasks, on the fixed evaluation batch (model selection)."""
-        if self.config.batched_tasks:
-            return batched_steps.gama_loss(self)
         total = 0.0
         for i, d in enumerate(self.x_data):
-            fake, ux_hat = self.fake(i, self.eval_idx[i], None, self.averaged)
+            fake, ux_hat = self.fake(i, self.eval_idx[i], self.averaged)
             ux = d[1][self.eval_idx[i]]
             total += (
                 F.mse_loss(ux_hat, ux).item() + self.config.adversarial_weight * self.generator_loss(i, fake).item()
@@ -499,7 +471,7 @@ class Run:
                 for name in ("maps", "averaged", "policies", "dynamics", "discriminators")
             },
             "optimizers": {name: opt.state_dict() for name, opt in self.optimizers.items()},
-            "rng": {"numpy": json.dumps(self.rng.bit_generator.state), "torch": self.noise.get_state()},
+            "rng": {"numpy": json.dumps(self.rng.bit_generator.state)},
             "best": self.best,
         }
         return {**state, "sha256": content_sha256(state)}
@@ -551,7 +523,6 @@ class Run:
             raise CheckpointError(f"{path} does not fit this run's networks ({load_error(exc)}); delete it to start "
                                   "over") from exc  # fmt: skip
         self.rng.bit_generator.state = json.loads(state["rng"]["numpy"])
-        self.noise.set_state(state["rng"]["torch"])
         self.step, self.best = int(state["step"]), state["best"]
 
 
@@ -743,7 +714,7 @@ def _align_once(
         while run.step < stop:
             before = run.step
             stage, done, row = run.train_step()
-            n = run.step - before  # 1, or N with batched_tasks: the checks below fire when a multiple is passed
+            n = run.step - before  # 1, or N in a batched models step: the checks below fire when a multiple is passed
             stalled = False
             if stage == "align" and (_passes(done, n, config.eval_every) or done == config.align_steps):
                 row["gama"] = run.consider_best(done)

@@ -1,20 +1,25 @@
-"""N perceptrons of one shape as one module, for updating every alignment task's network in one step.
+"""GAMA's models stage with every alignment task updated in one step (``GamaConfig.batched_models``).
 
-GAMA keeps one expert policy ``pi_y,Ti`` and one discriminator ``D_i`` per alignment task (paper, Algorithm 1).
-Run one after the other they cost a step of Python and small-matrix overhead each; stacked, the N networks'
-layers are N-deep batched matrix products (``torch.baddbmm``), one call per layer for all tasks
-(docs/benchmarks.md, "GAMA, per seed").
+GAMA keeps one expert policy ``pi_y,Ti`` per alignment task (paper, Algorithm 1), fitted by behavioural cloning in
+the models stage. Run one after the other the N policies cost a step of Python and small-matrix overhead each;
+stacked (:class:`StackedMLP`), their layers are N-deep batched matrix products (``torch.baddbmm``), one call per
+layer for all tasks (docs/benchmarks.md, "GAMA, per seed"). :func:`models_step` is
+:meth:`gama.align.Run._models_step` for every task at once: each policy gets the same updates as in the loop, on
+its own minibatch; a step counts as N one-task steps. Tensors are (task, batch, feature).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
 
-__all__ = ["StackedMLP"]
+from gama.training import cosine_rate
+
+__all__ = ["StackedMLP", "TaskBatches", "models_step"]
 
 
 class StackedMLP(nn.Module):
@@ -63,3 +68,39 @@ class StackedMLP(nn.Module):
             if j < last:
                 x = F.leaky_relu(x, self.slope)
         return torch.tanh(x) if self.squash else x
+
+
+class TaskBatches:
+    """Every task's transitions as one tensor per field (tasks concatenated), and N per-task minibatches of indices
+    into them drawn in one random call."""
+
+    def __init__(self, data: Sequence[tuple[torch.Tensor, ...]]):
+        sizes = [len(d[0]) for d in data]
+        self.fields = [torch.cat([d[f] for d in data]) for f in range(len(data[0]))]
+        self.lengths = np.array(sizes)
+        self.offsets = torch.as_tensor(np.concatenate([[0], np.cumsum(sizes)[:-1]]), dtype=torch.long)
+
+    def draw(self, rng: np.random.Generator, size: int) -> torch.Tensor:
+        """(N, size) indices: task i's uniform over its own transitions."""
+        j = (rng.random((len(self.lengths), size)) * self.lengths[:, None]).astype(np.int64)
+        return torch.as_tensor(j) + self.offsets[:, None]
+
+
+def models_step(run, k: int) -> dict[str, float]:
+    """One models-stage update of every task: each ``pi_y,Ti`` (``run.stacked``) on its own minibatch of
+    ``run.batches``, and ``P_x`` (when used) on N pooled minibatches."""
+    c, b = run.config, run.batches
+    opt = run.optimizers["models"]
+    if c.model_lr_decay:
+        cosine_rate(opt, c.model_lr, k, c.model_steps)
+    idx = b.draw(run.rng, c.batch_size)
+    policy = (run.stacked(b.fields[0][idx]) - b.fields[1][idx]).pow(2).mean(dim=(1, 2))  # each task's MSE, (N,)
+    losses = {"policy": policy.sum()}
+    if not c.demo_discriminator:
+        pooled = run.x_pooled
+        j = torch.as_tensor(run.rng.integers(len(pooled[0]), size=c.batch_size * len(run.tasks)))
+        losses["dynamics"] = F.mse_loss(run.dynamics(pooled[0][j], pooled[1][j]), pooled[2][j])
+    opt.zero_grad()
+    sum(losses.values()).backward()
+    opt.step()
+    return {"policy": policy.mean().item(), **{n: v.item() for n, v in losses.items() if n != "policy"}}

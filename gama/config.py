@@ -128,21 +128,10 @@ class GamaConfig:
         "no new lowest one (0: never); the rates still decay over all align_steps, so a stopped run is the full "
         "run's prefix",
     )
-    match_action_noise: bool = _setting(
-        False, "an option: fake actions get the expert data's BC residual noise (not with demo_discriminator)"
-    )
     transition_features: bool = _setting(
         False,
         "an option: the discriminators see each later state s_t+1 as its step (s_t+1 - s_t), scaled by the "
         "expert steps' spread, instead of the state itself",
-    )
-    shared_discriminator: bool = _setting(
-        False, "an option: one discriminator for all tasks, told the task (one-hot), instead of one D_i per task"
-    )
-    shared_policy: bool = _setting(
-        False,
-        "an option: one fitted expert policy pi_y for all tasks, told the task (one-hot), instead of one pi_y,Ti "
-        "per task (not with batched_tasks or batched_models)",
     )
     discriminator_steps: int = _setting(
         1,
@@ -154,17 +143,11 @@ class GamaConfig:
         "an option: each D_i compares f of k + 1 consecutive self demonstration states with k + 1 consecutive "
         "expert demonstration states (k: discriminator_steps), no fitted policy or P_x in the fake tuple",
     )
-    batched_tasks: bool = _setting(
-        False,
-        "an option: every step updates all N tasks at once (stacked networks, gama.batched_steps), a step counting "
-        "as N of Algorithm 1's one-task steps, so each task gets the same number of updates and the maps N times "
-        'fewer, on N times the data; a departure, faster but less accurate (docs/gama.md, "Batched tasks")',
-    )
     batched_models: bool = _setting(
         False,
-        "an option: the models stage alone as batched_tasks does it: each pi_y,Ti gets the same updates as in the "
-        "loop, on its own minibatches (only the draws differ); P_x, where used, gets N times fewer on N times the "
-        "data",
+        "an option: the models stage updates every task at once (stacked networks, gama.batched): each "
+        "pi_y,Ti gets the same updates as in Algorithm 1's loop, on its own minibatches (only the draws differ); "
+        "P_x, where used, gets N times fewer on N times the data",
     )
     restarts: int = _setting(
         1,
@@ -235,33 +218,14 @@ class GamaConfig:
                 object.__setattr__(self, field.name, float(value))
             elif value < 1:
                 raise ValueError(f"GamaConfig.{field.name} must be >= 1, got {value}")
-        if self.batched_tasks and (self.shared_policy or self.shared_discriminator):
-            raise ValueError(
-                "GamaConfig.batched_tasks stacks one network per task, which shared_policy and shared_discriminator "
-                "replace by one shared network: turn one of them off"
-            )
-        if self.batched_models and self.shared_policy:
-            raise ValueError(
-                "GamaConfig.batched_models stacks one policy per task, which shared_policy replaces by one shared "
-                "policy: turn one of them off"
-            )
-        if self.demo_discriminator and self.match_action_noise:
-            raise ValueError(
-                "GamaConfig.match_action_noise needs fake actions, which demo_discriminator's tuples do not have: "
-                "turn one of them off"
-            )
 
     def to_dict(self) -> dict[str, Any]:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
 
     @classmethod
     def for_pair(cls, pair: str | Pair, **overrides: Any) -> GamaConfig:
-        """The defaults with the pair's measured adjustments (:data:`PAIR_DEFAULTS`), then ``overrides``; a
-        ``shared_policy`` override drops the pair's ``batched_models`` (which stacks the per-task policies it replaces)."""
-        defaults = dict(PAIR_DEFAULTS.get(get_pair(pair).name, {}))
-        if overrides.get("shared_policy"):
-            defaults.pop("batched_models", None)
-        return cls(**{**defaults, **overrides})
+        """The defaults with the pair's measured adjustments (:data:`PAIR_DEFAULTS`), then ``overrides``."""
+        return cls(**{**PAIR_DEFAULTS.get(get_pair(pair).name, {}), **overrides})
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> GamaConfig:

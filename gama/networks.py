@@ -14,7 +14,7 @@ import numpy as np
 import torch
 from torch import nn
 
-__all__ = ["mlp", "Affine", "TaskInput", "BCPolicy"]
+__all__ = ["mlp", "Affine", "BCPolicy"]
 
 
 def mlp(
@@ -40,21 +40,6 @@ def mlp(
     if squash:
         layers.append(nn.Tanh())
     return nn.Sequential(*layers)
-
-
-class TaskInput(nn.Module):
-    """``net`` told which of ``n_tasks`` tasks it sees: ``x -> net([x, one_hot(task)])``.
-
-    Several of these around one ``net`` make a task-conditioned network that looks like one network per task.
-    """
-
-    def __init__(self, net: nn.Module, task: int, n_tasks: int):
-        super().__init__()
-        self.net = net
-        self.register_buffer("one_hot", torch.eye(n_tasks)[task], persistent=False)
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.net(torch.cat([x, self.one_hot.expand(len(x), -1)], dim=1))
 
 
 class Affine(nn.Module):

@@ -1,5 +1,5 @@
-"""Small pieces of GAMA's training shared by the per-task loop (:mod:`gama.align`) and the batched one
-(:mod:`gama.batched_steps`): the cosine rate schedule, and the windows of consecutive demonstration states the
+"""Small pieces of GAMA's training shared by the per-task loop (:mod:`gama.align`) and the batched models stage
+(:mod:`gama.batched`): the cosine rate schedule, and the windows of consecutive demonstration states the
 discriminators compare (``GamaConfig.discriminator_steps``)."""
 
 from __future__ import annotations

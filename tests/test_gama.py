@@ -23,7 +23,6 @@ from gama.datasets import load_task_set, make_task_set
 from gama.demos import Episode, transitions
 from gama.domains import get_domain
 from gama.metrics import expert_states, state_map_error
-from gama.networks import TaskInput, mlp
 from gama.rollouts import mean_return, rollout
 from gama.rundir import CheckpointError, content_sha256, run_lock
 from gama.training import window_starts
@@ -108,7 +107,7 @@ def test_training_lowers_the_losses(task_set, tmp_path):
 
 @pytest.mark.parametrize(
     "options",
-    [{}, {"grad_penalty": 1.0, "match_action_noise": True, "transition_features": True},
+    [{}, {"grad_penalty": 1.0, "transition_features": True},
      {"demo_discriminator": True, "discriminator_steps": 2}],  # fmt: skip
 )
 def test_adversarial_steps_train_the_discriminator(task_set, tmp_path, options):
@@ -186,32 +185,6 @@ def test_same_seed_same_result_and_other_seed_differs(task_set, tiny_run):
     assert not _same(alignment, align(task_set, seed=4, config=TINY, progress=False))
 
 
-def test_shared_discriminator_is_one_network_told_the_task(task_set, tmp_path):
-    config = dataclasses.replace(TINY, shared_discriminator=True)
-    partial = align(task_set, seed=3, config=config, out=tmp_path, progress=False, max_steps=60)
-    resumed = align(task_set, seed=3, config=config, out=tmp_path, progress=False)
-    assert _same(resumed, align(task_set, seed=3, config=config, out=tmp_path / "straight", progress=False))
-    assert not partial.info["complete"] and resumed.info["complete"]
-    discriminators = torch.load(tmp_path / "checkpoint.pt", weights_only=True)["modules"]["discriminators"]
-    first = discriminators["0.net.0.weight"]
-    assert first.shape[1] == 2 * 3 + 1 + 2  # (s, a, s') of the permuted pendulum, then the two tasks' one-hot
-    assert torch.equal(first, discriminators["1.net.0.weight"])
-    net = mlp(3, 1, (8,))
-    x = torch.randn(5, 1)
-    assert not torch.equal(TaskInput(net, 0, 2)(x), TaskInput(net, 1, 2)(x))
-
-
-def test_shared_policy_is_one_network_told_the_task(task_set, tmp_path):
-    config = dataclasses.replace(TINY, shared_policy=True)
-    align(task_set, seed=3, config=config, out=tmp_path, progress=False)
-    policies = torch.load(tmp_path / "checkpoint.pt", weights_only=True)["modules"]["policies"]
-    first = policies["0.net.0.weight"]
-    assert first.shape[1] == 3 + 2  # the permuted pendulum's state, then the two tasks' one-hot
-    assert torch.equal(first, policies["1.net.0.weight"])
-    run = Run(task_set, seed=0, config=config)
-    assert sum(p.numel() for p in run.policies.parameters()) == sum(p.numel() for p in run.policies[0].parameters())
-
-
 def test_multi_step_discriminator_sees_windows_inside_episodes(task_set, tmp_path):
     lengths = [3, 5]
     episodes = [types.SimpleNamespace(actions=np.zeros((n, 1))) for n in lengths]  # only their lengths count
@@ -231,12 +204,12 @@ def test_demo_discriminator_sees_the_self_demonstrations_own_windows(task_set, t
     run = Run(task_set, seed=0, config=config)
     identity = {"f": lambda z: z, "g": lambda u: u}
     (s, _, s2), starts = run.x_data[0], run.x_starts[0]
-    fake, _ = run.fake(0, starts, None, identity)
+    fake, _ = run.fake(0, starts, identity)
     assert torch.equal(fake, torch.cat([s[starts], s[starts + 1], s2[starts + 1]], dim=1))
     assert torch.equal(s2[starts], s[starts + 1])  # the windows stay inside episodes
     assert len(starts) == len(s) - len(task_set.alignment[run.tasks[0]][0])  # two-step windows: one fewer an episode
     steps = Run(task_set, seed=0, config=dataclasses.replace(config, transition_features=True))
-    fake, _ = steps.fake(0, starts, None, identity)  # each later state enters as its scaled step
+    fake, _ = steps.fake(0, starts, identity)  # each later state enters as its scaled step
     scale = steps.step_scale
     expected = [s[starts], (s[starts + 1] - s[starts]) / scale, (s2[starts + 1] - s[starts + 1]) / scale]
     assert torch.allclose(fake, torch.cat(expected, dim=1))
@@ -249,8 +222,6 @@ def test_demo_discriminator_sees_the_self_demonstrations_own_windows(task_set, t
     initial = Run(task_set, seed=3, config=config).dynamics.state_dict()
     assert all(torch.equal(v, initial[k]) for k, v in modules["dynamics"].items())
     assert {r["dynamics"] for r in _log(tmp_path / "log.csv")} == {""}
-    with pytest.raises(ValueError, match="match_action_noise.*demo_discriminator"):
-        GamaConfig(demo_discriminator=True, match_action_noise=True)
 
 
 def test_restarts_keep_the_lowest_gama_loss_and_resume(task_set, tiny_run, tmp_path):
@@ -351,7 +322,7 @@ def test_run_from_before_an_option_existed_resumes_and_an_unknown_option_is_refu
     reference, _ = tiny_run
     align(task_set, seed=3, config=TINY, out=tmp_path, progress=False, max_steps=75)
     state = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
-    del state["fingerprint"]["config"]["shared_discriminator"]  # as saved by a version without the option
+    del state["fingerprint"]["config"]["transition_features"]  # as saved by a version without the option
     _resign(tmp_path / "checkpoint.pt", state)
     assert _same(align(task_set, seed=3, config=TINY, out=tmp_path, progress=False), reference)
     # a run from before model_lr_decay fitted its models at a constant rate: not the new default's run

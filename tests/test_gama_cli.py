@@ -70,7 +70,6 @@ def _refused(capsys, argv: list[str], *needles: str) -> str:
         (["table1", "--gama", "no_such_field=1"], ["--gama", "FIELD=VALUE", "align_patience"]),
         (["table1", "--gama", "lr_decay=maybe"], ["--gama", "lr_decay takes bool values"]),
         (["dail", "--gama", "align_patience=-1"], ["--gama", "align_patience must be >= 0"]),
-        (["table1", "--quick", "--gama", "shared_policy=on", "batched_tasks=on"], ["--gama", "turn one of them off"]),
     ],
 )
 def test_a_mistake_is_one_line_and_exit_2(capsys, argv, needles):

@@ -81,7 +81,7 @@ def test_run_scores_every_method_and_seed_then_resumes_without_refitting(root, t
     # GAMA results remember the resolved GamaConfig, so a changed default cannot reuse them
     saved = json.loads((out / "results.json").read_text())
     assert saved["gama_config"]["pen-pen"]["align_steps"] == TINY_GAMA["align_steps"]
-    for change, accepted in ((lambda c: c.pop("shared_discriminator"), True), (lambda c: c.update(map_lr=1.0), False),
+    for change, accepted in ((lambda c: c.pop("align_patience"), True), (lambda c: c.update(map_lr=1.0), False),
                              (lambda c: c.update(retired_option=1), False),  # from before a changed default:
                              (lambda c: c.pop("model_lr_decay"), False)):  # fmt: skip
         edited = json.loads(json.dumps(saved))
