@@ -11,8 +11,6 @@ import copy
 import hashlib
 import io
 import json
-import pickle
-import pickletools
 import shutil
 import tempfile
 import time
@@ -29,6 +27,7 @@ import torch
 from cases import require_cases
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from payloads import Payload, live_payload
 
 from benchmarks import dail_proxy_returns, dail_sac
 from gama import cli
@@ -206,23 +205,9 @@ def checkpointed(tmp_path_factory) -> Path:
     return out
 
 
-class Payload:
-    """What a planted checkpoint could run when unpickled: here, create ``marker``."""
-
-    def __init__(self, marker: Path):
-        self.marker = marker
-
-    def __reduce__(self):
-        return Path.touch, (self.marker,)
-
-
 def test_no_file_of_a_checkpoint_is_unpickled(checkpointed, tmp_path):
     marker, run = tmp_path / "MARKER", tmp_path / "run"
-    payload = pickle.dumps(Payload(marker), protocol=2)
-    # the payload is live, read without running it: loading it would look up Path.touch and call it on the marker
-    ops = [(op.name, arg) for op, arg, _ in pickletools.genops(payload)]
-    assert ("GLOBAL", "pathlib Path") in ops and ("BINUNICODE", "touch") in ops and ("REDUCE", None) in ops
-    assert ("BINUNICODE", marker.name) in ops
+    payload = live_payload(marker)
     record = json.loads((checkpointed / rl.CHECKPOINT).read_text())
 
     def refused(files: dict[str, bytes], match: str) -> str:

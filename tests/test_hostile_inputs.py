@@ -38,6 +38,7 @@ import numpy as np
 import pytest
 import torch
 from cli_fixtures import TINY_ALIGN
+from payloads import live_payload
 
 import gama
 from alignability import cli as alignability_cli
@@ -223,25 +224,6 @@ def checkpointed(capsys, pen_pen_root: Path, tmp_path: Path) -> Path:
 # checkpoint.pkl beside them).
 
 
-class _Payload:
-    """What a planted pickle could run: here, create ``marker``."""
-
-    def __init__(self, marker: Path):
-        self.marker = marker
-
-    def __reduce__(self):
-        return Path.touch, (self.marker,)
-
-
-def _live_payload(marker: Path) -> bytes:
-    """A pickle that creates ``marker`` when loaded, checked live by its opcodes (never by loading it)."""
-    payload = pickle.dumps(_Payload(marker), protocol=2)
-    ops = [(op.name, arg) for op, arg, _ in pickletools.genops(payload)]
-    assert ("GLOBAL", "pathlib Path") in ops and ("BINUNICODE", "touch") in ops and ("REDUCE", None) in ops
-    assert ("BINUNICODE", str(marker)) in ops or ("BINUNICODE", marker.name) in ops
-    return payload
-
-
 def _sb3_zip_carrying(payload: bytes) -> bytes:
     """A model.zip as SB3's ``save`` writes it, one of whose saved objects is ``payload`` (``SAC.load`` cloudpickles
     every ``:serialized:`` entry of the zip's ``data``)."""
@@ -287,7 +269,7 @@ def test_a_pickled_sac_checkpoint_is_refused_and_no_payload_in_it_runs(tmp_path,
     of it carries the payload, the file is refused by its name, unopened, and the payload never runs."""
     marker, out = tmp_path / "MARKER", tmp_path / "rl" / "job"
     out.mkdir(parents=True)
-    payload = _live_payload(marker)
+    payload = live_payload(marker)
     if carrier == "the whole file":
         planted = payload
     elif carrier.startswith("the model.zip"):
