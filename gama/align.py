@@ -243,10 +243,10 @@ class Run:
         ``(f(s), pi(f(s)), f(P_x(s, g(pi(f(s))))))`` and the composite's actions ``g(pi(f(s)))``.
 
         With ``discriminator_steps = k > 1`` the tuple goes on for k steps of the composite policy through
-        ``P_x``: ``(f(s_0), pi(f(s_0)), f(s_1), ..., f(s_k))``. With ``demo_discriminator`` the tuple is instead the self demonstration's
-        own next k states from ``start``, mapped: ``(f(s_0), ..., f(s_k))``, with no fitted policy or model in
-        it: under an exact reduction, at the ground truth it has the expert windows' distribution whatever the
-        fitted models' errors.
+        ``P_x``: ``(f(s_0), pi(f(s_0)), f(s_1), ..., f(s_k))``. With ``demo_discriminator`` the tuple is instead
+        the self demonstration's own next k states from ``start``, mapped: ``(f(s_0), ..., f(s_k))``, with no
+        fitted policy or model in it: under an exact reduction, at the ground truth it has the expert windows'
+        distribution whatever the fitted models' errors.
         ``maps`` defaults to the maps being trained.
         """
         maps = self.maps if maps is None else maps
