@@ -510,7 +510,9 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     )
     p.add_argument("--max-states", type=cli.at_least(1), default=2, help="largest number of states swept (default 2)")
     p.add_argument("--max-actions", type=cli.at_least(1), default=2, help="largest number of actions swept (default 2)")
-    p.add_argument("--census-states", type=cli.at_least(1), default=3, help="largest state count for the Assumption 1 test")
+    p.add_argument(
+        "--census-states", type=cli.at_least(1), default=3, help="largest state count for the Assumption 1 test"
+    )
     p.add_argument(
         "--census-actions", type=cli.at_least(1), default=2, help="largest action count for the Assumption 1 test"
     )

@@ -122,7 +122,9 @@ def _parse_map(text: str, labels: Sequence[str], size: int, field: str, what: st
         else:
             names = ", ".join(labels)
             names = names if len(names) <= 80 else names[:77] + "..."  # a 10^6-action MDP has 10^6 names
-            raise CliError(f"{field}[{i}]: {shown(tok)} is neither an index nor {'an' if what == 'action' else 'a'} {what} name of M_y ({names})")
+            raise CliError(
+                f"{field}[{i}]: {shown(tok)} is neither an index nor {'an' if what == 'action' else 'a'} {what} name of M_y ({names})"
+            )
     return out
 
 
@@ -313,8 +315,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("x", help="MDP JSON file")
     p.add_argument("y", help="MDP JSON file")
     p = command("demo", cmd_demo, "the reductions of the paper's Figure 2 and a joint-alignment example")
-    p.add_argument("--save", type=Path, metavar="DIR",
-                   help="also write the example's MDPs (Figure 2's pair and the second task's) as JSON files to DIR")
+    p.add_argument(
+        "--save",
+        type=Path,
+        metavar="DIR",
+        help="also write the example's MDPs (Figure 2's pair and the second task's) as JSON files to DIR",
+    )
     for name in COMMAND_MODULES:
         importlib.import_module(name).register(sub)
     return parser

@@ -41,7 +41,9 @@ class Progress:
             if not sys.stderr.isatty():
                 self._show_at = float("inf")
                 return
-            self._bar = tqdm(desc=self.desc, unit=self.unit, total=self.total, initial=self.n, leave=False, postfix=postfix)
+            self._bar = tqdm(
+                desc=self.desc, unit=self.unit, total=self.total, initial=self.n, leave=False, postfix=postfix
+            )
             return
         if postfix:
             self._bar.set_postfix(postfix, refresh=False)
@@ -50,6 +52,8 @@ class Progress:
     def __enter__(self) -> Progress:
         return self
 
-    def __exit__(self, kind: type[BaseException] | None, error: BaseException | None, trace: TracebackType | None) -> None:
+    def __exit__(
+        self, kind: type[BaseException] | None, error: BaseException | None, trace: TracebackType | None
+    ) -> None:
         if self._bar is not None:
             self._bar.close()

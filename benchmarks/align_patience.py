@@ -41,8 +41,9 @@ def evaluations(log: Path) -> tuple[list[tuple[int, float, float, float]], float
     return rows, elapsed
 
 
-def replay(rows: Sequence[tuple[int, float, float, float]], patience: int, start: int,
-           eval_every: int) -> tuple[int, tuple[float, int, float]]:  # fmt: skip
+def replay(
+    rows: Sequence[tuple[int, float, float, float]], patience: int, start: int, eval_every: int
+) -> tuple[int, tuple[float, int, float]]:
     """Where ``align_patience = patience`` stops the stage (the step; the last evaluation if it never does) and
     the kept (GAMA loss, step, truth error); ``start`` is the global step from which selection counts."""
     best = (math.inf, -1, math.nan)
@@ -70,8 +71,10 @@ def main(argv: list[str] | None = None) -> int:
         rows, total = evaluations(log)
         if rows:
             by_pair.setdefault(spec["pair"], []).append((rows, total, spec["config"]))
-    print("| pair | restarts | full run's kept maps at (min, median, max) | patience | align stage run | seconds saved | "
-          "same maps kept | truth error: full -> stopped (mean) | worst truth change | worst GAMA-loss change |")  # fmt: skip
+    print(
+        "| pair | restarts | full run's kept maps at (min, median, max) | patience | align stage run | seconds saved | "
+        "same maps kept | truth error: full -> stopped (mean) | worst truth change | worst GAMA-loss change |"
+    )
     print("|---|---|---|---|---|---|---|---|---|---|")
     for pair, runs in by_pair.items():
         for patience in args.patience:
@@ -93,11 +96,16 @@ def main(argv: list[str] | None = None) -> int:
             have_truth = not all(math.isnan(t) for t in truth)
             at = ", ".join(f"{q:.2f}" for q in np.quantile(kept_at, [0, 0.5, 1]))
             saved_share = sum(a for a, _ in saved) / sum(t for _, t in saved)
-            print(f"| {pair} | {len(runs)} | {at} | {patience} | {np.mean(run_share):.2f} | {saved_share:.2f} | "
-                  f"{same}/{len(runs)} | "
-                  + (f"{np.nanmean(full_truth):.4f} -> {np.nanmean(truth):.4f} | {np.nanmax(d_truth):+.4f}"
-                     if have_truth else "no ground truth | ")
-                  + f" | {max(d_loss):+.4f} |")  # fmt: skip
+            print(
+                f"| {pair} | {len(runs)} | {at} | {patience} | {np.mean(run_share):.2f} | {saved_share:.2f} | "
+                f"{same}/{len(runs)} | "
+                + (
+                    f"{np.nanmean(full_truth):.4f} -> {np.nanmean(truth):.4f} | {np.nanmax(d_truth):+.4f}"
+                    if have_truth
+                    else "no ground truth | "
+                )
+                + f" | {max(d_loss):+.4f} |"
+            )
     return 0
 
 

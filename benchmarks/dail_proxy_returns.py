@@ -32,8 +32,9 @@ from gama.rollouts import rollout
 ROWS = (*PROXY, TRUTH_PROXY)
 
 
-def _finished(scores: dict, problems: list[str], methods: list[str],
-              seeds: list[int] | None) -> list[tuple[str, str, int, int, int]]:  # fmt: skip
+def _finished(
+    scores: dict, problems: list[str], methods: list[str], seeds: list[int] | None
+) -> list[tuple[str, str, int, int, int]]:
     """(problem, method, N, K, seed) of every score in ``scores`` of the chosen proxy rows and seeds (None: all)."""
     jobs = []
     for key in scores:
@@ -61,25 +62,34 @@ def main(argv: list[str] | None = None) -> int:
     rl = SACSettings(**{**settings["rl"], "hidden": tuple(settings["rl"]["hidden"])})
     jobs = _finished(scores, args.problems, args.methods, args.seeds)
     if not jobs:
-        parser.error(f"{args.results / 'results.json'} holds no finished score of {args.methods} on {args.problems}"
-                     + ("" if args.seeds is None else f" for seeds {args.seeds}"))
-    print(f"SAC {rl.steps} steps; proxy return per episode, over the target tasks x {settings['rollouts']} "
-          "scored episodes (mean ± sample std over those episodes):\n")
-    print("| problem | method | N | K | seed | SAC's task score | SAC's proxy return | expert's proxy return | "
-          "SAC / expert | per step: SAC / expert |")  # fmt: skip
+        parser.error(
+            f"{args.results / 'results.json'} holds no finished score of {args.methods} on {args.problems}"
+            + ("" if args.seeds is None else f" for seeds {args.seeds}")
+        )
+    print(
+        f"SAC {rl.steps} steps; proxy return per episode, over the target tasks x {settings['rollouts']} "
+        "scored episodes (mean ± sample std over those episodes):\n"
+    )
+    print(
+        "| problem | method | N | K | seed | SAC's task score | SAC's proxy return | expert's proxy return | "
+        "SAC / expert | per step: SAC / expert |"
+    )
     print("|---|---|---|---|---|---|---|---|---|---|")
     runs = {job: rl_run_dir(args.results, *job) for job in jobs}
     missing = [str(run) for run in runs.values() if not (run / CHECKPOINT).is_file()]
     if missing:  # method_policy would train it again
-        parser.error(f"{missing[0]} holds no SAC checkpoint although results.json scores it: --results takes the "
-                     "`gama dail` output directory as the grid left it")  # fmt: skip
+        parser.error(
+            f"{missing[0]} holds no SAC checkpoint although results.json scores it: --results takes the "
+            "`gama dail` output directory as the grid left it"
+        )
     task_sets = {pair: load_task_set(pair, args.root) for pair in {get_problem(job[0]).pair for job in jobs}}
     for (name, method, n, k, seed), run in runs.items():
         problem = get_problem(name)
         task_set, x = task_sets[problem.pair], get_domain(problem.self_domain)
         envs = proxy_envs(method, problem, task_set, n, k, seed, settings["baselines"])
-        sac = method_policy(method, problem, task_set, None, n, k, seed, BCSettings(), rl=rl, run_dir=run,
-                            progress=False)  # fmt: skip
+        sac = method_policy(
+            method, problem, task_set, None, n, k, seed, BCSettings(), rl=rl, run_dir=run, progress=False
+        )
         returns, steps = {"sac": [], "expert": []}, {"sac": 0, "expert": 0}
         for task, env in envs.items():
             for who, policy in (("sac", sac(task)), ("expert", x.expert(task))):
@@ -89,9 +99,11 @@ def main(argv: list[str] | None = None) -> int:
         (sac_mean, sac_std), (expert_mean, expert_std) = mean_std(returns["sac"]), mean_std(returns["expert"])
         per_step = {who: sum(returns[who]) / steps[who] for who in steps}
         got = scores[score_key(name, method, n, k, seed)]["score"]
-        print(f"| {name} | {method} | {n} | {k} | {seed} | {got:.3f} | {sac_mean:.1f} ± {sac_std:.1f} | "
-              f"{expert_mean:.1f} ± {expert_std:.1f} | {sac_mean / expert_mean:.2f} | "
-              f"{per_step['sac'] / per_step['expert']:.2f} |")  # fmt: skip
+        print(
+            f"| {name} | {method} | {n} | {k} | {seed} | {got:.3f} | {sac_mean:.1f} ± {sac_std:.1f} | "
+            f"{expert_mean:.1f} ± {expert_std:.1f} | {sac_mean / expert_mean:.2f} | "
+            f"{per_step['sac'] / per_step['expert']:.2f} |"
+        )
     return 0
 
 

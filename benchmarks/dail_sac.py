@@ -54,9 +54,12 @@ def main(argv: list[str] | None = None) -> None:
         done = model.num_timesteps - before
         rate_wall, rate_cpu = done / (time.perf_counter() - wall), done / (time.process_time() - cpu)
         result = score(problem, lambda task: SACPolicy(model), eval_seeds(args.seed, args.rollouts))
-        print(f"| {model.num_timesteps} | {result['score']:.3f} | {result['return']:.2f} | "
-              f"{(time.perf_counter() - start) / 60:.1f} | {rate_wall:.1f} | {rate_cpu:.1f} | "
-              f"{os.getloadavg()[0]:.1f} |", flush=True)  # fmt: skip
+        print(
+            f"| {model.num_timesteps} | {result['score']:.3f} | {result['return']:.2f} | "
+            f"{(time.perf_counter() - start) / 60:.1f} | {rate_wall:.1f} | {rate_cpu:.1f} | "
+            f"{os.getloadavg()[0]:.1f} |",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

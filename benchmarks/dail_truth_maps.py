@@ -41,17 +41,23 @@ def main(argv: list[str] | None = None) -> int:
     bc = BCSettings(steps=settings["bc"]["steps"], hidden=tuple(settings["bc"]["hidden"]))
     n = args.n  # the learned alignments' N
     print(f"N = {n}, K = {args.k}, normalised task scores, mean ± sample std over the seeds:\n")
-    print("| problem | seeds | GAMA-PA, learned | GAMA-PA, truth | GAMA-DA, learned | GAMA-DA, truth | Self-Demo | "
-          "learned / truth: PA | DA |")  # fmt: skip
+    print(
+        "| problem | seeds | GAMA-PA, learned | GAMA-PA, truth | GAMA-DA, learned | GAMA-DA, truth | Self-Demo | "
+        "learned / truth: PA | DA |"
+    )
     print("|---|---|---|---|---|---|---|---|---|")
     for name in args.problems:
         problem = get_problem(name)
         task_set, truth = load_task_set(problem.pair, args.root), TruthAlignment(problem.pair)
-        learned_keys = [key for key in scores if key.startswith(score_key(name, "gama-pa", n, args.k, 0).removesuffix("0"))]
+        learned_keys = [
+            key for key in scores if key.startswith(score_key(name, "gama-pa", n, args.k, 0).removesuffix("0"))
+        ]
         seeds = sorted(int(key.rsplit("seed=", 1)[1]) for key in learned_keys)
         if not seeds:
-            parser.error(f"{args.results / 'results.json'} holds no {name} GAMA-PA score at N = {n}, K = {args.k}: "
-                         "choose them with --n and --k")  # fmt: skip
+            parser.error(
+                f"{args.results / 'results.json'} holds no {name} GAMA-PA score at N = {n}, K = {args.k}: "
+                "choose them with --n and --k"
+            )
         cells: dict[str, list[float]] = {}
         for seed in seeds:
             refs = [scores[score_key(name, m, 0, 0, seed)]["score"] for m in ("random-policy", "self-expert")]
@@ -64,10 +70,14 @@ def main(argv: list[str] | None = None) -> int:
             demo = scores[score_key(name, "self-demo", 0, args.k, seed)]["score"]
             cells.setdefault("self-demo", []).append(normalised(demo, *refs))
         stats = {key: mean_std(values) for key, values in cells.items()}
-        shown = [f"{stats[c][0]:.2f} ± {stats[c][1]:.2f}"
-                 for c in ("gama-pa learned", "gama-pa truth", "gama-da learned", "gama-da truth", "self-demo")]  # fmt: skip
-        ratios = [stats[f"{m} learned"][0] / stats[f"{m} truth"][0] if stats[f"{m} truth"][0] else float("nan")
-                  for m in ("gama-pa", "gama-da")]  # fmt: skip
+        shown = [
+            f"{stats[c][0]:.2f} ± {stats[c][1]:.2f}"
+            for c in ("gama-pa learned", "gama-pa truth", "gama-da learned", "gama-da truth", "self-demo")
+        ]
+        ratios = [
+            stats[f"{m} learned"][0] / stats[f"{m} truth"][0] if stats[f"{m} truth"][0] else float("nan")
+            for m in ("gama-pa", "gama-da")
+        ]
         print(f"| {name} | {len(seeds)} | " + " | ".join(shown) + " | " + " | ".join(f"{r:.2f}" for r in ratios) + " |")
     return 0
 

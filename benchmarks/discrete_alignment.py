@@ -60,11 +60,30 @@ HORIZON = 10
 RING = 6
 LIFT_SEED = 1  # the first seed whose lift keeps the projection a reduction for both tasks
 COLUMNS = (
-    "seed", "family", "n_states_x", "n_actions_x", "n_states_y", "n_actions_y", "n_tasks",
-    "gamma_n", "gamma_target", "gamma_n_and_target", "subset",
-    "mode", "sigma", "episodes", "loss", "phi", "psi", "in_gamma_n", "on_target", "planted",
-    "n_violations", "violated", "first_violation",
-)  # fmt: skip
+    "seed",
+    "family",
+    "n_states_x",
+    "n_actions_x",
+    "n_states_y",
+    "n_actions_y",
+    "n_tasks",
+    "gamma_n",
+    "gamma_target",
+    "gamma_n_and_target",
+    "subset",
+    "mode",
+    "sigma",
+    "episodes",
+    "loss",
+    "phi",
+    "psi",
+    "in_gamma_n",
+    "on_target",
+    "planted",
+    "n_violations",
+    "violated",
+    "first_violation",
+)
 TIE_LOSS = 0.01  # a failure whose kept loss is below this is a tie the objectives cannot break
 
 
@@ -129,9 +148,13 @@ def run_instance(args: tuple[int, FiniteConfig, FiniteConfig, tuple[int, ...]]) 
     inst = instance(seed)
     mx, my = inst.tasks[0]
     base = {
-        "seed": seed, "family": inst.family, "n_states_x": mx.n_states, "n_actions_x": mx.n_actions,
-        "n_states_y": my.n_states, "n_actions_y": my.n_actions,
-    }  # fmt: skip
+        "seed": seed,
+        "family": inst.family,
+        "n_states_x": mx.n_states,
+        "n_actions_x": mx.n_actions,
+        "n_states_y": my.n_states,
+        "n_actions_y": my.n_actions,
+    }
     rng = np.random.default_rng([seed, 1])
     demos = {
         e: [
@@ -191,9 +214,13 @@ def failures(rows: list[dict]) -> list[dict]:
         mode, _, episodes = line["mode"].partition(" (")
         episodes = episodes.removesuffix(" ep)")
         sel = [
-            r for r in rows
-            if r["mode"] == mode and str(r["episodes"]) == episodes and r["n_tasks"] == line["N"] and not r["in_gamma_n"]
-        ]  # fmt: skip
+            r
+            for r in rows
+            if r["mode"] == mode
+            and str(r["episodes"]) == episodes
+            and r["n_tasks"] == line["N"]
+            and not r["in_gamma_n"]
+        ]
         kinds = [set(r["violated"].split()) for r in sel]
         out.append(
             {
@@ -350,7 +377,12 @@ def main(argv: list[str] | None = None) -> int:
         "--episodes", type=int, nargs="+", default=[2, 8, 32], help="demonstrations per domain and task"
     )
     parser.add_argument("--steps", type=int, default=300, help="exact mode's training steps (default 300)")
-    parser.add_argument("--restarts", type=int, default=32, help="exact mode's restarts (default 32: the 95%% target at N >= 2 needs them; 8 gave 89%% at N = 2)")
+    parser.add_argument(
+        "--restarts",
+        type=int,
+        default=32,
+        help="exact mode's restarts (default 32: the 95%% target at N >= 2 needs them; 8 gave 89%% at N = 2)",
+    )
     parser.add_argument("--sampled-steps", type=int, default=100, help="sampled mode's steps (default 100)")
     parser.add_argument("--sampled-restarts", type=int, default=4, help="sampled mode's restarts (default 4)")
     parser.add_argument(
@@ -395,10 +427,12 @@ def main(argv: list[str] | None = None) -> int:
     print(format_table(table))
     print()
     print(format_table(failures(rows)))
-    print(f"{args.instances} instances, exact {args.steps} steps x {args.restarts} restarts (sigma={args.sigma}), "
-          f"sampled {args.sampled_steps} x {args.sampled_restarts}, "
-          f"{args.jobs} job(s): wall time {wall:.0f} s; wrote {args.out.with_suffix('.csv')} and "
-          f"{args.plot or args.out.with_suffix('.png')}")  # fmt: skip
+    print(
+        f"{args.instances} instances, exact {args.steps} steps x {args.restarts} restarts (sigma={args.sigma}), "
+        f"sampled {args.sampled_steps} x {args.sampled_restarts}, "
+        f"{args.jobs} job(s): wall time {wall:.0f} s; wrote {args.out.with_suffix('.csv')} and "
+        f"{args.plot or args.out.with_suffix('.png')}"
+    )
     return 0
 
 

@@ -63,8 +63,9 @@ def ground_truth_maps(run: Run) -> nn.ModuleDict:
         y[:, dims] = truth.state_map(x)
         return y
 
-    return nn.ModuleDict({"f": _Normalised(f_star, m["x_obs"], m["y_obs"]),
-                          "g": _Normalised(truth.action_map, m["y_act"], m["x_act"])})  # fmt: skip
+    return nn.ModuleDict(
+        {"f": _Normalised(f_star, m["x_obs"], m["y_obs"]), "g": _Normalised(truth.action_map, m["y_act"], m["x_act"])}
+    )
 
 
 def compare_losses(run: Run, learned: nn.ModuleDict, held_out: dict[str, tuple] | None = None) -> None:
@@ -132,8 +133,10 @@ def align_from_truth(run: Run, finished: Run, warmup: int, X: np.ndarray, fit_st
     run.maps.load_state_dict(at_truth)
     run.averaged.load_state_dict(at_truth)
     run.optimizers["maps"] = torch.optim.Adam([*f.parameters(), *g.parameters()], lr=config.map_lr, foreach=True)
-    print(f"fitted to the ground truth: regression loss {loss.item():.1e}, error {error():.4f}; "
-          f"{warmup} discriminator warm-up steps; GAMA loss {run.gama_loss():.4f}")
+    print(
+        f"fitted to the ground truth: regression loss {loss.item():.1e}, error {error():.4f}; "
+        f"{warmup} discriminator warm-up steps; GAMA loss {run.gama_loss():.4f}"
+    )
     print("| alignment step | GAMA loss | error on the expert's rollouts |")
     print("|---|---|---|")
     while run.step < run.total_steps - config.inverse_steps:
@@ -174,8 +177,10 @@ def main() -> None:
         raise SystemExit(f"{args.run} has no selected map yet (step {finished.step}); finish the run first")
     X = expert_states(pair.name, finished.tasks)
     learned_error = state_map_error(Alignment.load(args.run).map_states, pair.name, X)
-    print(f"{pair.name} seed {seed}, restart {info.get('restart', 0)}, selected step {info['best_step']}, "
-          f"error on the expert's rollouts {learned_error:.4f}")
+    print(
+        f"{pair.name} seed {seed}, restart {info.get('restart', 0)}, selected step {info['best_step']}, "
+        f"error on the expert's rollouts {learned_error:.4f}"
+    )
     if not args.from_truth:
         maps = finished.averaged
         maps["f"].load_state_dict(finished.best["f"])
@@ -183,8 +188,10 @@ def main() -> None:
         compare_losses(finished, maps, held_out)
         return
     result = align_from_truth(Run(task_set, seed, config), finished, args.warmup, X)
-    print(f"\nselected step {result.info['best_step']} (GAMA loss {result.info['gama_loss']:.4f}, the run's own "
-          f"{info['gama_loss']:.4f}): error {state_map_error(result.map_states, pair.name, X):.4f}")
+    print(
+        f"\nselected step {result.info['best_step']} (GAMA loss {result.info['gama_loss']:.4f}, the run's own "
+        f"{info['gama_loss']:.4f}): error {state_map_error(result.map_states, pair.name, X):.4f}"
+    )
 
 
 if __name__ == "__main__":

@@ -56,10 +56,15 @@ def expert_targets(run: Run, task_set) -> list[tuple[torch.Tensor, torch.Tensor]
         env = domain.make(task)
         space, expert = env.action_space, domain.expert(task)
         env.close()
-        decisions = np.clip(np.stack([np.asarray(expert.act(s), dtype=np.float64) for s in states]), space.low,
-                            space.high)  # fmt: skip
-        targets.append((run.maps["y_obs"].normalize(torch.as_tensor(states, dtype=torch.float32)),
-                        run.maps["y_act"].normalize(torch.as_tensor(decisions, dtype=torch.float32))))  # fmt: skip
+        decisions = np.clip(
+            np.stack([np.asarray(expert.act(s), dtype=np.float64) for s in states]), space.low, space.high
+        )
+        targets.append(
+            (
+                run.maps["y_obs"].normalize(torch.as_tensor(states, dtype=torch.float32)),
+                run.maps["y_act"].normalize(torch.as_tensor(decisions, dtype=torch.float32)),
+            )
+        )
     return targets
 
 
@@ -115,8 +120,10 @@ def main() -> None:
                 if stage == "align" and (done % config.eval_every == 0 or done == config.align_steps):
                     run.consider_best(done)
             map_error = f"{state_map_error(run.alignment(complete=True).map_states, args.pair, states):.3f}"
-        print(f"| {name} | {error:.5f} | {error / first:.2f} | {map_error} | {time.perf_counter() - started:.0f} |",
-              flush=True)  # fmt: skip
+        print(
+            f"| {name} | {error:.5f} | {error / first:.2f} | {map_error} | {time.perf_counter() - started:.0f} |",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

@@ -44,9 +44,11 @@ def main() -> None:
         maps = [r.map_states(obs) for r in restarts]
         errors = [error(m, pair, obs) for m in maps]
         kept_error, mean_error = errors[kept], error(np.mean(maps, axis=0), pair, obs)
-        apart = np.mean([np.linalg.norm(a - b, axis=1).mean() for i, a in enumerate(maps) for b in maps[i + 1:]])
-        print(f"| {run} | {', '.join(f'{e:.4f}' for e in errors)} | {kept_error:.4f} | {mean_error:.4f} | "
-              f"{mean_error / kept_error:.3f} | {apart:.4f} |")
+        apart = np.mean([np.linalg.norm(a - b, axis=1).mean() for i, a in enumerate(maps) for b in maps[i + 1 :]])
+        print(
+            f"| {run} | {', '.join(f'{e:.4f}' for e in errors)} | {kept_error:.4f} | {mean_error:.4f} | "
+            f"{mean_error / kept_error:.3f} | {apart:.4f} |"
+        )
 
 
 if __name__ == "__main__":

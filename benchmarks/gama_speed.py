@@ -40,11 +40,20 @@ def seed_steps(config: GamaConfig) -> int:
 
 def scaled(config: GamaConfig, fraction: float) -> GamaConfig:
     """``config`` with every stage at ``fraction`` of its steps (at least one)."""
-    return GamaConfig.from_dict({**config.to_dict(), **{f"{s}_steps": max(1, round(n * fraction))
-                                                        for s, n in (("model", config.model_steps),
-                                                                     ("pretrain", config.pretrain_steps),
-                                                                     ("align", config.align_steps),
-                                                                     ("inverse", config.inverse_steps))}})  # fmt: skip
+    return GamaConfig.from_dict(
+        {
+            **config.to_dict(),
+            **{
+                f"{s}_steps": max(1, round(n * fraction))
+                for s, n in (
+                    ("model", config.model_steps),
+                    ("pretrain", config.pretrain_steps),
+                    ("align", config.align_steps),
+                    ("inverse", config.inverse_steps),
+                )
+            },
+        }
+    )
 
 
 def time_seed(task_set, config: GamaConfig, seed: int) -> float:
@@ -113,8 +122,11 @@ def compare_compile(task_set, config: GamaConfig, steps: int) -> None:
             for _ in range(steps):
                 run.train_step()
             ms[name] = (time.perf_counter() - began) / steps * 1e3
-        print(f"| {task_set.pair} | {stage} | {ms['eager']:.1f} | {ms['compiled']:.1f} | "
-              f"{ms['eager'] / ms['compiled']:.2f} | {warm_up['compiled'] - warm_up['eager']:.1f} |", flush=True)
+        print(
+            f"| {task_set.pair} | {stage} | {ms['eager']:.1f} | {ms['compiled']:.1f} | "
+            f"{ms['eager'] / ms['compiled']:.2f} | {warm_up['compiled'] - warm_up['eager']:.1f} |",
+            flush=True,
+        )
         start += n
 
 
@@ -126,8 +138,13 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--repeats", type=int, default=2, help="alternating runs of each loop; the fastest kept")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--profile", type=int, default=None, metavar="STEPS", help="profile the loop's stages instead")
-    parser.add_argument("--compile", type=int, default=None, metavar="STEPS",
-                        help="time each stage eagerly and under torch.compile instead")
+    parser.add_argument(
+        "--compile",
+        type=int,
+        default=None,
+        metavar="STEPS",
+        help="time each stage eagerly and under torch.compile instead",
+    )
     args = parser.parse_args(argv)
     for name in ("profile", "compile"):
         if getattr(args, name) is not None and getattr(args, name) < 1:
@@ -144,14 +161,19 @@ def main(argv: list[str] | None = None) -> None:
         return
     if args.compile is not None:
         print(f"torch {torch.__version__}, 1 thread, {args.compile} steps a stage after {args.compile} warm-up steps")
-        print("| pair | stage | eager: ms a step | compiled: ms a step | eager / compiled | compilation s |\n|---|---|---|---|---|---|")
+        print(
+            "| pair | stage | eager: ms a step | compiled: ms a step | eager / compiled | compilation s |\n|---|---|---|---|---|---|"
+        )
         for pair in args.pairs:
             compare_compile(task_sets[pair], GamaConfig.for_pair(pair), args.compile)
         return
     print(f"steps fraction {args.steps_fraction}, fastest of {args.repeats}, torch {torch.__version__}, 1 thread")
     others = [name for name in SETTINGS if name != "before"]
-    print("| pair | tasks | before: steps a seed | before: s a seed | "
-          + " | ".join(f"{n}: steps a seed | {n}: s a seed | before / {n}" for n in others) + " |")  # fmt: skip
+    print(
+        "| pair | tasks | before: steps a seed | before: s a seed | "
+        + " | ".join(f"{n}: steps a seed | {n}: s a seed | before / {n}" for n in others)
+        + " |"
+    )
     print("|---" * (4 + 3 * len(others)) + "|")
     for pair in args.pairs:
         task_set = task_sets[pair]
@@ -163,8 +185,12 @@ def main(argv: list[str] | None = None) -> None:
                 seconds[name].append(time_seed(task_set, short, args.seed) * seed_steps(config) / seed_steps(short))
         best = {name: min(s) for name, s in seconds.items()}
         cells = [f"{seed_steps(full[n]):,} | {best[n]:.0f} | {best['before'] / best[n]:.2f}" for n in others]
-        print(f"| {pair} | {len(task_set.alignment)} | {seed_steps(full['before']):,} | {best['before']:.0f} | "
-              + " | ".join(cells) + " |", flush=True)  # fmt: skip
+        print(
+            f"| {pair} | {len(task_set.alignment)} | {seed_steps(full['before']):,} | {best['before']:.0f} | "
+            + " | ".join(cells)
+            + " |",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

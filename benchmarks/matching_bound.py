@@ -55,8 +55,10 @@ def main() -> None:
         return matching_distance(pair, task_set(pair), map_states, args.samples, np.random.default_rng(args.seed))
 
     gama = held_out_errors(args.results)
-    print("| pair | bound: W1(truth's image, expert) | floor: W1(expert, expert) | bound / floor | "
-          "GAMA, held-out demonstrations | paper (expert rollouts) |")
+    print(
+        "| pair | bound: W1(truth's image, expert) | floor: W1(expert, expert) | bound / floor | "
+        "GAMA, held-out demonstrations | paper (expert rollouts) |"
+    )
     print("|---|---|---|---|---|---|")
     truths = {}
     for pair in args.pairs:

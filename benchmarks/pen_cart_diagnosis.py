@@ -60,10 +60,16 @@ def score(run: str, upright: float) -> dict[str, float | str]:
     mapped = alignment.map_states(states)[:, dims]
     errors = np.linalg.norm(mapped - pair.ground_truth.state_map(states), axis=1)
     up = states[:, 0] > upright
-    return {"pair": pair.name, "seed": alignment.info["seed"], "error": float(errors.mean()),
-            "mirror": state_map_error(alignment.map_states, pair, states, up_to_symmetry=True),
-            "upright": float(errors[up].mean()), "swing": float(errors[~up].mean()), "upright_share": float(up.mean()),
-            "slope": float(np.polyfit(states[:, 2], mapped[:, 2], 1)[0])}  # fmt: skip
+    return {
+        "pair": pair.name,
+        "seed": alignment.info["seed"],
+        "error": float(errors.mean()),
+        "mirror": state_map_error(alignment.map_states, pair, states, up_to_symmetry=True),
+        "upright": float(errors[up].mean()),
+        "swing": float(errors[~up].mean()),
+        "upright_share": float(up.mean()),
+        "slope": float(np.polyfit(states[:, 2], mapped[:, 2], 1)[0]),
+    }
 
 
 def main() -> None:
@@ -84,8 +90,10 @@ def main() -> None:
         print("|---|---|---|---|---|---|---|---|")
         for run in args.runs:
             r = score(run, args.upright)
-            print(f"| {r['pair']} | {r['seed']} | {r['error']:.3f} | {r['mirror']:.3f} | {r['upright']:.3f} | "
-                  f"{r['swing']:.3f} | {r['upright_share']:.0%} | {r['slope']:.2f} |")
+            print(
+                f"| {r['pair']} | {r['seed']} | {r['error']:.3f} | {r['mirror']:.3f} | {r['upright']:.3f} | "
+                f"{r['swing']:.3f} | {r['upright_share']:.0%} | {r['slope']:.2f} |"
+            )
 
 
 if __name__ == "__main__":

@@ -101,8 +101,13 @@ def _domain_layout(name: str, obs_dim: int, act_dim: int) -> dict:
             f"domain {name!r}: agent_dims {domain.agent_dims} and goal_dims {domain.goal_dims} must partition "
             f"the {obs_dim} observation entries of its demonstrations"
         )
-    return {"name": name, "agent_dims": list(domain.agent_dims), "goal_dims": list(domain.goal_dims),
-            "obs_dim": obs_dim, "act_dim": act_dim}  # fmt: skip
+    return {
+        "name": name,
+        "agent_dims": list(domain.agent_dims),
+        "goal_dims": list(domain.goal_dims),
+        "obs_dim": obs_dim,
+        "act_dim": act_dim,
+    }
 
 
 def _fingerprint(arrays: Sequence[np.ndarray]) -> str:
@@ -136,8 +141,13 @@ class Run:
         self.tasks = list(task_set.alignment)
         if not self.tasks:
             raise ValueError(f"task set for {task_set.pair!r} has no alignment tasks")
-        raw = {t: (_transitions(task_set.alignment[t][0], f"alignment task {t!r} (self)"),
-                   _transitions(task_set.alignment[t][1], f"alignment task {t!r} (expert)")) for t in self.tasks}  # fmt: skip
+        raw = {
+            t: (
+                _transitions(task_set.alignment[t][0], f"alignment task {t!r} (self)"),
+                _transitions(task_set.alignment[t][1], f"alignment task {t!r} (expert)"),
+            )
+            for t in self.tasks
+        }
         x_all = [np.concatenate([raw[t][0][k] for t in self.tasks]) for k in range(3)]
         y_all = [np.concatenate([raw[t][1][k] for t in self.tasks]) for k in range(3)]
         x = _domain_layout(pair.self_domain, x_all[0].shape[1], x_all[1].shape[1])
@@ -145,12 +155,27 @@ class Run:
         if len(x["goal_dims"]) != len(y["goal_dims"]):
             raise ValueError(f"pair {pair.name!r}: self and expert goals differ in size, so goals cannot be copied")
         self.pair, self.truth = pair, pair.ground_truth
-        self.fingerprint = {"pair": pair.name, "seed": self.seed, "restart": self.restart, "config": config.trained_dict(),
-                            "data": _fingerprint([a for t in self.tasks for side in raw[t] for a in side])}  # fmt: skip
-        norms = {"x_obs": Affine.standardize(x_all[0]), "y_obs": Affine.standardize(y_all[0]),
-                 "x_act": Affine.unit_box(x_all[1]), "y_act": Affine.unit_box(y_all[1])}  # fmt: skip
-        self.spec = {"format": ALIGNMENT_FORMAT, "pair": pair.name, "self": x, "expert": y,
-                     "config": config.to_dict(), "info": {"seed": self.seed, "tasks": self.tasks}}  # fmt: skip
+        self.fingerprint = {
+            "pair": pair.name,
+            "seed": self.seed,
+            "restart": self.restart,
+            "config": config.trained_dict(),
+            "data": _fingerprint([a for t in self.tasks for side in raw[t] for a in side]),
+        }
+        norms = {
+            "x_obs": Affine.standardize(x_all[0]),
+            "y_obs": Affine.standardize(y_all[0]),
+            "x_act": Affine.unit_box(x_all[1]),
+            "y_act": Affine.unit_box(y_all[1]),
+        }
+        self.spec = {
+            "format": ALIGNMENT_FORMAT,
+            "pair": pair.name,
+            "self": x,
+            "expert": y,
+            "config": config.to_dict(),
+            "info": {"seed": self.seed, "tasks": self.tasks},
+        }
 
         def normalised(side, obs_norm, act_norm):
             s, a, s2 = (torch.as_tensor(v) for v in side)
@@ -190,7 +215,9 @@ class Run:
         # from the initial weights and is updated on alignment steps only; by the time selection starts
         # (select_after) the initial weights' share is map_average ** (select_after * align_steps), e.g. 5e-5.
         self.averaged = (
-            nn.ModuleDict({**self.maps, "f": copy.deepcopy(f), "g": copy.deepcopy(g)}) if config.map_average else self.maps
+            nn.ModuleDict({**self.maps, "f": copy.deepcopy(f), "g": copy.deepcopy(g)})
+            if config.map_average
+            else self.maps
         )
         # foreach: one fused update over the many small tensors (the same numbers, a few percent faster on CPU)
         self.optimizers = {
@@ -297,9 +324,14 @@ class Run:
         if stage == self._trainable_stage:
             return
         self._trainable_stage = stage
-        for module, on in ((self.policies, stage == "models"), (self.dynamics, stage == "models"),
-                           (self.maps["f"], stage in ("pretrain", "align")), (self.maps["g"], stage in ("pretrain", "align")),
-                           (self.discriminators, False), (self.maps["f_inv"], stage == "inverse")):  # fmt: skip
+        for module, on in (
+            (self.policies, stage == "models"),
+            (self.dynamics, stage == "models"),
+            (self.maps["f"], stage in ("pretrain", "align")),
+            (self.maps["g"], stage in ("pretrain", "align")),
+            (self.discriminators, False),
+            (self.maps["f_inv"], stage == "inverse"),
+        ):
             module.requires_grad_(on)
         if self.stacked is not None:
             self.stacked.requires_grad_(stage == "models")
@@ -443,13 +475,21 @@ class Run:
         ``align_patience`` GAMA-loss evaluations brought no new lowest one. Read from the step of the best so far,
         so a resumed run stops where the uninterrupted one does."""
         c = self.config
-        return (c.align_patience > 0 and c.select_after * c.align_steps <= done < c.align_steps
-                and self.step - self.best["step"] >= c.align_patience * c.eval_every)  # fmt: skip
+        return (
+            c.align_patience > 0
+            and c.select_after * c.align_steps <= done < c.align_steps
+            and self.step - self.best["step"] >= c.align_patience * c.eval_every
+        )
 
     def alignment(self, complete: bool) -> Alignment:
         spec = json.loads(json.dumps(self.spec))
-        spec["info"].update(step=self.step, complete=complete, restart=self.restart, best_step=self.best["step"],
-                            gama_loss=self.best["loss"] if self.best["f"] is not None else None)  # fmt: skip
+        spec["info"].update(
+            step=self.step,
+            complete=complete,
+            restart=self.restart,
+            best_step=self.best["step"],
+            gama_loss=self.best["loss"] if self.best["f"] is not None else None,
+        )
         modules = alignment_modules(spec)
         modules.load_state_dict(self.averaged.state_dict())
         if self.best["f"] is not None:
@@ -493,9 +533,15 @@ class Run:
                     f"{path} holds more than tensors and plain values and is not loaded (loading it could run code); "
                     "delete it to start over"
                 ) from exc
-            raise CheckpointError(f"{path} is corrupt or truncated ({load_error(exc)}); delete it to start over") from exc
-        check_sha256({k: v for k, v in state.items() if k != "sha256"}, state.get("sha256"), path,
-                     "delete it to start the run over, or put back a copy")  # fmt: skip
+            raise CheckpointError(
+                f"{path} is corrupt or truncated ({load_error(exc)}); delete it to start over"
+            ) from exc
+        check_sha256(
+            {k: v for k, v in state.items() if k != "sha256"},
+            state.get("sha256"),
+            path,
+            "delete it to start the run over, or put back a copy",
+        )
         for key, value in self.fingerprint.items():
             saved = state["fingerprint"].get(key)
             if key == "config":
@@ -520,8 +566,9 @@ class Run:
             for name, opt_state in state["optimizers"].items():
                 load_optimiser(self.optimizers[name], opt_state)
         except (RuntimeError, ValueError, KeyError, TypeError, AttributeError) as exc:
-            raise CheckpointError(f"{path} does not fit this run's networks ({load_error(exc)}); delete it to start "
-                                  "over") from exc  # fmt: skip
+            raise CheckpointError(
+                f"{path} does not fit this run's networks ({load_error(exc)}); delete it to start over"
+            ) from exc
         self.rng.bit_generator.state = json.loads(state["rng"]["numpy"])
         self.step, self.best = int(state["step"]), state["best"]
 
@@ -651,10 +698,14 @@ def _combine_restarts(run: Run, candidates: list[Alignment], kept: int) -> Align
         return base
     spec = json.loads(json.dumps(base.spec))
     spec["members"] = len(members)
-    modules = nn.ModuleDict({**{k: base.modules[k] for k in ("x_obs", "y_obs", "x_act", "y_act")},
-                             "f": MeanMap([candidates[r].modules["f"] for r in members]),
-                             "g": MeanMap([candidates[r].modules["g"] for r in members]),
-                             "f_inv": copy.deepcopy(base.modules["f_inv"]).requires_grad_(True)})  # fmt: skip
+    modules = nn.ModuleDict(
+        {
+            **{k: base.modules[k] for k in ("x_obs", "y_obs", "x_act", "y_act")},
+            "f": MeanMap([candidates[r].modules["f"] for r in members]),
+            "g": MeanMap([candidates[r].modules["g"] for r in members]),
+            "f_inv": copy.deepcopy(base.modules["f_inv"]).requires_grad_(True),
+        }
+    )
     config, states = run.config, run.x_pooled[0]
     optimizer = torch.optim.Adam(modules["f_inv"].parameters(), lr=config.map_lr, foreach=True)
     rng = np.random.default_rng([run.seed, 2])
@@ -673,8 +724,10 @@ def _check_finite(losses: dict[str, Any], step: int, stage: str, checkpoint: Pat
             elif saved is None:
                 kept = f"no checkpoint had been written to {checkpoint.parent} yet"
             else:
-                kept = (f"the last good checkpoint, {checkpoint} (step {saved}), was kept: the same command resumes "
-                        "from it but, runs being deterministic, meets the same loss again")  # fmt: skip
+                kept = (
+                    f"the last good checkpoint, {checkpoint} (step {saved}), was kept: the same command resumes "
+                    "from it but, runs being deterministic, meets the same loss again"
+                )
             raise NonFiniteLossError(
                 f"the {name} loss is {value} at step {step} ({stage} stage), so training stopped; {kept}. The "
                 f"demonstrations were checked finite and within {MAX_ABS_VALUE:g} in magnitude before training, so the "
@@ -725,7 +778,9 @@ def _align_once(
                 log.write({"step": run.step, "stage": stage, "seconds": round(time.perf_counter() - started, 2), **row})
             if stalled:  # align_patience: the rest of the align stage is skipped
                 run.step += config.align_steps - done
-            if checkpoint is not None and (stalled or _passes(run.step, n, config.checkpoint_every) or run.step >= stop):
+            if checkpoint is not None and (
+                stalled or _passes(run.step, n, config.checkpoint_every) or run.step >= stop
+            ):
                 atomic_write(checkpoint, lambda p: torch.save(run.state(), p))
                 saved = run.step
             bar.set_description(f"{name} [{stage}]")

@@ -20,8 +20,16 @@ from torch import nn
 from gama.networks import Affine, mlp
 from gama.rundir import CheckpointError, atomic_write, check_sha256, content_sha256
 
-__all__ = ["ALIGNMENT_FORMAT", "Alignment", "MeanMap", "StateMapNet", "TruthAlignment", "has_truth_alignment",
-           "alignment_directory", "alignment_modules"]
+__all__ = [
+    "ALIGNMENT_FORMAT",
+    "Alignment",
+    "MeanMap",
+    "StateMapNet",
+    "TruthAlignment",
+    "has_truth_alignment",
+    "alignment_directory",
+    "alignment_modules",
+]
 
 ALIGNMENT_FORMAT = "gama-alignment/1"
 
@@ -51,7 +59,6 @@ class StateMapNet(nn.Module):
         return torch.cat([self.net(z[:, self.src_agent]), goal], dim=1)[:, self.order]
 
 
-
 class MeanMap(nn.Module):
     """The mean of several maps' outputs: the averaged restarts' ``f`` (or ``g``) as one map."""
 
@@ -69,8 +76,12 @@ def alignment_modules(spec: dict, norms: dict[str, Affine] | None = None) -> nn.
     # only the maps' layout is read from the config, so an alignment saved under other training options loads
     x, y, hidden = spec["self"], spec["expert"], tuple(spec["config"]["map_hidden"])
     if norms is None:
-        norms = {"x_obs": Affine.identity(x["obs_dim"]), "y_obs": Affine.identity(y["obs_dim"]),
-                 "x_act": Affine.identity(x["act_dim"]), "y_act": Affine.identity(y["act_dim"])}  # fmt: skip
+        norms = {
+            "x_obs": Affine.identity(x["obs_dim"]),
+            "y_obs": Affine.identity(y["obs_dim"]),
+            "x_act": Affine.identity(x["act_dim"]),
+            "y_act": Affine.identity(y["act_dim"]),
+        }
 
     def maps(make):
         n = spec.get("members", 1)
@@ -84,7 +95,6 @@ def alignment_modules(spec: dict, norms: dict[str, Affine] | None = None) -> nn.
             "f_inv": StateMapNet(y, x, norms["y_obs"], norms["x_obs"], hidden),
         }
     )
-
 
 
 class Alignment:
@@ -120,18 +130,30 @@ class Alignment:
 
     def map_states(self, obs_x: np.ndarray) -> np.ndarray:
         m = self.modules
-        return self._apply(obs_x, self.spec["self"]["obs_dim"], "self observations",
-                           lambda t: m["y_obs"].denormalize(m["f"](m["x_obs"].normalize(t))))  # fmt: skip
+        return self._apply(
+            obs_x,
+            self.spec["self"]["obs_dim"],
+            "self observations",
+            lambda t: m["y_obs"].denormalize(m["f"](m["x_obs"].normalize(t))),
+        )
 
     def map_actions(self, act_y: np.ndarray) -> np.ndarray:
         m = self.modules
-        return self._apply(act_y, self.spec["expert"]["act_dim"], "expert actions",
-                           lambda t: m["x_act"].denormalize(m["g"](m["y_act"].normalize(t))))  # fmt: skip
+        return self._apply(
+            act_y,
+            self.spec["expert"]["act_dim"],
+            "expert actions",
+            lambda t: m["x_act"].denormalize(m["g"](m["y_act"].normalize(t))),
+        )
 
     def inverse_map_states(self, obs_y: np.ndarray) -> np.ndarray:
         m = self.modules
-        return self._apply(obs_y, self.spec["expert"]["obs_dim"], "expert observations",
-                           lambda t: m["x_obs"].denormalize(m["f_inv"](m["y_obs"].normalize(t))))  # fmt: skip
+        return self._apply(
+            obs_y,
+            self.spec["expert"]["obs_dim"],
+            "expert observations",
+            lambda t: m["x_obs"].denormalize(m["f_inv"](m["y_obs"].normalize(t))),
+        )
 
     def save(self, directory: str | os.PathLike) -> None:
         """Write ``alignment.pt`` (weights) and ``alignment.json`` (layout, config, record and the weights'
@@ -156,8 +178,12 @@ class Alignment:
         try:
             spec = json.loads(spec_path.read_text())
             weights = torch.load(weights_path, weights_only=True)
-            check_sha256(weights, spec.pop("weights_sha256", None), weights_path,
-                         "rerun the `gama align` command that made it (it saves it again from its checkpoint) or restore a copy")  # fmt: skip
+            check_sha256(
+                weights,
+                spec.pop("weights_sha256", None),
+                weights_path,
+                "rerun the `gama align` command that made it (it saves it again from its checkpoint) or restore a copy",
+            )
             _check_finite(weights, weights_path)
             _check_tasks(spec, spec_path)
             modules = alignment_modules(spec)
@@ -236,11 +262,18 @@ class TruthAlignment:
 
         resolved = get_pair(pair)
         truth, (x, y) = resolved.ground_truth, resolved.domains
-        if (truth is None or truth.state_matrix is None or truth.action_map is None
-                or tuple(truth.state_dims) != tuple(y.agent_dims) or len(x.agent_dims) != len(y.agent_dims)
-                or len(x.goal_dims) != len(y.goal_dims)):  # fmt: skip
-            raise ValueError(f"{resolved.name} has no ground truth that is a linear map of the agent entries with an "
-                             "action map: TruthAlignment needs one (see `gama envs`)")  # fmt: skip
+        if (
+            truth is None
+            or truth.state_matrix is None
+            or truth.action_map is None
+            or tuple(truth.state_dims) != tuple(y.agent_dims)
+            or len(x.agent_dims) != len(y.agent_dims)
+            or len(x.goal_dims) != len(y.goal_dims)
+        ):
+            raise ValueError(
+                f"{resolved.name} has no ground truth that is a linear map of the agent entries with an "
+                "action map: TruthAlignment needs one (see `gama envs`)"
+            )
         self.pair, self.truth = resolved.name, truth
         self.dims = {"x": (list(x.agent_dims), list(x.goal_dims)), "y": (list(y.agent_dims), list(y.goal_dims))}
         self.inverse = np.linalg.inv(truth.state_matrix)

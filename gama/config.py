@@ -30,15 +30,27 @@ __all__ = ["GamaConfig", "PAIR_DEFAULTS", "QUICK_GAMA"]
 _SCALED_STEPS = {"demo_discriminator": True, "transition_features": True}
 _RESTART_MEAN = {"restarts": 2, "average_restarts_within": 0.25}
 _HALF_ALIGN = {"align_steps": 10000}
-_REACHER = {"grad_penalty": 10.0, "discriminator_lr": 1e-3, "model_steps": 40000, "batched_models": True,
-            **_RESTART_MEAN, **_SCALED_STEPS, **_HALF_ALIGN}  # fmt: skip
+_REACHER = {
+    "grad_penalty": 10.0,
+    "discriminator_lr": 1e-3,
+    "model_steps": 40000,
+    "batched_models": True,
+    **_RESTART_MEAN,
+    **_SCALED_STEPS,
+    **_HALF_ALIGN,
+}
 _DEMO_WINDOWS = {"discriminator_steps": 3, "demo_discriminator": True}
-PAIR_DEFAULTS: dict[str, dict[str, Any]] = {"pen-pen": {**_DEMO_WINDOWS, **_SCALED_STEPS, **_RESTART_MEAN, **_HALF_ALIGN},
-                                            "pen-cart": _DEMO_WINDOWS, "pen-cart50": _DEMO_WINDOWS,
-                                            "reach2-reach2tp1": _REACHER, "reach2-reach2tp2": _REACHER,
-                                            # the DAIL problems' other reacher pairs: the same 12 wall tasks and
-                                            # 2-link self domain (docs/dail.md, "GAMA's settings for every pair")
-                                            "reach2-dyn": _REACHER, "reach2-reach3": _REACHER}  # fmt: skip
+PAIR_DEFAULTS: dict[str, dict[str, Any]] = {
+    "pen-pen": {**_DEMO_WINDOWS, **_SCALED_STEPS, **_RESTART_MEAN, **_HALF_ALIGN},
+    "pen-cart": _DEMO_WINDOWS,
+    "pen-cart50": _DEMO_WINDOWS,
+    "reach2-reach2tp1": _REACHER,
+    "reach2-reach2tp2": _REACHER,
+    # the DAIL problems' other reacher pairs: the same 12 wall tasks and
+    # 2-link self domain (docs/dail.md, "GAMA's settings for every pair")
+    "reach2-dyn": _REACHER,
+    "reach2-reach3": _REACHER,
+}
 # What a run saved before a field existed did, where that is not the field's default: such a run is not
 # mistaken for one made with the new default (a resumed checkpoint or a Table 1 cache would mix the two).
 _BEFORE_FIELD: dict[str, Any] = {"model_lr_decay": False}
@@ -251,8 +263,12 @@ class GamaConfig:
 
     @property
     def stage_steps(self) -> dict[str, int]:
-        return {"models": self.model_steps, "pretrain": self.pretrain_steps, "align": self.align_steps,
-                "inverse": self.inverse_steps}  # fmt: skip
+        return {
+            "models": self.model_steps,
+            "pretrain": self.pretrain_steps,
+            "align": self.align_steps,
+            "inverse": self.inverse_steps,
+        }
 
 
 def trained_config(config: dict[str, Any]) -> dict[str, Any]:
@@ -262,5 +278,11 @@ def trained_config(config: dict[str, Any]) -> dict[str, Any]:
 
 # A short run to try GAMA out (`gama align --quick`, and `gama table1 --quick` without f^-1): about 1.5 minutes on
 # pen<->pen's quick task set on a 2-core CPU, far from Table 1's accuracy.
-QUICK_GAMA: dict[str, Any] = {"model_steps": 1000, "pretrain_steps": 500, "align_steps": 3000, "inverse_steps": 500,
-                              "restarts": 1, "discriminator_steps": 1}  # fmt: skip
+QUICK_GAMA: dict[str, Any] = {
+    "model_steps": 1000,
+    "pretrain_steps": 500,
+    "align_steps": 3000,
+    "inverse_steps": 500,
+    "restarts": 1,
+    "discriminator_steps": 1,
+}

@@ -44,7 +44,24 @@ from gama.demos import (
 from gama.domains import Domain, Pair, domains, get_domain, get_pair, pairs
 from gama.rundir import atomic_write
 
-__all__ = ["FORMAT_VERSION", "MAX_ABS_VALUE", "DEFAULT_EPISODES", "FULL_TRANSITIONS", "NAMESPACE", "MANIFEST", "DatasetError", "dataset_id", "datasets_root", "task_set_dir", "episodes_for_transitions", "make_task_set", "load_task_set", "local_task_sets", "read_manifest", "summary"]
+__all__ = [
+    "FORMAT_VERSION",
+    "MAX_ABS_VALUE",
+    "DEFAULT_EPISODES",
+    "FULL_TRANSITIONS",
+    "NAMESPACE",
+    "MANIFEST",
+    "DatasetError",
+    "dataset_id",
+    "datasets_root",
+    "task_set_dir",
+    "episodes_for_transitions",
+    "make_task_set",
+    "load_task_set",
+    "local_task_sets",
+    "read_manifest",
+    "summary",
+]
 
 FORMAT_VERSION = 1  # the generator's version: the "-v" suffix of every dataset id; bump when output changes
 # (1: the manifest records each dataset's file sizes and the SHA-256 of its metadata.json)
@@ -461,15 +478,20 @@ def read_manifest(directory: Path, pair: str) -> dict[str, Any]:
     there with the right type (:class:`DatasetError` naming the field otherwise)."""
     path = directory / MANIFEST
     if not directory.exists():
-        raise DatasetError(directory, f"no task set for pair {pair!r} under {directory.parent.parent}",
-                           f"Make one with {_make_command(pair, directory, False)}")  # fmt: skip
+        raise DatasetError(
+            directory,
+            f"no task set for pair {pair!r} under {directory.parent.parent}",
+            f"Make one with {_make_command(pair, directory, False)}",
+        )
     if not path.exists():
         raise DatasetError(path, "is not a complete task set (no manifest)", _remake(pair, directory))
     _regular_file(path, "the manifest", _remake(pair, directory))
     try:
         manifest = json.loads(path.read_text())
     except (OSError, ValueError, RecursionError) as err:
-        raise DatasetError(path, f"unreadable manifest ({type(err).__name__}: {err})", _remake(pair, directory)) from err
+        raise DatasetError(
+            path, f"unreadable manifest ({type(err).__name__}: {err})", _remake(pair, directory)
+        ) from err
     if not isinstance(manifest, dict):
         raise DatasetError(path, "not a task-set manifest (not a JSON object)", _remake(pair, directory))
     version = manifest.get("format_version")
@@ -478,19 +500,27 @@ def read_manifest(directory: Path, pair: str) -> dict[str, Any]:
         shown = str(version)
         shown = shown if len(shown) <= 60 and shown.isprintable() else json.dumps(version)[:57] + "..."
         raise DatasetError(
-            path, f"made by generator version {shown}, this code reads version {FORMAT_VERSION}", _remake(pair, directory)
+            path,
+            f"made by generator version {shown}, this code reads version {FORMAT_VERSION}",
+            _remake(pair, directory),
         )
     _check_fields(manifest, _MANIFEST_FIELDS, "", path, pair)
     names = sorted(set(manifest["alignment_tasks"] + manifest["target_tasks"]))  # one in both splits: refused later
     keys = {_slug_key(task) for task in names}
     if "" in keys or len(keys) != len(names):  # make refuses such names (_pair_tasks); an edited manifest may not
-        raise DatasetError(path, f"task names {json.dumps(names)[:80]} collide once made file-safe (characters outside "
-                           "[-_A-Za-z0-9] become '_', case is ignored): two tasks would read one dataset",
-                           _remake(pair, directory))  # fmt: skip
+        raise DatasetError(
+            path,
+            f"task names {json.dumps(names)[:80]} collide once made file-safe (characters outside "
+            "[-_A-Za-z0-9] become '_', case is ignored): two tasks would read one dataset",
+            _remake(pair, directory),
+        )
     for ds_id, entry in manifest["datasets"].items():
         if not isinstance(entry, dict):
-            raise DatasetError(path, f"the manifest's entry for {ds_id!r} is {json.dumps(entry)[:60]}, not an object",
-                               _remake(pair, directory))  # fmt: skip
+            raise DatasetError(
+                path,
+                f"the manifest's entry for {ds_id!r} is {json.dumps(entry)[:60]}, not an object",
+                _remake(pair, directory),
+            )
         _check_fields(entry, _ENTRY_FIELDS, f"datasets[{ds_id!r}].", path, pair)
     return manifest
 
@@ -498,14 +528,18 @@ def read_manifest(directory: Path, pair: str) -> dict[str, Any]:
 def _check_manifest(manifest: dict[str, Any], path: Path, pair: str) -> None:
     directory = path.parent
     if manifest["pair"] != pair:
-        raise DatasetError(path, f"holds the task set of pair {manifest['pair']!r}, not {pair!r}", _remake(pair, directory))
+        raise DatasetError(
+            path, f"holds the task set of pair {manifest['pair']!r}, not {pair!r}", _remake(pair, directory)
+        )
     registered = pairs().get(pair)
     if registered is not None:
         expected = (registered.self_domain, registered.expert_domain)
         found = (manifest.get("self_domain"), manifest.get("expert_domain"))
         if found != expected:
             raise DatasetError(
-                path, f"domains {found} do not match the registered pair's (self, expert) = {expected}", _remake(pair, directory)
+                path,
+                f"domains {found} do not match the registered pair's (self, expert) = {expected}",
+                _remake(pair, directory),
             )
 
 
@@ -697,8 +731,12 @@ def load_task_set(pair: str | Pair, root: os.PathLike | str | None = None) -> Ta
                         directory / MANIFEST, f"manifest lists task {task!r} without {ds_id}", _remake(pair, directory)
                     )
                 if manifest["datasets"][ds_id]["split"] != split:
-                    raise DatasetError(directory / MANIFEST, f"manifest lists task {task!r} in {key}, but {ds_id} is in "
-                                       f"the {manifest['datasets'][ds_id]['split']} split", _remake(pair, directory))  # fmt: skip
+                    raise DatasetError(
+                        directory / MANIFEST,
+                        f"manifest lists task {task!r} in {key}, but {ds_id} is in "
+                        f"the {manifest['datasets'][ds_id]['split']} split",
+                        _remake(pair, directory),
+                    )
                 sides.append(_load_dataset(directory, ds_id, manifest["datasets"][ds_id], pair, shapes))
             splits[split][task] = (sides[0], sides[1])
     return TaskSet(pair, splits["alignment"], splits["target"], manifest)

@@ -21,7 +21,24 @@ import numpy as np
 
 from gama.domains import Pair, get_pair
 
-__all__ = ["Episode", "Demos", "TaskSet", "SIDES", "SPLITS", "MAX_ABS_VALUE", "Variation", "ALIGNMENT_VARIATION", "TARGET_VARIATION", "EFFORT_FLOORS", "variation_for", "transitions", "value_problem", "check_demonstrations", "demonstrate", "held_out_split"]
+__all__ = [
+    "Episode",
+    "Demos",
+    "TaskSet",
+    "SIDES",
+    "SPLITS",
+    "MAX_ABS_VALUE",
+    "Variation",
+    "ALIGNMENT_VARIATION",
+    "TARGET_VARIATION",
+    "EFFORT_FLOORS",
+    "variation_for",
+    "transitions",
+    "value_problem",
+    "check_demonstrations",
+    "demonstrate",
+    "held_out_split",
+]
 SIDES = ("self", "expert")
 SPLITS = ("alignment", "target")
 # The largest magnitude accepted in demonstrations' observations, actions and rewards, by the loader and before
@@ -262,7 +279,6 @@ def demonstrate(
             break
     info = {"seed": reset_seed, "effort": effort, "hold": hold, "warmup": n_warmup, "horizon": length}
     return Episode(np.stack(observations), np.stack(actions), np.asarray(rewards), bool(terminated), info)
-
 
 
 HELD_OUT = 0.2  # the fraction of self episodes Table 1 holds out

@@ -34,8 +34,9 @@ def evaluate(
     """The numbers ``gama evaluate`` prints, as a dict (also written to ``directory/evaluation.json``);
     ``directory`` may also name one of the saved alignment's files."""
     if rollouts < 1 or state_episodes < 1 or bc_steps < 1:
-        raise UsageError(f"rollouts, state_episodes and bc_steps must be >= 1, got {rollouts}, {state_episodes}, "
-                         f"{bc_steps}")  # fmt: skip
+        raise UsageError(
+            f"rollouts, state_episodes and bc_steps must be >= 1, got {rollouts}, {state_episodes}, {bc_steps}"
+        )
     directory = alignment_directory(directory)
     alignment = Alignment.load(directory)
     pair = get_pair(alignment.pair)

@@ -44,12 +44,14 @@ def episode_states(
     changes of state lie between columns: a swing-up done by step 40 of 200 is not drawn upright five times."""
     task = task or task_set.tasks[0]
     if task not in task_set.alignment:
-        raise UnknownName(f"task set {task_set.pair!r} has no alignment task {task!r}; choose one of: "
-                          f"{', '.join(task_set.tasks)}")  # fmt: skip
+        raise UnknownName(
+            f"task set {task_set.pair!r} has no alignment task {task!r}; choose one of: {', '.join(task_set.tasks)}"
+        )
     episodes = task_set.alignment[task][0]
     if not 0 <= episode < len(episodes):
-        raise UsageError(f"alignment task {task!r} of {task_set.pair!r} has self episodes 0..{len(episodes) - 1}, "
-                         f"not {episode}")  # fmt: skip
+        raise UsageError(
+            f"alignment task {task!r} of {task_set.pair!r} has self episodes 0..{len(episodes) - 1}, not {episode}"
+        )
     observations = episodes[episode].observations
     last = len(observations) - 1
     if steps is None:
@@ -62,8 +64,9 @@ def episode_states(
         steps = np.searchsorted(path, np.linspace(0.0, path[-1], columns)).clip(0, last)
     steps = np.asarray(steps, dtype=int)
     if steps.ndim != 1 or len(steps) == 0 or steps.min() < 0 or steps.max() > last:
-        raise UsageError(f"steps must be step numbers in 0..{last} (episode {episode} of {task!r}), got "
-                         f"{steps.tolist()}")  # fmt: skip
+        raise UsageError(
+            f"steps must be step numbers in 0..{last} (episode {episode} of {task!r}), got {steps.tolist()}"
+        )
     return steps, np.asarray(observations[steps], dtype=np.float64)
 
 
@@ -96,8 +99,16 @@ def draw(ax: Axes, figure: StickFigure, color: str) -> list[Line2D]:
     bx0, bx1, by0, by1 = figure.bounds()
     if bx0 < xmin or bx1 > xmax or by0 < ymin or by1 > ymax:
         reach = max(abs(bx0), abs(bx1), abs(by0), abs(by1))
-        ax.text(0.5, 0.03, f"leaves the view (|coord| {reach:.3g})", transform=ax.transAxes, ha="center",
-                va="bottom", fontsize=6, color="tab:red")  # fmt: skip
+        ax.text(
+            0.5,
+            0.03,
+            f"leaves the view (|coord| {reach:.3g})",
+            transform=ax.transAxes,
+            ha="center",
+            va="bottom",
+            fontsize=6,
+            color="tab:red",
+        )
     return lines
 
 
@@ -134,8 +145,7 @@ def plot_maps(
     width = 1.5  # inches per cell; a row is as tall as its domain's view is, at that width
     heights = [width * (f[0].extent[3] - f[0].extent[2]) / (f[0].extent[1] - f[0].extent[0]) for f, _, _ in rows]
     size = (width * len(steps) + 0.4, 0.9 * sum(heights) + 0.2 * len(rows) + 0.5)  # room for labels and titles
-    fig, axes = plt.subplots(len(rows), len(steps), figsize=size, squeeze=False,
-                             gridspec_kw={"height_ratios": heights})  # fmt: skip
+    fig, axes = plt.subplots(len(rows), len(steps), figsize=size, squeeze=False, gridspec_kw={"height_ratios": heights})
     for ax_row, (figures, color, label) in zip(axes, rows):
         for ax, figure in zip(ax_row, figures):
             draw(ax, figure, color)

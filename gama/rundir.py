@@ -21,11 +21,32 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-__all__ = ["LOG_COLUMNS", "CheckpointError", "RunLog", "atomic_write", "check_sha256", "check_tensorboard",
-           "content_sha256", "load_optimiser", "open_for_writing", "run_lock"]
+__all__ = [
+    "LOG_COLUMNS",
+    "CheckpointError",
+    "RunLog",
+    "atomic_write",
+    "check_sha256",
+    "check_tensorboard",
+    "content_sha256",
+    "load_optimiser",
+    "open_for_writing",
+    "run_lock",
+]
 
-LOG_COLUMNS = ("step", "stage", "policy", "dynamics", "bc", "discriminator", "generator", "gama", "inverse",
-               "truth_error", "seconds")  # fmt: skip
+LOG_COLUMNS = (
+    "step",
+    "stage",
+    "policy",
+    "dynamics",
+    "bc",
+    "discriminator",
+    "generator",
+    "gama",
+    "inverse",
+    "truth_error",
+    "seconds",
+)
 
 
 class CheckpointError(ValueError):
@@ -163,8 +184,9 @@ def check_sha256(obj: Any, recorded: Any, path: Path, remedy: str) -> None:
     if not isinstance(recorded, str):
         raise CheckpointError(f"{path}: its checksum record is missing, so the file cannot be verified; {remedy}")
     if recorded != content_sha256(obj):
-        raise CheckpointError(f"{path} is damaged: its content does not match the checksum recorded when it was saved; "
-                              f"{remedy}")  # fmt: skip
+        raise CheckpointError(
+            f"{path} is damaged: its content does not match the checksum recorded when it was saved; {remedy}"
+        )
 
 
 def load_optimiser(optimiser: Any, state: Any) -> None:

@@ -103,8 +103,12 @@ def cart_pole(obs: np.ndarray) -> StickFigure:
     box = np.array([[x - w, -h], [x + w, -h], [x + w, h], [x - w, h], [x - w, -h]])
     rod = np.array([[x, 0.0], [x - pole * sin, pole * cos]])
     # the track and a hanging or upright pole; a pole tipped beyond a track end leaves the view (and says so)
-    return StickFigure((rod, box), np.array([[x, 0.0]]), (-track - 0.2, track + 0.2, -pole - 0.15, pole + 0.15),
-                       (np.array([[-track, -h], [track, -h]]),))  # fmt: skip
+    return StickFigure(
+        (rod, box),
+        np.array([[x, 0.0]]),
+        (-track - 0.2, track + 0.2, -pole - 0.15, pole + 0.15),
+        (np.array([[-track, -h], [track, -h]]),),
+    )
 
 
 def snake_chain(n_pods: int) -> Drawer:

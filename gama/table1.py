@@ -50,20 +50,49 @@ __all__ = [
 # The paper's Table 1 (mean +- std over 5 seeds; ">100" where it gives no number). Its reach2<->reach2-tp row
 # does not say which third-person variant it used; it is shown beside both.
 PAPER: dict[str, dict[str, str]] = {
-    "pen-pen": {"gama": "0.057 ± 0.017", "cca": "0.72 ± 0.25", "uma": ">100", "if": "2.50 ± 1.08",
-                "ifo": "2.24 ± 0.82", "random": ">100"},
-    "pen-cart": {"gama": "0.178 ± 0.051", "cca": "3.92 ± 3.77", "uma": ">100", "if": "1.62 ± 0.52",
-                 "ifo": "3.31 ± 1.2", "random": ">100"},
-    "reach2-reach2tp": {"gama": "0.092 ± 0.043", "cca": "10.14 ± 5.31", "uma": ">100", "if": "12.41 ± 3.12",
-                        "ifo": "5.12 ± 2.41", "random": ">100"},
-}  # fmt: skip
-PAPER_ROW = {"pen-pen": "pen-pen", "pen-cart": "pen-cart", "reach2-reach2tp1": "reach2-reach2tp",
-             "reach2-reach2tp2": "reach2-reach2tp"}  # fmt: skip
+    "pen-pen": {
+        "gama": "0.057 ± 0.017",
+        "cca": "0.72 ± 0.25",
+        "uma": ">100",
+        "if": "2.50 ± 1.08",
+        "ifo": "2.24 ± 0.82",
+        "random": ">100",
+    },
+    "pen-cart": {
+        "gama": "0.178 ± 0.051",
+        "cca": "3.92 ± 3.77",
+        "uma": ">100",
+        "if": "1.62 ± 0.52",
+        "ifo": "3.31 ± 1.2",
+        "random": ">100",
+    },
+    "reach2-reach2tp": {
+        "gama": "0.092 ± 0.043",
+        "cca": "10.14 ± 5.31",
+        "uma": ">100",
+        "if": "12.41 ± 3.12",
+        "ifo": "5.12 ± 2.41",
+        "random": ">100",
+    },
+}
+PAPER_ROW = {
+    "pen-pen": "pen-pen",
+    "pen-cart": "pen-cart",
+    "reach2-reach2tp1": "reach2-reach2tp",
+    "reach2-reach2tp2": "reach2-reach2tp",
+}
 
 # Table 1's pairs; reach2<->reach2-tp is the 180-degree variant (the one the released code had).
 PAIRS: tuple[str, ...] = ("pen-pen", "pen-cart", "reach2-reach2tp2")
-METHODS: dict[str, str] = {"gama": "GAMA", "cca": "CCA", "uma": "UMA", "if": "IF", "ifo": "IfO", "random": "Random",
-                           "gw": "GW (not in paper)"}  # fmt: skip
+METHODS: dict[str, str] = {
+    "gama": "GAMA",
+    "cca": "CCA",
+    "uma": "UMA",
+    "if": "IF",
+    "ifo": "IfO",
+    "random": "Random",
+    "gw": "GW (not in paper)",
+}
 FIGURE_METHODS: tuple[str, ...] = ("gama", "cca", "if")  # as the paper's Figure 3
 
 
@@ -118,8 +147,13 @@ def _fitter(method: str, config: Table1Config, run_dir: Path, progress: bool) ->
         from gama.align import align  # torch, only when GAMA is fitted
 
         def fit_gama(task_set: Any, seed: int) -> Any:
-            return align(task_set, seed=seed, config=GamaConfig.for_pair(task_set.pair, **config.gama),
-                         out=run_dir / "gama" / f"{task_set.pair}-seed{seed}", progress=progress)  # fmt: skip
+            return align(
+                task_set,
+                seed=seed,
+                config=GamaConfig.for_pair(task_set.pair, **config.gama),
+                out=run_dir / "gama" / f"{task_set.pair}-seed{seed}",
+                progress=progress,
+            )
 
         return fit_gama
     from gama.baselines import fitter
@@ -212,8 +246,9 @@ def run(
             _atomic_json(path, results)
 
         here = backend is None or (backend.workers == 1 and not backend.ray)  # a bar per fit only in this process
-        grid = [Job(f"{p} {m} seed {s}", fit_and_score, (config, out, root, p, m, s, progress and here))
-                for p, m, s in todo]  # fmt: skip
+        grid = [
+            Job(f"{p} {m} seed {s}", fit_and_score, (config, out, root, p, m, s, progress and here)) for p, m, s in todo
+        ]
         run_grid(grid, record, backend, progress=progress, desc="table1")
         return results
 
@@ -234,14 +269,19 @@ def fit_and_score(
     expert's rollouts (``errors``, and ``errors_up_to_symmetry``) and on the held-out demonstrations."""
     from gama.metrics import state_map_error
 
-    task_set, eval_states = _scoring_data(pair, None if root is None else str(root), config.episodes,
-                                          config.eval_episodes)  # fmt: skip
+    task_set, eval_states = _scoring_data(
+        pair, None if root is None else str(root), config.episodes, config.eval_episodes
+    )
     train_set, held_out = held_out_split(task_set, np.random.default_rng([seed, 0]))
     state_map = _fitter(method, config, out, progress)(train_set, seed)
-    errors = {key: state_map_error(state_map.map_states, pair, states, up_to_symmetry=up_to_symmetry)
-              for key, states, up_to_symmetry in (("errors", eval_states, False),
-                                                  ("errors_up_to_symmetry", eval_states, True),
-                                                  ("errors_held_out", held_out, False))}  # fmt: skip
+    errors = {
+        key: state_map_error(state_map.map_states, pair, states, up_to_symmetry=up_to_symmetry)
+        for key, states, up_to_symmetry in (
+            ("errors", eval_states, False),
+            ("errors_up_to_symmetry", eval_states, True),
+            ("errors_held_out", held_out, False),
+        )
+    }
     if seed == 0 and method in FIGURE_METHODS:
         predicted = state_map.map_states(eval_states)
 
@@ -292,8 +332,9 @@ def format_table(rows: Sequence[dict[str, Any]]) -> str:
         seeds = max(cells[pair, m]["seeds"] for m in methods if (pair, m) in cells)
         measured = [_cell(cells[pair, m]) if (pair, m) in cells else "pending" for m in methods]
         paper = [cells[pair, m]["paper"] if (pair, m) in cells else "" for m in methods]
-        lines.append(f"| {pair} | expert rollouts ({seeds} seed{'' if seeds == 1 else 's'}) | " + " | ".join(measured)
-                     + " |")  # fmt: skip
+        lines.append(
+            f"| {pair} | expert rollouts ({seeds} seed{'' if seeds == 1 else 's'}) | " + " | ".join(measured) + " |"
+        )
         extra = [("_sym", "up to the mirror")] if get_pair(pair).ground_truth.symmetries else []
         for suffix, label in [*extra, ("_held", "held-out demonstrations")]:
             cells_row = [_cell(cells[pair, m], suffix) if (pair, m) in cells else "pending" for m in methods]

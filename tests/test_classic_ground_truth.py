@@ -122,6 +122,7 @@ def test_pen_cart_ground_truth_is_not_a_per_step_reduction():
     """The two control steps differ (0.05 s against 0.02 s), so from matched states one step moves the
     pendulum's angle 2.5x as far as the pole's: no transition of the pendulum maps, under the identity on the
     pole, to a transition of the cart-pole (docs/environments.md, "Time-step caveat")."""
+
     def one_step_angles(cart_tau: float) -> tuple[float, float]:
         pen, cart = PendulumEnv(), CartpoleSwingupEnv(tau=cart_tau)
         pen.reset(seed=0)

@@ -201,7 +201,9 @@ READY = (
 
 def _mdp_file(path, transitions, rewards, gamma="1/2"):
     n = len(transitions)
-    path.write_text(json.dumps({"transitions": transitions, "rewards": rewards, "initial": [1] + [0] * (n - 1), "gamma": gamma}))
+    path.write_text(
+        json.dumps({"transitions": transitions, "rewards": rewards, "initial": [1] + [0] * (n - 1), "gamma": gamma})
+    )
     return str(path)
 
 
@@ -258,7 +260,9 @@ def test_a_chain_whose_exact_values_outgrow_memory_is_refused_in_one_line(tmp_pa
     n = 10**5
     path = _mdp_file(tmp_path / "chain.json", [[min(s + 1, n - 1)] for s in range(n)], [[0]] * (n - 1) + [[1]])
     started = time.monotonic()
-    done = subprocess.run([sys.executable, "-m", "alignability", "solve", path], capture_output=True, text=True, timeout=120)
+    done = subprocess.run(
+        [sys.executable, "-m", "alignability", "solve", path], capture_output=True, text=True, timeout=120
+    )
     assert done.returncode == 2 and done.stderr.count("\n") == 1 and not done.stdout, done.stderr
     assert "alignability: error: the exact values pass 1,073,741,824 bits" in done.stderr
     assert time.monotonic() - started < 60

@@ -53,9 +53,17 @@ FIELDS = [
     ("log_every", "int", 50),
 ]
 DEFAULTS = {name: list(default) if isinstance(default, tuple) else default for name, _, default in FIELDS}
-_REACHER = {"align_steps": 10000, "average_restarts_within": 0.25, "batched_models": True, "demo_discriminator": True,
-            "discriminator_lr": 0.001, "grad_penalty": 10.0, "model_steps": 40000, "restarts": 2,
-            "transition_features": True}  # fmt: skip
+_REACHER = {
+    "align_steps": 10000,
+    "average_restarts_within": 0.25,
+    "batched_models": True,
+    "demo_discriminator": True,
+    "discriminator_lr": 0.001,
+    "grad_penalty": 10.0,
+    "model_steps": 40000,
+    "restarts": 2,
+    "transition_features": True,
+}
 # Each registered pair's departures from DEFAULTS in GamaConfig.for_pair(pair).to_dict(), as they were before.
 PAIR_DEPARTURES = {
     "pen-pen": {
@@ -65,7 +73,7 @@ PAIR_DEPARTURES = {
         "discriminator_steps": 3,
         "restarts": 2,
         "transition_features": True,
-    },  # fmt: skip
+    },
     "pen-cart": {"demo_discriminator": True, "discriminator_steps": 3},
     "pen-cart50": {"demo_discriminator": True, "discriminator_steps": 3},
     "reach2-reach2tp1": _REACHER,
@@ -140,8 +148,13 @@ def test_every_align_option_has_a_description_beyond_its_default():
 
 
 def test_help_exits_0_and_shows_every_flag_with_its_text():
-    out = subprocess.run([sys.executable, "-m", "gama", "align", "--help"], capture_output=True, text=True,
-                         env={**os.environ, "COLUMNS": "100000"}, timeout=120)  # fmt: skip
+    out = subprocess.run(
+        [sys.executable, "-m", "gama", "align", "--help"],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "COLUMNS": "100000"},
+        timeout=120,
+    )
     assert out.returncode == 0, out.stderr
     assert not out.stderr
     shown = " ".join(out.stdout.split())  # no wrapping at this width: only the layout's own whitespace

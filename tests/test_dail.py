@@ -25,10 +25,24 @@ from gama.rollouts import UniformPolicy, rollout
 from gama.rundir import CheckpointError, run_lock
 
 VIEW = "reach2-reach2tp2"
-TINY = {"seeds": 1, "alignment_ns": (1, 2), "adaptation_ks": (1,), "episodes": 2, "rollouts": 1,
-        "bc": BCSettings(steps=20, hidden=(16,)),
-        "gama": {"model_steps": 20, "pretrain_steps": 10, "align_steps": 20, "inverse_steps": 10, "eval_every": 10,
-                 "eval_size": 64, "batch_size": 32, "restarts": 1}}  # fmt: skip
+TINY = {
+    "seeds": 1,
+    "alignment_ns": (1, 2),
+    "adaptation_ks": (1,),
+    "episodes": 2,
+    "rollouts": 1,
+    "bc": BCSettings(steps=20, hidden=(16,)),
+    "gama": {
+        "model_steps": 20,
+        "pretrain_steps": 10,
+        "align_steps": 20,
+        "inverse_steps": 10,
+        "eval_every": 10,
+        "eval_size": 64,
+        "batch_size": 32,
+        "restarts": 1,
+    },
+}
 
 
 @pytest.mark.parametrize("pair", ["pen-pen", "reach2-dyn", "reach2-reach2tp1", VIEW])
@@ -38,8 +52,9 @@ def test_the_truth_alignment_inverts_itself_and_copies_the_goal(pair):
     truth = TruthAlignment(pair)
     np.testing.assert_allclose(truth.inverse_map_states(truth.map_states(obs)), obs, atol=1e-12)
     np.testing.assert_array_equal(truth.map_states(obs)[:, list(x.goal_dims)], obs[:, list(x.goal_dims)])
-    np.testing.assert_allclose(truth.map_states(obs)[:, : len(x.agent_dims)],
-                               get_pair(pair).ground_truth.state_map(obs))  # fmt: skip
+    np.testing.assert_allclose(
+        truth.map_states(obs)[:, : len(x.agent_dims)], get_pair(pair).ground_truth.state_map(obs)
+    )
     with pytest.raises(ValueError, match="reach2-reach3 has no ground truth"):
         TruthAlignment("reach2-reach3")
 
@@ -49,8 +64,10 @@ def test_every_problem_round_trips_and_names_its_domains():
     for problem in PROBLEMS.values():
         data = json.loads(json.dumps(problem.to_dict()))
         assert Problem.from_dict(data) == problem
-        assert (data["self_domain"], data["expert_domain"]) == (get_pair(problem.pair).self_domain,
-                                                                get_pair(problem.pair).expert_domain)  # fmt: skip
+        assert (data["self_domain"], data["expert_domain"]) == (
+            get_pair(problem.pair).self_domain,
+            get_pair(problem.pair).expert_domain,
+        )
     assert get_problem("V-R2W").targets == ("write",) and get_problem("E-R2P").targets == ("push",)
     assert len(get_problem("D-R2R").targets) == 12 and get_problem("D-R2R").pair == get_problem("D-R2P").pair
 
@@ -58,19 +75,22 @@ def test_every_problem_round_trips_and_names_its_domains():
 def test_the_wall_order_is_nested_and_spreads_directions_and_radii():
     assert sorted(WALL_ORDER) == sorted(wall_goals())
     for start in (0, 4, 8):
-        assert {t[-1] for t in WALL_ORDER[start:start + 4]} == set("enws")
+        assert {t[-1] for t in WALL_ORDER[start : start + 4]} == set("enws")
     assert {t.split("-")[1] for t in WALL_ORDER[:4]} == {"0.15", "0.20", "0.25"}
     problem = get_problem("V-R2R")
     assert problem.alignment_tasks(4) == problem.alignment_tasks(8)[:4] == WALL_ORDER[:4]
 
 
-@pytest.mark.parametrize(("change", "message"), [
-    ({"targets": ["corner-0.20-ne", "corner-0.20-ne"]}, "names a task twice"),
-    ({"targets": ["nowhere"]}, "has no target task 'nowhere'"),
-    ({"alignment_order": []}, "names no task"),
-    ({"self_domain": "reach3"}, "self_domain is 'reach3'"),
-    ({"colour": "red"}, "unknown problem fields"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"targets": ["corner-0.20-ne", "corner-0.20-ne"]}, "names a task twice"),
+        ({"targets": ["nowhere"]}, "has no target task 'nowhere'"),
+        ({"alignment_order": []}, "names no task"),
+        ({"self_domain": "reach3"}, "self_domain is 'reach3'"),
+        ({"colour": "red"}, "unknown problem fields"),
+    ],
+)
 def test_a_bad_definition_is_refused_with_its_reason(change, message):
     data = {**get_problem("D-R2R").to_dict(), **change}
     with pytest.raises(UsageError, match=message):
@@ -172,6 +192,7 @@ def test_a_half_finished_quick_grid_resumes_without_recomputing_anything(root, t
 
     calls.clear()
     assert cli.main([*argv, "--json"]) == 0 and not calls and not aligned
+
     def not_json(constant: str):
         raise AssertionError(f"--json printed {constant}, which is not JSON")
 
@@ -183,15 +204,18 @@ def test_the_grid_refuses_other_settings_in_the_same_directory(root, tmp_path):
     config = grid.quick_config(**{**TINY, "problems": ("V-R2W",), "methods": ("self-demo",)})
     grid.run(config, tmp_path, str(root), progress=False)
     with pytest.raises(UsageError, match="other settings"):
-        grid.run(grid.quick_config(**{**TINY, "rollouts": 2, "problems": ("V-R2W",)}), tmp_path, str(root),
-                 progress=False)  # fmt: skip
+        grid.run(
+            grid.quick_config(**{**TINY, "rollouts": 2, "problems": ("V-R2W",)}), tmp_path, str(root), progress=False
+        )
     # alignments remember the resolved GamaConfig: one made under another default (here: another align_steps, as
     # when PAIR_DEFAULTS changed) is not mixed with new ones
     saved = json.loads((tmp_path / "results.json").read_text())
     assert saved["gama_config"][VIEW]["align_steps"] == TINY["gama"]["align_steps"]
     saved["alignments"][f"{VIEW} N=1 seed=0"] = {"seconds": 1.0, "gama_loss": 0.5}
-    for edit, message in ((lambda c: c.update(align_steps=20000), r"differs in \['align_steps'\]"),
-                          (lambda c: c.clear(), "no GamaConfig recorded")):  # fmt: skip
+    for edit, message in (
+        (lambda c: c.update(align_steps=20000), r"differs in \['align_steps'\]"),
+        (lambda c: c.clear(), "no GamaConfig recorded"),
+    ):
         edited = json.loads(json.dumps(saved))
         edit(edited["gama_config"][VIEW])
         if not edited["gama_config"][VIEW]:
@@ -201,14 +225,26 @@ def test_the_grid_refuses_other_settings_in_the_same_directory(root, tmp_path):
             grid.run(config, tmp_path, str(root), progress=False)
 
 
-def test_only_seeds_computes_those_seeds_alone_and_an_out_of_range_one_is_refused(root, tmp_path, monkeypatch,
-                                                                                   capsys):  # fmt: skip
+def test_only_seeds_computes_those_seeds_alone_and_an_out_of_range_one_is_refused(root, tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(cli_dail, "quick_config", lambda **o: grid.quick_config(**{**TINY, **o}))
     calls: list[str] = []
     fit = grid.fit_and_score
     monkeypatch.setattr(grid, "fit_and_score", lambda *a: calls.append(grid.score_key(*a[3:])) or fit(*a))
-    argv = ["dail", "--quick", "V-R2W", "--methods", "self-demo", "--seeds", "2", "--root", str(root), "--out",
-            str(tmp_path), "--no-progress", "--json"]  # fmt: skip
+    argv = [
+        "dail",
+        "--quick",
+        "V-R2W",
+        "--methods",
+        "self-demo",
+        "--seeds",
+        "2",
+        "--root",
+        str(root),
+        "--out",
+        str(tmp_path),
+        "--no-progress",
+        "--json",
+    ]
     assert cli.main([*argv, "--only-seeds", "1"]) == 0
     saved = json.loads((tmp_path / "results.json").read_text())["scores"]
     assert calls and sorted(calls) == sorted(saved) and all(key.endswith("seed=1") for key in calls)

@@ -92,8 +92,9 @@ def toy(domain_weight: float, seed: int = 0) -> tuple[adv.AdversarialImitation, 
         return np.array([expertness, domain]) + 0.3 * rng.standard_normal((128, 2))
 
     settings = replace(TINY_ADV, updates=40, domain_weight=domain_weight, learning_rate=1e-3)
-    hook = adv.AdversarialImitation(lambda o: o, points(1, 1), settings, seed, negatives=points(-1, 1),
-                                    domain_confusion=True)  # fmt: skip
+    hook = adv.AdversarialImitation(
+        lambda o: o, points(1, 1), settings, seed, negatives=points(-1, 1), domain_confusion=True
+    )
     return hook, hook.inputs(points(-1, -1))
 
 
@@ -112,8 +113,10 @@ def test_tpils_domain_loss_reaches_the_features_reversed():
         assert torch.allclose(r, -0.5 * p) and p.abs().sum() > 0
     # the domain classifier itself descends its loss: its gradient is not reversed
     heads = list(net.domain.parameters())
-    for r, p in zip(torch.autograd.grad(hook.losses(hook.expert, agent, hook.negatives)["domain"], heads),
-                    torch.autograd.grad(plain, heads)):  # fmt: skip
+    for r, p in zip(
+        torch.autograd.grad(hook.losses(hook.expert, agent, hook.negatives)["domain"], heads),
+        torch.autograd.grad(plain, heads),
+    ):
         assert torch.allclose(r, p)
 
 
@@ -171,8 +174,9 @@ def test_the_relabelled_reward_is_the_current_discriminators(tmp_path):
 def test_a_killed_adversarial_run_resumes_bit_identically(tmp_path, monkeypatch):
     whole_hook = tpil_hook()
     initial = whole_hook.state_dict()["network"]
-    whole = rl.train_sac(corners(), tmp_path / "whole", TINY_SAC, seed=3, checkpoint_every=60, progress=False,
-                         hook=whole_hook)  # fmt: skip
+    whole = rl.train_sac(
+        corners(), tmp_path / "whole", TINY_SAC, seed=3, checkpoint_every=60, progress=False, hook=whole_hook
+    )
     assert any(not torch.equal(initial[k], v) for k, v in whole_hook.network.state_dict().items())  # it learned
     saved, save = [], rl._save
 
@@ -184,8 +188,9 @@ def test_a_killed_adversarial_run_resumes_bit_identically(tmp_path, monkeypatch)
 
     monkeypatch.setattr(rl, "_save", killed_after_the_second)
     with pytest.raises(KeyboardInterrupt):
-        rl.train_sac(corners(), tmp_path / "killed", TINY_SAC, seed=3, checkpoint_every=60, progress=False,
-                     hook=tpil_hook())  # fmt: skip
+        rl.train_sac(
+            corners(), tmp_path / "killed", TINY_SAC, seed=3, checkpoint_every=60, progress=False, hook=tpil_hook()
+        )
     assert saved == [60, 120]
     checkpoint = {p: p.read_bytes() for p in (tmp_path / "killed").glob("checkpoint*")}  # the record, the tensors
     record = json.loads((tmp_path / "killed" / rl.CHECKPOINT).read_text())
@@ -193,8 +198,9 @@ def test_a_killed_adversarial_run_resumes_bit_identically(tmp_path, monkeypatch)
     assert tensors["hook"]["network"].keys() == initial.keys()  # the discriminator is in the checkpoint
     monkeypatch.setattr(rl, "_save", save)
     resumed_hook = tpil_hook()  # a fresh process's: the discriminator comes from the checkpoint
-    resumed = rl.train_sac(corners(), tmp_path / "killed", TINY_SAC, seed=3, checkpoint_every=60, progress=False,
-                           hook=resumed_hook)  # fmt: skip
+    resumed = rl.train_sac(
+        corners(), tmp_path / "killed", TINY_SAC, seed=3, checkpoint_every=60, progress=False, hook=resumed_hook
+    )
     assert resumed.model.num_timesteps == TINY_SAC.steps and resumed.model._n_updates == whole.model._n_updates
     mine, theirs = whole.model.policy.state_dict(), resumed.model.policy.state_dict()
     assert all(torch.equal(mine[k], v) for k, v in theirs.items())
@@ -207,8 +213,14 @@ def test_a_killed_adversarial_run_resumes_bit_identically(tmp_path, monkeypatch)
     for path, data in checkpoint.items():  # the unfinished one again
         path.write_bytes(data)
     with pytest.raises(CheckpointError, match="another run"):  # other discriminator settings: another run
-        rl.train_sac(corners(), tmp_path / "killed", TINY_SAC, seed=3, progress=False,
-                     hook=tpil_hook(replace(TINY_ADV, updates=4)))  # fmt: skip
+        rl.train_sac(
+            corners(),
+            tmp_path / "killed",
+            TINY_SAC,
+            seed=3,
+            progress=False,
+            hook=tpil_hook(replace(TINY_ADV, updates=4)),
+        )
 
 
 def test_a_forged_discriminator_adam_state_of_another_shape_or_non_finite_is_refused(tmp_path, monkeypatch):
@@ -227,8 +239,10 @@ def test_a_forged_discriminator_adam_state_of_another_shape_or_non_finite_is_ref
     record = json.loads((tmp_path / rl.CHECKPOINT).read_text())
     tensors = torch.load(rl._tensor_path(tmp_path, record["sha256"]), weights_only=True)
     adam = tensors["hook"]["optimiser"]["state"][0]
-    for moment, match in [(adam["exp_avg"][:1], "does not fit a parameter of shape"),
-                          (torch.full_like(adam["exp_avg"], torch.nan), "holds NaN or infinite values")]:  # fmt: skip
+    for moment, match in [
+        (adam["exp_avg"][:1], "does not fit a parameter of shape"),
+        (torch.full_like(adam["exp_avg"], torch.nan), "holds NaN or infinite values"),
+    ]:
         edited = copy.deepcopy(tensors)
         edited["hook"]["optimiser"]["state"][0]["exp_avg"] = moment
         data = io.BytesIO()
@@ -236,8 +250,9 @@ def test_a_forged_discriminator_adam_state_of_another_shape_or_non_finite_is_ref
         sha256 = hashlib.sha256(data.getvalue()).hexdigest()  # the record's hash forged to match
         rl._tensor_path(tmp_path, sha256).write_bytes(data.getvalue())
         (tmp_path / rl.CHECKPOINT).write_text(json.dumps(record | {"sha256": sha256}))
-        with pytest.raises(CheckpointError, match=f"checkpoint.json does not fit this run .*optimiser's state {match}"
-                           ) as err:  # fmt: skip
+        with pytest.raises(
+            CheckpointError, match=f"checkpoint.json does not fit this run .*optimiser's state {match}"
+        ) as err:
             rl.train_sac(corners(), tmp_path, TINY_SAC, seed=3, checkpoint_every=60, progress=False, hook=sail_hook())
         assert "\n" not in str(err.value) and "delete it to start over" in str(err.value)
 
@@ -250,8 +265,16 @@ def root(tmp_path_factory):
 
 
 def test_the_grid_scores_tpil_and_sail_without_an_alignment(root, tmp_path):
-    config = grid.DailConfig(problems=("D-R2R",), methods=("tpil", "sail"), seeds=1, alignment_ns=(1,),
-                             adaptation_ks=(1,), rollouts=1, rl=replace(TINY_SAC, steps=60), adversarial=TINY_ADV)  # fmt: skip
+    config = grid.DailConfig(
+        problems=("D-R2R",),
+        methods=("tpil", "sail"),
+        seeds=1,
+        alignment_ns=(1,),
+        adaptation_ks=(1,),
+        rollouts=1,
+        rl=replace(TINY_SAC, steps=60),
+        adversarial=TINY_ADV,
+    )
     out = tmp_path / "out"
     results = grid.run(config, out, root, progress=False)
     assert {"D-R2R tpil N=0 K=1 seed=0", "D-R2R sail N=0 K=1 seed=0"} <= set(results["scores"])

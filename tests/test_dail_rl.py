@@ -42,8 +42,13 @@ from gama.errors import UsageError
 from gama.rundir import CheckpointError
 
 TINY_SAC = rl.SACSettings(steps=180, hidden=(16,), learning_starts=30, batch_size=16)
-TINY_FITS = {"cca": {"max_iter": 50}, "uma": {"n_trajectories": 4}, "if": {"rounds": 1, "steps_per_round": 30, "hidden": (16,), "feature_dim": 8},
-             "ifo": {"steps": 30, "hidden": (16,)}, "gw": {"n_points": 48, "restarts": 1}}  # fmt: skip
+TINY_FITS = {
+    "cca": {"max_iter": 50},
+    "uma": {"n_trajectories": 4},
+    "if": {"rounds": 1, "steps_per_round": 30, "hidden": (16,), "feature_dim": 8},
+    "ifo": {"steps": 30, "hidden": (16,)},
+    "gw": {"n_points": 48, "restarts": 1},
+}
 
 
 class Replay(gym.Env):
@@ -145,8 +150,12 @@ def test_the_multi_task_env_draws_its_tasks_from_the_reset_seed():
     with pytest.raises(gym.error.ResetNeeded):
         corners().step(np.zeros(2))
     with pytest.raises(ValueError, match="spaces differ"):
-        MultiTaskEnv({"reach2": get_domain("reach2").make("corner-0.20-ne"),
-                      "reach3": get_domain("reach3").make("corner-0.20-ne")})  # fmt: skip
+        MultiTaskEnv(
+            {
+                "reach2": get_domain("reach2").make("corner-0.20-ne"),
+                "reach3": get_domain("reach3").make("corner-0.20-ne"),
+            }
+        )
 
 
 def parameters(policy: rl.SACPolicy) -> dict[str, torch.Tensor]:
@@ -186,7 +195,9 @@ def test_a_killed_sac_run_resumes_from_its_checkpoint_bit_identically(tmp_path, 
     assert finished["finished"] and "replay" not in finished
     with pytest.raises(CheckpointError, match="another run"):
         rl.train_sac(corners(), tmp_path / "killed", TINY_SAC, seed=4, progress=False)
-    assert not list((tmp_path / "tmp").glob("SB3-*"))  # three trainings (one killed, one resumed), a load: no logger folders
+    assert not list(
+        (tmp_path / "tmp").glob("SB3-*")
+    )  # three trainings (one killed, one resumed), a load: no logger folders
 
 
 @pytest.fixture(scope="module")
@@ -396,17 +407,31 @@ def test_fuzzed_checkpoints_load_or_raise_checkpoint_error(checkpointed, tmp_pat
 
 @pytest.mark.filterwarnings("ignore::sklearn.exceptions.ConvergenceWarning")
 def test_the_grid_scores_a_transfer_baseline_and_the_sanity_row_and_resumes(root, tmp_path, capsys):
-    config = grid.DailConfig(problems=("D-R2R",), methods=("cca-rl", "truth-rl", "sac-true"), seeds=1,
-                             alignment_ns=(1,), adaptation_ks=(1,), rollouts=1, rl=replace(TINY_SAC, steps=60),
-                             baselines=TINY_FITS)  # fmt: skip
+    config = grid.DailConfig(
+        problems=("D-R2R",),
+        methods=("cca-rl", "truth-rl", "sac-true"),
+        seeds=1,
+        alignment_ns=(1,),
+        adaptation_ks=(1,),
+        rollouts=1,
+        rl=replace(TINY_SAC, steps=60),
+        baselines=TINY_FITS,
+    )
     out = tmp_path / "out"
     results = grid.run(config, out, root, progress=False)
-    assert set(results["scores"]) == {"D-R2R random-policy N=0 K=0 seed=0", "D-R2R self-expert N=0 K=0 seed=0",
-                                      "D-R2R cca-rl N=1 K=1 seed=0", "D-R2R truth-rl N=1 K=1 seed=0",
-                                      "D-R2R sac-true N=0 K=0 seed=0"}  # fmt: skip
+    assert set(results["scores"]) == {
+        "D-R2R random-policy N=0 K=0 seed=0",
+        "D-R2R self-expert N=0 K=0 seed=0",
+        "D-R2R cca-rl N=1 K=1 seed=0",
+        "D-R2R truth-rl N=1 K=1 seed=0",
+        "D-R2R sac-true N=0 K=0 seed=0",
+    }
     rows = {r["method"]: r for r in grid.summarise(results, config)}
     assert (rows["cca-rl"]["curve"], rows["truth-rl"]["curve"], rows["sac-true"]["curve"]) == (
-        "adaptation", "adaptation", "reference")  # fmt: skip
+        "adaptation",
+        "adaptation",
+        "reference",
+    )
     for run in ("D-R2R-cca-rl-n1-k1-seed0", "D-R2R-truth-rl-n1-k1-seed0", "D-R2R-sac-true-n0-k0-seed0"):
         assert json.loads((out / "rl" / run / rl.CHECKPOINT).read_text())["finished"]
     tables = grid.write_tables(results, config, out)
@@ -419,7 +444,8 @@ def test_the_grid_scores_a_transfer_baseline_and_the_sanity_row_and_resumes(root
     assert dail_proxy_returns.main(["--results", str(out), "--root", str(root)]) == 0  # the runs' proxy returns ...
     printed = [line.split(" | ") for line in capsys.readouterr().out.splitlines() if line.startswith("| D-R2R |")]
     assert [(row[1], row[5]) for row in printed] == [  # ... of both proxy rows, their SAC's own task scores beside
-        (m, f"{results['scores'][f'D-R2R {m} N=1 K=1 seed=0']['score']:.3f}") for m in ("cca-rl", "truth-rl")]
+        (m, f"{results['scores'][f'D-R2R {m} N=1 K=1 seed=0']['score']:.3f}") for m in ("cca-rl", "truth-rl")
+    ]
     assert all(float(row[8]) > 0 and float(row[9].rstrip(" |")) == float(row[8]) for row in printed)  # 60-step
     # episodes: both ratios of two negative returns agree
     assert checkpoints() == saved  # loaded, not trained
@@ -434,8 +460,16 @@ def test_the_grid_scores_a_transfer_baseline_and_the_sanity_row_and_resumes(root
 
 def test_the_sanity_row_is_one_run_for_the_problems_that_share_it(root, tmp_path):
     assert [sanity_problem(p) for p in PROBLEMS] == ["D-R2R", "D-R2P", "D-R2R", "D-R2P", "D-R2R", "V-R2W"]
-    config = grid.DailConfig(problems=("V-R2R", "D-R2R"), methods=("sac-true",), seeds=1, alignment_ns=(1,),
-                             adaptation_ks=(1,), episodes=2, rollouts=1, rl=replace(TINY_SAC, steps=60))  # fmt: skip
+    config = grid.DailConfig(
+        problems=("V-R2R", "D-R2R"),
+        methods=("sac-true",),
+        seeds=1,
+        alignment_ns=(1,),
+        adaptation_ks=(1,),
+        episodes=2,
+        rollouts=1,
+        rl=replace(TINY_SAC, steps=60),
+    )
     out = tmp_path / "out"
     scores = grid.run(config, out, root, progress=False)["scores"]
     assert scores["V-R2R sac-true N=0 K=0 seed=0"] == scores["D-R2R sac-true N=0 K=0 seed=0"]
@@ -444,7 +478,9 @@ def test_the_sanity_row_is_one_run_for_the_problems_that_share_it(root, tmp_path
 
 def test_the_exact_map_row_is_refused_where_a_pair_has_no_ground_truth():
     grid.DailConfig(problems=("D-R2R", "V-R2W"), methods=("truth-rl",))
-    with pytest.raises(UsageError, match="truth-rl needs a pair with an exact ground truth; E-R2R's pair reach2-reach3"):
+    with pytest.raises(
+        UsageError, match="truth-rl needs a pair with an exact ground truth; E-R2R's pair reach2-reach3"
+    ):
         grid.DailConfig(problems=("D-R2R", "E-R2R"), methods=("truth-rl",))
 
 

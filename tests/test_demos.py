@@ -70,6 +70,7 @@ def _test_pendulums(registry):
     register_pair(Pair(PAIR, "test-pen", "test-pen-heavy", description="test pair"))
     register_pair(Pair(OTHER_PAIR, "test-pen", "test-pen-heavy"))
 
+
 EPISODES = 6
 _SHORT_ENV = gym.make("Pendulum-v1", max_episode_steps=40)
 
@@ -229,8 +230,10 @@ def test_missing_task_set(tmp_path):
     with pytest.raises(DatasetError) as err:
         load_task_set(PAIR, root=tmp_path)
     assert err.value.path == tmp_path / "dail" / PAIR
-    assert str(err.value) == (f"{tmp_path / 'dail' / PAIR}: no task set for pair {PAIR!r} under {tmp_path}. "
-                              f"Make one with `gama data make {PAIR} --root {tmp_path}`")  # fmt: skip
+    assert str(err.value) == (
+        f"{tmp_path / 'dail' / PAIR}: no task set for pair {PAIR!r} under {tmp_path}. "
+        f"Make one with `gama data make {PAIR} --root {tmp_path}`"
+    )
 
 
 def _rehash(root, ds_id: str) -> None:
@@ -323,7 +326,13 @@ def _wider_observations(episode) -> None:
         ("g9", "self", "observations", _set("observations", np.nan), "hold NaN"),
         ("g10", "expert", "actions", _set("actions", np.inf), "hold an infinite value"),
         ("g11", "self", "rewards", _set("rewards", -np.inf), "hold an infinite value"),
-        ("g9", "expert", "observations", _set("observations", 3e38), r"hold 3e\+38, beyond the demonstrations' bound of 1e\+"),
+        (
+            "g9",
+            "expert",
+            "observations",
+            _set("observations", 3e38),
+            r"hold 3e\+38, beyond the demonstrations' bound of 1e\+",
+        ),
         ("g11", "expert", "actions", _set("actions", -2e6), r"hold 2e\+06, beyond the demonstrations' bound"),
         ("g10", "self", "observations", _wider_observations, r"are float32 of shape \(\d+, 4\), not numbers of shape"),
     ],
@@ -578,7 +587,9 @@ def test_killed_make_leftovers_are_ignored_then_removed(copy_root):
 
 def test_directory_without_manifest(tmp_path):
     (tmp_path / "half").mkdir()
-    with pytest.raises(DatasetError, match="not a complete task set.*Rebuild it with `gama data make half --force`") as err:
+    with pytest.raises(
+        DatasetError, match="not a complete task set.*Rebuild it with `gama data make half --force`"
+    ) as err:
         load_task_set(str(tmp_path / "half"))
     assert err.value.path == tmp_path / "half" / datasets.MANIFEST
     (tmp_path / "dail" / PAIR).mkdir(parents=True)  # under a root: the command names it
@@ -602,11 +613,17 @@ _G9_SELF = datasets.dataset_id(PAIR, "g9", "self")
     [
         (lambda m: m.pop("alignment_tasks"), "has no field 'alignment_tasks' \\(a non-empty list of distinct task"),
         (lambda m: m.update(alignment_tasks=[]), "field 'alignment_tasks' is \\[\\], not a non-empty list"),
-        (lambda m: m.update(alignment_tasks=["g9", "g9"]), "'alignment_tasks' is \\[\"g9\", \"g9\"\\], not a non-empty list of distinct"),
+        (
+            lambda m: m.update(alignment_tasks=["g9", "g9"]),
+            '\'alignment_tasks\' is \\["g9", "g9"\\], not a non-empty list of distinct',
+        ),
         (lambda m: m.update(datasets=list(m["datasets"])), "field 'datasets' is \\[.*\\.\\.\\., not an object"),
         (lambda m: m["datasets"].update({_G9_SELF: None}), f"entry for '{_G9_SELF}' is null, not an object"),
         (lambda m: m["datasets"][_G9_SELF].pop("sha256"), f"no field datasets\\['{_G9_SELF}'\\].'sha256'"),
-        (lambda m: m["datasets"][_G9_SELF].update(steps="12"), f"datasets\\['{_G9_SELF}'\\].'steps' is \"12\", not a count"),
+        (
+            lambda m: m["datasets"][_G9_SELF].update(steps="12"),
+            f"datasets\\['{_G9_SELF}'\\].'steps' is \"12\", not a count",
+        ),
         (lambda m: m["datasets"][_G9_SELF].update(episodes=True), "'episodes' is true, not a count"),
         (lambda m: m.update(target_tasks=["g9"]), "lists task 'g9' in target_tasks, but .* is in the alignment split"),
         (lambda m: m.update(seed=None), "field 'seed' is null, not an integer"),
@@ -617,7 +634,7 @@ _G9_SELF = datasets.dataset_id(PAIR, "g9", "self")
         (lambda m: m.update(format_version=0), f"version 0, this code reads version {datasets.FORMAT_VERSION}"),
         (lambda m: m.update(format_version=True), f"version True, this code reads version {datasets.FORMAT_VERSION}"),
         (lambda m: m.update(format_version=1.0), f"version 1.0, this code reads version {datasets.FORMAT_VERSION}"),
-        (lambda m: m.update(format_version="1\n" * 50), "version \"1\\\\n1\\\\n.*\\.\\.\\., this code reads"),
+        (lambda m: m.update(format_version="1\n" * 50), 'version "1\\\\n1\\\\n.*\\.\\.\\., this code reads'),
         (lambda m: m["datasets"][_G9_SELF].pop("bytes"), f"no field datasets\\['{_G9_SELF}'\\].'bytes'"),
         (lambda m: m["datasets"][_G9_SELF].pop("metadata_sha256"), f"no field datasets\\['{_G9_SELF}'\\].'metadata_"),
     ],
@@ -632,8 +649,14 @@ def test_a_manifest_of_the_wrong_structure_names_the_field(copy_root, damage, me
     assert err.value.path == directory / datasets.MANIFEST and "Rebuild it with" in str(err.value)
 
 
-@pytest.mark.parametrize("where", [datasets.MANIFEST, f"{_G9_SELF.rsplit('/', 1)[1]}/data/main_data.hdf5",
-                                   f"{_G9_SELF.rsplit('/', 1)[1]}/data/metadata.json"])  # fmt: skip
+@pytest.mark.parametrize(
+    "where",
+    [
+        datasets.MANIFEST,
+        f"{_G9_SELF.rsplit('/', 1)[1]}/data/main_data.hdf5",
+        f"{_G9_SELF.rsplit('/', 1)[1]}/data/metadata.json",
+    ],
+)
 @pytest.mark.timeout(60)
 def test_a_fifo_or_directory_in_place_of_a_file_is_refused_without_opening_it(copy_root, where):
     path = datasets.task_set_dir(PAIR, copy_root) / where
@@ -797,8 +820,11 @@ def _fuzzed_manifest(draw, manifest: dict) -> tuple[str, bool]:
         kind = draw(st.sampled_from(["unread", "extra", "delete", "replace", "replace"]))
         if kind in ("unread", "extra"):  # a field the loader does not read, or one of its own
             read = datasets._MANIFEST_FIELDS if target is manifest else datasets._ENTRY_FIELDS
-            key = draw(st.sampled_from(["description", "created", "variation", "toolkit_version"])
-                       if kind == "unread" and target is manifest else st.text(min_size=1, max_size=6))  # fmt: skip
+            key = draw(
+                st.sampled_from(["description", "created", "variation", "toolkit_version"])
+                if kind == "unread" and target is manifest
+                else st.text(min_size=1, max_size=6)
+            )
             if key in read or key == "format_version":
                 continue
             target[key] = draw(_JSON)

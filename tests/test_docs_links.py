@@ -34,8 +34,12 @@ def prose(text: str) -> str:
     for line in text.splitlines():
         opening = FENCE.match(line)
         if fence:
-            if opening and opening.group(1)[0] == fence[0] and len(opening.group(1)) >= len(fence) and \
-                    not line.strip().lstrip(fence[0]):  # fmt: skip
+            if (
+                opening
+                and opening.group(1)[0] == fence[0]
+                and len(opening.group(1)) >= len(fence)
+                and not line.strip().lstrip(fence[0])
+            ):
                 fence = None
             lines.append("")
             continue
@@ -99,8 +103,11 @@ def test_the_pages_are_found():
 
 @pytest.mark.parametrize("page", PAGES, ids=lambda p: p.relative_to(ROOT).as_posix())
 def test_every_relative_link_resolves(page: Path):
-    broken = [f"{page.relative_to(ROOT)}:{number}: ({target}): {why}"
-              for number, target in links(page) if (why := problem(page, target))]  # fmt: skip
+    broken = [
+        f"{page.relative_to(ROOT)}:{number}: ({target}): {why}"
+        for number, target in links(page)
+        if (why := problem(page, target))
+    ]
     assert not broken, "\n".join(broken)
 
 
@@ -131,9 +138,14 @@ def test_the_check_sees_broken_links(tmp_path: Path):
         "[up](../outside.md), [self](#nowhere), ![img](b.md), [over\ntwo lines](b.md#title)\n"
     )
     found = {target: problem(page, target, root) for _, target in links(page)}
-    assert found == {"b.md#same-1": None, "c.md": "c.md does not exist",
-                     "b.md#not-a-heading": "no heading of b.md has the anchor #not-a-heading",
-                     "https://x.y/z": None, "../outside.md": "../outside.md is outside the repository",
-                     "#nowhere": "no heading of a.md has the anchor #nowhere", "b.md": None,
-                     "b.md#title": None}  # fmt: skip
+    assert found == {
+        "b.md#same-1": None,
+        "c.md": "c.md does not exist",
+        "b.md#not-a-heading": "no heading of b.md has the anchor #not-a-heading",
+        "https://x.y/z": None,
+        "../outside.md": "../outside.md is outside the repository",
+        "#nowhere": "no heading of a.md has the anchor #nowhere",
+        "b.md": None,
+        "b.md#title": None,
+    }
     assert links(root / "b.md") == []  # a link in a code block is not read

@@ -28,8 +28,18 @@ from gama.rundir import CheckpointError, content_sha256, run_lock
 from gama.training import window_starts
 
 SMALL = dict(map_hidden=(32, 32), dynamics_hidden=(32, 32), discriminator_hidden=(32, 32), policy_hidden=(32, 32))
-TINY = GamaConfig(**SMALL, batch_size=64, model_steps=40, pretrain_steps=20, align_steps=40, inverse_steps=20,
-                  eval_every=10, eval_size=128, checkpoint_every=30, log_every=10)  # fmt: skip
+TINY = GamaConfig(
+    **SMALL,
+    batch_size=64,
+    model_steps=40,
+    pretrain_steps=20,
+    align_steps=40,
+    inverse_steps=20,
+    eval_every=10,
+    eval_size=128,
+    checkpoint_every=30,
+    log_every=10,
+)
 
 
 @pytest.fixture(scope="module")
@@ -107,13 +117,21 @@ def test_training_lowers_the_losses(task_set, tmp_path):
 
 @pytest.mark.parametrize(
     "options",
-    [{}, {"grad_penalty": 1.0, "transition_features": True},
-     {"demo_discriminator": True, "discriminator_steps": 2}],  # fmt: skip
+    [{}, {"grad_penalty": 1.0, "transition_features": True}, {"demo_discriminator": True, "discriminator_steps": 2}],
 )
 def test_adversarial_steps_train_the_discriminator(task_set, tmp_path, options):
-    config = dataclasses.replace(TINY, model_steps=100, pretrain_steps=0, align_steps=300, inverse_steps=0,
-                                 discriminator_lr=1e-3, adversarial_weight=1e-3, lr_decay=False, log_every=10,
-                                 **options)  # fmt: skip (a weak generator, so the discriminator's progress shows)
+    config = dataclasses.replace(
+        TINY,
+        model_steps=100,
+        pretrain_steps=0,
+        align_steps=300,
+        inverse_steps=0,
+        discriminator_lr=1e-3,
+        adversarial_weight=1e-3,
+        lr_decay=False,
+        log_every=10,
+        **options,
+    )  # a weak generator, so the discriminator's progress shows
     align(task_set, seed=0, config=config, out=tmp_path, progress=False)
     d = [float(r["discriminator"]) for r in _log(tmp_path / "log.csv") if r["stage"] == "align"]
     assert np.mean(d[-5:]) < np.mean(d[:3]) - 0.05  # starts near 2 log 2 (chance) and learns
@@ -254,8 +272,9 @@ def test_restart_mean_averages_the_agreeing_restarts_and_refits_the_inverse(task
     runs = [Alignment.load(tmp_path / f"restart-{r}") for r in range(2)]
     obs_x, _, _ = transitions(task_set.alignment["swingup"][0])
     _, act_y, _ = transitions(task_set.alignment["swingup"][1])
-    assert mean.info["averaged_restarts"] == [0, 1] and mean.info["restart"] == int(np.argmin(
-        mean.info["restart_gama_losses"]))  # fmt: skip
+    assert mean.info["averaged_restarts"] == [0, 1] and mean.info["restart"] == int(
+        np.argmin(mean.info["restart_gama_losses"])
+    )
     apart = mean.info["restarts_apart"]
     assert apart[mean.info["restart"]] == 0.0 and max(apart) > 0.0
     for method, inputs in (("map_states", obs_x), ("map_actions", act_y)):
@@ -266,23 +285,27 @@ def test_restart_mean_averages_the_agreeing_restarts_and_refits_the_inverse(task
     # the refitted f^-1 inverts the mean map better than the kept restart's own f^-1 does
     mapped = mean.map_states(obs_x)
     kept = runs[mean.info["restart"]]
-    assert np.abs(mean.inverse_map_states(mapped) - obs_x).mean() < np.abs(kept.inverse_map_states(mapped) - obs_x).mean()
+    assert (
+        np.abs(mean.inverse_map_states(mapped) - obs_x).mean() < np.abs(kept.inverse_map_states(mapped) - obs_x).mean()
+    )
     # the restarts' checkpoints do not depend on how they are combined, nor on how many there are
     stamps = {r: (tmp_path / f"restart-{r}" / "checkpoint.pt").stat().st_mtime_ns for r in range(2)}
-    alone = align(task_set, seed=3, config=dataclasses.replace(config, average_restarts_within=1e-9), out=tmp_path,
-                  progress=False)  # fmt: skip
+    alone = align(
+        task_set, seed=3, config=dataclasses.replace(config, average_restarts_within=1e-9), out=tmp_path, progress=False
+    )
     assert alone.info["averaged_restarts"] == [alone.info["restart"]] and _same(alone, kept)
     three = align(task_set, seed=3, config=dataclasses.replace(config, restarts=3), out=tmp_path, progress=False)
     assert {r: (tmp_path / f"restart-{r}" / "checkpoint.pt").stat().st_mtime_ns for r in range(2)} == stamps
-    assert len(three.info["restart_gama_losses"]) == 3 and three.info["restart_gama_losses"][:2] == \
-        mean.info["restart_gama_losses"]  # fmt: skip
+    assert (
+        len(three.info["restart_gama_losses"]) == 3
+        and three.info["restart_gama_losses"][:2] == mean.info["restart_gama_losses"]
+    )
     with pytest.raises(ValueError, match="average_restarts_within must be a finite number >= 0"):
         GamaConfig(average_restarts_within=-1)
     assert GamaConfig(grad_penalty=0).grad_penalty == 0.0  # an int where a number is asked for is accepted
 
 
-def test_restarts_benchmark_compares_the_mean_map_with_the_kept_one(task_set, tiny_run, tmp_path, monkeypatch,
-                                                                   capsys):
+def test_restarts_benchmark_compares_the_mean_map_with_the_kept_one(task_set, tiny_run, tmp_path, monkeypatch, capsys):
     """benchmarks.gama_restarts: each restart's error, the kept map's, and the mean map's with its ratio; a run
     without restarts is refused with the reason."""
     from benchmarks import gama_restarts
@@ -295,8 +318,12 @@ def test_restarts_benchmark_compares_the_mean_map_with_the_kept_one(task_set, ti
     maps = [Alignment.load(tmp_path / f"restart-{r}").map_states(obs) for r in range(2)]
     errors = [state_map_error(lambda _, m=m: m, "pen-pen", obs) for m in (*maps, kept.map_states(obs))]
     mean = state_map_error(lambda _: (maps[0] + maps[1]) / 2, "pen-pen", obs)
-    assert row[1:5] == [f"{errors[0]:.4f}, {errors[1]:.4f}", f"{errors[2]:.4f}", f"{mean:.4f}",
-                        f"{mean / errors[2]:.3f}"]  # fmt: skip
+    assert row[1:5] == [
+        f"{errors[0]:.4f}, {errors[1]:.4f}",
+        f"{errors[2]:.4f}",
+        f"{mean:.4f}",
+        f"{mean / errors[2]:.3f}",
+    ]
     monkeypatch.setattr(sys, "argv", ["bench", str(tiny_run[1])])
     with pytest.raises(SystemExit, match="restarts >= 2"):
         gama_restarts.main()
@@ -373,8 +400,14 @@ def test_tensorboard_scalars_are_the_log_and_a_crash_replays_them_once(task_set,
     align(task_set, seed=3, config=TINY, out=tmp_path, progress=False, tensorboard=True)
     scalars = _tensorboard_scalars(tmp_path / "tensorboard")
     rows = _log(reference_dir / "log.csv")
-    for column, group in (("policy", "train"), ("bc", "train"), ("generator", "train"), ("gama", "eval"),
-                          ("truth_error", "eval"), ("inverse", "train")):  # fmt: skip
+    for column, group in (
+        ("policy", "train"),
+        ("bc", "train"),
+        ("generator", "train"),
+        ("gama", "eval"),
+        ("truth_error", "eval"),
+        ("inverse", "train"),
+    ):
         logged = [(int(r["step"]), float(r[column])) for r in rows if r[column]]
         assert logged, column
         steps, values = zip(*scalars[f"{group}/{column}"])
@@ -403,8 +436,9 @@ def test_objective_at_truth_benchmark_compares_the_terms(task_set, data_root, tm
     assert "held-out BC, ground truth |" in printed and printed.count("| swingup") == 2
     assert "held-out BC error is the higher in" in printed
     # --from-truth: the maps regressed onto the ground truth, then the alignment stage run from there
-    monkeypatch.setattr(sys, "argv", ["bench", str(tmp_path), "--root", str(data_root), "--table1", "--from-truth",
-                                      "--warmup", "10"])  # fmt: skip
+    monkeypatch.setattr(
+        sys, "argv", ["bench", str(tmp_path), "--root", str(data_root), "--table1", "--from-truth", "--warmup", "10"]
+    )
     gama_objective_at_truth.main()
     printed = capsys.readouterr().out
     assert "fitted to the ground truth" in printed and "selected step" in printed
@@ -417,8 +451,12 @@ def test_policy_fit_benchmark_rows(task_set, data_root, monkeypatch, capsys):
     from benchmarks import gama_policy_fit
     from gama.demos import held_out_split
 
-    rows = {"constant": {"model_steps": 60, "model_lr_decay": False}, "cosine": {"model_steps": 60},
-            "cosine-40k": {"model_steps": 120}, "distilled": {"model_steps": 120}}  # fmt: skip
+    rows = {
+        "constant": {"model_steps": 60, "model_lr_decay": False},
+        "cosine": {"model_steps": 60},
+        "cosine-40k": {"model_steps": 120},
+        "distilled": {"model_steps": 120},
+    }
     monkeypatch.setattr(gama_policy_fit, "ROWS", rows)
     monkeypatch.setattr(gama_policy_fit, "DISTILL_STEPS", 1000)
     tiny = types.SimpleNamespace(for_pair=lambda pair, **overrides: dataclasses.replace(TINY, **overrides))
@@ -453,13 +491,21 @@ def test_matching_bound_benchmark_rows(tiny_run, task_set, data_root, tmp_path, 
     lines = capsys.readouterr().out.splitlines()
     row, run_row = (lines[i].split("|")[1:-1] for i in (2, 6))
     truth = matching_distance("pen-pen", task_set, samples=50, rng=np.random.default_rng(0))
-    assert [c.strip() for c in row[:4]] == ["pen-pen", f"{truth.distance:.3f}", f"{truth.floor:.3f}",
-                                           f"{truth.distance / truth.floor:.2f}"]  # fmt: skip
+    assert [c.strip() for c in row[:4]] == [
+        "pen-pen",
+        f"{truth.distance:.3f}",
+        f"{truth.floor:.3f}",
+        f"{truth.distance / truth.floor:.2f}",
+    ]
     assert row[4].strip() == "0.150 ± 0.071 (2 seeds)" and row[5].strip() == "0.057 ± 0.017"
     learned = matching_distance("pen-pen", task_set, alignment.map_states, 50, np.random.default_rng(0))
     nearer = sum(learned.by_task[t][0] < truth.by_task[t][0] for t in truth.by_task)
-    assert [c.strip() for c in run_row] == [str(run), f"{learned.distance:.3f}", f"{truth.distance:.3f}",
-                                           f"{nearer} of 2"]  # fmt: skip
+    assert [c.strip() for c in run_row] == [
+        str(run),
+        f"{learned.distance:.3f}",
+        f"{truth.distance:.3f}",
+        f"{nearer} of 2",
+    ]
 
 
 def test_saved_alignment_round_trips(tiny_run, tmp_path, task_set):
@@ -564,20 +610,80 @@ def test_behavioral_cloning_fits_a_known_policy():
 
 
 def test_cli_align_then_evaluate(data_root, tmp_path, capsys):
-    flags = ["--map-hidden", "32,32", "--dynamics-hidden", "32,32", "--discriminator-hidden", "32,32",
-             "--policy-hidden", "32,32", "--batch-size", "64", "--model-steps", "30", "--pretrain-steps", "10",
-             "--align-steps", "20", "--inverse-steps", "10", "--eval-every", "10", "--eval-size", "64"]  # fmt: skip
+    flags = [
+        "--map-hidden",
+        "32,32",
+        "--dynamics-hidden",
+        "32,32",
+        "--discriminator-hidden",
+        "32,32",
+        "--policy-hidden",
+        "32,32",
+        "--batch-size",
+        "64",
+        "--model-steps",
+        "30",
+        "--pretrain-steps",
+        "10",
+        "--align-steps",
+        "20",
+        "--inverse-steps",
+        "10",
+        "--eval-every",
+        "10",
+        "--eval-size",
+        "64",
+    ]
     out = tmp_path / "run"
     assert (
         main(["align", "pen-pen", "--seed", "1", "--out", str(out), "--root", str(data_root), "--no-progress", *flags])
         == 0
     )
     assert "pen-pen seed 1: finished" in capsys.readouterr().out
-    assert main(["align", "pen-pen", "--seed", "1", "--out", str(tmp_path / "two"), "--root", str(data_root),
-                 "--no-progress", "--restarts", "2", "--average-restarts-within", "100", "--tensorboard", *flags]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "align",
+                "pen-pen",
+                "--seed",
+                "1",
+                "--out",
+                str(tmp_path / "two"),
+                "--root",
+                str(data_root),
+                "--no-progress",
+                "--restarts",
+                "2",
+                "--average-restarts-within",
+                "100",
+                "--tensorboard",
+                *flags,
+            ]
+        )
+        == 0
+    )
     assert "(mean of restarts [0, 1] of 2; losses [" in capsys.readouterr().out
-    assert main(["align", "pen-pen", "--seed", "1", "--out", str(tmp_path / "two"), "--root", str(data_root),
-                 "--no-progress", "--restarts", "2", "--average-restarts-within", "0", *flags]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "align",
+                "pen-pen",
+                "--seed",
+                "1",
+                "--out",
+                str(tmp_path / "two"),
+                "--root",
+                str(data_root),
+                "--no-progress",
+                "--restarts",
+                "2",
+                "--average-restarts-within",
+                "0",
+                *flags,
+            ]
+        )
+        == 0
+    )
     printed = capsys.readouterr().out  # the same restarts, the lowest-loss one alone
     assert " of 2; losses [" in printed and "(restart " in printed and "mean of" not in printed
     for restart in (0, 1):  # each restart's run directory has its own TensorBoard run
@@ -653,9 +759,12 @@ def test_a_non_finite_loss_stops_the_run_and_keeps_the_last_good_checkpoint(task
         return {**step(self, k), "generator": math.nan} if self.step >= 70 else step(self, k)
 
     monkeypatch.setattr(Run, "_align_step", diverging)
-    with pytest.raises(NonFiniteLossError, match=r"generator loss is nan at step 71 \(align stage\).*checkpoint.pt "
-                                                 r"\(step 60\), was kept.*demonstrations were checked finite and "
-                                                 r"within 1e\+06 .*suspects are the settings") as err:  # fmt: skip
+    with pytest.raises(
+        NonFiniteLossError,
+        match=r"generator loss is nan at step 71 \(align stage\).*checkpoint.pt "
+        r"\(step 60\), was kept.*demonstrations were checked finite and "
+        r"within 1e\+06 .*suspects are the settings",
+    ) as err:
         align(task_set, seed=3, config=TINY, out=tmp_path, progress=False)
     assert isinstance(err.value, FloatingPointError) and isinstance(err.value, ValueError)
     assert (tmp_path / "checkpoint.pt").read_bytes() == good and not (tmp_path / "alignment.json").exists()
@@ -665,10 +774,12 @@ def test_a_non_finite_loss_stops_the_run_and_keeps_the_last_good_checkpoint(task
     assert _same(align(task_set, seed=3, config=TINY, out=tmp_path, progress=False), reference)
 
 
-@pytest.mark.parametrize(("value", "problem"), [(math.nan, "hold NaN"),
-                                              (1e7, r"hold 1e\+07, beyond the demonstrations' bound of 1e\+06")])
-def test_a_task_set_built_in_python_with_a_nan_or_huge_value_is_refused_before_training(task_set, tmp_path,
-                                                                                      monkeypatch, value, problem):
+@pytest.mark.parametrize(
+    ("value", "problem"), [(math.nan, "hold NaN"), (1e7, r"hold 1e\+07, beyond the demonstrations' bound of 1e\+06")]
+)
+def test_a_task_set_built_in_python_with_a_nan_or_huge_value_is_refused_before_training(
+    task_set, tmp_path, monkeypatch, value, problem
+):
     """align() checks the demonstrations whatever built the task set (here Python, not the loader): the value is
     refused by where it is, before any step and before the run directory is made, not met later as a NaN loss."""
     self_eps, expert_eps = task_set.alignment["swingup"]
@@ -677,8 +788,11 @@ def test_a_task_set_built_in_python_with_a_nan_or_huge_value_is_refused_before_t
     edited = [self_eps[0], Episode(observations, self_eps[1].actions, self_eps[1].rewards), *self_eps[2:]]
     built = dataclasses.replace(task_set, alignment={**task_set.alignment, "swingup": (edited, expert_eps)})
     steps = _count_steps(monkeypatch)
-    with pytest.raises(ValueError, match=rf"task set 'pen-pen', alignment task 'swingup', self episode 1: "
-                                         rf"observations {problem}") as err:  # fmt: skip
+    with pytest.raises(
+        ValueError,
+        match=rf"task set 'pen-pen', alignment task 'swingup', self episode 1: "
+        rf"observations {problem}",
+    ) as err:
         align(built, seed=3, config=TINY, out=tmp_path / "run", progress=False)
     assert "\n" not in str(err.value) and steps == [] and not (tmp_path / "run").exists()
 
@@ -699,8 +813,9 @@ def _count_steps(monkeypatch) -> list[int]:
     return steps
 
 
-def test_raising_restarts_resumes_the_partial_run_and_lowering_them_keeps_restart_0(task_set, tiny_run, tmp_path,
-                                                                                   monkeypatch):  # fmt: skip
+def test_raising_restarts_resumes_the_partial_run_and_lowering_them_keeps_restart_0(
+    task_set, tiny_run, tmp_path, monkeypatch
+):
     reference, _ = tiny_run
     align(task_set, seed=3, config=TINY, out=tmp_path, progress=False, max_steps=75)
     steps = _count_steps(monkeypatch)

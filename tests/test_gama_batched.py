@@ -16,8 +16,19 @@ from gama.networks import mlp
 torch.set_num_threads(1)
 
 SMALL = dict(map_hidden=(32, 32), dynamics_hidden=(32, 32), discriminator_hidden=(32, 32), policy_hidden=(32, 32))
-TINY = GamaConfig(**SMALL, batch_size=64, model_steps=40, pretrain_steps=21, align_steps=41, inverse_steps=20,
-                  eval_every=10, eval_size=128, checkpoint_every=30, log_every=10, batched_models=True)  # fmt: skip
+TINY = GamaConfig(
+    **SMALL,
+    batch_size=64,
+    model_steps=40,
+    pretrain_steps=21,
+    align_steps=41,
+    inverse_steps=20,
+    eval_every=10,
+    eval_size=128,
+    checkpoint_every=30,
+    log_every=10,
+    batched_models=True,
+)
 
 
 @pytest.fixture(scope="module")
@@ -80,7 +91,10 @@ def test_batched_models_give_each_policy_the_loops_updates_then_run_the_loop(tas
     """With batched_models the models stage is stacked (each policy as many Adam steps as in the loop), and the
     later stages are the one-task loop on the policies it fitted."""
     config = dataclasses.replace(TINY, demo_discriminator=True, model_steps=42)
-    runs = {"batched": Run(task_set, 0, config), "loop": Run(task_set, 0, dataclasses.replace(config, batched_models=False))}
+    runs = {
+        "batched": Run(task_set, 0, config),
+        "loop": Run(task_set, 0, dataclasses.replace(config, batched_models=False)),
+    }
     for run in runs.values():
         while run.step < config.model_steps:
             run.train_step()

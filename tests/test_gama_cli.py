@@ -78,8 +78,12 @@ def test_a_mistake_is_one_line_and_exit_2(capsys, argv, needles):
 
 def test_missing_and_damaged_data_and_runs(capsys, root: Path, run: Path, tmp_path: Path):
     empty = tmp_path / "empty"
-    _refused(capsys, ["align", "pen-pen", "--out", str(tmp_path / "a"), "--root", str(empty)], "pen-pen",
-             "gama data make pen-pen")  # fmt: skip
+    _refused(
+        capsys,
+        ["align", "pen-pen", "--out", str(tmp_path / "a"), "--root", str(empty)],
+        "pen-pen",
+        "gama data make pen-pen",
+    )
     _refused(capsys, ["data", "info", "pen-pen", "--root", str(empty)], "gama data make pen-pen")
     damaged = tmp_path / "damaged"
     (damaged / "dail" / "pen-pen").mkdir(parents=True)
@@ -103,22 +107,35 @@ def test_a_checkpoint_or_alignment_without_its_checksum_is_refused(capsys, root:
     for recorded in ({}, {"weights_sha256": None}, {"weights_sha256": 7}):
         spec.pop("weights_sha256", None)
         (copy / "alignment.json").write_text(json.dumps({**spec, **recorded}))
-        _refused(capsys, ["evaluate", str(copy), "--root", str(root)], "alignment.pt: its checksum record is missing",
-                 "cannot be verified", "rerun the `gama align` command")  # fmt: skip
+        _refused(
+            capsys,
+            ["evaluate", str(copy), "--root", str(root)],
+            "alignment.pt: its checksum record is missing",
+            "cannot be verified",
+            "rerun the `gama align` command",
+        )
     checkpoint = copy / "restart-1" / "checkpoint.pt"  # pen-pen's default of two restarts keeps one each
     state = torch.load(checkpoint, weights_only=True)
     del state["sha256"]
     torch.save(state, checkpoint)
-    _refused(capsys, ["align", "pen-pen", "--out", str(copy), "--root", str(root), *TINY_ALIGN],
-             "checkpoint.pt: its checksum record is missing", "cannot be verified", "delete it")  # fmt: skip
+    _refused(
+        capsys,
+        ["align", "pen-pen", "--out", str(copy), "--root", str(root), *TINY_ALIGN],
+        "checkpoint.pt: its checksum record is missing",
+        "cannot be verified",
+        "delete it",
+    )
 
 
 def test_an_unwritable_output_is_one_line(capsys, root: Path, tmp_path: Path):
     blocker = tmp_path / "a-file"
     blocker.write_text("")
-    _refused(capsys, ["align", "pen-pen", "--out", str(blocker / "run"), "--root", str(root), *TINY_ALIGN], str(blocker))
-    _refused(capsys, ["data", "make", "pen-pen", "--episodes", "2", "--root", str(blocker), "--no-progress"],
-             str(blocker))  # fmt: skip
+    _refused(
+        capsys, ["align", "pen-pen", "--out", str(blocker / "run"), "--root", str(root), *TINY_ALIGN], str(blocker)
+    )
+    _refused(
+        capsys, ["data", "make", "pen-pen", "--episodes", "2", "--root", str(blocker), "--no-progress"], str(blocker)
+    )
 
 
 def test_ctrl_c_says_what_was_kept(capsys, monkeypatch, root: Path, tmp_path: Path):
@@ -160,8 +177,22 @@ def test_json_is_valid(capsys, root: Path, run: Path, argv: list[str]):
 
 
 def test_table1_json_is_valid(capsys, root: Path, tmp_path: Path):
-    argv = ["table1", "--quick", "--pairs", "pen-pen", "--methods", "random", "--seeds", "1", "--root", str(root),
-            "--out", str(tmp_path / "t1"), "--no-progress", "--json"]  # fmt: skip
+    argv = [
+        "table1",
+        "--quick",
+        "--pairs",
+        "pen-pen",
+        "--methods",
+        "random",
+        "--seeds",
+        "1",
+        "--root",
+        str(root),
+        "--out",
+        str(tmp_path / "t1"),
+        "--no-progress",
+        "--json",
+    ]
     assert cli.main(argv) == 0
     data = json.loads(capsys.readouterr().out)
     assert [(r["pair"], r["method"]) for r in data["rows"]] == [("pen-pen", "random")]

@@ -65,8 +65,13 @@ def test_a_job_that_raises_stops_the_grid():
 def test_ray_backend_when_installed(tmp_path):
     ray = pytest.importorskip("ray")
     # a local cluster on the loopback address whose workers can import this test module
-    ray.init(num_cpus=2, _node_ip_address="127.0.0.1", include_dashboard=False, log_to_driver=False,
-             runtime_env={"env_vars": {"PYTHONPATH": os.pathsep.join(sys.path)}})  # fmt: skip
+    ray.init(
+        num_cpus=2,
+        _node_ip_address="127.0.0.1",
+        include_dashboard=False,
+        log_to_driver=False,
+        runtime_env={"env_vars": {"PYTHONPATH": os.pathsep.join(sys.path)}},
+    )
     sequential = _collect([Job(f"seed {s}", fit, (s,)) for s in range(4)])
     marker = str(tmp_path / "killed")
     jobs = [Job(f"seed {s}", fit, (s, marker if s == 1 else None)) for s in range(4)]

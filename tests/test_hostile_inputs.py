@@ -105,8 +105,15 @@ def _child(*argv: str, timeout: float, memory: int = 2 << 30, cwd: Path) -> tupl
 
     env = {**os.environ, "PYTHONPATH": str(TREE), "OMP_NUM_THREADS": "1", "MUJOCO_GL": "egl"}
     try:
-        done = subprocess.run([sys.executable, "-m", *argv], capture_output=True, timeout=timeout, cwd=cwd, env=env,
-                              preexec_fn=bound, check=False)  # fmt: skip
+        done = subprocess.run(
+            [sys.executable, "-m", *argv],
+            capture_output=True,
+            timeout=timeout,
+            cwd=cwd,
+            env=env,
+            preexec_fn=bound,
+            check=False,
+        )
     except subprocess.TimeoutExpired:
         pytest.fail(f"{' '.join(argv)} still running after {timeout} s (blocked or unbounded)")
     return done.returncode, done.stdout.decode(errors="replace"), done.stderr.decode(errors="replace")
@@ -213,8 +220,9 @@ def run(pen_pen_run: Path, tmp_path: Path) -> Path:
 def checkpointed(capsys, pen_pen_root: Path, tmp_path: Path) -> Path:
     """A `gama align` run stopped after 5 steps, its checkpoint.pt at the top of the run directory."""
     out = tmp_path / "stopped"
-    code, _, err = _gama(capsys, "align", PAIR, "--out", str(out), "--root", str(pen_pen_root), "--max-steps", "5",
-                         *ONE_RESTART)  # fmt: skip
+    code, _, err = _gama(
+        capsys, "align", PAIR, "--out", str(out), "--root", str(pen_pen_root), "--max-steps", "5", *ONE_RESTART
+    )
     assert code == 0 and (out / "checkpoint.pt").is_file(), err
     return out
 
@@ -301,16 +309,38 @@ def _lock_argv(command: str, out: Path, root: Path) -> list[str]:
         return ["align", PAIR, "--out", str(out), "--root", str(root), "--max-steps", "0", *TINY_ALIGN]
     (out / "results.json").write_text(json.dumps({"settings": {}}))
     if command == "dail":
-        return ["dail", "D-R2R", "--methods", "self-demo", "--seeds", "1", "--out", str(out), "--root", str(root),
-                "--no-progress"]  # fmt: skip
-    return ["table1", "--pairs", PAIR, "--methods", "random", "--seeds", "1", "--out", str(out), "--root", str(root),
-            "--no-progress"]  # fmt: skip
+        return [
+            "dail",
+            "D-R2R",
+            "--methods",
+            "self-demo",
+            "--seeds",
+            "1",
+            "--out",
+            str(out),
+            "--root",
+            str(root),
+            "--no-progress",
+        ]
+    return [
+        "table1",
+        "--pairs",
+        PAIR,
+        "--methods",
+        "random",
+        "--seeds",
+        "1",
+        "--out",
+        str(out),
+        "--root",
+        str(root),
+        "--no-progress",
+    ]
 
 
 @pytest.mark.parametrize("command", ["align", "dail", "table1"])
 @pytest.mark.parametrize("planted", ["a symbolic link", "a FIFO"])
-def test_a_run_lock_planted_as_a_link_or_fifo_is_refused_in_one_line(capsys, pen_pen_root, tmp_path, command,
-                                                                     planted):  # fmt: skip
+def test_a_run_lock_planted_as_a_link_or_fifo_is_refused_in_one_line(capsys, pen_pen_root, tmp_path, command, planted):
     victim, out = tmp_path / "victim.txt", tmp_path / "out"
     victim.write_text("the user's own file")
     out.mkdir()
@@ -329,10 +359,14 @@ def test_a_run_lock_planted_as_a_link_or_fifo_is_refused_in_one_line(capsys, pen
 # Also: test_demos.py::test_non_finite_huge_or_misshapen_values_are_refused (the loader and `gama data info`).
 
 
-@pytest.mark.parametrize(("field", "value"), [("observations", np.nan), ("actions", np.inf), ("observations", 3e38)],
-                         ids=["NaN", "inf", "3e38"])  # fmt: skip
-def test_gama_align_refuses_non_finite_self_demonstrations_and_writes_no_checkpoint(capsys, root, tmp_path, field,
-                                                                                    value):  # fmt: skip
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [("observations", np.nan), ("actions", np.inf), ("observations", 3e38)],
+    ids=["NaN", "inf", "3e38"],
+)
+def test_gama_align_refuses_non_finite_self_demonstrations_and_writes_no_checkpoint(
+    capsys, root, tmp_path, field, value
+):
     """With the manifest re-signed, the old code trained on them and checkpointed a NaN map normaliser."""
     h5 = _set_value(root, _tasks(root, "alignment_tasks")[0], "self", field, value)
     out = tmp_path / "out"
@@ -375,8 +409,9 @@ def test_a_small_hdf5_declaring_gigabytes_is_refused_by_its_checksum_within_a_me
 
 def _hostile_spec(meta: dict) -> None:
     """``env_spec`` naming ``os.system`` as the environment's entry point: building it runs a command."""
-    meta["env_spec"] = json.dumps({**json.loads(meta["env_spec"]), "entry_point": "os:system",
-                                   "kwargs": {"command": "true"}})  # fmt: skip
+    meta["env_spec"] = json.dumps(
+        {**json.loads(meta["env_spec"]), "entry_point": "os:system", "kwargs": {"command": "true"}}
+    )
 
 
 METADATA_EDITS = {
@@ -394,8 +429,9 @@ METADATA_EDITS = {
 @pytest.mark.parametrize("edit", METADATA_EDITS.values(), ids=METADATA_EDITS.keys())
 def test_gama_align_refuses_an_edited_metadata_json(capsys, root, tmp_path, edit):
     path = _edit_metadata(root, edit)
-    result = _gama(capsys, "align", PAIR, "--out", str(tmp_path / "out"), "--root", str(root), "--max-steps", "0",
-                   *TINY_ALIGN)  # fmt: skip
+    result = _gama(
+        capsys, "align", PAIR, "--out", str(tmp_path / "out"), "--root", str(root), "--max-steps", "0", *TINY_ALIGN
+    )
     _refused(result, str(path), "after it was made")
 
 
@@ -443,8 +479,9 @@ def test_alignability_refuses_dev_urandom_at_once(tmp_path, command):
 
 
 @pytest.mark.parametrize("step", [10**9, -1])
-def test_gama_align_refuses_a_resigned_checkpoint_whose_step_is_outside_the_run(capsys, pen_pen_root, checkpointed,
-                                                                               step):  # fmt: skip
+def test_gama_align_refuses_a_resigned_checkpoint_whose_step_is_outside_the_run(
+    capsys, pen_pen_root, checkpointed, step
+):
     """10**9 ended in a traceback (cli/train.py); -1 resumed."""
     _resave_checkpoint(checkpointed / "checkpoint.pt", step=step)
     argv = ["align", PAIR, "--out", str(checkpointed), "--root", str(pen_pen_root), *ONE_RESTART]
@@ -473,11 +510,13 @@ ALIGNMENT_EDITS = {  # name: (edit of (weights, spec), the file the refusal name
 
 
 @pytest.mark.parametrize(("edit", "named"), ALIGNMENT_EDITS.values(), ids=ALIGNMENT_EDITS.keys())
-def test_gama_evaluate_refuses_a_resigned_alignment_with_nan_weights_or_bad_tasks(capsys, pen_pen_root, run, edit,
-                                                                                  named):  # fmt: skip
+def test_gama_evaluate_refuses_a_resigned_alignment_with_nan_weights_or_bad_tasks(
+    capsys, pen_pen_root, run, edit, named
+):
     """NaN weights ended in an IndexError in the pendulum expert; a malformed tasks field was not checked."""
-    weights, spec = edit(torch.load(run / "alignment.pt", weights_only=True),
-                         json.loads((run / "alignment.json").read_text()))  # fmt: skip
+    weights, spec = edit(
+        torch.load(run / "alignment.pt", weights_only=True), json.loads((run / "alignment.json").read_text())
+    )
     _resave_alignment(run, weights, spec)
     with _within(60):
         result = _gama(capsys, "evaluate", str(run), "--root", str(pen_pen_root), *EVALUATE)
@@ -485,8 +524,9 @@ def test_gama_evaluate_refuses_a_resigned_alignment_with_nan_weights_or_bad_task
     assert not (run / "evaluation.json").exists()
 
 
-TORCH_DISK_FULL = ("[enforce fail at inline_container.cc:672] . PytorchStreamWriter failed writing file data/0: file "
-                   "write failed")  # fmt: skip
+TORCH_DISK_FULL = (
+    "[enforce fail at inline_container.cc:672] . PytorchStreamWriter failed writing file data/0: file write failed"
+)
 
 
 def test_a_full_disk_while_checkpointing_is_one_line_naming_the_path_and_keeps_the_last_checkpoint(
@@ -553,8 +593,9 @@ def _garbage(path: Path) -> None:
 
 
 @pytest.mark.parametrize("damage", [_objects, _garbage], ids=["objects", "damaged"])
-def test_gama_align_refuses_a_checkpoint_holding_objects_or_damaged_in_one_line(capsys, pen_pen_root, checkpointed,
-                                                                               damage):  # fmt: skip
+def test_gama_align_refuses_a_checkpoint_holding_objects_or_damaged_in_one_line(
+    capsys, pen_pen_root, checkpointed, damage
+):
     """torch's weights-only refusal runs to many lines (and suggests loading the file unsafely)."""
     damage(checkpointed / "checkpoint.pt")
     argv = ["align", PAIR, "--out", str(checkpointed), "--root", str(pen_pen_root), *ONE_RESTART]

@@ -94,10 +94,16 @@ def test_no_file_holds_a_merge_conflict_marker():
     import subprocess
 
     files = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=False).stdout.split()
-    texts = [ROOT / f for f in files if f.endswith((".py", ".md", ".toml", ".csv", ".sh", ".json")) and (ROOT / f).is_file()]
+    texts = [
+        ROOT / f for f in files if f.endswith((".py", ".md", ".toml", ".csv", ".sh", ".json")) and (ROOT / f).is_file()
+    ]
     if not texts:  # not a git checkout (an sdist): walk the tree instead
         texts = [p for p in ROOT.rglob("*") if p.suffix in (".py", ".md", ".toml") and ".git" not in p.parts]
-    marked = [str(p) for p in texts if any(line.startswith(("<<<<<<< ", ">>>>>>> ")) for line in p.read_text(errors="replace").splitlines())]
+    marked = [
+        str(p)
+        for p in texts
+        if any(line.startswith(("<<<<<<< ", ">>>>>>> ")) for line in p.read_text(errors="replace").splitlines())
+    ]
     assert len(texts) > 50 and not marked, marked
 
 

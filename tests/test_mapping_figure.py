@@ -88,8 +88,20 @@ def test_columns_run_from_the_first_to_the_last_step(pen_pen_root: Path):
 
 def test_the_command_writes_a_png(pen_pen_root: Path, pen_pen_run: Path, tmp_path: Path, capsys):
     out = tmp_path / "maps" / "pen-pen.png"
-    argv = ["maps", "pen-pen", "--alignment", str(pen_pen_run), "--root", str(pen_pen_root), "--baselines", "random",
-            "--columns", "3", "--out", str(out)]  # fmt: skip
+    argv = [
+        "maps",
+        "pen-pen",
+        "--alignment",
+        str(pen_pen_run),
+        "--root",
+        str(pen_pen_root),
+        "--baselines",
+        "random",
+        "--columns",
+        "3",
+        "--out",
+        str(out),
+    ]
     assert cli.main(argv) == 0
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     captured = capsys.readouterr()

@@ -67,8 +67,12 @@ def test_up_to_symmetry_scores_against_the_nearest_listed_map():
 
         assert state_map_error(full, pair, states) > 1.0
         assert state_map_error(full, pair, states, up_to_symmetry=True) == pytest.approx(0.0, abs=1e-12)
-        assert state_map_error(lambda s, m=matrix, pad=pad: np.concatenate([np.zeros((len(s), pad)), s @ m.T], 1),
-                               pair, states, up_to_symmetry=True) == pytest.approx(0.0, abs=1e-12)  # fmt: skip
+        assert state_map_error(
+            lambda s, m=matrix, pad=pad: np.concatenate([np.zeros((len(s), pad)), s @ m.T], 1),
+            pair,
+            states,
+            up_to_symmetry=True,
+        ) == pytest.approx(0.0, abs=1e-12)
 
 
 def test_bad_inputs_have_clear_errors():

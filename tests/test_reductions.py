@@ -99,7 +99,9 @@ def tiny_mdp(draw, n_states, n_actions):
 
 def same_size_pairs():
     """Two tiny MDPs with the same numbers of states (1-4) and actions (1-3): candidates for a permutation."""
-    return st.integers(1, 4).flatmap(lambda n: st.integers(1, 3).flatmap(lambda a: st.tuples(tiny_mdp(n, a), tiny_mdp(n, a))))
+    return st.integers(1, 4).flatmap(
+        lambda n: st.integers(1, 3).flatmap(lambda a: st.tuples(tiny_mdp(n, a), tiny_mdp(n, a)))
+    )
 
 
 @st.composite

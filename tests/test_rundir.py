@@ -38,14 +38,18 @@ def test_an_interrupted_write_keeps_the_old_file(tmp_path, error):
 
 
 def _exited_pid() -> str:
-    return subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True,
-                          check=True).stdout.strip()  # fmt: skip
+    return subprocess.run(
+        [sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True, check=True
+    ).stdout.strip()
 
 
 def test_a_held_lock_is_refused_naming_its_process_and_a_stale_file_is_free(tmp_path):
     with run_lock(tmp_path):
         assert (tmp_path / "run.lock").read_text() == str(os.getpid())
-        with pytest.raises(CheckpointError, match=f"in use by another run \\(process {os.getpid()}\\)"), run_lock(tmp_path):
+        with (
+            pytest.raises(CheckpointError, match=f"in use by another run \\(process {os.getpid()}\\)"),
+            run_lock(tmp_path),
+        ):
             pass
     assert not (tmp_path / "run.lock").exists()
     for stale in (_exited_pid(), "not a process id"):  # left by a killed run, or anything else
@@ -101,9 +105,14 @@ def test_content_sha256_changes_with_one_bit_dtype_shape_or_structure():
     assert content_sha256({**state, "modules": {"f": weights.clone()}}) == digest  # content, not identity
     flipped = weights.clone()
     flipped.view(torch.int32)[1, 2] ^= 1 << 30
-    others = [{**state, "modules": {"f": flipped}}, {**state, "modules": {"f": weights.double()}},
-              {**state, "modules": {"f": weights.reshape(4, 3)}}, {**state, "step": 4}, {**state, "best": []},
-              {**state, "modules": [weights]}]  # fmt: skip
+    others = [
+        {**state, "modules": {"f": flipped}},
+        {**state, "modules": {"f": weights.double()}},
+        {**state, "modules": {"f": weights.reshape(4, 3)}},
+        {**state, "step": 4},
+        {**state, "best": []},
+        {**state, "modules": [weights]},
+    ]
     assert len({digest, *map(content_sha256, others)}) == 1 + len(others)
 
 

@@ -20,8 +20,15 @@ from gama.cli import main
 from gama.datasets import load_task_set, make_task_set
 from gama.rundir import CheckpointError, run_lock
 
-TINY_GAMA = {"model_steps": 20, "pretrain_steps": 10, "align_steps": 20, "inverse_steps": 0, "eval_every": 10,
-             "eval_size": 64, "batch_size": 32}  # fmt: skip
+TINY_GAMA = {
+    "model_steps": 20,
+    "pretrain_steps": 10,
+    "align_steps": 20,
+    "inverse_steps": 0,
+    "eval_every": 10,
+    "eval_size": 64,
+    "batch_size": 32,
+}
 
 
 @pytest.fixture(scope="module")
@@ -81,9 +88,12 @@ def test_run_scores_every_method_and_seed_then_resumes_without_refitting(root, t
     # GAMA results remember the resolved GamaConfig, so a changed default cannot reuse them
     saved = json.loads((out / "results.json").read_text())
     assert saved["gama_config"]["pen-pen"]["align_steps"] == TINY_GAMA["align_steps"]
-    for change, accepted in ((lambda c: c.pop("align_patience"), True), (lambda c: c.update(map_lr=1.0), False),
-                             (lambda c: c.update(retired_option=1), False),  # from before a changed default:
-                             (lambda c: c.pop("model_lr_decay"), False)):  # fmt: skip
+    for change, accepted in (
+        (lambda c: c.pop("align_patience"), True),
+        (lambda c: c.update(map_lr=1.0), False),
+        (lambda c: c.update(retired_option=1), False),  # from before a changed default:
+        (lambda c: c.pop("model_lr_decay"), False),
+    ):
         edited = json.loads(json.dumps(saved))
         change(edited["gama_config"]["pen-pen"])
         (out / "results.json").write_text(json.dumps(edited))
@@ -140,8 +150,23 @@ def test_quick_presets_are_valid_settings():
 
 def test_cli_prints_the_table_and_writes_the_files(root, tmp_path, capsys):
     out = tmp_path / "cli"
-    code = main(["table1", "--pairs", "pen-pen", "--methods", "cca", "uma", "--seeds", "1", "--root", str(root),
-                 "--out", str(out), "--no-progress"])  # fmt: skip
+    code = main(
+        [
+            "table1",
+            "--pairs",
+            "pen-pen",
+            "--methods",
+            "cca",
+            "uma",
+            "--seeds",
+            "1",
+            "--root",
+            str(root),
+            "--out",
+            str(out),
+            "--no-progress",
+        ]
+    )
     printed = capsys.readouterr().out
     assert code == 0
     assert "| pen-pen | expert rollouts (1 seed) |" in printed and "pen-pen: 1 alignment tasks" in printed

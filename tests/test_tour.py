@@ -22,8 +22,19 @@ RECORD = README.parent / "docs" / "experiments" / "command-times.md"
 SMALLER: dict[str, list[str]] = {
     "alignability audit": ["--max-states", "1"],
     "gama data make": ["--no-progress"],
-    "gama align": ["--model-steps", "200", "--pretrain-steps", "100", "--align-steps", "300", "--inverse-steps", "50",
-                   "--eval-every", "50", "--no-progress"],  # fmt: skip
+    "gama align": [
+        "--model-steps",
+        "200",
+        "--pretrain-steps",
+        "100",
+        "--align-steps",
+        "300",
+        "--inverse-steps",
+        "50",
+        "--eval-every",
+        "50",
+        "--no-progress",
+    ],
     "gama evaluate": ["--bc-steps", "100", "--rollouts", "1", "--state-episodes", "1", "--no-progress"],
     "gama table1": ["--pairs", "pen-pen", "--methods", "cca", "random", "--no-progress"],
 }
@@ -64,8 +75,15 @@ def test_readme_tour_runs_from_a_fresh_directory(tmp_path: Path):
         program = _program(command)
         words = shlex.split(command)
         argv = [str(bindir / words[0]) if (bindir / words[0]).exists() else words[0], *words[1:]]
-        done = subprocess.run(argv + SMALLER.get(program, []), cwd=tmp_path, env=env, capture_output=True,
-                              text=True, timeout=300, check=False)  # fmt: skip
+        done = subprocess.run(
+            argv + SMALLER.get(program, []),
+            cwd=tmp_path,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=300,
+            check=False,
+        )
         assert done.returncode == 0, f"{command}: exit {done.returncode}\n{done.stderr[-3000:]}"
         assert "Traceback" not in done.stderr, f"{command}:\n{done.stderr[-3000:]}"
         assert re.search(EXPECTED[program], done.stdout), f"{command} printed:\n{done.stdout[-3000:]}"

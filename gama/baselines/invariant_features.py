@@ -44,6 +44,7 @@ def fit(
     pairs = [(scale_x(a), scale_y(b)) for a, b in episode_pairs(data, rng)]
     dim_x, dim_y = pairs[0][0].shape[1], pairs[0][1].shape[1]
     generator = seed_torch(rng)
+
     def net(n_in: int, n_out: int) -> torch.nn.Sequential:
         return mlp(n_in, n_out, hidden, slope=BASELINE_SLOPE)
 

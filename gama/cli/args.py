@@ -56,8 +56,9 @@ def sizes(text: str) -> tuple[int, ...]:
 
 def root_argument(parser: argparse.ArgumentParser) -> None:
     """``--root``, the datasets root, as every command names it."""
-    parser.add_argument("--root", type=Path, default=None,
-                        help="datasets root (default: $MINARI_DATASETS_PATH, else ./datasets)")  # fmt: skip
+    parser.add_argument(
+        "--root", type=Path, default=None, help="datasets root (default: $MINARI_DATASETS_PATH, else ./datasets)"
+    )
 
 
 def show_progress(args: argparse.Namespace) -> bool:
@@ -111,8 +112,9 @@ def gama_override(text: str) -> tuple[str, Any]:
     true/false, layer sizes as ``200,200``)."""
     name, sep, value = text.partition("=")
     if not sep or name not in _GAMA_FIELDS:
-        raise argparse.ArgumentTypeError(f"expected FIELD=VALUE with FIELD one of GamaConfig's fields "
-                                         f"({', '.join(_GAMA_FIELDS)}), got {text!r}")  # fmt: skip
+        raise argparse.ArgumentTypeError(
+            f"expected FIELD=VALUE with FIELD one of GamaConfig's fields ({', '.join(_GAMA_FIELDS)}), got {text!r}"
+        )
     default = _GAMA_FIELDS[name]
     try:
         if isinstance(default, bool):
@@ -121,16 +123,23 @@ def gama_override(text: str) -> tuple[str, Any]:
             return name, sizes(value)
         return name, type(default)(value)
     except (KeyError, ValueError, argparse.ArgumentTypeError):
-        raise argparse.ArgumentTypeError(f"{name} takes {type(default).__name__} values "
-                                         f"(default {default!r}), got {value!r}") from None  # fmt: skip
+        raise argparse.ArgumentTypeError(
+            f"{name} takes {type(default).__name__} values (default {default!r}), got {value!r}"
+        ) from None
 
 
 def gama_arguments(parser: argparse.ArgumentParser) -> None:
     """``--gama FIELD=VALUE ...``, for a command whose grid runs GAMA alignments."""
-    parser.add_argument("--gama", nargs="+", type=gama_override, default=[], metavar="FIELD=VALUE",
-                        help="GamaConfig fields for every GAMA alignment, over each pair's defaults (and --quick's), "
-                        "e.g. --gama align_patience=20; the fields are `gama align`'s flags (docs/gama.md). A results "
-                        "directory keeps one GamaConfig per pair: changing them needs another --out")  # fmt: skip
+    parser.add_argument(
+        "--gama",
+        nargs="+",
+        type=gama_override,
+        default=[],
+        metavar="FIELD=VALUE",
+        help="GamaConfig fields for every GAMA alignment, over each pair's defaults (and --quick's), "
+        "e.g. --gama align_patience=20; the fields are `gama align`'s flags (docs/gama.md). A results "
+        "directory keeps one GamaConfig per pair: changing them needs another --out",
+    )
 
 
 def with_gama_overrides(config: Grid, overrides: list[tuple[str, Any]], pairs: Iterable[str]) -> Grid:

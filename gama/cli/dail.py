@@ -43,42 +43,89 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "results.json (resumable: rerun the same command), dail.csv, dail.md, dail-alignment.png and "
         "dail-adaptation.png to --out. Missing task sets are generated under --root. See docs/dail.md.",
     )
-    p.add_argument("problems", nargs="*", metavar="PROBLEM",
-                   help=f"problems (default: all of {' '.join(PROBLEMS)}; D-R2R D-R2P with --quick)")  # fmt: skip
+    p.add_argument(
+        "problems",
+        nargs="*",
+        metavar="PROBLEM",
+        help=f"problems (default: all of {' '.join(PROBLEMS)}; D-R2R D-R2P with --quick)",
+    )
     fitted = [m for m in METHODS if m not in RL_METHODS]
-    p.add_argument("--methods", nargs="+", default=fitted, choices=list(METHODS), metavar="METHOD",
-                   help=f"methods (default: {' '.join(fitted)}; also: {' '.join(RL_METHODS)}, SAC runs); the random "
-                   "policy and the self expert always run")  # fmt: skip
+    p.add_argument(
+        "--methods",
+        nargs="+",
+        default=fitted,
+        choices=list(METHODS),
+        metavar="METHOD",
+        help=f"methods (default: {' '.join(fitted)}; also: {' '.join(RL_METHODS)}, SAC runs); the random "
+        "policy and the self expert always run",
+    )
     p.add_argument("--seeds", type=at_least(1), default=None, help="grid seeds 0..SEEDS-1 (default 5; 2 with --quick)")
-    p.add_argument("--only-seeds", dest="only_seeds", type=at_least(0), nargs="+", default=None, metavar="S",
-                   help="compute only these of the grid's seeds (0 to --seeds minus 1): one seed of every row "
-                   "first, or a long grid in pieces; the tables show every finished seed of --out")  # fmt: skip
-    p.add_argument("--n", dest="alignment_ns", type=at_least(1), nargs="+", default=None, metavar="N",
-                   help="alignment-curve N values (default 1 2 4 8 12; 2 12 with --quick); the largest is the "
-                   "adaptation curve's N")  # fmt: skip
-    p.add_argument("--k", dest="adaptation_ks", type=at_least(1), nargs="+", default=None, metavar="K",
-                   help="adaptation-curve K values (default 1 2 5 10 25 50; 1 5 with --quick); the largest is the "
-                   "alignment curve's K")  # fmt: skip
+    p.add_argument(
+        "--only-seeds",
+        dest="only_seeds",
+        type=at_least(0),
+        nargs="+",
+        default=None,
+        metavar="S",
+        help="compute only these of the grid's seeds (0 to --seeds minus 1): one seed of every row "
+        "first, or a long grid in pieces; the tables show every finished seed of --out",
+    )
+    p.add_argument(
+        "--n",
+        dest="alignment_ns",
+        type=at_least(1),
+        nargs="+",
+        default=None,
+        metavar="N",
+        help="alignment-curve N values (default 1 2 4 8 12; 2 12 with --quick); the largest is the "
+        "adaptation curve's N",
+    )
+    p.add_argument(
+        "--k",
+        dest="adaptation_ks",
+        type=at_least(1),
+        nargs="+",
+        default=None,
+        metavar="K",
+        help="adaptation-curve K values (default 1 2 5 10 25 50; 1 5 with --quick); the largest is the "
+        "alignment curve's K",
+    )
     p.add_argument(
         "--quick",
         action="store_true",
         help="a short run (about 10 minutes on a 2-core CPU): D-R2R and D-R2P, 2 seeds, N 2 12, K 1 5, 10-episode "
         "task sets, short GAMA (gama.config.QUICK_GAMA) and cloning, 2 episodes per task",
     )
-    p.add_argument("--episodes", type=at_least(1), default=None, metavar="E",
-                   help="alignment episodes per task and side when a task set must be generated (default: about "
-                   "1e5 transitions per domain; 10 with --quick)")  # fmt: skip
-    p.add_argument("--rl-steps", type=at_least(1), default=None, metavar="S",
-                   help=f"environment steps of every RL method's SAC run (default {SACSettings().steps})")  # fmt: skip
+    p.add_argument(
+        "--episodes",
+        type=at_least(1),
+        default=None,
+        metavar="E",
+        help="alignment episodes per task and side when a task set must be generated (default: about "
+        "1e5 transitions per domain; 10 with --quick)",
+    )
+    p.add_argument(
+        "--rl-steps",
+        type=at_least(1),
+        default=None,
+        metavar="S",
+        help=f"environment steps of every RL method's SAC run (default {SACSettings().steps})",
+    )
     root_argument(p)
-    p.add_argument("--out", type=Path, default=None,
-                   help="output directory (default results/dail, or results/dail-quick with --quick)")  # fmt: skip
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="output directory (default results/dail, or results/dail-quick with --quick)",
+    )
     grid_arguments(p)
     gama_arguments(p)
     p.add_argument("--no-progress", action="store_true", help="hide progress bars")
     p.add_argument("--json", action="store_true", help="print the table's rows as JSON (what dail.csv holds)")
-    p.set_defaults(func=_main, interrupted="every finished job is kept in results.json under --out: rerun the "
-                   "same command to resume")  # fmt: skip
+    p.set_defaults(
+        func=_main,
+        interrupted="every finished job is kept in results.json under --out: rerun the same command to resume",
+    )
 
 
 def _main(args: argparse.Namespace) -> int:

@@ -33,7 +33,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "interrupted run leaves nothing behind.",
     )
     make.add_argument("pair", metavar="PAIR", help="a registered pair (see `gama data list --pairs`)")
-    make.add_argument("--tasks", type=at_least(1), default=None, metavar="N", help="use the first N alignment tasks (all)")
+    make.add_argument(
+        "--tasks", type=at_least(1), default=None, metavar="N", help="use the first N alignment tasks (all)"
+    )
     count = make.add_mutually_exclusive_group()
     count.add_argument(
         "--episodes",
@@ -82,20 +84,42 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     listing.set_defaults(func=_list)
 
 
-_COLUMNS = ("split", "task", "side", "episodes", "transitions", "length", "effort", "holds", "ended_early",
-            "mean_return")  # fmt: skip
+_COLUMNS = (
+    "split",
+    "task",
+    "side",
+    "episodes",
+    "transitions",
+    "length",
+    "effort",
+    "holds",
+    "ended_early",
+    "mean_return",
+)
 
 
 def _summary(task_set: demos.TaskSet, only: str | None = None) -> dict[str, Any]:
     """What ``gama data make`` and ``gama data info`` print: the set's provenance, a row per dataset, totals."""
     meta = task_set.metadata
-    rows = [r for r in datasets.summary(task_set)
-            if only is None or datasets.dataset_id(task_set.pair, r["task"], r["side"]) == only]  # fmt: skip
-    totals = {side: sum(len(e) for sides in task_set.alignment.values() for e in sides[i])
-              for i, side in enumerate(demos.SIDES)}  # fmt: skip
-    return {"pair": task_set.pair, "self_domain": meta["self_domain"], "expert_domain": meta["expert_domain"],
-            "seed": meta["seed"], "format_version": meta["format_version"], "created": meta.get("created"),
-            "datasets": rows, "alignment_transitions": None if only else totals}  # fmt: skip
+    rows = [
+        r
+        for r in datasets.summary(task_set)
+        if only is None or datasets.dataset_id(task_set.pair, r["task"], r["side"]) == only
+    ]
+    totals = {
+        side: sum(len(e) for sides in task_set.alignment.values() for e in sides[i])
+        for i, side in enumerate(demos.SIDES)
+    }
+    return {
+        "pair": task_set.pair,
+        "self_domain": meta["self_domain"],
+        "expert_domain": meta["expert_domain"],
+        "seed": meta["seed"],
+        "format_version": meta["format_version"],
+        "created": meta.get("created"),
+        "datasets": rows,
+        "alignment_transitions": None if only else totals,
+    }
 
 
 def _print_summary(data: dict[str, Any], as_json: bool) -> None:
@@ -106,8 +130,9 @@ def _print_summary(data: dict[str, Any], as_json: bool) -> None:
         f"pair {data['pair']}: {data['self_domain']} (self) <- {data['expert_domain']} (expert); seed "
         f"{data['seed']}, generator v{data['format_version']}, made {data['created'] or '?'}"
     )
-    table = [_COLUMNS] + [tuple(f"{r[h]:.2f}" if isinstance(r[h], float) else str(r[h]) for h in _COLUMNS)
-                          for r in data["datasets"]]  # fmt: skip
+    table = [_COLUMNS] + [
+        tuple(f"{r[h]:.2f}" if isinstance(r[h], float) else str(r[h]) for h in _COLUMNS) for r in data["datasets"]
+    ]
     widths = [max(len(row[i]) for row in table) for i in range(len(_COLUMNS))]
     for row in table:
         print("  ".join(cell.ljust(w) for cell, w in zip(row, widths)))
@@ -156,8 +181,9 @@ def _info(args: argparse.Namespace) -> int:
     if dataset is not None:
         only = next((ds_id for ds_id in task_set.metadata["datasets"] if ds_id.rsplit("/", 1)[1] == dataset.name), None)
         if only is None:
-            raise UsageError(f"{dataset} is not a dataset of the task set in {dataset.parent} (its manifest lists none "
-                             "of that name)")  # fmt: skip
+            raise UsageError(
+                f"{dataset} is not a dataset of the task set in {dataset.parent} (its manifest lists none of that name)"
+            )
     _print_summary(_summary(task_set, only), args.json)
     return 0
 
@@ -173,13 +199,22 @@ def _list(args: argparse.Namespace) -> int:
         n_self = sum(
             d["steps"] for d in manifest["datasets"].values() if d["split"] == "alignment" and d["side"] == "self"
         )
-        listing["task_sets"].append({"pair": manifest["pair"], "alignment_tasks": len(manifest["alignment_tasks"]),
-                                     "target_tasks": len(manifest["target_tasks"]), "episodes": manifest["episodes"],
-                                     "self_transitions": n_self, "seed": manifest["seed"]})  # fmt: skip
+        listing["task_sets"].append(
+            {
+                "pair": manifest["pair"],
+                "alignment_tasks": len(manifest["alignment_tasks"]),
+                "target_tasks": len(manifest["target_tasks"]),
+                "episodes": manifest["episodes"],
+                "self_transitions": n_self,
+                "seed": manifest["seed"],
+            }
+        )
     if args.pairs:
         registered = {p.name: p for p in pairs().values()}
-        listing["pairs"] = [{"name": name, "self": p.self_domain, "expert": p.expert_domain,
-                             "description": p.description} for name, p in sorted(registered.items())]  # fmt: skip
+        listing["pairs"] = [
+            {"name": name, "self": p.self_domain, "expert": p.expert_domain, "description": p.description}
+            for name, p in sorted(registered.items())
+        ]
     if args.json:
         print(json.dumps(listing, indent=2))
         return 0
@@ -188,9 +223,11 @@ def _list(args: argparse.Namespace) -> int:
         if "error" in t:
             print(f"  {t['pair']}: {t['error']}")
             continue
-        print(f"  {t['pair']}: {_count(t['alignment_tasks'], 'alignment task')}, "
-              f"{_count(t['target_tasks'], 'target task')}, {_count(t['episodes'], 'episode')} each, "
-              f"{t['self_transitions']} self transitions, seed {t['seed']}")  # fmt: skip
+        print(
+            f"  {t['pair']}: {_count(t['alignment_tasks'], 'alignment task')}, "
+            f"{_count(t['target_tasks'], 'target task')}, {_count(t['episodes'], 'episode')} each, "
+            f"{t['self_transitions']} self transitions, seed {t['seed']}"
+        )
     if args.pairs:
         print(f"registered pairs: {len(listing['pairs'])}")
         for p in listing["pairs"]:

@@ -40,8 +40,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--pairs", nargs="+", default=list(PAIRS), metavar="PAIR", help=f"pairs (default: {' '.join(PAIRS)})"
     )
-    p.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS), metavar="METHOD",
-                   help=f"methods (default: all of {' '.join(METHODS)})")  # fmt: skip
+    p.add_argument(
+        "--methods",
+        nargs="+",
+        default=list(METHODS),
+        choices=list(METHODS),
+        metavar="METHOD",
+        help=f"methods (default: all of {' '.join(METHODS)})",
+    )
     p.add_argument("--seeds", type=at_least(1), default=None, help="seeds per method (default 5; 2 with --quick)")
     p.add_argument(
         "--quick",
@@ -49,12 +55,21 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="a short run (about 15 minutes on a 2-core CPU): 2 seeds, 10-episode task sets, short training (GAMA: "
         "1000 model, 500 pretrain, 3000 alignment steps, one restart, one-step discriminators)",
     )
-    p.add_argument("--episodes", type=at_least(2), default=None, metavar="K",
-                   help="episodes per task and side when a task set must be generated (default: about 1e5 "
-                   "transitions per domain; 10 with --quick)")  # fmt: skip
+    p.add_argument(
+        "--episodes",
+        type=at_least(2),
+        default=None,
+        metavar="K",
+        help="episodes per task and side when a task set must be generated (default: about 1e5 "
+        "transitions per domain; 10 with --quick)",
+    )
     root_argument(p)
-    p.add_argument("--out", type=Path, default=None,
-                   help="output directory (default results/table1, or results/table1-quick with --quick)")  # fmt: skip
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="output directory (default results/table1, or results/table1-quick with --quick)",
+    )
     grid_arguments(p)
     gama_arguments(p)
     p.add_argument("--no-progress", action="store_true", help="hide progress bars")
@@ -86,7 +101,9 @@ def _main(args: argparse.Namespace) -> int:
         return 0
     print(table)
     for pair, info in results["data"].items():
-        print(f"{pair}: {info['tasks']} alignment tasks, {info['self_episodes']} self episodes "
-              f"({info['self_transitions']} transitions), {info['expert_episodes']} expert episodes")  # fmt: skip
+        print(
+            f"{pair}: {info['tasks']} alignment tasks, {info['self_episodes']} self episodes "
+            f"({info['self_transitions']} transitions), {info['expert_episodes']} expert episodes"
+        )
     print(f"wrote {out / 'table1.csv'}, {out / 'table1.md'}" + (f", {figure}" if figure else ""))
     return 0

@@ -42,9 +42,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         + ", ".join(f"{k.replace('_', '-')} {v}" for k, v in QUICK_GAMA.items())
         + "; flags given explicitly still win",
     )
-    p.add_argument("--max-steps", type=at_least(0), default=None,
-                   help="stop after this many steps, counted over all stages, and keep the checkpoint to resume "
-                   "from (default: run to the end)")  # fmt: skip
+    p.add_argument(
+        "--max-steps",
+        type=at_least(0),
+        default=None,
+        help="stop after this many steps, counted over all stages, and keep the checkpoint to resume "
+        "from (default: run to the end)",
+    )
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.add_argument(
         "--tensorboard",
@@ -86,8 +90,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     root_argument(p)
     p.add_argument("--rollouts", type=at_least(1), default=5, help="GAMA-PA rollouts per target task (paper: 5)")
-    p.add_argument("--state-episodes", type=at_least(1), default=5,
-                   help="expert episodes per alignment task for the metric")  # fmt: skip
+    p.add_argument(
+        "--state-episodes", type=at_least(1), default=5, help="expert episodes per alignment task for the metric"
+    )
     p.add_argument("--bc-steps", type=at_least(1), default=3000, help="behavioural-cloning steps for each pi_y,T")
     p.add_argument("--seed", type=int, default=0, help="seed of the behavioural cloning")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
@@ -130,31 +135,47 @@ def _align_command(args: argparse.Namespace) -> int:
     task_set = load_task_set(pair, root=args.root)
     from gama.align import align  # torch, once the names and the data are known to be good
 
-    args.interrupted = (f"the run is kept in {args.out} up to its last checkpoint (every {config.checkpoint_every} "
-                        "steps): rerun the same command to resume")  # fmt: skip
-    alignment = align(task_set, seed=args.seed, config=config, out=args.out, progress=show_progress(args),
-                      max_steps=args.max_steps, tensorboard=args.tensorboard)  # fmt: skip
+    args.interrupted = (
+        f"the run is kept in {args.out} up to its last checkpoint (every {config.checkpoint_every} "
+        "steps): rerun the same command to resume"
+    )
+    alignment = align(
+        task_set,
+        seed=args.seed,
+        config=config,
+        out=args.out,
+        progress=show_progress(args),
+        max_steps=args.max_steps,
+        tensorboard=args.tensorboard,
+    )
     info = alignment.info
     if not info["complete"]:
-        print(f"{args.pair} seed {args.seed}: stopped at step {info['step']} of {sum(config.stage_steps.values())}; "
-              f"rerun without --max-steps to resume from {args.out}")  # fmt: skip
+        print(
+            f"{args.pair} seed {args.seed}: stopped at step {info['step']} of {sum(config.stage_steps.values())}; "
+            f"rerun without --max-steps to resume from {args.out}"
+        )
         return 0
     kept = ""
     if "restart_gama_losses" in info:
         kept = f" (restart {info['restart']} of {config.restarts}; losses {info['restart_gama_losses']})"
         if len(info["averaged_restarts"]) > 1:
-            kept = (f" (mean of restarts {info['averaged_restarts']} of {config.restarts}; losses "
-                    f"{info['restart_gama_losses']}; lowest loss: restart {info['restart']})")
-    print(f"{args.pair} seed {args.seed}: finished; best GAMA loss {info['gama_loss']:.4g} at step "
-          f"{info['best_step']}{kept}; wrote {args.out}")  # fmt: skip
+            kept = (
+                f" (mean of restarts {info['averaged_restarts']} of {config.restarts}; losses "
+                f"{info['restart_gama_losses']}; lowest loss: restart {info['restart']})"
+            )
+    print(
+        f"{args.pair} seed {args.seed}: finished; best GAMA loss {info['gama_loss']:.4g} at step "
+        f"{info['best_step']}{kept}; wrote {args.out}"
+    )
     return 0
 
 
 def _evaluate_command(args: argparse.Namespace) -> int:
     from gama.evaluate import evaluate
 
-    result = evaluate(args.dir, args.root, args.rollouts, args.state_episodes, args.bc_steps, args.seed,
-                      progress=show_progress(args))  # fmt: skip
+    result = evaluate(
+        args.dir, args.root, args.rollouts, args.state_episodes, args.bc_steps, args.seed, progress=show_progress(args)
+    )
     if args.json:
         print(json.dumps(result, indent=2))
         return 0

@@ -48,8 +48,16 @@ from gama.domains import Domain
 from gama.rollouts import UniformPolicy, rollout
 from gama.rundir import load_optimiser
 
-__all__ = ["AdversarialSettings", "AdversarialImitation", "RelabelledReplayBuffer", "Discriminator", "tpil", "sail",
-           "failure_states", "pad"]  # fmt: skip
+__all__ = [
+    "AdversarialSettings",
+    "AdversarialImitation",
+    "RelabelledReplayBuffer",
+    "Discriminator",
+    "tpil",
+    "sail",
+    "failure_states",
+    "pad",
+]
 
 
 def _mlp(width: int, hidden: Sequence[int], out: int | None) -> torch.nn.Sequential:
@@ -106,8 +114,10 @@ class RelabelledReplayBuffer(ReplayBuffer):
     def _get_samples(self, batch_inds: np.ndarray, env: Any = None) -> ReplayBufferSamples:
         samples = super()._get_samples(batch_inds, env)
         if self.reward_fn is None:
-            raise RuntimeError("RelabelledReplayBuffer: no reward_fn attached; train through an AdversarialImitation "
-                               "hook (gama.dail.rl.train_sac(..., hook=...))")  # fmt: skip
+            raise RuntimeError(
+                "RelabelledReplayBuffer: no reward_fn attached; train through an AdversarialImitation "
+                "hook (gama.dail.rl.train_sac(..., hook=...))"
+            )
         rewards = self.reward_fn(samples.next_observations.cpu().numpy()).reshape(-1, 1)
         return samples._replace(rewards=self.to_torch(rewards))
 
@@ -127,9 +137,17 @@ class AdversarialImitation:
 
     replay_buffer_class = RelabelledReplayBuffer  # SAC's, so that its rewards are relabelled
 
-    def __init__(self, agent_features: Callable[[np.ndarray], np.ndarray], expert: np.ndarray,
-                 settings: AdversarialSettings, seed: int, *, negatives: np.ndarray | None = None,
-                 domain_confusion: bool = False, kind: str = "") -> None:  # fmt: skip
+    def __init__(
+        self,
+        agent_features: Callable[[np.ndarray], np.ndarray],
+        expert: np.ndarray,
+        settings: AdversarialSettings,
+        seed: int,
+        *,
+        negatives: np.ndarray | None = None,
+        domain_confusion: bool = False,
+        kind: str = "",
+    ) -> None:
         expert = np.asarray(expert, dtype=np.float64)
         if expert.ndim != 2 or len(expert) == 0:
             raise ValueError(f"expert must be a non-empty (n, width) array of states, got shape {expert.shape}")
@@ -171,22 +189,27 @@ class AdversarialImitation:
         features = [net.features(b) for b in batches]
         logit = [net.classifier(f).squeeze(-1) for f in features]
         non_expert = torch.cat(logit[1:])
-        out = {"classifier": F.binary_cross_entropy_with_logits(logit[0], torch.ones_like(logit[0]))
-               + F.binary_cross_entropy_with_logits(non_expert, torch.zeros_like(non_expert))}  # fmt: skip
+        out = {
+            "classifier": F.binary_cross_entropy_with_logits(logit[0], torch.ones_like(logit[0]))
+            + F.binary_cross_entropy_with_logits(non_expert, torch.zeros_like(non_expert))
+        }
         if self.domain_confusion:
             weight = self.settings.domain_weight
             domain = [net.domain(_ReverseGradient.apply(f, weight)).squeeze(-1) for f in features]
             theirs = torch.cat([domain[0], *domain[2:]])
-            out["domain"] = (F.binary_cross_entropy_with_logits(theirs, torch.ones_like(theirs))
-                             + F.binary_cross_entropy_with_logits(domain[1], torch.zeros_like(domain[1])))  # fmt: skip
+            out["domain"] = F.binary_cross_entropy_with_logits(
+                theirs, torch.ones_like(theirs)
+            ) + F.binary_cross_entropy_with_logits(domain[1], torch.zeros_like(domain[1]))
         return out
 
     def domain_accuracy(self, expert_domain: np.ndarray, self_domain: np.ndarray) -> float:
         """The domain classifier's balanced accuracy on scaled expert-domain and self-domain inputs."""
         with torch.no_grad():
             net = self.network
-            hits = [(net.domain(net.features(torch.as_tensor(b))).squeeze(-1) > 0).numpy() == label
-                    for b, label in ((expert_domain, True), (self_domain, False))]  # fmt: skip
+            hits = [
+                (net.domain(net.features(torch.as_tensor(b))).squeeze(-1) > 0).numpy() == label
+                for b, label in ((expert_domain, True), (self_domain, False))
+            ]
         return float(np.mean([h.mean() for h in hits]))
 
     def _draw(self, pool: np.ndarray) -> np.ndarray:
@@ -206,7 +229,7 @@ class AdversarialImitation:
     def update_from(self, buffer: ReplayBuffer) -> None:
         """:meth:`update` on the agent's last ``recent`` states of ``buffer`` (the states its steps led to)."""
         end = buffer.buffer_size if buffer.full else buffer.pos
-        recent = buffer.next_observations[max(0, end - self.settings.recent):end, 0]
+        recent = buffer.next_observations[max(0, end - self.settings.recent) : end, 0]
         self.update(self.inputs(recent))
 
     def identity(self) -> dict[str, Any]:
@@ -215,8 +238,13 @@ class AdversarialImitation:
 
     def state_dict(self) -> dict[str, Any]:
         """The parameters, Adam's state and the batch generator's state (copies)."""
-        return copy.deepcopy({"network": self.network.state_dict(), "optimiser": self.optimiser.state_dict(),
-                              "rng": self.rng.bit_generator.state})  # fmt: skip
+        return copy.deepcopy(
+            {
+                "network": self.network.state_dict(),
+                "optimiser": self.optimiser.state_dict(),
+                "rng": self.rng.bit_generator.state,
+            }
+        )
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
         """Restore :meth:`state_dict`'s copy; Adam's state is refused (``ValueError``) unless it fits the network's
@@ -277,8 +305,14 @@ def _states(demonstrations: Sequence[np.ndarray]) -> np.ndarray:
     return np.concatenate([np.asarray(d)[1:] for d in demonstrations])
 
 
-def tpil(self_domain: Domain, expert_domain: Domain, demonstrations: Sequence[np.ndarray], tasks: Sequence[str],
-         settings: AdversarialSettings, seed: int) -> AdversarialImitation:  # fmt: skip
+def tpil(
+    self_domain: Domain,
+    expert_domain: Domain,
+    demonstrations: Sequence[np.ndarray],
+    tasks: Sequence[str],
+    settings: AdversarialSettings,
+    seed: int,
+) -> AdversarialImitation:
     """TPIL's discriminator: ``demonstrations`` (expert-domain observation arrays (T + 1, d_y)) against the agent
     and ``settings.failure_episodes`` uniform-random expert-domain episodes per target task of ``tasks`` (generator
     ``[seed, 2]``), both domains' observations zero-padded to the wider width, with domain confusion."""
@@ -286,20 +320,35 @@ def tpil(self_domain: Domain, expert_domain: Domain, demonstrations: Sequence[np
     width = max(env.observation_space.shape[0], np.shape(demonstrations[0])[-1])
     env.close()
     failures = failure_states(expert_domain, tasks, settings.failure_episodes, np.random.default_rng([int(seed), 2]))
-    return AdversarialImitation(lambda obs: pad(obs, width), pad(_states(demonstrations), width), settings, seed,
-                                negatives=pad(failures, width), domain_confusion=True, kind="tpil")  # fmt: skip
+    return AdversarialImitation(
+        lambda obs: pad(obs, width),
+        pad(_states(demonstrations), width),
+        settings,
+        seed,
+        negatives=pad(failures, width),
+        domain_confusion=True,
+        kind="tpil",
+    )
 
 
-def sail(self_domain: Domain, expert_domain: Domain, demonstrations: Sequence[np.ndarray],
-         settings: AdversarialSettings, seed: int) -> AdversarialImitation:  # fmt: skip
+def sail(
+    self_domain: Domain,
+    expert_domain: Domain,
+    demonstrations: Sequence[np.ndarray],
+    settings: AdversarialSettings,
+    seed: int,
+) -> AdversarialImitation:
     """SAIL's discriminator, distilled to state-occupancy matching: the expert demonstrations' ``task_dims``
     against the agent's own ``task_dims``, no learned map, no domain classifier."""
     for domain in (self_domain, expert_domain):
         if not domain.task_dims:
             raise ValueError(f"SAIL compares task-space states, and domain {domain.name!r} declares no task_dims")
     if len(self_domain.task_dims) != len(expert_domain.task_dims):
-        raise ValueError(f"SAIL: domains {self_domain.name!r} and {expert_domain.name!r} have task_dims of different "
-                         f"lengths ({self_domain.task_dims}, {expert_domain.task_dims})")  # fmt: skip
+        raise ValueError(
+            f"SAIL: domains {self_domain.name!r} and {expert_domain.name!r} have task_dims of different "
+            f"lengths ({self_domain.task_dims}, {expert_domain.task_dims})"
+        )
     mine, theirs = list(self_domain.task_dims), list(expert_domain.task_dims)
-    return AdversarialImitation(lambda obs: np.asarray(obs)[..., mine], _states(demonstrations)[:, theirs], settings,
-                                seed, kind="sail")  # fmt: skip
+    return AdversarialImitation(
+        lambda obs: np.asarray(obs)[..., mine], _states(demonstrations)[:, theirs], settings, seed, kind="sail"
+    )

@@ -53,11 +53,26 @@ from gama.errors import UsageError
 from gama.grid import Backend, Job, run_grid
 from gama.rundir import atomic_write, run_lock
 
-__all__ = ["DailConfig", "full_config", "quick_config", "grid_points", "score_key", "rl_run_dir", "mean_std", "run",
-           "summarise", "write_tables", "plot_curves", "fit_alignment", "fit_and_score"]  # fmt: skip
+__all__ = [
+    "DailConfig",
+    "full_config",
+    "quick_config",
+    "grid_points",
+    "score_key",
+    "rl_run_dir",
+    "mean_std",
+    "run",
+    "summarise",
+    "write_tables",
+    "plot_curves",
+    "fit_alignment",
+    "fit_and_score",
+]
 
-CURVES = {"alignment": ("gama-pa", "gama-da", "pretrain"),
-          "adaptation": ("gama-pa", "gama-da", "self-demo", *SAC_BASELINES)}
+CURVES = {
+    "alignment": ("gama-pa", "gama-da", "pretrain"),
+    "adaptation": ("gama-pa", "gama-da", "self-demo", *SAC_BASELINES),
+}
 UNALIGNED = ("self-demo", *ADVERSARIAL)  # adaptation-curve methods without an alignment task set: N = 0
 # settings younger than some results files: a file without them has no job that depends on them
 NEW_SETTINGS = ("rl", "baselines", "adversarial")
@@ -88,7 +103,12 @@ class DailConfig:
         unknown = [m for m in self.methods if m not in METHODS]
         if unknown:
             raise UsageError(f"unknown methods {unknown}; choose from: {', '.join(METHODS)}")
-        if not self.problems or self.seeds < 1 or self.rollouts < 1 or (self.episodes is not None and self.episodes < 1):
+        if (
+            not self.problems
+            or self.seeds < 1
+            or self.rollouts < 1
+            or (self.episodes is not None and self.episodes < 1)
+        ):
             raise UsageError("a grid needs at least one problem, seed, rollout and alignment episode")
         if not self.alignment_ns or not self.adaptation_ks or min(self.adaptation_ks) < 1:
             raise UsageError(f"N and K values must be >= 1, got {self.alignment_ns} and {self.adaptation_ks}")
@@ -102,8 +122,10 @@ class DailConfig:
         object.__setattr__(self, "adaptation_ks", tuple(sorted(set(self.adaptation_ks))))
         outside = [s for s in self.only_seeds if not 0 <= s < self.seeds]
         if outside:
-            raise UsageError(f"--only-seeds {outside}: the grid's seeds are 0..{self.seeds - 1}; raise --seeds to "
-                             f"{max(outside) + 1} or drop them")  # fmt: skip
+            raise UsageError(
+                f"--only-seeds {outside}: the grid's seeds are 0..{self.seeds - 1}; raise --seeds to "
+                f"{max(outside) + 1} or drop them"
+            )
         object.__setattr__(self, "only_seeds", tuple(sorted(set(self.only_seeds))))
         GamaConfig(**self.gama)  # a bad override fails here
         if TRUTH_PROXY in self.methods:
@@ -111,8 +133,10 @@ class DailConfig:
 
             for problem in map(get_problem, self.problems):
                 if not has_truth_alignment(problem.pair):
-                    raise UsageError(f"methods: {TRUTH_PROXY} needs a pair with an exact ground truth; {problem.name}'s "
-                                     f"pair {problem.pair} has none: drop {problem.name} or {TRUTH_PROXY}")
+                    raise UsageError(
+                        f"methods: {TRUTH_PROXY} needs a pair with an exact ground truth; {problem.name}'s "
+                        f"pair {problem.pair} has none: drop {problem.name} or {TRUTH_PROXY}"
+                    )
         unknown = [b for b in self.baselines if b not in BASELINES]
         if unknown:
             raise UsageError(f"baselines: unknown baselines {unknown}; choose from: {', '.join(BASELINES)}")
@@ -135,9 +159,17 @@ def quick_config(**overrides: Any) -> DailConfig:
     shared alignment per N and seed), 2 seeds, N in {2, 12}, K in {1, 5}, 10-episode task sets, short GAMA and
     cloning, 2 scored episodes per task, Table 1's quick baseline fits for the RL methods (when named; their SAC
     budget is the default's)."""
-    quick = {"problems": ("D-R2R", "D-R2P"), "seeds": 2, "alignment_ns": (2, 12), "adaptation_ks": (1, 5), "episodes": 10,
-             "rollouts": 2, "bc": BCSettings(steps=1000, hidden=(64, 64)), "gama": dict(QUICK_GAMA),
-             "baselines": table1.quick_config().hyper}  # fmt: skip
+    quick = {
+        "problems": ("D-R2R", "D-R2P"),
+        "seeds": 2,
+        "alignment_ns": (2, 12),
+        "adaptation_ks": (1, 5),
+        "episodes": 10,
+        "rollouts": 2,
+        "bc": BCSettings(steps=1000, hidden=(64, 64)),
+        "gama": dict(QUICK_GAMA),
+        "baselines": table1.quick_config().hyper,
+    }
     return DailConfig(**{**quick, **overrides})
 
 
@@ -188,8 +220,10 @@ def _task_set(pair: str, root: str | None, episodes: int | None, target_episodes
 def _restricted(task_set: TaskSet, tasks: Sequence[str]) -> TaskSet:
     missing = [t for t in tasks if t not in task_set.alignment]
     if missing:
-        raise UsageError(f"the {task_set.pair} task set has no alignment task {missing[0]!r}; regenerate it with all "
-                         f"12 (gama data make {task_set.pair} --force)")  # fmt: skip
+        raise UsageError(
+            f"the {task_set.pair} task set has no alignment task {missing[0]!r}; regenerate it with all "
+            f"12 (gama data make {task_set.pair} --force)"
+        )
     return replace(task_set, alignment={t: task_set.alignment[t] for t in tasks})
 
 
@@ -200,8 +234,13 @@ def fit_alignment(config: DailConfig, out: Path, root: str | None, pair: str, n:
     order = next(get_problem(p).alignment_order for p in config.problems if get_problem(p).pair == pair)
     task_set = _task_set(pair, root, config.episodes, max(config.adaptation_ks))
     started = time.perf_counter()
-    alignment = align(_restricted(task_set, order[:n]), seed=seed, config=GamaConfig.for_pair(pair, **config.gama),
-                      out=_alignment_dir(out, pair, n, seed), progress=False)  # fmt: skip
+    alignment = align(
+        _restricted(task_set, order[:n]),
+        seed=seed,
+        config=GamaConfig.for_pair(pair, **config.gama),
+        out=_alignment_dir(out, pair, n, seed),
+        progress=False,
+    )
     return {"seconds": round(time.perf_counter() - started, 1), "gama_loss": alignment.info.get("gama_loss")}
 
 
@@ -209,13 +248,24 @@ def _random_alignment(task_set: TaskSet, seed: int, config: DailConfig) -> Any:
     """GAMA's maps as initialised (one alignment step, every other stage skipped): the random-map floor."""
     from gama.align import align
 
-    untrained = GamaConfig.for_pair(task_set.pair, **{**config.gama, "model_steps": 0, "pretrain_steps": 0,
-                                                      "align_steps": 1, "inverse_steps": 0, "restarts": 1})  # fmt: skip
+    untrained = GamaConfig.for_pair(
+        task_set.pair,
+        **{**config.gama, "model_steps": 0, "pretrain_steps": 0, "align_steps": 1, "inverse_steps": 0, "restarts": 1},
+    )
     return align(task_set, seed=seed, config=untrained, progress=False)
 
 
-def fit_and_score(config: DailConfig, out: Path, root: str | None, problem_name: str, method: str, n: int, k: int,
-                  seed: int, progress: bool = False) -> dict[str, Any]:  # fmt: skip
+def fit_and_score(
+    config: DailConfig,
+    out: Path,
+    root: str | None,
+    problem_name: str,
+    method: str,
+    n: int,
+    k: int,
+    seed: int,
+    progress: bool = False,
+) -> dict[str, Any]:
     """One job of the second stage: fit ``method`` at (N, K) for ``seed`` and score it on the target tasks (an RL
     method checkpoints its SAC run in ``out/rl/<job>/``, with a progress bar if ``progress``)."""
     from gama.alignment import Alignment
@@ -228,9 +278,21 @@ def fit_and_score(config: DailConfig, out: Path, root: str | None, problem_name:
         alignment = Alignment.load(_alignment_dir(out, problem.pair, n, seed))
     elif method == "random-map":
         alignment = _random_alignment(_restricted(task_set, problem.alignment_tasks(n)), seed, config)
-    policy_for = method_policy(method, problem, task_set, alignment, n, k, seed, config.bc, rl=config.rl,
-                               run_dir=rl_run_dir(out, problem_name, method, n, k, seed),
-                               hyper=config.baselines, progress=progress, adversarial=config.adversarial)  # fmt: skip
+    policy_for = method_policy(
+        method,
+        problem,
+        task_set,
+        alignment,
+        n,
+        k,
+        seed,
+        config.bc,
+        rl=config.rl,
+        run_dir=rl_run_dir(out, problem_name, method, n, k, seed),
+        hyper=config.baselines,
+        progress=progress,
+        adversarial=config.adversarial,
+    )
     result = score(problem, policy_for, eval_seeds(seed, config.rollouts))
     return {**result, "seconds": round(time.perf_counter() - started, 1)}
 
@@ -253,8 +315,10 @@ def run(
         # a file older than the RL methods has no RL job, so any RL settings agree with it: record them
         results["settings"] |= {k: settings[k] for k in NEW_SETTINGS if k not in results["settings"]}
         if results["settings"] != settings:
-            raise UsageError(f"{path} holds results made with other settings ({results['settings']}, now "
-                             f"{settings}); choose another --out or delete it")  # fmt: skip
+            raise UsageError(
+                f"{path} holds results made with other settings ({results['settings']}, now "
+                f"{settings}); choose another --out or delete it"
+            )
         for pair in dict.fromkeys(get_problem(p).pair for p in config.problems):  # no alignment of another GamaConfig
             aligned = any(key.startswith(f"{pair} N=") for key in results["alignments"])
             table1.check_gama_config(results, pair, config.gama, path, aligned)
@@ -281,8 +345,9 @@ def run(
             return on_done
 
         _atomic_json(path, results)
-        alignments = [Job(f"{pair} N={n} seed={s}", fit_alignment, (config, out, root, pair, n, s))
-                      for pair, n, s in todo]  # fmt: skip
+        alignments = [
+            Job(f"{pair} N={n} seed={s}", fit_alignment, (config, out, root, pair, n, s)) for pair, n, s in todo
+        ]
         run_grid(alignments, record("alignments"), backend, progress=progress, desc="dail alignments")
         # a bar per SAC run where the jobs run in this process (several workers' bars would overwrite each other)
         here = progress and (backend is None or (backend.workers == 1 and not backend.ray))
@@ -308,8 +373,11 @@ def summarise(results: dict[str, Any], config: DailConfig) -> list[dict[str, Any
     rows = []
     for problem in config.problems:
         for curve, method, n, k in _curve_points(config):
-            got = {s: scores[score_key(problem, method, n, k, s)] for s in range(config.seeds)
-                   if score_key(problem, method, n, k, s) in scores}  # fmt: skip
+            got = {
+                s: scores[score_key(problem, method, n, k, s)]
+                for s in range(config.seeds)
+                if score_key(problem, method, n, k, s) in scores
+            }
             if not got:
                 continue
             norm = []
@@ -317,8 +385,11 @@ def summarise(results: dict[str, Any], config: DailConfig) -> list[dict[str, Any
                 lo, hi = (scores.get(score_key(problem, m, 0, 0, s)) for m in REFERENCES)
                 norm.append(normalised(r["score"], lo["score"], hi["score"]) if lo and hi else float("nan"))
             row = {"problem": problem, "curve": curve, "method": method, "N": n, "K": k, "seeds": len(got)}
-            for name, values in (("score", [r["score"] for r in got.values()]), ("norm", norm),
-                                 ("return", [r["return"] for r in got.values()])):  # fmt: skip
+            for name, values in (
+                ("score", [r["score"] for r in got.values()]),
+                ("norm", norm),
+                ("return", [r["return"] for r in got.values()]),
+            ):
                 row[f"{name}_mean"], row[f"{name}_std"] = mean_std(values)
             rows.append(row)
     return rows
@@ -333,11 +404,17 @@ def _curve_points(config: DailConfig) -> list[tuple[str, str, int, int]]:
     if "sac-true" in config.methods:
         points.append(("reference", "sac-true", 0, 0))
     for method in CURVES["alignment"]:
-        points += [("alignment", method, n, 0 if method == "pretrain" else k_max) for n in config.alignment_ns
-                   if method in config.methods]  # fmt: skip
+        points += [
+            ("alignment", method, n, 0 if method == "pretrain" else k_max)
+            for n in config.alignment_ns
+            if method in config.methods
+        ]
     for method in CURVES["adaptation"]:
-        points += [("adaptation", method, 0 if method in UNALIGNED else n_max, k) for k in config.adaptation_ks
-                   if method in config.methods]  # fmt: skip
+        points += [
+            ("adaptation", method, 0 if method in UNALIGNED else n_max, k)
+            for k in config.adaptation_ks
+            if method in config.methods
+        ]
     return points
 
 
@@ -360,22 +437,34 @@ def format_tables(rows: Sequence[dict[str, Any]], config: DailConfig) -> str:
     n_max, k_max = max(config.alignment_ns), max(config.adaptation_ks)
     refs = [m for m in (*REFERENCES, "random-map", "sac-true") if m in REFERENCES or m in config.methods]
     sac = f", SAC on the true reward ({config.rl.steps} steps)" if "sac-true" in refs else ""
-    lines = [f"Raw task scores (success rate; write: fraction of vertices), references and the random map at N={n_max}, "
-             f"K={k_max}{sac}:", "", "| problem | " + " | ".join(map(_name, refs)) + " |", "|---|" + "---|" * len(refs)]  # fmt: skip
+    lines = [
+        f"Raw task scores (success rate; write: fraction of vertices), references and the random map at N={n_max}, "
+        f"K={k_max}{sac}:",
+        "",
+        "| problem | " + " | ".join(map(_name, refs)) + " |",
+        "|---|" + "---|" * len(refs),
+    ]
     for problem in config.problems:
         got = [cells.get((problem, "reference", m, *((n_max, k_max) if m == "random-map" else (0, 0)))) for m in refs]
-        lines.append(f"| {problem} | " + " | ".join("pending" if r is None else f"{r['score_mean']:.3f} ± "
-                                                      f"{r['score_std']:.3f}" for r in got) + " |")  # fmt: skip
+        lines.append(
+            f"| {problem} | "
+            + " | ".join("pending" if r is None else f"{r['score_mean']:.3f} ± {r['score_std']:.3f}" for r in got)
+            + " |"
+        )
     for curve, axis, values in (("alignment", "N", config.alignment_ns), ("adaptation", "K", config.adaptation_ks)):
         if curve not in _curves(config):
             continue
         other = f"K={k_max} target demonstrations" if curve == "alignment" else f"N={n_max} alignment tasks"
         if curve == "adaptation" and any(m in SAC_BASELINES for m in config.methods):
             other += f", SAC for {config.rl.steps} environment steps in the + SAC rows"
-        lines += ["", f"{curve.capitalize()} complexity: normalised score against {axis} ({other}; Pretrain uses "
-                  "none, Self-Demo, TPIL and SAIL no alignment):", "",
-                  "| problem | method | " + " | ".join(f"{axis}={v}" for v in values) + " |",
-                  "|---|---|" + "---|" * len(values)]  # fmt: skip
+        lines += [
+            "",
+            f"{curve.capitalize()} complexity: normalised score against {axis} ({other}; Pretrain uses "
+            "none, Self-Demo, TPIL and SAIL no alignment):",
+            "",
+            "| problem | method | " + " | ".join(f"{axis}={v}" for v in values) + " |",
+            "|---|---|" + "---|" * len(values),
+        ]
         for problem in config.problems:
             for method in [m for m in CURVES[curve] if m in config.methods]:
                 row = []
@@ -424,8 +513,10 @@ def plot_curves(results: dict[str, Any], config: DailConfig, out: Path) -> list[
         fig, axes = plt.subplots(1, len(config.problems), figsize=(3.4 * len(config.problems), 3.0), squeeze=False)
         for ax, problem in zip(axes[0], config.problems):
             for method in [m for m in CURVES[curve] if m in config.methods]:
-                mine = sorted((r for r in rows if (r["problem"], r["curve"], r["method"]) == (problem, curve, method)),
-                              key=lambda r: r[axis])  # fmt: skip
+                mine = sorted(
+                    (r for r in rows if (r["problem"], r["curve"], r["method"]) == (problem, curve, method)),
+                    key=lambda r: r[axis],
+                )
                 if mine:
                     x = [r[axis] for r in mine]
                     mean, std = np.array([r["norm_mean"] for r in mine]), np.array([r["norm_std"] for r in mine])

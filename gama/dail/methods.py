@@ -27,8 +27,20 @@ from gama.domains import get_domain
 from gama.errors import UnknownName, UsageError
 from gama.rollouts import Policy, UniformPolicy, rollout
 
-__all__ = ["METHODS", "REFERENCES", "PROXY", "TRUTH_PROXY", "ADVERSARIAL", "SAC_BASELINES", "RL_METHODS",
-           "BCSettings", "eval_seeds", "proxy_envs", "score", "method_policy"]  # fmt: skip
+__all__ = [
+    "METHODS",
+    "REFERENCES",
+    "PROXY",
+    "TRUTH_PROXY",
+    "ADVERSARIAL",
+    "SAC_BASELINES",
+    "RL_METHODS",
+    "BCSettings",
+    "eval_seeds",
+    "proxy_envs",
+    "score",
+    "method_policy",
+]
 
 METHODS: dict[str, str] = {
     "gama-pa": "GAMA-PA",  # g . pi_y,T . f, pi_y,T cloned on the expert-domain target demonstrations
@@ -105,9 +117,11 @@ def _task_demos(task_set: TaskSet, task: str, side: int, k: int) -> list[Episode
     """The first ``k`` target demonstrations of ``task`` on ``side`` (0 = self, 1 = expert)."""
     available = task_set.target[task][side]
     if len(available) < k:
-        raise ValueError(f"pair {task_set.pair!r}: task {task!r} has {len(available)} target demonstrations per "
-                         f"side, {k} are needed; regenerate the task set with more (gama data make "
-                         f"--target-episodes)")  # fmt: skip
+        raise ValueError(
+            f"pair {task_set.pair!r}: task {task!r} has {len(available)} target demonstrations per "
+            f"side, {k} are needed; regenerate the task set with more (gama data make "
+            f"--target-episodes)"
+        )
     return available[:k]
 
 
@@ -121,8 +135,15 @@ def _clone(obs: np.ndarray, act: np.ndarray, seed: int, bc: BCSettings) -> Polic
     return behavioral_cloning(obs, act, seed=seed, steps=bc.steps, hidden=bc.hidden)
 
 
-def proxy_envs(method: str, problem: Problem, task_set: TaskSet, n: int, k: int, seed: int,
-               hyper: Mapping[str, Mapping[str, Any]] | None = None) -> dict[str, ProxyReward]:  # fmt: skip
+def proxy_envs(
+    method: str,
+    problem: Problem,
+    task_set: TaskSet,
+    n: int,
+    k: int,
+    seed: int,
+    hyper: Mapping[str, Mapping[str, Any]] | None = None,
+) -> dict[str, ProxyReward]:
     """Each target task's self-domain env paying ``method``'s proxy reward (a :data:`PROXY` row, its baseline's
     state map fitted on the first ``n`` alignment tasks with ``hyper[baseline]``, or :data:`TRUTH_PROXY`, the
     pair's exact map) against that task's first ``k`` expert demonstrations: what that row's SAC trains on."""
@@ -137,19 +158,32 @@ def proxy_envs(method: str, problem: Problem, task_set: TaskSet, n: int, k: int,
         fit_kwargs = (hyper or {}).get(PROXY[method], {})
         state_map = fitter(PROXY[method])(aligned, np.random.default_rng([seed, 1]), **fit_kwargs)
     else:
-        raise UnknownName(f"method {method!r} has no proxy reward; the proxy rows are "
-                          f"{', '.join([*PROXY, TRUTH_PROXY])}")  # fmt: skip
+        raise UnknownName(
+            f"method {method!r} has no proxy reward; the proxy rows are {', '.join([*PROXY, TRUTH_PROXY])}"
+        )
     demos = {task: [e.observations for e in _task_demos(task_set, task, 1, k)] for task in problem.targets}
-    space = ComparisonSpace.fit(state_map.map_states, [d for ds in demos.values() for d in ds],
-                                get_domain(problem.expert_domain).agent_dims)  # fmt: skip
+    space = ComparisonSpace.fit(
+        state_map.map_states, [d for ds in demos.values() for d in ds], get_domain(problem.expert_domain).agent_dims
+    )
     x = get_domain(problem.self_domain)
-    return {task: ProxyReward(x.make(task), space.embed, [space.expert(d) for d in demos[task]])
-            for task in problem.targets}  # fmt: skip
+    return {
+        task: ProxyReward(x.make(task), space.embed, [space.expert(d) for d in demos[task]]) for task in problem.targets
+    }
 
 
-def _rl_policy(method: str, problem: Problem, task_set: TaskSet, n: int, k: int, seed: int, rl: SACSettings,
-               run_dir: Path, hyper: Mapping[str, Mapping[str, Any]], progress: bool,
-               adversarial: AdversarialSettings) -> Policy:  # fmt: skip
+def _rl_policy(
+    method: str,
+    problem: Problem,
+    task_set: TaskSet,
+    n: int,
+    k: int,
+    seed: int,
+    rl: SACSettings,
+    run_dir: Path,
+    hyper: Mapping[str, Mapping[str, Any]],
+    progress: bool,
+    adversarial: AdversarialSettings,
+) -> Policy:
     """One goal-conditioned SAC policy for all target tasks: on each task's proxy reward from the baseline's state
     map, fitted on the first ``n`` alignment tasks (truth-rl: the pair's exact map), and that task's first ``k``
     expert demonstrations; for TPIL and SAIL, on the reward of a discriminator of every target task's first ``k``
@@ -162,20 +196,36 @@ def _rl_policy(method: str, problem: Problem, task_set: TaskSet, n: int, k: int,
 
         x, y = get_domain(problem.self_domain), get_domain(problem.expert_domain)
         demos = [e.observations for e in _target_episodes(task_set, problem, 1, k)]
-        hook = (adv.tpil(x, y, demos, problem.targets, adversarial, seed) if method == "tpil"
-                else adv.sail(x, y, demos, adversarial, seed))  # fmt: skip
+        hook = (
+            adv.tpil(x, y, demos, problem.targets, adversarial, seed)
+            if method == "tpil"
+            else adv.sail(x, y, demos, adversarial, seed)
+        )
     if method in PROXY or method == TRUTH_PROXY:
         envs = proxy_envs(method, problem, task_set, n, k, seed, hyper)
     else:
         envs = {task: get_domain(problem.self_domain).make(task) for task in problem.targets}
-    return train_sac(MultiTaskEnv(envs), run_dir, rl, seed, progress=progress, desc=f"{method} N={n} K={k} seed={seed}",
-                     hook=hook)  # fmt: skip
+    return train_sac(
+        MultiTaskEnv(envs), run_dir, rl, seed, progress=progress, desc=f"{method} N={n} K={k} seed={seed}", hook=hook
+    )
 
 
-def method_policy(method: str, problem: Problem, task_set: TaskSet, alignment: Any, n: int, k: int, seed: int,
-                  bc: BCSettings, *, rl: SACSettings | None = None, run_dir: Path | None = None,
-                  hyper: Mapping[str, Mapping[str, Any]] | None = None, progress: bool = False,
-                  adversarial: AdversarialSettings | None = None) -> Callable[[str], Policy]:  # fmt: skip
+def method_policy(
+    method: str,
+    problem: Problem,
+    task_set: TaskSet,
+    alignment: Any,
+    n: int,
+    k: int,
+    seed: int,
+    bc: BCSettings,
+    *,
+    rl: SACSettings | None = None,
+    run_dir: Path | None = None,
+    hyper: Mapping[str, Mapping[str, Any]] | None = None,
+    progress: bool = False,
+    adversarial: AdversarialSettings | None = None,
+) -> Callable[[str], Policy]:
     """``policy_for(task)`` of one method: ``alignment`` (an object with ``map_states``, ``map_actions`` and
     ``inverse_map_states``, for gama-pa, gama-da and random-map) learned on the first ``n`` alignment tasks;
     ``k`` target demonstrations per target task and side. The RL methods (:data:`RL_METHODS`) train SAC under
@@ -185,10 +235,22 @@ def method_policy(method: str, problem: Problem, task_set: TaskSet, alignment: A
     x = get_domain(problem.self_domain)
     if method in RL_METHODS:
         if run_dir is None:
-            raise UsageError(f"method {method!r} trains SAC: method_policy needs run_dir, a directory for its "
-                             "checkpoints")  # fmt: skip
-        policy = _rl_policy(method, problem, task_set, n, k, seed, rl or SACSettings(), Path(run_dir), hyper or {},
-                            progress, adversarial or AdversarialSettings())  # fmt: skip
+            raise UsageError(
+                f"method {method!r} trains SAC: method_policy needs run_dir, a directory for its checkpoints"
+            )
+        policy = _rl_policy(
+            method,
+            problem,
+            task_set,
+            n,
+            k,
+            seed,
+            rl or SACSettings(),
+            Path(run_dir),
+            hyper or {},
+            progress,
+            adversarial or AdversarialSettings(),
+        )
         return lambda task: policy
     if method == "self-expert":
         return x.expert

@@ -18,17 +18,35 @@ from gama.domains import get_pair
 from gama.envs.reacher import WRITE_WAYPOINTS
 from gama.errors import UnknownName, UsageError
 
-__all__ = ["WALL_ORDER", "CRITERIA", "Problem", "PROBLEMS", "get_problem", "sanity_problem", "task_kind", "task_score",
-           "normalised"]
+__all__ = [
+    "WALL_ORDER",
+    "CRITERIA",
+    "Problem",
+    "PROBLEMS",
+    "get_problem",
+    "sanity_problem",
+    "task_kind",
+    "task_score",
+    "normalised",
+]
 
 # The 12 wall goals in the order alignment tasks are added. Every block of four covers the four directions
 # (e, w, n, s); the first block already covers the three radii; over the three blocks each direction takes each
 # radius once. So N = 1 is one goal, N = 2 two opposite goals, N = 4 every direction and radius, N = 12 all.
 WALL_ORDER: tuple[str, ...] = (
-    "wall-0.20-e", "wall-0.20-w", "wall-0.15-n", "wall-0.25-s",
-    "wall-0.25-e", "wall-0.15-w", "wall-0.20-n", "wall-0.15-s",
-    "wall-0.15-e", "wall-0.25-w", "wall-0.25-n", "wall-0.20-s",
-)  # fmt: skip
+    "wall-0.20-e",
+    "wall-0.20-w",
+    "wall-0.15-n",
+    "wall-0.25-s",
+    "wall-0.25-e",
+    "wall-0.15-w",
+    "wall-0.20-n",
+    "wall-0.15-s",
+    "wall-0.15-e",
+    "wall-0.25-w",
+    "wall-0.25-n",
+    "wall-0.20-s",
+)
 _CORNERS = tuple(f"corner-{r}-{d}" for r in ("0.15", "0.20", "0.25") for d in ("ne", "nw", "sw", "se"))
 
 
@@ -55,8 +73,10 @@ class Problem:
         object.__setattr__(self, "targets", tuple(self.targets))
         pair = get_pair(self.pair)
         x, y = pair.domains
-        for field, tasks, table in (("alignment_order", self.alignment_order, "alignment_tasks"),
-                                    ("targets", self.targets, "target_tasks")):  # fmt: skip
+        for field, tasks, table in (
+            ("alignment_order", self.alignment_order, "alignment_tasks"),
+            ("targets", self.targets, "target_tasks"),
+        ):
             if not tasks:
                 raise UsageError(f"problem {self.name!r}: {field} names no task")
             if len(set(tasks)) != len(tasks):
@@ -64,8 +84,10 @@ class Problem:
             for domain in (x, y):
                 missing = [t for t in tasks if t not in getattr(domain, table)]
                 if missing:
-                    raise UsageError(f"problem {self.name!r}: domain {domain.name!r} has no {table[:-6]} task "
-                                     f"{missing[0]!r}; choose from: {', '.join(getattr(domain, table))}")  # fmt: skip
+                    raise UsageError(
+                        f"problem {self.name!r}: domain {domain.name!r} has no {table[:-6]} task "
+                        f"{missing[0]!r}; choose from: {', '.join(getattr(domain, table))}"
+                    )
 
     @property
     def self_domain(self) -> str:
@@ -78,16 +100,24 @@ class Problem:
     def alignment_tasks(self, n: int) -> tuple[str, ...]:
         """The first ``n`` alignment tasks (the paper's N), nested in ``n``."""
         if not 1 <= n <= len(self.alignment_order):
-            raise UsageError(f"problem {self.name!r} has {len(self.alignment_order)} alignment tasks; N must be in "
-                             f"1..{len(self.alignment_order)}, got {n}")  # fmt: skip
+            raise UsageError(
+                f"problem {self.name!r} has {len(self.alignment_order)} alignment tasks; N must be in "
+                f"1..{len(self.alignment_order)}, got {n}"
+            )
         return self.alignment_order[:n]
 
     def to_dict(self) -> dict[str, Any]:
         """The problem as JSON-ready data, with its domains and each target's success criterion spelled out."""
-        return {"name": self.name, "pair": self.pair, "self_domain": self.self_domain,
-                "expert_domain": self.expert_domain, "alignment_order": list(self.alignment_order),
-                "targets": list(self.targets), "description": self.description,
-                "success": {kind: CRITERIA[kind] for kind in dict.fromkeys(task_kind(t) for t in self.targets)}}  # fmt: skip
+        return {
+            "name": self.name,
+            "pair": self.pair,
+            "self_domain": self.self_domain,
+            "expert_domain": self.expert_domain,
+            "alignment_order": list(self.alignment_order),
+            "targets": list(self.targets),
+            "description": self.description,
+            "success": {kind: CRITERIA[kind] for kind in dict.fromkeys(task_kind(t) for t in self.targets)},
+        }
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> Problem:
@@ -103,21 +133,35 @@ class Problem:
         problem = cls(**{f: data[f] for f in fields if f in data})
         wrong = [f for f in derived if f in data and data[f] != problem.to_dict()[f]]
         if wrong:
-            raise UsageError(f"problem {problem.name!r}: {wrong[0]} is {data[wrong[0]]!r}, but pair {problem.pair!r} "
-                             f"gives {problem.to_dict()[wrong[0]]!r}")  # fmt: skip
+            raise UsageError(
+                f"problem {problem.name!r}: {wrong[0]} is {data[wrong[0]]!r}, but pair {problem.pair!r} "
+                f"gives {problem.to_dict()[wrong[0]]!r}"
+            )
         return problem
 
 
 _R2R, _R2P = "the 12 corner goals (12 new reach targets)", "push the block to the destination"
-PROBLEMS: dict[str, Problem] = {p.name: p for p in (
-    Problem("D-R2R", "reach2-dyn", WALL_ORDER, _CORNERS, f"dynamics: reach2 <- reach2 with noisy dynamics; {_R2R}"),
-    Problem("D-R2P", "reach2-dyn", WALL_ORDER, ("push",), f"dynamics: reach2 <- reach2 with noisy dynamics; {_R2P}"),
-    Problem("E-R2R", "reach2-reach3", WALL_ORDER, _CORNERS, f"embodiment: reach2 <- reach3; {_R2R}"),
-    Problem("E-R2P", "reach2-reach3", WALL_ORDER, ("push",), f"embodiment: reach2 <- reach3; {_R2P}"),
-    Problem("V-R2R", "reach2-reach2tp1", WALL_ORDER, _CORNERS, f"viewpoint: reach2 <- 30-degree third person; {_R2R}"),
-    Problem("V-R2W", "reach2-reach2tp2", WALL_ORDER, ("write",),
-            "viewpoint: reach2 <- 180-degree third person; trace the letters' 7 vertices"),
-)}  # fmt: skip
+PROBLEMS: dict[str, Problem] = {
+    p.name: p
+    for p in (
+        Problem("D-R2R", "reach2-dyn", WALL_ORDER, _CORNERS, f"dynamics: reach2 <- reach2 with noisy dynamics; {_R2R}"),
+        Problem(
+            "D-R2P", "reach2-dyn", WALL_ORDER, ("push",), f"dynamics: reach2 <- reach2 with noisy dynamics; {_R2P}"
+        ),
+        Problem("E-R2R", "reach2-reach3", WALL_ORDER, _CORNERS, f"embodiment: reach2 <- reach3; {_R2R}"),
+        Problem("E-R2P", "reach2-reach3", WALL_ORDER, ("push",), f"embodiment: reach2 <- reach3; {_R2P}"),
+        Problem(
+            "V-R2R", "reach2-reach2tp1", WALL_ORDER, _CORNERS, f"viewpoint: reach2 <- 30-degree third person; {_R2R}"
+        ),
+        Problem(
+            "V-R2W",
+            "reach2-reach2tp2",
+            WALL_ORDER,
+            ("write",),
+            "viewpoint: reach2 <- 180-degree third person; trace the letters' 7 vertices",
+        ),
+    )
+}
 
 
 def get_problem(name: str) -> Problem:

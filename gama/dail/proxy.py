@@ -35,8 +35,9 @@ class ComparisonSpace:
     scale: Standardizer
 
     @classmethod
-    def fit(cls, map_states: Callable[[np.ndarray], np.ndarray], expert_states: Sequence[np.ndarray],
-            dims: Sequence[int]) -> ComparisonSpace:  # fmt: skip
+    def fit(
+        cls, map_states: Callable[[np.ndarray], np.ndarray], expert_states: Sequence[np.ndarray], dims: Sequence[int]
+    ) -> ComparisonSpace:
         """Scale each of ``dims`` by its spread over every state of ``expert_states`` (the demonstrations the
         reward follows, arrays (T + 1, expert obs dim)); a constant dim keeps scale 1."""
         dims = tuple(int(d) for d in dims)
@@ -74,12 +75,16 @@ class ProxyReward(gym.Wrapper):
             raise ValueError("ProxyReward needs at least one demonstration to follow")
         shapes = {np.shape(d)[1:] for d in demonstrations}
         if len(shapes) != 1 or len(next(iter(shapes))) != 1:
-            raise ValueError(f"demonstrations must be (T + 1, m) arrays of one width m, got shapes "
-                             f"{[np.shape(d) for d in demonstrations]}")  # fmt: skip
+            raise ValueError(
+                f"demonstrations must be (T + 1, m) arrays of one width m, got shapes "
+                f"{[np.shape(d) for d in demonstrations]}"
+            )
         horizon = max(len(d) for d in demonstrations)
         # (T_max + 1, n_demos, m), each demonstration held at its last state past its end
-        self.demonstrations = np.stack([np.concatenate([d, np.repeat(d[-1:], horizon - len(d), axis=0)])
-                                        for d in map(np.asarray, demonstrations)], axis=1)  # fmt: skip
+        self.demonstrations = np.stack(
+            [np.concatenate([d, np.repeat(d[-1:], horizon - len(d), axis=0)]) for d in map(np.asarray, demonstrations)],
+            axis=1,
+        )
         self.embed = embed
         self.t = 0
 
@@ -109,8 +114,10 @@ class MultiTaskEnv(gym.Env):
         first = self.envs[self.tasks[0]]
         for name, env in self.envs.items():
             if env.observation_space != first.observation_space or env.action_space != first.action_space:
-                raise ValueError(f"task {name!r}: its observation and action spaces differ from task "
-                                 f"{self.tasks[0]!r}'s; one policy needs one layout")  # fmt: skip
+                raise ValueError(
+                    f"task {name!r}: its observation and action spaces differ from task "
+                    f"{self.tasks[0]!r}'s; one policy needs one layout"
+                )
         self.observation_space, self.action_space = first.observation_space, first.action_space
         self.task: str | None = None
 

@@ -47,8 +47,7 @@ from tqdm.auto import tqdm
 
 from gama.rundir import CheckpointError, atomic_write, load_optimiser, run_lock
 
-__all__ = ["SACSettings", "AdversarialSettings", "TrainingHook", "SACPolicy", "new_sac", "train_sac",
-           "CHECKPOINT"]
+__all__ = ["SACSettings", "AdversarialSettings", "TrainingHook", "SACPolicy", "new_sac", "train_sac", "CHECKPOINT"]
 
 CHECKPOINT = "checkpoint.json"  # the record; it names the tensor file (module docstring)
 _OLD_CHECKPOINT = "checkpoint.pkl"  # version 0.1's pickle: refused, never opened
@@ -72,8 +71,10 @@ class SACSettings:
 
     def __post_init__(self) -> None:
         if self.steps < 1 or self.batch_size < 1 or self.learning_starts < 0 or not self.hidden:
-            raise ValueError(f"SACSettings needs steps >= 1, batch_size >= 1, learning_starts >= 0 and at least one "
-                             f"hidden layer, got {self}")  # fmt: skip
+            raise ValueError(
+                f"SACSettings needs steps >= 1, batch_size >= 1, learning_starts >= 0 and at least one "
+                f"hidden layer, got {self}"
+            )
         object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
 
 
@@ -96,11 +97,14 @@ class AdversarialSettings:
     def __post_init__(self) -> None:
         object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
         positive = ("batch_size", "update_every", "updates", "recent", "failure_episodes")
-        bad = [f for f in positive if getattr(self, f) < 1] + [f for f in ("learning_rate", "reward_clip")
-                                                                if not getattr(self, f) > 0]  # fmt: skip
+        bad = [f for f in positive if getattr(self, f) < 1] + [
+            f for f in ("learning_rate", "reward_clip") if not getattr(self, f) > 0
+        ]
         if bad or not self.hidden or min(self.hidden) < 1 or self.domain_weight < 0:
-            raise ValueError(f"AdversarialSettings: {', '.join(bad) or 'hidden or domain_weight'} out of range in "
-                             f"{self}; the counts and sizes must be >= 1, the rates > 0, domain_weight >= 0")  # fmt: skip
+            raise ValueError(
+                f"AdversarialSettings: {', '.join(bad) or 'hidden or domain_weight'} out of range in "
+                f"{self}; the counts and sizes must be >= 1, the rates > 0, domain_weight >= 0"
+            )
 
 
 class TrainingHook(Protocol):
@@ -140,8 +144,16 @@ class _ResetState(gym.Wrapper):
         return self.env.reset(seed=seed, options=options)
 
 
-def _callbacks(out: Path, identity: dict[str, Any], recorder: _ResetState, every: int, budget: int, progress: bool,
-               desc: str, hook: TrainingHook | None) -> list[Any]:  # fmt: skip
+def _callbacks(
+    out: Path,
+    identity: dict[str, Any],
+    recorder: _ResetState,
+    every: int,
+    budget: int,
+    progress: bool,
+    desc: str,
+    hook: TrainingHook | None,
+) -> list[Any]:
     from stable_baselines3.common.callbacks import BaseCallback
 
     class Checkpoints(BaseCallback):
@@ -164,8 +176,14 @@ def _callbacks(out: Path, identity: dict[str, Any], recorder: _ResetState, every
         """A tqdm bar over the budget's environment steps, with the mean return of the last training episodes."""
 
         def _on_training_start(self) -> None:
-            self.bar = tqdm(total=budget, initial=self.model.num_timesteps, desc=desc, disable=not progress,
-                            leave=False, unit="step")  # fmt: skip
+            self.bar = tqdm(
+                total=budget,
+                initial=self.model.num_timesteps,
+                desc=desc,
+                disable=not progress,
+                leave=False,
+                unit="step",
+            )
 
         def _on_step(self) -> bool:
             self.bar.update(1)
@@ -185,8 +203,9 @@ def _tensor_path(out: Path, sha256: str) -> Path:
     return out / f"checkpoint-{sha256[:16]}.pt"
 
 
-def _save(out: Path, identity: dict[str, Any], model: Any, recorder: _ResetState | None,
-          hook: TrainingHook | None = None) -> None:  # fmt: skip
+def _save(
+    out: Path, identity: dict[str, Any], model: Any, recorder: _ResetState | None, hook: TrainingHook | None = None
+) -> None:
     """Write the checkpoint (module docstring): everything to resume (``recorder`` given; ``hook``'s state too), or
     the finished policy alone (None); then remove the tensor files that the record no longer names."""
     import torch
@@ -412,14 +431,34 @@ def new_sac(env: Any, settings: SACSettings, seed: int | None, replay_buffer_cla
     reseed every generator (and the env's next reset)."""
     from stable_baselines3 import SAC
 
-    return _unlogged(SAC("MlpPolicy", env, learning_rate=settings.learning_rate, buffer_size=settings.steps,
-               learning_starts=settings.learning_starts, batch_size=settings.batch_size, gamma=settings.gamma,
-               replay_buffer_class=replay_buffer_class, policy_kwargs={"net_arch": list(settings.hidden)},
-               seed=None if seed is None else int(seed), device="cpu", verbose=0))  # fmt: skip
+    return _unlogged(
+        SAC(
+            "MlpPolicy",
+            env,
+            learning_rate=settings.learning_rate,
+            buffer_size=settings.steps,
+            learning_starts=settings.learning_starts,
+            batch_size=settings.batch_size,
+            gamma=settings.gamma,
+            replay_buffer_class=replay_buffer_class,
+            policy_kwargs={"net_arch": list(settings.hidden)},
+            seed=None if seed is None else int(seed),
+            device="cpu",
+            verbose=0,
+        )
+    )
 
 
-def train_sac(env: gym.Env, out: Path, settings: SACSettings, seed: int, checkpoint_every: int = 5000,
-              progress: bool = True, desc: str = "SAC", hook: TrainingHook | None = None) -> SACPolicy:  # fmt: skip
+def train_sac(
+    env: gym.Env,
+    out: Path,
+    settings: SACSettings,
+    seed: int,
+    checkpoint_every: int = 5000,
+    progress: bool = True,
+    desc: str = "SAC",
+    hook: TrainingHook | None = None,
+) -> SACPolicy:
     """Train SAC on ``env`` for ``settings.steps`` environment steps from ``seed`` (SB3's ``seed``: the global
     generators, the action space and the env's first reset), checkpointing into ``out`` and resuming from its
     checkpoint if there is one (module docstring); return the deterministic policy. ``out`` is locked while the

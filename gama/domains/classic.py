@@ -97,11 +97,19 @@ register_domain(
 )
 
 for name, env_id, expert, description in (
-    ("cart", "dail/CartpoleSwingup-v0", _cartpole_expert,
-     "continuous-force cart-pole swing-up; task: balance with the cart at a target position"),
-    ("cart50", "dail/CartpoleSwingup50-v0", _cartpole50_expert,
-     "the cart-pole swing-up stepped every 0.05 s (the pendulum's step; not in the paper)"),
-):  # fmt: skip
+    (
+        "cart",
+        "dail/CartpoleSwingup-v0",
+        _cartpole_expert,
+        "continuous-force cart-pole swing-up; task: balance with the cart at a target position",
+    ),
+    (
+        "cart50",
+        "dail/CartpoleSwingup50-v0",
+        _cartpole50_expert,
+        "the cart-pole swing-up stepped every 0.05 s (the pendulum's step; not in the paper)",
+    ),
+):
     register_domain(
         Domain(
             name=name,
@@ -153,5 +161,6 @@ for name, expert, description in (
     ("pen-cart", "cart", "pendulum <- cart-pole swing-up (embodiment mismatch)"),
     ("pen-cart50", "cart50", "pendulum <- cart-pole swing-up stepped every 0.05 s (pen-cart, time steps matched)"),
 ):
-    register_pair(Pair(name=name, self_domain="pen", expert_domain=expert, ground_truth=_POLE_TRUTH,
-                       description=description))  # fmt: skip
+    register_pair(
+        Pair(name=name, self_domain="pen", expert_domain=expert, ground_truth=_POLE_TRUTH, description=description)
+    )
