@@ -123,7 +123,8 @@ def _parse_map(text: str, labels: Sequence[str], size: int, field: str, what: st
             names = ", ".join(labels)
             names = names if len(names) <= 80 else names[:77] + "..."  # a 10^6-action MDP has 10^6 names
             raise CliError(
-                f"{field}[{i}]: {shown(tok)} is neither an index nor {'an' if what == 'action' else 'a'} {what} name of M_y ({names})"
+                f"{field}[{i}]: {shown(tok)} is neither an index nor "
+                f"{'an' if what == 'action' else 'a'} {what} name of M_y ({names})"
             )
     return out
 

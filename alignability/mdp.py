@@ -158,7 +158,8 @@ class FiniteMDP:
                     raise InvalidMDP(f"transitions[{s}][{a}]: {shown(nxt)} is not a state index; write an int")
                 if not 0 <= int(nxt) < n_states:
                     raise InvalidMDP(
-                        f"transitions[{s}][{a}]: next state {short_str(Fraction(int(nxt)))} is out of range; states are 0..{n_states - 1}"
+                        f"transitions[{s}][{a}]: next state {short_str(Fraction(int(nxt)))} is out of range; "
+                        f"states are 0..{n_states - 1}"
                     )
                 out.append(int(nxt))
             trans.append(tuple(out))

@@ -93,7 +93,8 @@ def to_fraction(value: object, where: str, error: type[Exception] = ValueError) 
         raise error(f"{where}: got {type(value).__name__} {shown(value)}; expected an int, Fraction, str or float")
     if result is None or abs(result.numerator) >= _TOO_BIG or result.denominator >= _TOO_BIG:
         raise error(
-            f"{where}: {shown(value) if isinstance(value, str) else short_str(result)} has more than {MAX_DIGITS} digits in its numerator or denominator "
+            f"{where}: {shown(value) if isinstance(value, str) else short_str(result)} has more than {MAX_DIGITS} "
+            "digits in its numerator or denominator "
             f"(written out in full); numbers may have at most {MAX_DIGITS} digits each"
         )
     return result

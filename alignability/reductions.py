@@ -102,7 +102,10 @@ def check_reduction(mx: FiniteMDP, my: FiniteMDP, phi: Sequence[int], psi: Seque
             sy, ay = phi[s], psi[a]
             if not oy[sy, ay]:
                 continue
-            where = f"(s_x={mx.state_label(s)}, a_x={mx.action_label(a)}) -> (s_y={my.state_label(sy)}, a_y={my.action_label(ay)})"
+            where = (
+                f"(s_x={mx.state_label(s)}, a_x={mx.action_label(a)}) -> "
+                f"(s_y={my.state_label(sy)}, a_y={my.action_label(ay)})"
+            )
             if not ox[s, a]:
                 found.append(
                     Violation("optimality", s, a, sy, ay, f"optimality (eq. 1): O_y = 1 but O_x = 0 at {where}")
@@ -130,7 +133,8 @@ def check_reduction(mx: FiniteMDP, my: FiniteMDP, phi: Sequence[int], psi: Seque
                     None,
                     int(sy),
                     None,
-                    f"surjectivity (eq. 2): state {my.state_label(int(sy))} of M_y has an optimal pair but no preimage under phi",
+                    f"surjectivity (eq. 2): state {my.state_label(int(sy))} of M_y has an optimal pair "
+                    "but no preimage under phi",
                 )
             )
     for ay in np.flatnonzero(oy.any(axis=0)):
@@ -142,7 +146,8 @@ def check_reduction(mx: FiniteMDP, my: FiniteMDP, phi: Sequence[int], psi: Seque
                     None,
                     None,
                     int(ay),
-                    f"surjectivity (eq. 2): action {my.action_label(int(ay))} of M_y is optimal somewhere but has no preimage under psi",
+                    f"surjectivity (eq. 2): action {my.action_label(int(ay))} of M_y is optimal somewhere "
+                    "but has no preimage under psi",
                 )
             )
     return ReductionCheck(Reduction(phi, psi), tuple(found), my.n_states, my.n_actions)

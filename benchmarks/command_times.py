@@ -6,7 +6,8 @@ them), then each other command the README gives a time for (``gama dail --quick`
 
 Prints one row per command: the README's claim, the measured wall seconds and their ratio, with the load
 average before and after (the machine should be otherwise idle). ``--full`` also runs the commands whose claim is
-for their full settings (``gama align`` without ``--quick``). The measured times are recorded in docs/experiments/command-times.md, which ``tests/test_tour.py`` holds the README's claims to (within
+for their full settings (``gama align`` without ``--quick``). The measured times are recorded in
+docs/experiments/command-times.md, which ``tests/test_tour.py`` holds the README's claims to (within
 20%).
 """
 

@@ -179,7 +179,10 @@ def benchmark(names: Sequence[str], episodes: int, first_seed: int, slow: bool) 
 
 
 def format_table(rows: list[dict]) -> str:
-    head = f"{'domain':<10} {'task':<13} {'n':>3} {'expert':>17} {'success':>7} {'random':>9} {'reference':>9} {'ref ret':>9} {'score':>6}"
+    head = (
+        f"{'domain':<10} {'task':<13} {'n':>3} {'expert':>17} {'success':>7} {'random':>9} "
+        f"{'reference':>9} {'ref ret':>9} {'score':>6}"
+    )
     lines = [head, "-" * len(head)]
     for r in rows:
         success = "n/a" if r["success"] is None else f"{r['success']:.0%}"

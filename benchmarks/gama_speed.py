@@ -162,7 +162,8 @@ def main(argv: list[str] | None = None) -> None:
     if args.compile is not None:
         print(f"torch {torch.__version__}, 1 thread, {args.compile} steps a stage after {args.compile} warm-up steps")
         print(
-            "| pair | stage | eager: ms a step | compiled: ms a step | eager / compiled | compilation s |\n|---|---|---|---|---|---|"
+            "| pair | stage | eager: ms a step | compiled: ms a step | eager / compiled | compilation s |\n"
+            "|---|---|---|---|---|---|"
         )
         for pair in args.pairs:
             compare_compile(task_sets[pair], GamaConfig.for_pair(pair), args.compile)

@@ -99,8 +99,8 @@ def main(argv: list[str] | None = None) -> None:
     print("|" + "---|" * len(header))
     for family, n, t_exact, t_actions, t_pi, t_vi, ratio_pi, ratio_vi, ties, bits, err in rows:
         print(
-            f"| {family} | {n} | {t_exact:.2f} | {t_actions:.3f} | {t_pi:.3f} | {t_vi:.2f} | {ratio_pi:.1f} | {ratio_vi:.2f} "
-            f"| {ties} | {bits} | {err:.1e} |"
+            f"| {family} | {n} | {t_exact:.2f} | {t_actions:.3f} | {t_pi:.3f} | {t_vi:.2f} "
+            f"| {ratio_pi:.1f} | {ratio_vi:.2f} | {ties} | {bits} | {err:.1e} |"
         )
 
 

@@ -686,7 +686,8 @@ def _combine_restarts(run: Run, candidates: list[Alignment], kept: int) -> Align
 
     Restarts that both work differ by a part of their error, which the mean cancels in part; the distance
     guard keeps out a restart on another branch (the reacher's other elbow, the pendulum's mirror), which is
-    far from the kept one (docs/gama.md, "Restarts and their mean"). Deterministic: a resumed run recombines the same."""
+    far from the kept one (docs/gama.md, "Restarts and their mean"). Deterministic: a resumed run recombines the
+    same."""
     within, base = run.config.average_restarts_within, candidates[kept]
     z = torch.cat([d[0][i] for d, i in zip(run.x_data, run.eval_idx)])
     with torch.no_grad():
@@ -737,7 +738,8 @@ def _check_finite(losses: dict[str, Any], step: int, stage: str, checkpoint: Pat
 
 
 def _passes(count: int, n: int, every: int) -> bool:
-    """Whether going from ``count - n`` to ``count`` passed a multiple of ``every`` (``count % every == 0`` for n = 1)."""
+    """Whether going from ``count - n`` to ``count`` passed a multiple of ``every``
+    (``count % every == 0`` for n = 1)."""
     return count // every > (count - n) // every
 
 

@@ -1,7 +1,8 @@
 """A learned alignment ``(f, g, f^-1)`` as a saved, loadable object (:class:`Alignment`) and its networks.
 
 An :class:`Alignment` maps raw numpy observations and actions; its directory holds ``alignment.json``
-(layout, config, the run's record, the weights' SHA-256) and ``alignment.pt`` (weights). :func:`gama.align.align` makes one.
+(layout, config, the run's record, the weights' SHA-256) and ``alignment.pt`` (weights). :func:`gama.align.align`
+makes one.
 """
 
 from __future__ import annotations
@@ -300,7 +301,8 @@ class TruthAlignment:
 
 
 def has_truth_alignment(pair: str) -> bool:
-    """Whether ``pair`` has a :class:`TruthAlignment` (a linear ground truth on the agent entries with an action map)."""
+    """Whether ``pair`` has a :class:`TruthAlignment` (a linear ground truth on the agent entries with an
+    action map)."""
     try:
         TruthAlignment(pair)
     except ValueError:

@@ -1,4 +1,5 @@
-"""The catalogue ``gama envs`` prints: the registered domains (observation and action layout, tasks) and pairs (ground truth).
+"""The catalogue ``gama envs`` prints: the registered domains (observation and action layout, tasks) and pairs
+(ground truth).
 
 The catalogue is built from the registry (:mod:`gama.domains`) and from each environment's spaces, so it
 cannot drift from what the code does.

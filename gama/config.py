@@ -55,7 +55,8 @@ PAIR_DEFAULTS: dict[str, dict[str, Any]] = {
 # mistaken for one made with the new default (a resumed checkpoint or a Table 1 cache would mix the two).
 _BEFORE_FIELD: dict[str, Any] = {"model_lr_decay": False}
 # Fields that change no restart's training: how restarts are combined, and how often a run logs and checkpoints
-# (a resumed run's weights do not depend on where it was checkpointed). A run directory stays resumable when they change.
+# (a resumed run's weights do not depend on where it was checkpointed). A run directory stays resumable when they
+# change.
 _UNTRAINED_FIELDS = ("restarts", "average_restarts_within", "log_every", "checkpoint_every")
 
 

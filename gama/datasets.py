@@ -128,7 +128,8 @@ def _pair_tasks(pair: Pair) -> tuple[Domain, Domain, list[str], list[str]]:
     others = sorted({q.name for q in pairs().values() if q.name != pair.name and _slug_key(q.name) == key})
     if not _slug(pair.name) or others:
         raise ValueError(
-            f"pair {pair.name!r} would share its task-set directory {_slug(pair.name)!r} with pairs {others} (characters "
+            f"pair {pair.name!r} would share its task-set directory {_slug(pair.name)!r} with pairs {others} "
+            "(characters "
             "outside [-_A-Za-z0-9] become '_', case is ignored) or its name is empty; rename the pair"
         )
     return x, y, alignment, target

@@ -56,7 +56,8 @@ class Affine(nn.Module):
 
     @classmethod
     def standardize(cls, data: np.ndarray, min_scale: float = 1e-3) -> Affine:
-        """Mean 0 and standard deviation 1 on ``data`` (rows are samples); near-constant columns keep scale ``min_scale``."""
+        """Mean 0 and standard deviation 1 on ``data`` (rows are samples); near-constant columns keep scale
+        ``min_scale``."""
         data = np.asarray(data, dtype=np.float64)
         return cls(data.mean(axis=0), np.maximum(data.std(axis=0), min_scale))
 

@@ -193,7 +193,8 @@ def load_optimiser(optimiser: Any, state: Any) -> None:
     """Load an Adam ``state`` into ``optimiser``, refused (ValueError) unless its hyper-parameters are the
     optimiser's own (the learning rate, which a schedule moves, need only be finite and >= 0) and each parameter's
     state is none or Adam's (a scalar step, moments of the parameter's shape), all finite: torch loads others that
-    fail only at the next step, or train on from a NaN. GAMA's, SAC's and TPIL's and SAIL's optimisers load through it."""
+    fail only at the next step, or train on from a NaN. GAMA's, SAC's and TPIL's and SAIL's optimisers load through
+    it."""
     import torch
 
     def settings() -> list[dict[str, Any]]:  # the learning rate is a schedule's current value: checked apart

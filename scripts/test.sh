@@ -16,4 +16,5 @@ fi
 python -m pip install -q torch==2.13.0 ${constraints[@]+"${constraints[@]}"} -e ".[test,cluster]"
 export OMP_NUM_THREADS=1 MUJOCO_GL=egl PYTHONHASHSEED=0
 ruff check .
+ruff format --check .
 python -m pytest -q -n 2 "$@"

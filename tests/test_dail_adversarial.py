@@ -1,7 +1,8 @@
 """TPIL and SAIL (:mod:`gama.dail.adversarial`): the discriminator learns on a tiny fixed set, TPIL's gradient
 reversal reverses and confuses its domain classifier, the relabelled reward is the current discriminator's, a
 killed SAC run with the adversarial reward resumes bit-identically (discriminator included), and both methods run
-through the ``gama dail`` grid on a tiny task set (plumbing, not numbers: docs/experiments/dail-baselines-results.md)."""
+through the ``gama dail`` grid on a tiny task set (plumbing, not numbers:
+docs/experiments/dail-baselines-results.md)."""
 
 from __future__ import annotations
 

@@ -38,7 +38,8 @@ json_values = st.recursive(
 
 @st.composite
 def mutated_dicts(draw) -> dict:
-    """A valid MDP dict with one value (a field, a row or an entry) replaced by arbitrary JSON, or a key dropped/added."""
+    """A valid MDP dict with one value (a field, a row or an entry) replaced by arbitrary JSON, or a key
+    dropped/added."""
     d = json.loads(json.dumps(draw(mdps(max_states=4, max_actions=3)).to_dict()))
     if draw(st.booleans()):
         d["states"] = [f"s{i}" for i in range(len(d["initial"]))]

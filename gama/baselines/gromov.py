@@ -4,7 +4,8 @@ internal distance structures, then read a state map off the coupling.
 Equal numbers of states are drawn from each domain, spread evenly over the alignment tasks; the
 intra-domain Euclidean distance matrices of the z-scored states (each matrix divided by its mean, so the
 domains' scales need not agree; z-scoring keeps velocities from drowning angles and commutes with the
-permutations and sign flips of Table 1's ground truths) are matched by POT's exact solver (square loss, uniform weights). By default the alignment task
+permutations and sign flips of Table 1's ground truths) are matched by POT's exact solver (square loss, uniform
+weights). By default the alignment task
 set's one piece of pairing information, which task a state came from, enters as a fused term
 (fused Gromov-Wasserstein, Vayer et al. 2019): moving mass between states of different tasks costs 1,
 traded off against the structure term by ``alpha`` (``task_weight=0`` gives plain GW). The problem is

@@ -26,7 +26,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "directory receives checkpoint.pt (resumable: rerun the same command after an interruption), "
         "log.csv (and with --tensorboard the same numbers for TensorBoard), and when done the alignment "
         "(alignment.json, alignment.pt) for `gama evaluate`. A full run takes about 9 minutes on pen-pen on a "
-        "2-core CPU; --quick about 1.5 minutes. Every GamaConfig field can be overridden. The defaults are the paper's where they worked and measured "
+        "2-core CPU; --quick about 1.5 minutes. Every GamaConfig field can be overridden. The defaults are the "
+        "paper's where they worked and measured "
         "departures where they did not; each pair adds its own measured settings (gama.config.PAIR_DEFAULTS: the "
         "discriminators compare windows of the demonstrations themselves, the reachers' take a gradient penalty). "
         "See docs/gama.md.",

@@ -11,7 +11,8 @@ where ``c_i`` is the (x, y) position of the distal end of link i: the next joint
 fingertip for i = k (joint 1 sits at the origin and carries no information). The fingertip-to-goal
 vector of gym's Reacher is left out on purpose. Tasks:
 
-* ``reach``: reward ``-||fingertip - goal|| - ||a||^2``; success (``info['is_success']``) when the fingertip ends within 0.05.
+* ``reach``: reward ``-||fingertip - goal|| - ||a||^2``; success (``info['is_success']``) when the fingertip ends
+  within 0.05.
 * ``push``: a block (a square on two slides, a face turned towards the destination) starts at
   ``box_start``; reward ``0.25 * (-d + 100 * [d < 0.05])`` with ``d`` the block's distance to the
   destination; the episode ends (success) when ``d < 0.05``. The block is not observed.
@@ -154,6 +155,10 @@ def reacher_xml(arm: Arm, box: tuple[tuple[float, float], float] | None = None) 
             'contype="1" conaffinity="1" friction="0 0 0" condim="1" rgba=".3 .3 .9 1"/></body>'
         )
     r = TARGET_RANGE
+    motors = "".join(
+        f'<motor joint="joint{i}" gear="{GEAR}" ctrllimited="true" ctrlrange="{-CTRL_LIMIT} {CTRL_LIMIT}"/>'
+        for i in range(arm.n_links)
+    )
     return f"""<mujoco model="reacher{arm.n_links}">
   <compiler angle="radian" inertiafromgeom="true"/>
   <option timestep="{TIMESTEP}" integrator="RK4" gravity="0 0 -9.81"/>
@@ -176,7 +181,7 @@ def reacher_xml(arm: Arm, box: tuple[tuple[float, float], float] | None = None) 
     </body>
   </worldbody>
   <actuator>
-    {"".join(f'<motor joint="joint{i}" gear="{GEAR}" ctrllimited="true" ctrlrange="{-CTRL_LIMIT} {CTRL_LIMIT}"/>' for i in range(arm.n_links))}
+    {motors}
   </actuator>
 </mujoco>"""
 
