@@ -6,7 +6,7 @@ table1`` does: on the self expert's own rollouts (also up to the domains' mirror
 self demonstrations, with the step the lowest GAMA loss selected and the wall time. The first row is the
 paper's appendix and the released code (lambda = 1e-3, discriminator rate 1e-5, map rate 1e-4, 8,000
 alignment steps, no averaging, selection over the whole run); each later row adds one change up to
-:class:`gama.align.GamaConfig`'s defaults, then single changes to the defaults (among them pen-pen's
+:class:`gama.config.GamaConfig`'s defaults, then single changes to the defaults (among them pen-pen's
 three-step discriminators), the last rows the reachers' settings and changes to them (each row is one
 run: restarts are not part of the benchmark). The fitted models' rate is constant (``model_lr_decay`` off, as
 it was before that option existed) except in the rows that say otherwise.
@@ -21,11 +21,11 @@ import time
 
 import numpy as np
 
-from gama.align import align
 from gama.config import GamaConfig
 from gama.datasets import load_task_set
 from gama.demos import held_out_split
 from gama.metrics import expert_states, state_map_error
+from gama.run import align
 
 PAPER = {
     "adversarial_weight": 1e-3,

@@ -32,13 +32,13 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from gama.align import Run
 from gama.alignment import Alignment
 from gama.config import GamaConfig
 from gama.datasets import load_task_set
 from gama.demos import held_out_split, transitions
 from gama.domains import get_pair
 from gama.metrics import expert_states, state_map_error
+from gama.run import Run
 
 
 class _Normalised(nn.Module):

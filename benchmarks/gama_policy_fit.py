@@ -30,12 +30,12 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from gama.align import Run
 from gama.config import GamaConfig
 from gama.datasets import load_task_set
 from gama.demos import held_out_split
 from gama.domains import get_domain, get_pair
 from gama.metrics import expert_states, state_map_error
+from gama.run import Run
 from gama.training import cosine_rate
 
 ROWS = {

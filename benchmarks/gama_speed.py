@@ -24,9 +24,9 @@ import time
 
 import torch
 
-from gama.align import Run, align
 from gama.config import GamaConfig
 from gama.datasets import DatasetError, load_task_set
+from gama.run import Run, align
 
 PAIRS = ("pen-pen", "pen-cart", "reach2-reach2tp2")
 # Table 1's settings before the half-length align stage (the baseline) and the default.

@@ -1,7 +1,7 @@
 """A learned alignment ``(f, g, f^-1)`` as a saved, loadable object (:class:`Alignment`) and its networks.
 
 An :class:`Alignment` maps raw numpy observations and actions; its directory holds ``alignment.json``
-(layout, config, the run's record, the weights' SHA-256) and ``alignment.pt`` (weights). :func:`gama.align.align`
+(layout, config, the run's record, the weights' SHA-256) and ``alignment.pt`` (weights). :func:`gama.run.align`
 makes one.
 """
 

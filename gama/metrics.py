@@ -77,7 +77,7 @@ def state_map_error(
 
     Args:
         map_states: self observations (N, dim_x) -> expert observations (N, dim_y), e.g.
-            :meth:`gama.align.Alignment.map_states` or a baseline's ``map_states``.
+            :meth:`gama.alignment.Alignment.map_states` or a baseline's ``map_states``.
         pair: a registered pair name (or the :class:`Pair`) that has a ground truth.
         self_obs: held-out self-domain observations, (N, dim_x), N >= 1.
         up_to_symmetry: the smallest error over the ground truth and its ``symmetries`` (one map for all

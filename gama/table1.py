@@ -1,7 +1,7 @@
 """``gama table1``: the paper's Table 1 (MDP alignment performance) and its Figure 3-style state-map plots.
 
 For each pair and seed, the self episodes of every alignment task are split (a fifth held out, at
-least one), GAMA (:func:`gama.align.align`) and every baseline (:mod:`gama.baselines`) are fitted on the
+least one), GAMA (:func:`gama.run.align`) and every baseline (:mod:`gama.baselines`) are fitted on the
 rest, and each learned state map is scored by Table 1's metric (:func:`gama.metrics.state_map_error`:
 mean l2 distance to the ground truth on its covered dims) on two sets of states no fit has seen: the
 self expert's own rollouts (:func:`gama.metrics.expert_states`, the table's main row, as ``gama
@@ -144,7 +144,7 @@ def quick_config(**overrides: Any) -> Table1Config:
 def _fitter(method: str, config: Table1Config, run_dir: Path, progress: bool) -> Callable[[Any, int], Any]:
     """``fit(task_set, seed) -> state map`` for a method of the table."""
     if method == "gama":
-        from gama.align import align  # torch, only when GAMA is fitted
+        from gama.run import align  # torch, only when GAMA is fitted
 
         def fit_gama(task_set: Any, seed: int) -> Any:
             return align(

@@ -1,4 +1,4 @@
-"""Small pieces of GAMA's training shared by the per-task loop (:mod:`gama.align`) and the batched models stage
+"""Small pieces of GAMA's training shared by the per-task loop (:mod:`gama.run`) and the batched models stage
 (:mod:`gama.batched`): the cosine rate schedule, and the windows of consecutive demonstration states the
 discriminators compare (``GamaConfig.discriminator_steps``)."""
 

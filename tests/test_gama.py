@@ -1,4 +1,4 @@
-"""GAMA (gama.align, gama.adapt, gama.evaluate): API and shapes, learning, checkpoints and resume, errors."""
+"""GAMA (gama.run, gama.adapt, gama.evaluate): API and shapes, learning, checkpoints and resume, errors."""
 
 import csv
 import dataclasses
@@ -15,7 +15,6 @@ import pytest
 import torch
 
 from gama.adapt import adapt_demonstrations, adapt_policy, behavioral_cloning
-from gama.align import NonFiniteLossError, Run, align
 from gama.alignment import Alignment
 from gama.cli import main
 from gama.config import GamaConfig
@@ -24,6 +23,7 @@ from gama.demos import Episode, transitions
 from gama.domains import get_domain
 from gama.metrics import expert_states, state_map_error
 from gama.rollouts import mean_return, rollout
+from gama.run import NonFiniteLossError, Run, align
 from gama.rundir import CheckpointError, content_sha256, run_lock
 from gama.training import window_starts
 

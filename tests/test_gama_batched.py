@@ -7,11 +7,11 @@ import dataclasses
 import pytest
 import torch
 
-from gama.align import Run, align
 from gama.batched import StackedMLP
 from gama.config import GamaConfig
 from gama.datasets import load_task_set, make_task_set
 from gama.networks import mlp
+from gama.run import Run, align
 
 torch.set_num_threads(1)
 

@@ -139,7 +139,7 @@ def test_an_unwritable_output_is_one_line(capsys, root: Path, tmp_path: Path):
 
 
 def test_ctrl_c_says_what_was_kept(capsys, monkeypatch, root: Path, tmp_path: Path):
-    module = importlib.import_module("gama.align")  # the module (``gama.align`` is the function)
+    module = importlib.import_module("gama.run")
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
@@ -209,8 +209,8 @@ def test_import_gama_registers_the_environments_without_torch():
         "assert 'torch' not in sys.modules, 'import gama pulled in torch'\n"
         "assert not any(m.startswith('gama.experts') for m in sys.modules), 'import gama pulled in the experts'\n"
         "from gama import align\n"
-        "import gama.align as module\n"
-        "assert callable(align) and module is align and gama.align is align, (align, module)\n"
+        "import gama.run\n"
+        "assert align is gama.align is gama.run.align, align\n"
         "from gama import Alignment\n"
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
@@ -332,7 +332,7 @@ def test_the_python_example_of_docs_gama_md_gets_gama_align_quicks_settings(monk
         seen.append(config)
         raise Stop
 
-    monkeypatch.setattr(importlib.import_module("gama.align"), "align", record)
+    monkeypatch.setattr(importlib.import_module("gama.run"), "align", record)
     with pytest.raises(Stop):
         cli.main(["align", "pen-pen", "--quick", "--out", str(tmp_path / "q"), "--root", str(root)])
     assert seen == [documented]

@@ -482,7 +482,7 @@ def test_alignability_refuses_dev_urandom_at_once(tmp_path, command):
 def test_gama_align_refuses_a_resigned_checkpoint_whose_step_is_outside_the_run(
     capsys, pen_pen_root, checkpointed, step
 ):
-    """10**9 ended in a traceback (cli/train.py); -1 resumed."""
+    """10**9 ended in a traceback (cli/align.py); -1 resumed."""
     _resave_checkpoint(checkpointed / "checkpoint.pt", step=step)
     argv = ["align", PAIR, "--out", str(checkpointed), "--root", str(pen_pen_root), *ONE_RESTART]
     _refused(_gama(capsys, *argv), "checkpoint.pt", f"records step {step}")

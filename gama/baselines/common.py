@@ -1,5 +1,5 @@
 """What every baseline shares: the agent-dim trajectories of an alignment task set, and the StateMap
-they return: self observations -> expert observations, like ``gama.align.Alignment.map_states`` (the
+they return: self observations -> expert observations, like ``gama.alignment.Alignment.map_states`` (the
 map acts on the agent dims; goal entries are copied, as the paper's reacher maps do)."""
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ __all__ = ["StateMap", "AlignmentData", "alignment_data", "FunctionStateMap", "S
 
 
 class StateMap(Protocol):
-    """A learned state correspondence, like ``gama.align.Alignment``: numpy in, numpy out."""
+    """A learned state correspondence, like ``gama.alignment.Alignment``: numpy in, numpy out."""
 
     def map_states(self, obs_x: np.ndarray) -> np.ndarray: ...
 

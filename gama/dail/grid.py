@@ -1,7 +1,7 @@
 """``gama dail``: the alignment- and adaptation-complexity curves (paper, Figures 4 and 5) as one resumable grid.
 
 Two stages, each a :func:`gama.grid.run_grid`: first one GAMA alignment per (pair, N, seed) that a fitted method
-needs, saved by :func:`gama.align.align` under ``out/alignments/`` and shared by the problems of one pair
+needs, saved by :func:`gama.run.align` under ``out/alignments/`` and shared by the problems of one pair
 (D-R2R/D-R2P, E-R2R/E-R2P); then one job per (problem, method, N, K, seed): fit the method's policy, score it
 on the problem's target tasks (:func:`gama.dail.methods.score`). Every finished job is recorded in
 ``out/results.json`` (written atomically) before the next, so a rerun of the same command recomputes nothing
@@ -229,7 +229,7 @@ def _restricted(task_set: TaskSet, tasks: Sequence[str]) -> TaskSet:
 
 def fit_alignment(config: DailConfig, out: Path, root: str | None, pair: str, n: int, seed: int) -> dict[str, Any]:
     """One job of the first stage: GAMA on the first ``n`` alignment tasks of ``pair``'s problems."""
-    from gama.align import align  # torch, only in the jobs
+    from gama.run import align  # torch, only in the jobs
 
     order = next(get_problem(p).alignment_order for p in config.problems if get_problem(p).pair == pair)
     task_set = _task_set(pair, root, config.episodes, max(config.adaptation_ks))
@@ -246,7 +246,7 @@ def fit_alignment(config: DailConfig, out: Path, root: str | None, pair: str, n:
 
 def _random_alignment(task_set: TaskSet, seed: int, config: DailConfig) -> Any:
     """GAMA's maps as initialised (one alignment step, every other stage skipped): the random-map floor."""
-    from gama.align import align
+    from gama.run import align
 
     untrained = GamaConfig.for_pair(
         task_set.pair,

@@ -1,4 +1,4 @@
-"""``gama align`` (learn an alignment by GAMA, :func:`gama.align.align`) and ``gama evaluate`` (Table 1's metric
+"""``gama align`` (learn an alignment by GAMA, :func:`gama.run.align`) and ``gama evaluate`` (Table 1's metric
 and zero-shot GAMA-PA, :func:`gama.evaluate.evaluate`). Both import torch only when they run, so that the other
 commands start without it."""
 
@@ -134,7 +134,7 @@ def _align_command(args: argparse.Namespace) -> int:
     except ValueError as err:
         raise UsageError(str(err)) from None
     task_set = load_task_set(pair, root=args.root)
-    from gama.align import align  # torch, once the names and the data are known to be good
+    from gama.run import align  # torch, once the names and the data are known to be good
 
     args.interrupted = (
         f"the run is kept in {args.out} up to its last checkpoint (every {config.checkpoint_every} "
