@@ -640,50 +640,11 @@ def test_cli_align_then_evaluate(data_root, tmp_path, capsys):
         == 0
     )
     assert "pen-pen seed 1: finished" in capsys.readouterr().out
-    assert (
-        main(
-            [
-                "align",
-                "pen-pen",
-                "--seed",
-                "1",
-                "--out",
-                str(tmp_path / "two"),
-                "--root",
-                str(data_root),
-                "--no-progress",
-                "--restarts",
-                "2",
-                "--average-restarts-within",
-                "100",
-                "--tensorboard",
-                *flags,
-            ]
-        )
-        == 0
-    )
+    two = ["align", "pen-pen", "--seed", "1", "--out", str(tmp_path / "two"), "--root", str(data_root), "--no-progress"]
+    two += ["--restarts", "2", "--average-restarts-within"]
+    assert main([*two, "100", "--tensorboard", *flags]) == 0
     assert "(mean of restarts [0, 1] of 2; losses [" in capsys.readouterr().out
-    assert (
-        main(
-            [
-                "align",
-                "pen-pen",
-                "--seed",
-                "1",
-                "--out",
-                str(tmp_path / "two"),
-                "--root",
-                str(data_root),
-                "--no-progress",
-                "--restarts",
-                "2",
-                "--average-restarts-within",
-                "0",
-                *flags,
-            ]
-        )
-        == 0
-    )
+    assert main([*two, "0", *flags]) == 0
     printed = capsys.readouterr().out  # the same restarts, the lowest-loss one alone
     assert " of 2; losses [" in printed and "(restart " in printed and "mean of" not in printed
     for restart in (0, 1):  # each restart's run directory has its own TensorBoard run
