@@ -21,15 +21,17 @@ import argparse
 import json
 from pathlib import Path
 
-from gama.dail.grid import mean_std, rl_run_dir, score_key
-from gama.dail.methods import PROXY, TRUTH_PROXY, BCSettings, eval_seeds, method_policy, proxy_envs
+from gama.dail.curves import rl_run_dir, score_key
+from gama.dail.methods import METHODS, BCSettings, Inputs, eval_seeds, method_policy, proxy_envs
 from gama.dail.problems import PROBLEMS, get_problem
-from gama.dail.rl import CHECKPOINT, SACSettings
+from gama.dail.rl import SACSettings
+from gama.dail.sac_checkpoints import CHECKPOINT
 from gama.datasets import load_task_set
 from gama.domains import get_domain
+from gama.experiment import mean_std
 from gama.rollouts import rollout
 
-ROWS = (*PROXY, TRUTH_PROXY)
+ROWS = tuple(m.name for m in METHODS.values() if m.sac and m.state_map)  # SAC on a proxy reward
 
 
 def _finished(
@@ -86,7 +88,8 @@ def main(argv: list[str] | None = None) -> int:
     for (name, method, n, k, seed), run in runs.items():
         problem = get_problem(name)
         task_set, x = task_sets[problem.pair], get_domain(problem.self_domain)
-        envs = proxy_envs(method, problem, task_set, n, k, seed, settings["baselines"])
+        inputs = Inputs(problem, task_set, n, k, seed, hyper=settings["baselines"])
+        envs = proxy_envs(inputs, METHODS[method].state_map)
         sac = method_policy(
             method, problem, task_set, None, n, k, seed, BCSettings(), rl=rl, run_dir=run, progress=False
         )

@@ -18,10 +18,11 @@ import json
 from pathlib import Path
 
 from gama.alignment import TruthAlignment, has_truth_alignment
-from gama.dail.grid import mean_std, score_key
+from gama.dail.curves import score_key
 from gama.dail.methods import BCSettings, eval_seeds, method_policy, score
 from gama.dail.problems import PROBLEMS, get_problem, normalised
 from gama.datasets import load_task_set
+from gama.experiment import mean_std
 
 WITH_TRUTH = tuple(name for name, problem in PROBLEMS.items() if has_truth_alignment(problem.pair))
 

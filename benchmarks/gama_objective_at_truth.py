@@ -38,7 +38,7 @@ from gama.datasets import load_task_set
 from gama.demos import held_out_split, transitions
 from gama.domains import get_pair
 from gama.metrics import expert_states, state_map_error
-from gama.run import Run
+from gama.stages import Run
 
 
 class _Normalised(nn.Module):

@@ -1,16 +1,15 @@
 """Benchmark: how close GAMA's fitted expert policies ``pi_y,Ti`` come to the expert, and what that does to the map.
 
-GAMA's BC term scores the composite ``g(pi_y(f(s)))`` against the self demonstrations; where the fitted
-``pi_y,Ti`` are off, a map that is off too can score better than the ground truth (docs/gama.md, "What is
-left on the reacher"). Each row fits the ``models`` stage of a run on Table 1's split (a fifth of each task's
-self episodes held out, ``default_rng([seed, 0])``) with one recipe, and prints the fitted policies' mean
-squared error against the expert's own decisions (clipped to the action box; normalised action units, the
-mean over tasks, on the expert demonstration states), as a ratio to the first row's. On ``--plain`` data
-(``gama data make PAIR --full --plain``) those decisions are the demonstrations' mean actions; on the
-varied sets the demonstrator's effort gain makes them 0.5-1 times larger, so the error there includes that
-scale. With ``--gama`` each row's run goes on through its pretrain and alignment stages (one restart; the
-result equals ``align`` with the row's config and ``restarts=1``) and Table 1's error of the selected map on
-the self expert's rollouts is printed. Rows:
+GAMA's BC term scores the composite ``g(pi_y(f(s)))`` against the self demonstrations; where the fitted ``pi_y,Ti`` are
+off, a map that is off too can score better than the ground truth (docs/experiments/gama-stability.md, "What is left on
+the reacher"). Each row fits the ``models`` stage of a run on Table 1's split (a fifth of each task's self episodes held
+out, ``default_rng([seed, 0])``) with one recipe, and prints the fitted policies' mean squared error against the
+expert's own decisions (clipped to the action box; normalised action units, the mean over tasks, on the expert
+demonstration states), as a ratio to the first row's. On ``--plain`` data (``gama data make PAIR --full --plain``) those
+decisions are the demonstrations' mean actions; on the varied sets the demonstrator's effort gain makes them 0.5-1 times
+larger, so the error there includes that scale. With ``--gama`` each row's run goes on through its pretrain and
+alignment stages (one restart; the result equals ``align`` with the row's config and ``restarts=1``) and Table 1's error
+of the selected map on the self expert's rollouts is printed. Rows:
 
 - ``constant``: 20,000 steps at a constant rate (the reachers' default before ``model_lr_decay``);
 - ``cosine``: the same steps on a cosine from the rate down to 0 (``model_lr_decay``);
@@ -35,7 +34,7 @@ from gama.datasets import load_task_set
 from gama.demos import held_out_split
 from gama.domains import get_domain, get_pair
 from gama.metrics import expert_states, state_map_error
-from gama.run import Run
+from gama.stages import Run
 from gama.training import cosine_rate
 
 ROWS = {

@@ -25,8 +25,10 @@ import time
 import torch
 
 from gama.config import GamaConfig
-from gama.datasets import DatasetError, load_task_set
-from gama.run import Run, align
+from gama.dataset_manifest import DatasetError
+from gama.datasets import load_task_set
+from gama.run import align
+from gama.stages import Run
 
 PAIRS = ("pen-pen", "pen-cart", "reach2-reach2tp2")
 # Table 1's settings before the half-length align stage (the baseline) and the default.

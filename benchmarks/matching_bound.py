@@ -34,8 +34,10 @@ def held_out_errors(paths: list[str]) -> dict[str, list[float]]:
     """GAMA's per-seed errors on the held-out demonstrations, by pair, from Table 1 ``results.json`` files."""
     found: dict[str, list[float]] = {}
     for path in paths:
-        for pair, by_method in json.loads(Path(path).read_text()).get("errors_held_out", {}).items():
-            found.setdefault(pair, []).extend(by_method.get("gama", {}).values())
+        for key, fit in json.loads(Path(path).read_text()).get("fits", {}).items():
+            pair, method, _ = key.split(" ")  # table1.fit_key
+            if method == "gama":
+                found.setdefault(pair, []).append(fit["error_held_out"])
     return found
 
 

@@ -4,7 +4,7 @@ GAMA keeps one expert policy ``pi_y,Ti`` per alignment task (paper, Algorithm 1)
 the models stage. Run one after the other the N policies cost a step of Python and small-matrix overhead each;
 stacked (:class:`StackedMLP`), their layers are N-deep batched matrix products (``torch.baddbmm``), one call per
 layer for all tasks (docs/benchmarks.md, "GAMA, per seed"). :func:`models_step` is
-:meth:`gama.run.Run._models_step` for every task at once: each policy gets the same updates as in the loop, on
+:meth:`gama.stages.Run._models_step` for every task at once: each policy gets the same updates as in the loop, on
 its own minibatch; a step counts as N one-task steps. Tensors are (task, batch, feature).
 """
 

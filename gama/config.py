@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import math
 from dataclasses import dataclass
@@ -13,7 +12,7 @@ from gama.domains import Pair, get_pair
 
 __all__ = ["GamaConfig", "PAIR_DEFAULTS", "QUICK_GAMA"]
 
-# Per-pair departures from GamaConfig's defaults, each measured (docs/gama.md, "Stability"): the reachers'
+# Per-pair departures from GamaConfig's defaults, each measured (docs/experiments/gama-stability.md): the reachers'
 # discriminators (8-dim states, 12 tasks) saturate without an R1 penalty, which slows the pendulums; their 12 expert
 # policies need more fitting steps (3000 leaves ~250 per task; 40000 with the decayed rate, and without P_x, which the
 # windows do not use, cost a third more than 20000 with it), which on the pendulum hurt; and one seed in five settles on
@@ -23,9 +22,9 @@ __all__ = ["GamaConfig", "PAIR_DEFAULTS", "QUICK_GAMA"]
 # predict), which did not help pen<->cart. The pendulums' windows are three steps long (their maps' error is in the
 # velocity, which one step of 0.05 s barely shows). pen<->pen's second restart replaces the one seed in five that
 # plateaus high, by its GAMA loss. Where two restarts agree (0.016-0.045 apart, against about 1 for another branch),
-# their mean map beat the kept one on 19 of the 20 reacher and pen<->pen seeds of Table 1's two data sets.
-# pen<->pen's and the reachers' align stage is half the paper-sized 20000 steps, and the reachers fit their 12 policies
-# as one batched model: on Table 1's 5 seeds their error stayed within a seed's spread of the longer stage's
+# their mean map beat the kept one on 19 of the 20 reacher and pen<->pen seeds of Table 1's two data sets. pen<->pen's
+# and the reachers' align stage is half the paper-sized 20000 steps, and the reachers fit their 12 policies as one
+# batched model: on Table 1's 5 seeds their error stayed within a seed's spread of the longer stage's
 # (docs/benchmarks.md, "Fewer alignment steps"), where pen<->cart's did not.
 _SCALED_STEPS = {"demo_discriminator": True, "transition_features": True}
 _RESTART_MEAN = {"restarts": 2, "average_restarts_within": 0.25}
@@ -51,9 +50,6 @@ PAIR_DEFAULTS: dict[str, dict[str, Any]] = {
     "reach2-dyn": _REACHER,
     "reach2-reach3": _REACHER,
 }
-# What a run saved before a field existed did, where that is not the field's default: such a run is not
-# mistaken for one made with the new default (a resumed checkpoint or a Table 1 cache would mix the two).
-_BEFORE_FIELD: dict[str, Any] = {"model_lr_decay": False}
 # Fields that change no restart's training: how restarts are combined, and how often a run logs and checkpoints
 # (a resumed run's weights do not depend on where it was checkpointed). A run directory stays resumable when they
 # change.
@@ -247,15 +243,6 @@ class GamaConfig:
         if unknown:
             raise ValueError(f"unknown GamaConfig fields {unknown}; known fields: {sorted(known)}")
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
-
-    @classmethod
-    def saved_with_defaults(cls, saved: Any) -> Any:
-        """A config dict saved by an earlier run with the options added since at what the run did (their
-        defaults, or :data:`_BEFORE_FIELD` where the default changed what a run does), to compare with
-        :meth:`to_dict`; anything else (an unknown field, not a dict) is returned as it is, so it compares unequal."""
-        with contextlib.suppress(TypeError, ValueError, AttributeError):
-            return cls.from_dict({**_BEFORE_FIELD, **saved}).to_dict()
-        return saved
 
     def trained_dict(self) -> dict[str, Any]:
         """:meth:`to_dict` without the fields that change no restart's training (how restarts are combined, how

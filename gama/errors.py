@@ -1,7 +1,7 @@
 """The errors a user can fix, which the command line prints as one line (exit status 2) instead of a traceback.
 
-The library's own live beside what they guard: :class:`gama.datasets.DatasetError` (a missing or damaged task set)
-and :class:`gama.rundir.CheckpointError` (a run directory that cannot be resumed or loaded).
+The library's own live beside what they guard: :class:`gama.dataset_manifest.DatasetError` (a missing or damaged
+task set) and :class:`gama.rundir.CheckpointError` (a run directory that cannot be resumed or loaded).
 """
 
 from __future__ import annotations

@@ -29,6 +29,7 @@ __all__ = [
     "check_sha256",
     "check_tensorboard",
     "content_sha256",
+    "differing_keys",
     "load_optimiser",
     "open_for_writing",
     "run_lock",
@@ -175,6 +176,14 @@ def content_sha256(obj: Any) -> str:
 
     feed(obj)
     return digest.hexdigest()
+
+
+def differing_keys(saved: Any, now: dict[str, Any]) -> str:
+    """What a saved settings dict (``saved``, from a file) and the current one differ in, for a refusal's message:
+    ``"differs in [...]"`` naming the keys, or what ``saved`` is where it is not a dict."""
+    if not isinstance(saved, dict):
+        return "none recorded" if saved is None else f"a {type(saved).__name__}, not a table"
+    return f"differs in {sorted(k for k in {*now, *saved} if saved.get(k) != now.get(k))}"
 
 
 def check_sha256(obj: Any, recorded: Any, path: Path, remedy: str) -> None:

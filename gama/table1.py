@@ -7,9 +7,10 @@ mean l2 distance to the ground truth on its covered dims) on two sets of states 
 self expert's own rollouts (:func:`gama.metrics.expert_states`, the table's main row, as ``gama
 evaluate``) and the held-out demonstrations (the demonstrator's noise, effort, decision period and
 warm-up reach more of the state space, so this row is harder).
-Results go to ``results.json`` in the output directory after every fit (written atomically), so an
-interrupted run picks up where it stopped; ``table1.csv``, ``table1.md`` and ``table1-maps.png`` are
-written from it at the end.
+This module is Table 1's specification of an experiment (:mod:`gama.experiment`): one stage of (pair, method,
+seed) fits, each recorded in ``results.json``'s ``"fits"`` under :func:`fit_key` as soon as it finishes, so an
+interrupted run picks up where it stopped; ``table1.csv``, ``table1.md`` and ``table1-maps.png`` are written
+from it at the end.
 """
 
 from __future__ import annotations
@@ -24,26 +25,27 @@ from typing import Any
 
 import numpy as np
 
-from gama import datasets
+from gama import experiment
+from gama.baselines import QUICK_HYPER
 from gama.config import QUICK_GAMA, GamaConfig
 from gama.demos import held_out_split
 from gama.domains import get_domain, get_pair
 from gama.errors import UsageError
-from gama.grid import Backend, Job, run_grid
-from gama.rundir import atomic_write, run_lock
+from gama.jobs import Backend, Job, in_this_process
+from gama.rundir import atomic_write
 
 __all__ = [
     "PAPER",
     "PAIRS",
-    "METHODS",
+    "ALIGNERS",
     "Table1Config",
     "quick_config",
     "full_config",
+    "fit_key",
     "run",
-    "check_gama_config",
     "summarise",
     "write_tables",
-    "plot_maps",
+    "plot_learned_against_truth",
     "fit_and_score",
 ]
 
@@ -84,7 +86,8 @@ PAPER_ROW = {
 
 # Table 1's pairs; reach2<->reach2-tp is the 180-degree variant (the one the released code had).
 PAIRS: tuple[str, ...] = ("pen-pen", "pen-cart", "reach2-reach2tp2")
-METHODS: dict[str, str] = {
+# The state-map learners the table compares: GAMA and the baselines (gama.baselines), name -> label.
+ALIGNERS: dict[str, str] = {
     "gama": "GAMA",
     "cca": "CCA",
     "uma": "UMA",
@@ -93,7 +96,10 @@ METHODS: dict[str, str] = {
     "random": "Random",
     "gw": "GW (not in paper)",
 }
-FIGURE_METHODS: tuple[str, ...] = ("gama", "cca", "if")  # as the paper's Figure 3
+FIGURE_ALIGNERS: tuple[str, ...] = ("gama", "cca", "if")  # as the paper's Figure 3
+# What one fit records, and the suffix of its columns in summarise's rows: the error on the expert's rollouts, the
+# same against the nearest of the ground truth and its symmetries, and on the held-out demonstrations.
+ERRORS = {"error": "", "error_up_to_symmetry": "_sym", "error_held_out": "_held"}
 
 
 @dataclass(frozen=True)
@@ -105,16 +111,16 @@ class Table1Config:
 
     pairs: tuple[str, ...] = PAIRS
     seeds: int = 5
-    methods: tuple[str, ...] = tuple(METHODS)
+    methods: tuple[str, ...] = tuple(ALIGNERS)
     gama: dict[str, Any] = field(default_factory=dict)  # GamaConfig overrides
     hyper: dict[str, dict[str, Any]] = field(default_factory=dict)  # baseline name -> fit keyword arguments
     episodes: int | None = None  # None: about 1e5 transitions per domain (gama.datasets.episodes_for_transitions)
     eval_episodes: int = 5  # expert rollouts per alignment task for the main row (gama.metrics.expert_states)
 
     def __post_init__(self) -> None:
-        unknown = [m for m in self.methods if m not in METHODS]
+        unknown = [m for m in self.methods if m not in ALIGNERS]
         if unknown:
-            raise UsageError(f"unknown methods {unknown}; choose from: {', '.join(METHODS)}")
+            raise UsageError(f"unknown methods {unknown}; choose from: {', '.join(ALIGNERS)}")
         if self.seeds < 1 or self.eval_episodes < 1:
             raise UsageError(f"seeds and eval_episodes must be >= 1, got {self.seeds} and {self.eval_episodes}")
         if not self.pairs:
@@ -122,6 +128,10 @@ class Table1Config:
 
     def to_dict(self) -> dict[str, Any]:
         return json.loads(json.dumps(dataclasses.asdict(self)))
+
+    def settings(self) -> dict[str, Any]:
+        """What the fits depend on: a resumed run must share them (pairs, methods and seeds may grow)."""
+        return {k: v for k, v in self.to_dict().items() if k in ("gama", "hyper", "episodes", "eval_episodes")}
 
 
 def full_config(**overrides: Any) -> Table1Config:
@@ -132,13 +142,13 @@ def full_config(**overrides: Any) -> Table1Config:
 def quick_config(**overrides: Any) -> Table1Config:
     """A short run (about 15 minutes on a 2-core CPU, docs/experiments/command-times.md): 2 seeds, the quick task
     sets, short GAMA (one restart, one-step discriminators) and neural-baseline training."""
-    quick = {
-        "seeds": 2,
-        "episodes": 10,
-        "gama": {**QUICK_GAMA, "inverse_steps": 0},
-        "hyper": {"if": {"rounds": 2, "steps_per_round": 600}, "ifo": {"steps": 1500}, "gw": {"n_points": 300}},
-    }
+    quick = {"seeds": 2, "episodes": 10, "gama": {**QUICK_GAMA, "inverse_steps": 0}, "hyper": QUICK_HYPER}
     return Table1Config(**{**quick, **overrides})
+
+
+def fit_key(pair: str, method: str, seed: int) -> str:
+    """The key of one fit's errors in ``results.json``'s ``"fits"``."""
+    return f"{pair} {method} seed={seed}"
 
 
 def _fitter(method: str, config: Table1Config, run_dir: Path, progress: bool) -> Callable[[Any, int], Any]:
@@ -162,41 +172,6 @@ def _fitter(method: str, config: Table1Config, run_dir: Path, progress: bool) ->
     return lambda task_set, seed: fit(task_set, np.random.default_rng([seed, 1]), **hyper)
 
 
-def check_gama_config(results: dict[str, Any], pair: str, overrides: dict[str, Any], path: Path, fitted: bool) -> None:
-    """Record the pair's resolved :class:`GamaConfig` in ``results["gama_config"]``, or, where GAMA results are
-    ``fitted`` for the pair already, refuse them if they were fitted under another one (``GamaConfig`` defaults and
-    ``PAIR_DEFAULTS`` change between versions, a results file's ``settings`` only hold the overrides). Options added
-    since the results were fitted take their defaults. Used by Table 1 and the DAIL grid."""
-    now = GamaConfig.for_pair(pair, **overrides).to_dict()
-    recorded = results.setdefault("gama_config", {})
-    saved = recorded.get(pair)
-    if saved is None and not fitted:
-        recorded[pair] = now
-        return
-    saved = GamaConfig.saved_with_defaults(saved)
-    if saved != now:
-        what = "no GamaConfig recorded"
-        if saved is not None:
-            what = f"differs in {sorted(k for k in {*now, *saved} if saved.get(k) != now.get(k))}"
-        raise UsageError(
-            f"{path} holds GAMA results for {pair} fitted with another GamaConfig ({what}); choose another --out, "
-            f"or delete the {pair!r} GAMA entries to refit them"
-        )
-
-
-def _task_set(pair: str, root: str | None, episodes: int | None, progress: bool) -> Any:
-    """The pair's task set under ``root``, generated first (``episodes`` per task and side) if there is none."""
-    if not datasets.task_set_dir(pair, root).exists():
-        n = episodes if episodes is not None else datasets.episodes_for_transitions(pair)
-        print(f"table1: generating the {pair} task set ({n} episodes per task and side)")
-        return datasets.make_task_set(pair, episodes=n, root=root, progress=progress)
-    return datasets.load_task_set(pair, root)
-
-
-def _atomic_json(path: Path, obj: Any) -> None:
-    atomic_write(path, lambda tmp: tmp.write_text(json.dumps(obj, indent=1)))
-
-
 def run(
     config: Table1Config,
     out: Path,
@@ -205,52 +180,39 @@ def run(
     backend: Backend | None = None,
 ) -> dict[str, Any]:
     """Fit and score every (pair, method, seed) of ``config`` not already in ``out/results.json``; return the
-    results: ``{"settings", "data": {pair: {...}}, "errors": {pair: {method: {seed: error}}},
-    "errors_up_to_symmetry": {...}, "errors_held_out": {...}}``: the error on the expert's rollouts, the same
-    against the nearest of the ground truth and its symmetries, and the error on the held-out demonstrations.
-    Pairs, methods and seeds may be added between runs into the same ``out``; the fitting settings may not, and a
-    second process into the same ``out`` is refused while one runs. The fits run on ``backend`` (default: here; see
-    :class:`gama.grid.Backend`); each finished one is saved at once, and the numbers do not depend on where.
+    results: ``{"settings", "gama_config", "data": {pair: {...}}, "fits": {fit_key: {error, error_up_to_symmetry,
+    error_held_out}}}``: the error on the expert's rollouts, the same against the nearest of the ground truth and
+    its symmetries, and the error on the held-out demonstrations. Pairs, methods and seeds may be added between
+    runs into the same ``out``; the fitting settings may not, and a second process into the same ``out`` is refused
+    while one runs. The fits run on ``backend`` (default: here; see :class:`gama.jobs.Backend`); each finished one
+    is saved at once, and the numbers do not depend on where.
 
-    Seed 0's predictions on the expert's rollouts by :data:`FIGURE_METHODS` are kept in ``out/maps/`` for
-    :func:`plot_maps`.
+    Seed 0's predictions on the expert's rollouts by :data:`FIGURE_ALIGNERS` are kept in ``out/maps/`` for
+    :func:`plot_learned_against_truth`.
     """
-    with run_lock(out):  # one table1 process per --out: results.json is read once and rewritten
+    with experiment.open_results(out, config.settings(), ("data", "fits")) as results:
         (out / "maps").mkdir(exist_ok=True)
-        path = out / "results.json"
-        settings = {k: v for k, v in config.to_dict().items() if k in ("gama", "hyper", "episodes", "eval_episodes")}
-        results = json.loads(path.read_text()) if path.exists() else {"settings": settings, "data": {}, "errors": {}}
-        if results["settings"] != settings:
-            raise UsageError(
-                f"{path} holds results fitted with other settings ({results['settings']}, now {settings}); choose "
-                "another --out or delete it"
-            )
+        fits = results.data["fits"]
         if "gama" in config.methods:
             for pair in config.pairs:
-                check_gama_config(results, pair, config.gama, path, bool(results["errors"].get(pair, {}).get("gama")))
-        jobs = [(p, m, s) for p in config.pairs for m in config.methods for s in range(config.seeds)]
-        todo = [(p, m, s) for p, m, s in jobs if str(s) not in results["errors"].get(p, {}).get(m, {})]
-        for pair in dict.fromkeys(p for p, _, _ in todo):  # made here, once, before any worker needs them
-            ts = _task_set(pair, root, config.episodes, progress)
-            results["data"][pair] = {
+                results.record_gama_config(pair, config.gama, any(k.startswith(f"{pair} gama seed=") for k in fits))
+        here = progress and in_this_process(backend)  # a bar per fit only in this process
+        jobs = [
+            Job(fit_key(p, m, s), fit_and_score, (config, out, root, p, m, s, here))
+            for p in config.pairs
+            for m in config.methods
+            for s in range(config.seeds)
+        ]
+        for pair in dict.fromkeys(job.args[3] for job in jobs if job.key not in fits):  # once, before any worker
+            ts = experiment.task_set(pair, root, config.episodes, progress, "table1")
+            results.data["data"][pair] = {
                 "tasks": len(ts.alignment),
                 "self_episodes": sum(len(x) for x, _ in ts.alignment.values()),
                 "expert_episodes": sum(len(y) for _, y in ts.alignment.values()),
                 "self_transitions": sum(len(e) for x, _ in ts.alignment.values() for e in x),
             }
-
-        def record(job: Job, errors: dict[str, float]) -> None:
-            pair, method, seed = job.args[3:6]
-            for key, error in errors.items():
-                results.setdefault(key, {}).setdefault(pair, {}).setdefault(method, {})[str(seed)] = error
-            _atomic_json(path, results)
-
-        here = backend is None or (backend.workers == 1 and not backend.ray)  # a bar per fit only in this process
-        grid = [
-            Job(f"{p} {m} seed {s}", fit_and_score, (config, out, root, p, m, s, progress and here)) for p, m, s in todo
-        ]
-        run_grid(grid, record, backend, progress=progress, desc="table1")
-        return results
+        results.run_stage("fits", jobs, backend, progress, "table1")
+        return results.data
 
 
 @functools.lru_cache(maxsize=8)
@@ -258,7 +220,7 @@ def _scoring_data(pair: str, root: str | None, episodes: int | None, eval_episod
     """The pair's task set and the expert-rollout states its maps are scored on (once per process)."""
     from gama.metrics import expert_states
 
-    task_set = _task_set(pair, root, episodes, False)
+    task_set = experiment.task_set(pair, root, episodes, False, "table1")
     return task_set, expert_states(pair, list(task_set.alignment), eval_episodes)
 
 
@@ -266,7 +228,7 @@ def fit_and_score(
     config: Table1Config, out: Path, root: str | None, pair: str, method: str, seed: int, progress: bool = False
 ) -> dict[str, float]:
     """One job of Table 1: fit ``method`` on ``pair``'s training split for ``seed`` and score its state map on the
-    expert's rollouts (``errors``, and ``errors_up_to_symmetry``) and on the held-out demonstrations."""
+    expert's rollouts (``error``, and ``error_up_to_symmetry``) and on the held-out demonstrations."""
     from gama.metrics import state_map_error
 
     task_set, eval_states = _scoring_data(
@@ -277,12 +239,12 @@ def fit_and_score(
     errors = {
         key: state_map_error(state_map.map_states, pair, states, up_to_symmetry=up_to_symmetry)
         for key, states, up_to_symmetry in (
-            ("errors", eval_states, False),
-            ("errors_up_to_symmetry", eval_states, True),
-            ("errors_held_out", held_out, False),
+            ("error", eval_states, False),
+            ("error_up_to_symmetry", eval_states, True),
+            ("error_held_out", held_out, False),
         )
     }
-    if seed == 0 and method in FIGURE_METHODS:
+    if seed == 0 and method in FIGURE_ALIGNERS:
         predicted = state_map.map_states(eval_states)
 
         def write(tmp: Path) -> None:
@@ -296,23 +258,21 @@ def fit_and_score(
 def summarise(results: dict[str, Any], config: Table1Config) -> list[dict[str, Any]]:
     """One row per (pair, method) of ``config`` with results: mean and sample std of the error over its seeds
     (``mean``, ``std``; ``mean_sym``, ``std_sym`` up to the pair's symmetries; ``mean_held``, ``std_held`` on
-    the held-out demonstrations), and the paper's entry."""
-
-    def stats(key: str, pair: str, method: str) -> np.ndarray:
-        by_seed = results.get(key, {}).get(pair, {}).get(method, {})
-        return np.array([by_seed[str(s)] for s in range(config.seeds) if str(s) in by_seed])
-
+    the held-out demonstrations), the number of seeds and the paper's entry."""
     rows = []
     for pair in config.pairs:
         for method in config.methods:
+            got = [results["fits"].get(fit_key(pair, method, s)) for s in range(config.seeds)]
+            got = [fit for fit in got if fit is not None]
+            if not got:
+                continue
             row: dict[str, Any] = {"pair": pair, "method": method}
-            for key, suffix in (("errors", ""), ("errors_up_to_symmetry", "_sym"), ("errors_held_out", "_held")):
-                errors = stats(key, pair, method)
-                row[f"mean{suffix}"] = float(errors.mean()) if len(errors) else float("nan")
-                row[f"std{suffix}"] = float(errors.std(ddof=1)) if len(errors) > 1 else 0.0
-                row.setdefault("seeds", len(errors))
-            if row["seeds"]:
-                rows.append({**row, "paper": PAPER.get(PAPER_ROW.get(pair, ""), {}).get(method, "")})
+            for key, suffix in ERRORS.items():
+                row[f"mean{suffix}"], row[f"std{suffix}"] = experiment.mean_std(
+                    [fit[key] for fit in got], drop_nan=False
+                )
+            paper = PAPER.get(PAPER_ROW.get(pair, ""), {}).get(method, "")
+            rows.append({**row, "seeds": len(got), "paper": paper})
     return rows
 
 
@@ -324,10 +284,10 @@ def format_table(rows: Sequence[dict[str, Any]]) -> str:
     """The table as Markdown: per pair, measured mean ± std on the expert's rollouts, the same up to the mirror
     where the pair has one, on the held-out demonstrations, and the paper's numbers."""
 
-    methods = [m for m in METHODS if any(r["method"] == m for r in rows)]
+    methods = [m for m in ALIGNERS if any(r["method"] == m for r in rows)]
     pairs = list(dict.fromkeys(r["pair"] for r in rows))
     cells = {(r["pair"], r["method"]): r for r in rows}
-    lines = ["| pair | | " + " | ".join(METHODS[m] for m in methods) + " |", "|---|---|" + "---|" * len(methods)]
+    lines = ["| pair | | " + " | ".join(ALIGNERS[m] for m in methods) + " |", "|---|---|" + "---|" * len(methods)]
     for pair in pairs:
         seeds = max(cells[pair, m]["seeds"] for m in methods if (pair, m) in cells)
         measured = [_cell(cells[pair, m]) if (pair, m) in cells else "pending" for m in methods]
@@ -344,29 +304,18 @@ def format_table(rows: Sequence[dict[str, Any]]) -> str:
 
 
 def write_tables(results: dict[str, Any], config: Table1Config, out: Path) -> str:
-    """Write ``table1.csv`` and ``table1.md`` under ``out``; return the Markdown table."""
-    import csv
-
+    """Write ``table1.csv`` (the rows of :func:`summarise`) and ``table1.md`` under ``out``; return the Markdown."""
     rows = summarise(results, config)
-
-    def write_csv(tmp: Path) -> None:
-        with tmp.open("w", newline="") as handle:
-            fields = ["pair", "method", "mean", "std", "mean_sym", "std_sym", "mean_held", "std_held", "seeds", "paper"]
-            writer = csv.DictWriter(handle, fieldnames=fields)
-            writer.writeheader()
-            writer.writerows(rows)
-
-    atomic_write(out / "table1.csv", write_csv)
     table = format_table(rows)
-    atomic_write(out / "table1.md", lambda tmp: tmp.write_text(table + "\n"))
+    experiment.write_report(out, "table1", rows, table)
     return table
 
 
-def plot_maps(out: Path, pairs: Sequence[str], path: Path, max_points: int = 1500) -> Path | None:
-    """Figure 3 style: per pair (row) and method (column), each covered dim's learned map against the ground
-    truth on the expert's rollouts (seed 0), both in units of that dim's ground-truth standard deviation so that
-    angles and velocities share the axes; predictions beyond 3 units past the truth's range are drawn on the
-    frame edge. Returns the figure path, or None when no saved predictions exist."""
+def plot_learned_against_truth(out: Path, pairs: Sequence[str], path: Path, max_points: int = 1500) -> Path | None:
+    """Figure 3's numeric counterpart: per pair (row) and method (column), each covered dim's learned map against
+    the ground truth on the expert's rollouts (seed 0), both in units of that dim's ground-truth standard deviation
+    so that angles and velocities share the axes; predictions beyond 3 units past the truth's range are drawn on
+    the frame edge. Returns the figure path, or None when no saved predictions exist."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -375,8 +324,8 @@ def plot_maps(out: Path, pairs: Sequence[str], path: Path, max_points: int = 150
     def saved(pair: str, method: str) -> Path:
         return out / "maps" / f"{pair}-{method}.npz"
 
-    pairs = [p for p in pairs if any(saved(p, m).exists() for m in FIGURE_METHODS)]
-    methods = [m for m in FIGURE_METHODS if any(saved(p, m).exists() for p in pairs)]
+    pairs = [p for p in pairs if any(saved(p, m).exists() for m in FIGURE_ALIGNERS)]
+    methods = [m for m in FIGURE_ALIGNERS if any(saved(p, m).exists() for p in pairs)]
     if not pairs:
         return None
     fig, axes = plt.subplots(len(pairs), len(methods), figsize=(3.2 * len(methods), 3.1 * len(pairs)), squeeze=False)
@@ -401,14 +350,11 @@ def plot_maps(out: Path, pairs: Sequence[str], path: Path, max_points: int = 150
                 ax.scatter(true[:, k], np.clip(predicted[:, k], low, high), s=2, alpha=0.35, label=label)
             ax.plot([low + 3, high - 3], [low + 3, high - 3], "k--", lw=0.8)
             ax.set_ylim(low - 0.2, high + 0.2)
-            ax.set_title(f"{pair}: {METHODS[method]}", fontsize=9)
+            ax.set_title(f"{pair}: {ALIGNERS[method]}", fontsize=9)
             if col == 0:
                 ax.set_ylabel("learned map (truth std units)", fontsize=8)
             if row == len(pairs) - 1:
                 ax.set_xlabel("ground truth (std units)", fontsize=8)
         axes[row, 0].legend(fontsize=6, markerscale=3, loc="upper left")
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
-    plt.close(fig)
-    return path
+    return experiment.save_figure(fig, path)

@@ -14,7 +14,7 @@ from gama import cli
 from gama.adapt import adapt_demonstrations, adapt_policy
 from gama.alignment import TruthAlignment
 from gama.cli import dail as cli_dail
-from gama.dail import grid
+from gama.dail import curves
 from gama.dail.methods import BCSettings, score
 from gama.dail.problems import PROBLEMS, WALL_ORDER, Problem, get_problem, normalised, task_score
 from gama.datasets import make_task_set
@@ -160,18 +160,18 @@ def root(tmp_path_factory):
 
 
 def test_a_half_finished_quick_grid_resumes_without_recomputing_anything(root, tmp_path, monkeypatch, capsys):
-    monkeypatch.setattr(cli_dail, "quick_config", lambda **o: grid.quick_config(**{**TINY, **o}))
+    monkeypatch.setattr(cli_dail, "quick_config", lambda **o: curves.quick_config(**{**TINY, **o}))
     argv = ["dail", "--quick", "V-R2W", "--root", str(root), "--out", str(tmp_path), "--no-progress"]
     calls: list[str] = []
-    fit, align = grid.fit_and_score, grid.fit_alignment
+    fit, align = curves.fit_and_score, curves.fit_alignment
 
     def interrupted(*args):
         if len(calls) == 3:
             raise KeyboardInterrupt
-        calls.append(grid.score_key(*args[3:]))
+        calls.append(curves.score_key(*args[3:]))
         return fit(*args)
 
-    monkeypatch.setattr(grid, "fit_and_score", interrupted)
+    monkeypatch.setattr(curves, "fit_and_score", interrupted)
     assert cli.main(argv) == 130
     assert "rerun the same command to resume" in capsys.readouterr().err
     saved = json.loads((tmp_path / "results.json").read_text())
@@ -179,10 +179,10 @@ def test_a_half_finished_quick_grid_resumes_without_recomputing_anything(root, t
     finished = dict(saved["scores"])
 
     aligned: list[tuple] = []
-    monkeypatch.setattr(grid, "fit_alignment", lambda *a: aligned.append(a) or align(*a))
-    monkeypatch.setattr(grid, "fit_and_score", lambda *a: calls.append(grid.score_key(*a[3:])) or fit(*a))
+    monkeypatch.setattr(curves, "fit_alignment", lambda *a: aligned.append(a) or align(*a))
+    monkeypatch.setattr(curves, "fit_and_score", lambda *a: calls.append(curves.score_key(*a[3:])) or fit(*a))
     assert cli.main(argv) == 0
-    everything = {grid.score_key(*p) for p in grid.grid_points(cli_dail.quick_config(problems=("V-R2W",)))}
+    everything = {curves.score_key(*p) for p in curves.grid_points(cli_dail.quick_config(problems=("V-R2W",)))}
     assert not aligned and len(calls) == len(set(calls)) == len(everything)  # the rest, once each
     results = json.loads((tmp_path / "results.json").read_text())
     assert set(results["scores"]) == everything
@@ -201,11 +201,11 @@ def test_a_half_finished_quick_grid_resumes_without_recomputing_anything(root, t
 
 
 def test_the_grid_refuses_other_settings_in_the_same_directory(root, tmp_path):
-    config = grid.quick_config(**{**TINY, "problems": ("V-R2W",), "methods": ("self-demo",)})
-    grid.run(config, tmp_path, str(root), progress=False)
+    config = curves.quick_config(**{**TINY, "problems": ("V-R2W",), "methods": ("self-demo",)})
+    curves.run(config, tmp_path, str(root), progress=False)
     with pytest.raises(UsageError, match="other settings"):
-        grid.run(
-            grid.quick_config(**{**TINY, "rollouts": 2, "problems": ("V-R2W",)}), tmp_path, str(root), progress=False
+        curves.run(
+            curves.quick_config(**{**TINY, "rollouts": 2, "problems": ("V-R2W",)}), tmp_path, str(root), progress=False
         )
     # alignments remember the resolved GamaConfig: one made under another default (here: another align_steps, as
     # when PAIR_DEFAULTS changed) is not mixed with new ones
@@ -222,14 +222,14 @@ def test_the_grid_refuses_other_settings_in_the_same_directory(root, tmp_path):
             del edited["gama_config"]
         (tmp_path / "results.json").write_text(json.dumps(edited))
         with pytest.raises(UsageError, match=message):
-            grid.run(config, tmp_path, str(root), progress=False)
+            curves.run(config, tmp_path, str(root), progress=False)
 
 
 def test_only_seeds_computes_those_seeds_alone_and_an_out_of_range_one_is_refused(root, tmp_path, monkeypatch, capsys):
-    monkeypatch.setattr(cli_dail, "quick_config", lambda **o: grid.quick_config(**{**TINY, **o}))
+    monkeypatch.setattr(cli_dail, "quick_config", lambda **o: curves.quick_config(**{**TINY, **o}))
     calls: list[str] = []
-    fit = grid.fit_and_score
-    monkeypatch.setattr(grid, "fit_and_score", lambda *a: calls.append(grid.score_key(*a[3:])) or fit(*a))
+    fit = curves.fit_and_score
+    monkeypatch.setattr(curves, "fit_and_score", lambda *a: calls.append(curves.score_key(*a[3:])) or fit(*a))
     argv = [
         "dail",
         "--quick",
@@ -260,9 +260,9 @@ def test_only_seeds_computes_those_seeds_alone_and_an_out_of_range_one_is_refuse
 
 
 def test_a_grid_refuses_an_output_directory_that_another_run_holds(root, tmp_path):
-    config = grid.quick_config(**{**TINY, "problems": ("V-R2W",), "methods": ("self-demo",)})
+    config = curves.quick_config(**{**TINY, "problems": ("V-R2W",), "methods": ("self-demo",)})
     with run_lock(tmp_path), pytest.raises(CheckpointError, match=f"in use by another run \\(process {os.getpid()}"):
-        grid.run(config, tmp_path, str(root), progress=False)
+        curves.run(config, tmp_path, str(root), progress=False)
     assert not (tmp_path / "results.json").exists()
 
 

@@ -17,7 +17,7 @@ import pytest
 import torch
 
 from gama.dail import adversarial as adv
-from gama.dail import grid, rl
+from gama.dail import curves, report, rl, sac_checkpoints
 from gama.dail.problems import PROBLEMS, get_problem
 from gama.dail.proxy import MultiTaskEnv
 from gama.datasets import make_task_set
@@ -179,7 +179,7 @@ def test_a_killed_adversarial_run_resumes_bit_identically(tmp_path, monkeypatch)
         corners(), tmp_path / "whole", TINY_SAC, seed=3, checkpoint_every=60, progress=False, hook=whole_hook
     )
     assert any(not torch.equal(initial[k], v) for k, v in whole_hook.network.state_dict().items())  # it learned
-    saved, save = [], rl._save
+    saved, save = [], sac_checkpoints.save
 
     def killed_after_the_second(out, identity, model, recorder, hook=None):
         save(out, identity, model, recorder, hook)
@@ -187,17 +187,17 @@ def test_a_killed_adversarial_run_resumes_bit_identically(tmp_path, monkeypatch)
         if len(saved) == 2:
             raise KeyboardInterrupt
 
-    monkeypatch.setattr(rl, "_save", killed_after_the_second)
+    monkeypatch.setattr(sac_checkpoints, "save", killed_after_the_second)
     with pytest.raises(KeyboardInterrupt):
         rl.train_sac(
             corners(), tmp_path / "killed", TINY_SAC, seed=3, checkpoint_every=60, progress=False, hook=tpil_hook()
         )
     assert saved == [60, 120]
     checkpoint = {p: p.read_bytes() for p in (tmp_path / "killed").glob("checkpoint*")}  # the record, the tensors
-    record = json.loads((tmp_path / "killed" / rl.CHECKPOINT).read_text())
-    tensors = torch.load(rl._tensor_path(tmp_path / "killed", record["sha256"]), weights_only=True)
+    record = json.loads((tmp_path / "killed" / sac_checkpoints.CHECKPOINT).read_text())
+    tensors = torch.load(sac_checkpoints.tensor_path(tmp_path / "killed", record["sha256"]), weights_only=True)
     assert tensors["hook"]["network"].keys() == initial.keys()  # the discriminator is in the checkpoint
-    monkeypatch.setattr(rl, "_save", save)
+    monkeypatch.setattr(sac_checkpoints, "save", save)
     resumed_hook = tpil_hook()  # a fresh process's: the discriminator comes from the checkpoint
     resumed = rl.train_sac(
         corners(), tmp_path / "killed", TINY_SAC, seed=3, checkpoint_every=60, progress=False, hook=resumed_hook
@@ -227,18 +227,18 @@ def test_a_killed_adversarial_run_resumes_bit_identically(tmp_path, monkeypatch)
 def test_a_forged_discriminator_adam_state_of_another_shape_or_non_finite_is_refused(tmp_path, monkeypatch):
     """The discriminator's Adam state is checked against its parameters as SAC's is: a checkpoint forged to pass its
     hash whose ``exp_avg`` has another shape, or holds NaN, is refused in one line naming the checkpoint."""
-    save = rl._save
+    save = sac_checkpoints.save
 
     def killed(*args):
         save(*args)
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(rl, "_save", killed)
+    monkeypatch.setattr(sac_checkpoints, "save", killed)
     with pytest.raises(KeyboardInterrupt):  # after the first checkpoint, at step 60: the discriminator has stepped
         rl.train_sac(corners(), tmp_path, TINY_SAC, seed=3, checkpoint_every=60, progress=False, hook=sail_hook())
-    monkeypatch.setattr(rl, "_save", save)
-    record = json.loads((tmp_path / rl.CHECKPOINT).read_text())
-    tensors = torch.load(rl._tensor_path(tmp_path, record["sha256"]), weights_only=True)
+    monkeypatch.setattr(sac_checkpoints, "save", save)
+    record = json.loads((tmp_path / sac_checkpoints.CHECKPOINT).read_text())
+    tensors = torch.load(sac_checkpoints.tensor_path(tmp_path, record["sha256"]), weights_only=True)
     adam = tensors["hook"]["optimiser"]["state"][0]
     for moment, match in [
         (adam["exp_avg"][:1], "does not fit a parameter of shape"),
@@ -249,8 +249,8 @@ def test_a_forged_discriminator_adam_state_of_another_shape_or_non_finite_is_ref
         data = io.BytesIO()
         torch.save(edited, data)
         sha256 = hashlib.sha256(data.getvalue()).hexdigest()  # the record's hash forged to match
-        rl._tensor_path(tmp_path, sha256).write_bytes(data.getvalue())
-        (tmp_path / rl.CHECKPOINT).write_text(json.dumps(record | {"sha256": sha256}))
+        sac_checkpoints.tensor_path(tmp_path, sha256).write_bytes(data.getvalue())
+        (tmp_path / sac_checkpoints.CHECKPOINT).write_text(json.dumps(record | {"sha256": sha256}))
         with pytest.raises(
             CheckpointError, match=f"checkpoint.json does not fit this run .*optimiser's state {match}"
         ) as err:
@@ -266,7 +266,7 @@ def root(tmp_path_factory):
 
 
 def test_the_grid_scores_tpil_and_sail_without_an_alignment(root, tmp_path):
-    config = grid.DailConfig(
+    config = curves.DailConfig(
         problems=("D-R2R",),
         methods=("tpil", "sail"),
         seeds=1,
@@ -277,15 +277,15 @@ def test_the_grid_scores_tpil_and_sail_without_an_alignment(root, tmp_path):
         adversarial=TINY_ADV,
     )
     out = tmp_path / "out"
-    results = grid.run(config, out, root, progress=False)
+    results = curves.run(config, out, root, progress=False)
     assert {"D-R2R tpil N=0 K=1 seed=0", "D-R2R sail N=0 K=1 seed=0"} <= set(results["scores"])
     assert not results["alignments"]  # neither needs GAMA's alignment
     assert results["settings"]["adversarial"]["update_every"] == TINY_ADV.update_every
     for run in ("D-R2R-tpil-n0-k1-seed0", "D-R2R-sail-n0-k1-seed0"):
-        assert json.loads((out / "rl" / run / rl.CHECKPOINT).read_text())["finished"]
-    table = grid.write_tables(results, config, out)
+        assert json.loads((out / "rl" / run / sac_checkpoints.CHECKPOINT).read_text())["finished"]
+    table = report.write_tables(results, config, out)
     assert "| D-R2R | TPIL + SAC |" in table and "| D-R2R | SAIL + SAC |" in table
     assert "Alignment complexity" not in table  # no method of this grid is on that curve: no empty table, no figure
-    assert [p.name for p in grid.plot_curves(results, config, out)] == ["dail-adaptation.png"]
+    assert [p.name for p in report.plot_curves(results, config, out)] == ["dail-adaptation.png"]
     with pytest.raises(UsageError, match="other settings"):  # another discriminator is another grid
-        grid.run(replace(config, adversarial=replace(TINY_ADV, updates=4)), out, root, progress=False)
+        curves.run(replace(config, adversarial=replace(TINY_ADV, updates=4)), out, root, progress=False)

@@ -31,9 +31,9 @@ from payloads import Payload, live_payload
 
 from benchmarks import dail_proxy_returns, dail_sac
 from gama import cli
-from gama.baselines import fitter
-from gama.dail import grid, rl
-from gama.dail.methods import PROXY, RL_METHODS
+from gama.baselines import BASELINES, fitter
+from gama.dail import curves, report, rl, sac_checkpoints
+from gama.dail.methods import METHODS
 from gama.dail.problems import PROBLEMS, get_problem, sanity_problem
 from gama.dail.proxy import ComparisonSpace, MultiTaskEnv, ProxyReward
 from gama.datasets import load_task_set, make_task_set
@@ -109,7 +109,7 @@ def root(tmp_path_factory):
 
 
 @pytest.mark.filterwarnings("ignore::sklearn.exceptions.ConvergenceWarning")  # CCA's few iterations, on purpose
-@pytest.mark.parametrize("baseline", sorted(PROXY.values()))
+@pytest.mark.parametrize("baseline", sorted(b for b in BASELINES if f"{b}-rl" in METHODS))
 def test_each_baselines_proxy_reward_is_best_along_the_mapped_demonstration(root, baseline):
     task_set = load_task_set("reach2-dyn", root)
     task_set = replace(task_set, alignment={t: task_set.alignment[t] for t in list(task_set.alignment)[:1]})
@@ -167,7 +167,7 @@ def test_a_killed_sac_run_resumes_from_its_checkpoint_bit_identically(tmp_path, 
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "tmp"))  # where SB3's default logger would make folders
     whole = rl.train_sac(corners(), tmp_path / "whole", TINY_SAC, seed=3, checkpoint_every=60, progress=False)
     assert whole.model.num_timesteps == TINY_SAC.steps
-    saved, save = [], rl._save
+    saved, save = [], sac_checkpoints.save
 
     def killed_after_the_second(out, identity, model, recorder, hook=None):
         save(out, identity, model, recorder, hook)
@@ -175,12 +175,12 @@ def test_a_killed_sac_run_resumes_from_its_checkpoint_bit_identically(tmp_path, 
         if len(saved) == 2:
             raise KeyboardInterrupt  # as a kill right after a checkpoint: whatever came later is lost either way
 
-    monkeypatch.setattr(rl, "_save", killed_after_the_second)
+    monkeypatch.setattr(sac_checkpoints, "save", killed_after_the_second)
     with pytest.raises(KeyboardInterrupt):
         rl.train_sac(corners(), tmp_path / "killed", TINY_SAC, seed=3, checkpoint_every=60, progress=False)
     assert saved == [60, 120]  # episode boundaries (60-step episodes), past learning_starts: updates happened
-    assert json.loads((tmp_path / "killed" / rl.CHECKPOINT).read_text())["steps"] == 120
-    monkeypatch.setattr(rl, "_save", save)
+    assert json.loads((tmp_path / "killed" / sac_checkpoints.CHECKPOINT).read_text())["steps"] == 120
+    monkeypatch.setattr(sac_checkpoints, "save", save)
     resumed = rl.train_sac(corners(), tmp_path / "killed", TINY_SAC, seed=3, checkpoint_every=60, progress=False)
     assert resumed.model.num_timesteps == TINY_SAC.steps and resumed.model._n_updates == whole.model._n_updates
     assert all(torch.equal(parameters(whole)[k], v) for k, v in parameters(resumed).items())
@@ -191,7 +191,7 @@ def test_a_killed_sac_run_resumes_from_its_checkpoint_bit_identically(tmp_path, 
     assert all(torch.equal(parameters(whole)[k], v) for k, v in parameters(again).items())
     obs, _ = corners().reset(seed=0)
     assert np.array_equal(again.act(obs), whole.act(obs)) and np.all(np.abs(again.act(obs)) <= 0.5)
-    finished = json.loads((tmp_path / "killed" / rl.CHECKPOINT).read_text())
+    finished = json.loads((tmp_path / "killed" / sac_checkpoints.CHECKPOINT).read_text())
     assert finished["finished"] and "replay" not in finished
     with pytest.raises(CheckpointError, match="another run"):
         rl.train_sac(corners(), tmp_path / "killed", TINY_SAC, seed=4, progress=False)
@@ -204,14 +204,14 @@ def test_a_killed_sac_run_resumes_from_its_checkpoint_bit_identically(tmp_path, 
 def checkpointed(tmp_path_factory) -> Path:
     """A run directory as a run killed after its first checkpoint (60 of TINY_SAC's 180 steps) left it."""
     out = tmp_path_factory.mktemp("checkpointed")
-    save = rl._save
+    save = sac_checkpoints.save
 
     def killed(*args):
         save(*args)
         raise KeyboardInterrupt
 
     with pytest.MonkeyPatch.context() as patch, pytest.raises(KeyboardInterrupt):
-        patch.setattr(rl, "_save", killed)
+        patch.setattr(sac_checkpoints, "save", killed)
         rl.train_sac(corners(), out, TINY_SAC, seed=3, checkpoint_every=60, progress=False)
     return out
 
@@ -219,7 +219,7 @@ def checkpointed(tmp_path_factory) -> Path:
 def test_no_file_of_a_checkpoint_is_unpickled(checkpointed, tmp_path):
     marker, run = tmp_path / "MARKER", tmp_path / "run"
     payload = live_payload(marker)
-    record = json.loads((checkpointed / rl.CHECKPOINT).read_text())
+    record = json.loads((checkpointed / sac_checkpoints.CHECKPOINT).read_text())
 
     def refused(files: dict[str, bytes], match: str) -> str:
         shutil.rmtree(run, ignore_errors=True)
@@ -237,8 +237,11 @@ def test_no_file_of_a_checkpoint_is_unpickled(checkpointed, tmp_path):
     (run / "checkpoint.pkl").symlink_to(tmp_path / "missing")  # refused by its name alone: never opened
     with pytest.raises(CheckpointError, match="old, unsafe format"):
         rl.train_sac(corners(), run, TINY_SAC, seed=3, progress=False)
-    refused({rl.CHECKPOINT: payload}, "checkpoint.json is not a readable SAC checkpoint")
-    refused({rl._tensor_path(run, record["sha256"]).name: payload}, "SHA-256 is not the one checkpoint.json recorded")
+    refused({sac_checkpoints.CHECKPOINT: payload}, "checkpoint.json is not a readable SAC checkpoint")
+    refused(
+        {sac_checkpoints.tensor_path(run, record["sha256"]).name: payload},
+        "SHA-256 is not the one checkpoint.json recorded",
+    )
     # with the record's hash forged to match, torch's weights-only loader refuses them
     for data in (payload, tensor_file(Payload(marker))):
         assert "could run code" in refused(forged(record, data), "holds more than tensors and plain values and is not")
@@ -247,12 +250,15 @@ def test_no_file_of_a_checkpoint_is_unpickled(checkpointed, tmp_path):
 def forged(record: dict, data: bytes) -> dict[str, bytes]:
     """The files of a checkpoint whose tensor file is ``data``, with the ``record``'s hash forged to match."""
     sha256 = hashlib.sha256(data).hexdigest()
-    return {rl.CHECKPOINT: json.dumps(record | {"sha256": sha256}).encode(), f"checkpoint-{sha256[:16]}.pt": data}
+    return {
+        sac_checkpoints.CHECKPOINT: json.dumps(record | {"sha256": sha256}).encode(),
+        f"checkpoint-{sha256[:16]}.pt": data,
+    }
 
 
 def test_a_forged_checkpoint_whose_tensors_do_not_fit_is_refused(checkpointed, tmp_path):
-    record = json.loads((checkpointed / rl.CHECKPOINT).read_text())
-    tensors = torch.load(rl._tensor_path(checkpointed, record["sha256"]), weights_only=True)
+    record = json.loads((checkpointed / sac_checkpoints.CHECKPOINT).read_text())
+    tensors = torch.load(sac_checkpoints.tensor_path(checkpointed, record["sha256"]), weights_only=True)
 
     def load(edit: Callable[[dict], Any]) -> Any:
         edited = copy.deepcopy(tensors)
@@ -279,8 +285,8 @@ def test_a_forged_checkpoint_whose_tensors_do_not_fit_is_refused(checkpointed, t
 def test_a_random_state_past_its_key_is_refused_before_it_crashes_the_process(checkpointed, tmp_path):
     """numpy's set_state takes a legacy state whose position lies past its key, and the next draw then reads past
     the key's memory (a segmentation fault, found by the fuzz test below on numpy 1.26): refused."""
-    record = json.loads((checkpointed / rl.CHECKPOINT).read_text())
-    data = rl._tensor_path(checkpointed, record["sha256"]).read_bytes()
+    record = json.loads((checkpointed / sac_checkpoints.CHECKPOINT).read_text())
+    data = sac_checkpoints.tensor_path(checkpointed, record["sha256"]).read_bytes()
     for field, value in [(2, 10**6), (2, -1), (1, [0] * 10), (0, "PCG64")]:
         edited = copy.deepcopy(record)
         edited["random"]["numpy"][field] = value
@@ -361,8 +367,8 @@ def damaged(draw, record: dict, tensors: bytes) -> tuple[bytes, bytes, bool]:
 
 @pytest.mark.filterwarnings("ignore::UserWarning")  # torch's, on some of the junk
 def test_fuzzed_checkpoints_load_or_raise_checkpoint_error(checkpointed, tmp_path):
-    record = json.loads((checkpointed / rl.CHECKPOINT).read_text())
-    tensors = rl._tensor_path(checkpointed, record["sha256"]).read_bytes()
+    record = json.loads((checkpointed / sac_checkpoints.CHECKPOINT).read_text())
+    tensors = sac_checkpoints.tensor_path(checkpointed, record["sha256"]).read_bytes()
     seen = Counter()
 
     @settings(max_examples=150, derandomize=True, deadline=None, database=None)
@@ -371,8 +377,10 @@ def test_fuzzed_checkpoints_load_or_raise_checkpoint_error(checkpointed, tmp_pat
         text, data, forge = case
         for stale in tmp_path.glob("checkpoint*"):
             stale.unlink()
-        (tmp_path / rl.CHECKPOINT).write_bytes(text)
-        rl._tensor_path(tmp_path, hashlib.sha256(data).hexdigest() if forge else record["sha256"]).write_bytes(data)
+        (tmp_path / sac_checkpoints.CHECKPOINT).write_bytes(text)
+        sac_checkpoints.tensor_path(
+            tmp_path, hashlib.sha256(data).hexdigest() if forge else record["sha256"]
+        ).write_bytes(data)
         start = time.process_time()
         try:
             model, _, finished = rl._resume(tmp_path, record["identity"], corners(), TINY_SAC, 3, None)
@@ -380,7 +388,7 @@ def test_fuzzed_checkpoints_load_or_raise_checkpoint_error(checkpointed, tmp_pat
             message = str(err)
             assert message.startswith(str(tmp_path)) and message.endswith("to start over") and "\n" not in message
             fits = "does not fit this run" not in message
-            seen["refused: the record"] += fits and message.startswith(str(tmp_path / rl.CHECKPOINT))
+            seen["refused: the record"] += fits and message.startswith(str(tmp_path / sac_checkpoints.CHECKPOINT))
             seen["refused: the tensor file"] += message.startswith(str(tmp_path / "checkpoint-"))
             seen["refused: its state does not fit"] += not fits
         else:  # what loads can be used: it acts, and unless it finished it trains on
@@ -407,7 +415,7 @@ def test_fuzzed_checkpoints_load_or_raise_checkpoint_error(checkpointed, tmp_pat
 
 @pytest.mark.filterwarnings("ignore::sklearn.exceptions.ConvergenceWarning")
 def test_the_grid_scores_a_transfer_baseline_and_the_sanity_row_and_resumes(root, tmp_path, capsys):
-    config = grid.DailConfig(
+    config = curves.DailConfig(
         problems=("D-R2R",),
         methods=("cca-rl", "truth-rl", "sac-true"),
         seeds=1,
@@ -418,7 +426,7 @@ def test_the_grid_scores_a_transfer_baseline_and_the_sanity_row_and_resumes(root
         baselines=TINY_FITS,
     )
     out = tmp_path / "out"
-    results = grid.run(config, out, root, progress=False)
+    results = curves.run(config, out, root, progress=False)
     assert set(results["scores"]) == {
         "D-R2R random-policy N=0 K=0 seed=0",
         "D-R2R self-expert N=0 K=0 seed=0",
@@ -426,19 +434,19 @@ def test_the_grid_scores_a_transfer_baseline_and_the_sanity_row_and_resumes(root
         "D-R2R truth-rl N=1 K=1 seed=0",
         "D-R2R sac-true N=0 K=0 seed=0",
     }
-    rows = {r["method"]: r for r in grid.summarise(results, config)}
+    rows = {r["method"]: r for r in report.summarise(results, config)}
     assert (rows["cca-rl"]["curve"], rows["truth-rl"]["curve"], rows["sac-true"]["curve"]) == (
         "adaptation",
         "adaptation",
         "reference",
     )
     for run in ("D-R2R-cca-rl-n1-k1-seed0", "D-R2R-truth-rl-n1-k1-seed0", "D-R2R-sac-true-n0-k0-seed0"):
-        assert json.loads((out / "rl" / run / rl.CHECKPOINT).read_text())["finished"]
-    tables = grid.write_tables(results, config, out)
+        assert json.loads((out / "rl" / run / sac_checkpoints.CHECKPOINT).read_text())["finished"]
+    tables = report.write_tables(results, config, out)
     assert "| D-R2R | CCA + SAC |" in tables and "| D-R2R | Exact map + SAC |" in tables
 
     def checkpoints() -> dict:  # bytes and inode: a run trained again would write the same bytes to a new file
-        return {p: (p.read_bytes(), p.stat().st_ino) for p in (out / "rl").glob("*/" + rl.CHECKPOINT)}
+        return {p: (p.read_bytes(), p.stat().st_ino) for p in (out / "rl").glob("*/" + sac_checkpoints.CHECKPOINT)}
 
     saved = checkpoints()
     assert dail_proxy_returns.main(["--results", str(out), "--root", str(root)]) == 0  # the runs' proxy returns ...
@@ -449,10 +457,11 @@ def test_the_grid_scores_a_transfer_baseline_and_the_sanity_row_and_resumes(root
     assert all(float(row[8]) > 0 and float(row[9].rstrip(" |")) == float(row[8]) for row in printed)  # 60-step
     # episodes: both ratios of two negative returns agree
     assert checkpoints() == saved  # loaded, not trained
-    assert grid.run(config, out, root, progress=False) == json.loads((out / "results.json").read_text()) == results
+    assert curves.run(config, out, root, progress=False) == json.loads((out / "results.json").read_text()) == results
     with pytest.raises(UsageError, match="other settings"):  # another budget is another grid
-        grid.run(replace(config, rl=TINY_SAC), out, root, progress=False)
-    (out / "rl" / "D-R2R-truth-rl-n1-k1-seed0" / rl.CHECKPOINT).unlink()  # the benchmark refuses, not retrains
+        curves.run(replace(config, rl=TINY_SAC), out, root, progress=False)
+    job = out / "rl" / "D-R2R-truth-rl-n1-k1-seed0"
+    (job / sac_checkpoints.CHECKPOINT).unlink()  # the benchmark refuses, not retrains
     with pytest.raises(SystemExit) as refused:
         dail_proxy_returns.main(["--results", str(out), "--root", str(root)])
     assert refused.value.code == 2 and "holds no SAC checkpoint" in capsys.readouterr().err
@@ -460,7 +469,7 @@ def test_the_grid_scores_a_transfer_baseline_and_the_sanity_row_and_resumes(root
 
 def test_the_sanity_row_is_one_run_for_the_problems_that_share_it(root, tmp_path):
     assert [sanity_problem(p) for p in PROBLEMS] == ["D-R2R", "D-R2P", "D-R2R", "D-R2P", "D-R2R", "V-R2W"]
-    config = grid.DailConfig(
+    config = curves.DailConfig(
         problems=("V-R2R", "D-R2R"),
         methods=("sac-true",),
         seeds=1,
@@ -471,25 +480,26 @@ def test_the_sanity_row_is_one_run_for_the_problems_that_share_it(root, tmp_path
         rl=replace(TINY_SAC, steps=60),
     )
     out = tmp_path / "out"
-    scores = grid.run(config, out, root, progress=False)["scores"]
+    scores = curves.run(config, out, root, progress=False)["scores"]
     assert scores["V-R2R sac-true N=0 K=0 seed=0"] == scores["D-R2R sac-true N=0 K=0 seed=0"]
     assert [p.name for p in (out / "rl").iterdir()] == ["D-R2R-sac-true-n0-k0-seed0"]  # one SAC run, under D-R2R
 
 
 def test_the_exact_map_row_is_refused_where_a_pair_has_no_ground_truth():
-    grid.DailConfig(problems=("D-R2R", "V-R2W"), methods=("truth-rl",))
+    curves.DailConfig(problems=("D-R2R", "V-R2W"), methods=("truth-rl",))
     with pytest.raises(
         UsageError, match="truth-rl needs a pair with an exact ground truth; E-R2R's pair reach2-reach3"
     ):
-        grid.DailConfig(problems=("D-R2R", "E-R2R"), methods=("truth-rl",))
+        curves.DailConfig(problems=("D-R2R", "E-R2R"), methods=("truth-rl",))
 
 
 def test_the_rl_methods_are_opt_in_and_named_in_the_help(capsys):
-    assert not set(grid.DailConfig().methods) & set(RL_METHODS)
+    sac = [m.name for m in METHODS.values() if m.sac]
+    assert len(sac) == 9 and not set(curves.DailConfig().methods) & set(sac)
     with pytest.raises(SystemExit):
         cli.main(["dail", "--help"])
     text = " ".join(capsys.readouterr().out.split())
-    assert all(m in text for m in RL_METHODS) and "--rl-steps" in text
+    assert all(m in text for m in sac) and "--rl-steps" in text
 
 
 def test_the_sanity_curve_benchmark_scores_the_problem_it_is_given(capsys):

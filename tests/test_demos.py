@@ -22,8 +22,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gama import datasets, demos
-from gama.datasets import DatasetError, load_task_set, make_task_set
+from gama import dataset_manifest, datasets, demos
+from gama.dataset_manifest import DatasetError
+from gama.datasets import load_task_set, make_task_set
 from gama.demos import Episode, TaskSet, Variation, transitions
 from gama.domains import Domain, Pair, register_domain, register_pair
 
@@ -107,11 +108,11 @@ def test_round_trip(made):
     assert _episodes(load_task_set(str(datasets.task_set_dir(PAIR, root)))) == _episodes(task_set)
     from minari.dataset.minari_dataset import MinariDataset
 
-    ds_id = datasets.dataset_id(PAIR, "g9", "expert")
+    ds_id = dataset_manifest.dataset_id(PAIR, "g9", "expert")
     data = MinariDataset(root / ds_id / "data")
     meta = data.storage.metadata["dail"]
     assert (meta["domain"], meta["task"], meta["side"], meta["seed"]) == ("test-pen-heavy", "g9", "expert", 3)
-    assert meta["expert"].endswith("EnergyPendulumExpert") and meta["format_version"] == datasets.FORMAT_VERSION
+    assert meta["expert"].endswith("EnergyPendulumExpert") and meta["format_version"] == dataset_manifest.FORMAT_VERSION
     assert data.total_episodes == EPISODES and data.spec.env_spec.kwargs == {"g": 9.5}
 
 
@@ -249,7 +250,7 @@ def _rehash(root, ds_id: str) -> None:
 
 
 def test_truncated_file(copy_root):
-    ds_id = datasets.dataset_id(PAIR, "g10", "self")
+    ds_id = dataset_manifest.dataset_id(PAIR, "g10", "self")
     h5 = copy_root / ds_id / "data" / "main_data.hdf5"
     size = h5.stat().st_size
     h5.write_bytes(h5.read_bytes()[: size // 2])
@@ -262,7 +263,7 @@ def test_truncated_file(copy_root):
 
 
 def test_episode_removed(copy_root):
-    ds_id = datasets.dataset_id(PAIR, "g9", "expert")
+    ds_id = dataset_manifest.dataset_id(PAIR, "g9", "expert")
     data = copy_root / ds_id / "data"
     with h5py.File(data / "main_data.hdf5", "a") as f:
         del f[f"episode_{EPISODES - 1}"]
@@ -279,26 +280,26 @@ def test_episode_removed(copy_root):
 
 
 def test_episode_shortened(copy_root):
-    ds_id = datasets.dataset_id(PAIR, "g9", "self")
+    ds_id = dataset_manifest.dataset_id(PAIR, "g9", "self")
     with h5py.File(copy_root / ds_id / "data" / "main_data.hdf5", "a") as f:
         for key in ("observations", "actions", "rewards", "terminations", "truncations"):
             shorter = f[f"episode_0/{key}"][:-1]
             del f[f"episode_0/{key}"]
             f[f"episode_0/{key}"] = shorter
     _rehash(copy_root, ds_id)
-    steps = datasets.read_manifest(datasets.task_set_dir(PAIR, copy_root), PAIR)["datasets"][ds_id]["steps"]
+    steps = dataset_manifest.read_manifest(datasets.task_set_dir(PAIR, copy_root), PAIR)["datasets"][ds_id]["steps"]
     with pytest.raises(DatasetError, match=f"holds {EPISODES} episodes / {steps - 1} steps, the manifest says"):
         load_task_set(PAIR, root=copy_root)
 
 
 def test_dataset_deleted(copy_root):
-    shutil.rmtree(copy_root / datasets.dataset_id(PAIR, "g11", "expert"))
+    shutil.rmtree(copy_root / dataset_manifest.dataset_id(PAIR, "g11", "expert"))
     with pytest.raises(DatasetError, match="listed in the manifest is missing"):
         load_task_set(PAIR, root=copy_root)
 
 
 def test_modified_file(copy_root):
-    h5 = copy_root / datasets.dataset_id(PAIR, "g9", "self") / "data" / "main_data.hdf5"
+    h5 = copy_root / dataset_manifest.dataset_id(PAIR, "g9", "self") / "data" / "main_data.hdf5"
     with h5py.File(h5, "a") as f:
         f["episode_0/rewards"][0] += 1.0
     with pytest.raises(DatasetError, match="modified after it was made"):
@@ -343,7 +344,7 @@ def test_non_finite_huge_or_misshapen_values_are_refused(copy_root, capsys, task
     someone who edits the data on purpose would."""
     from gama import cli
 
-    ds_id = datasets.dataset_id(PAIR, task, side)
+    ds_id = dataset_manifest.dataset_id(PAIR, task, side)
     h5 = copy_root / ds_id / "data" / "main_data.hdf5"
     with h5py.File(h5, "a") as f:
         edit(f["episode_1"])
@@ -376,7 +377,7 @@ def test_an_empty_episode_is_refused(copy_root):
 def test_a_file_is_checked_before_it_is_read(copy_root, monkeypatch):
     """A small HDF5 file declaring a (2**29 + 1, 3) array it never wrote (6 GB once read) is refused from its size
     and checksum, and, with the manifest rewritten to match, from its arrays' headers: nothing reads its content."""
-    ds_id = datasets.dataset_id(PAIR, "g9", "self")
+    ds_id = dataset_manifest.dataset_id(PAIR, "g9", "self")
     h5 = copy_root / ds_id / "data" / "main_data.hdf5"
     with h5py.File(h5, "a") as f:
         del f["episode_0/observations"]
@@ -505,21 +506,21 @@ def test_mismatched_pair_and_metadata(copy_root):
     shutil.copytree(copy_root / "dail" / PAIR, copy_root / "dail" / OTHER_PAIR)
     with pytest.raises(DatasetError, match=f"holds the task set of pair '{PAIR}', not '{OTHER_PAIR}'"):
         load_task_set(OTHER_PAIR, root=copy_root)
-    meta_path = copy_root / datasets.dataset_id(PAIR, "g10", "expert") / "data" / "metadata.json"
+    meta_path = copy_root / dataset_manifest.dataset_id(PAIR, "g10", "expert") / "data" / "metadata.json"
     meta = json.loads(meta_path.read_text())
     meta["dail"]["domain"] = "test-pen"
     meta_path.write_text(json.dumps(meta))
-    _rehash(copy_root, datasets.dataset_id(PAIR, "g10", "expert"))
+    _rehash(copy_root, dataset_manifest.dataset_id(PAIR, "g10", "expert"))
     with pytest.raises(DatasetError, match="metadata says domain='test-pen', the manifest says 'test-pen-heavy'") as e:
         load_task_set(PAIR, root=copy_root)
     assert e.value.path == meta_path
-    manifest_path = copy_root / "dail" / PAIR / datasets.MANIFEST
+    manifest_path = copy_root / "dail" / PAIR / dataset_manifest.MANIFEST
     manifest = json.loads(manifest_path.read_text())
-    manifest["format_version"] = datasets.FORMAT_VERSION + 1
+    manifest["format_version"] = dataset_manifest.FORMAT_VERSION + 1
     manifest_path.write_text(json.dumps(manifest))
     with pytest.raises(DatasetError, match="generator version"):
         load_task_set(PAIR, root=copy_root)
-    manifest.update(format_version=datasets.FORMAT_VERSION, expert_domain="test-pen")
+    manifest.update(format_version=dataset_manifest.FORMAT_VERSION, expert_domain="test-pen")
     manifest_path.write_text(json.dumps(manifest))
     with pytest.raises(DatasetError, match="do not match the registered pair"):
         load_task_set(PAIR, root=copy_root)
@@ -561,13 +562,13 @@ def test_interrupted_make_leaves_nothing(made, copy_root, monkeypatch):
     with pytest.raises(KeyboardInterrupt):
         make_task_set(PAIR, episodes=3, seed=9, root=copy_root, progress=False, overwrite=True)
     assert calls["n"] == 8
-    assert sorted(p.name for p in (copy_root / "dail").iterdir()) == sorted([PAIR, datasets.MANIFEST])
+    assert sorted(p.name for p in (copy_root / "dail").iterdir()) == sorted([PAIR, dataset_manifest.MANIFEST])
     assert _episodes(load_task_set(PAIR, root=copy_root)) == before  # the old set is untouched
     fresh = copy_root / "fresh"
     calls["n"] = 0
     with pytest.raises(KeyboardInterrupt):
         make_task_set(PAIR, episodes=3, root=fresh, progress=False)
-    assert [p.name for p in (fresh / "dail").iterdir()] == [datasets.MANIFEST]
+    assert [p.name for p in (fresh / "dail").iterdir()] == [dataset_manifest.MANIFEST]
     with pytest.raises(FileExistsError, match="--force"):
         make_task_set(PAIR, episodes=1, root=copy_root, progress=False)
 
@@ -591,21 +592,21 @@ def test_directory_without_manifest(tmp_path):
         DatasetError, match="not a complete task set.*Rebuild it with `gama data make half --force`"
     ) as err:
         load_task_set(str(tmp_path / "half"))
-    assert err.value.path == tmp_path / "half" / datasets.MANIFEST
+    assert err.value.path == tmp_path / "half" / dataset_manifest.MANIFEST
     (tmp_path / "dail" / PAIR).mkdir(parents=True)  # under a root: the command names it
     with pytest.raises(DatasetError, match=f"gama data make {PAIR} --force --root {tmp_path}`"):
         load_task_set(PAIR, root=tmp_path)
 
 
 def _manifest(root) -> dict:
-    return json.loads((root / datasets.MANIFEST).read_text())
+    return json.loads((root / dataset_manifest.MANIFEST).read_text())
 
 
 def _write_manifest(root, manifest) -> None:
-    (root / datasets.MANIFEST).write_text(json.dumps(manifest))
+    (root / dataset_manifest.MANIFEST).write_text(json.dumps(manifest))
 
 
-_G9_SELF = datasets.dataset_id(PAIR, "g9", "self")
+_G9_SELF = dataset_manifest.dataset_id(PAIR, "g9", "self")
 
 
 @pytest.mark.parametrize(
@@ -628,12 +629,19 @@ _G9_SELF = datasets.dataset_id(PAIR, "g9", "self")
         (lambda m: m.update(target_tasks=["g9"]), "lists task 'g9' in target_tasks, but .* is in the alignment split"),
         (lambda m: m.update(seed=None), "field 'seed' is null, not an integer"),
         (
-            lambda m: m.update(format_version=str(datasets.FORMAT_VERSION)),
-            f"made by generator version {datasets.FORMAT_VERSION}, this code reads version {datasets.FORMAT_VERSION}",
+            lambda m: m.update(format_version=str(dataset_manifest.FORMAT_VERSION)),
+            f"made by generator version {dataset_manifest.FORMAT_VERSION}, "
+            f"this code reads version {dataset_manifest.FORMAT_VERSION}",
         ),
-        (lambda m: m.update(format_version=0), f"version 0, this code reads version {datasets.FORMAT_VERSION}"),
-        (lambda m: m.update(format_version=True), f"version True, this code reads version {datasets.FORMAT_VERSION}"),
-        (lambda m: m.update(format_version=1.0), f"version 1.0, this code reads version {datasets.FORMAT_VERSION}"),
+        (lambda m: m.update(format_version=0), f"version 0, this code reads version {dataset_manifest.FORMAT_VERSION}"),
+        (
+            lambda m: m.update(format_version=True),
+            f"version True, this code reads version {dataset_manifest.FORMAT_VERSION}",
+        ),
+        (
+            lambda m: m.update(format_version=1.0),
+            f"version 1.0, this code reads version {dataset_manifest.FORMAT_VERSION}",
+        ),
         (lambda m: m.update(format_version="1\n" * 50), 'version "1\\\\n1\\\\n.*\\.\\.\\., this code reads'),
         (lambda m: m["datasets"][_G9_SELF].pop("bytes"), f"no field datasets\\['{_G9_SELF}'\\].'bytes'"),
         (lambda m: m["datasets"][_G9_SELF].pop("metadata_sha256"), f"no field datasets\\['{_G9_SELF}'\\].'metadata_"),
@@ -646,13 +654,13 @@ def test_a_manifest_of_the_wrong_structure_names_the_field(copy_root, damage, me
     _write_manifest(directory, manifest)
     with pytest.raises(DatasetError, match=message) as err:
         load_task_set(PAIR, root=copy_root)
-    assert err.value.path == directory / datasets.MANIFEST and "Rebuild it with" in str(err.value)
+    assert err.value.path == directory / dataset_manifest.MANIFEST and "Rebuild it with" in str(err.value)
 
 
 @pytest.mark.parametrize(
     "where",
     [
-        datasets.MANIFEST,
+        dataset_manifest.MANIFEST,
         f"{_G9_SELF.rsplit('/', 1)[1]}/data/main_data.hdf5",
         f"{_G9_SELF.rsplit('/', 1)[1]}/data/metadata.json",
     ],
@@ -722,9 +730,12 @@ def test_pairs_sharing_a_task_set_directory_are_refused_at_make_time(tmp_path, m
 
 def test_slugs_are_ascii_and_keep_the_registered_ids():
     """Only ``[-_A-Za-z0-9]`` survives (``\\w`` would keep letters a file system may normalise or fold)."""
-    assert datasets.dataset_id("pen-pen", "swingup+0.3", "self") == "dail/pen-pen/swingup_0_3-self-v1"
-    assert datasets.dataset_id("reach2-reach3", "wall-0.15-e", "expert") == "dail/reach2-reach3/wall-0_15-e-expert-v1"
-    assert datasets.dataset_id("p", "gé\u0301٣", "self") == "dail/p/g___-self-v1"
+    assert dataset_manifest.dataset_id("pen-pen", "swingup+0.3", "self") == "dail/pen-pen/swingup_0_3-self-v1"
+    assert (
+        dataset_manifest.dataset_id("reach2-reach3", "wall-0.15-e", "expert")
+        == "dail/reach2-reach3/wall-0_15-e-expert-v1"
+    )
+    assert dataset_manifest.dataset_id("p", "gé\u0301٣", "self") == "dail/p/g___-self-v1"
 
 
 def test_effort_floors_raise_the_range():
@@ -789,7 +800,7 @@ def test_cli_make_info_list(tmp_path, capsys):
     assert "g9" in out and "expert" in out and "transitions" in out
     assert cli.main(["data", "info", PAIR, "--root", root]) == 0
     assert "test-pen-heavy" in capsys.readouterr().out
-    one = tmp_path / datasets.dataset_id(PAIR, "g9", "expert")
+    one = tmp_path / dataset_manifest.dataset_id(PAIR, "g9", "expert")
     assert cli.main(["data", "info", str(one)]) == 0
     out = capsys.readouterr().out
     assert "expert" in out and " self " not in out
@@ -819,7 +830,7 @@ def _fuzzed_manifest(draw, manifest: dict) -> tuple[str, bool]:
         target = draw(st.sampled_from([manifest, *[e for e in entries if isinstance(e, dict)]]))
         kind = draw(st.sampled_from(["unread", "extra", "delete", "replace", "replace"]))
         if kind in ("unread", "extra"):  # a field the loader does not read, or one of its own
-            read = datasets._MANIFEST_FIELDS if target is manifest else datasets._ENTRY_FIELDS
+            read = dataset_manifest._MANIFEST_FIELDS if target is manifest else dataset_manifest._ENTRY_FIELDS
             key = draw(
                 st.sampled_from(["description", "created", "variation", "toolkit_version"])
                 if kind == "unread" and target is manifest
@@ -830,7 +841,11 @@ def _fuzzed_manifest(draw, manifest: dict) -> tuple[str, bool]:
             target[key] = draw(_JSON)
         elif target:
             key = draw(st.sampled_from(sorted(target)))
-            harmless &= key not in {*datasets._MANIFEST_FIELDS, *datasets._ENTRY_FIELDS, "format_version"}
+            harmless &= key not in {
+                *dataset_manifest._MANIFEST_FIELDS,
+                *dataset_manifest._ENTRY_FIELDS,
+                "format_version",
+            }
             if kind == "delete":
                 del target[key]
             else:
@@ -853,7 +868,7 @@ def _alarm(signum, frame):
 def test_fuzzed_manifests_load_or_raise_dataset_error(one_task_set):
     import signal
 
-    path = datasets.task_set_dir(PAIR, one_task_set) / datasets.MANIFEST
+    path = datasets.task_set_dir(PAIR, one_task_set) / dataset_manifest.MANIFEST
     original = path.read_text()
     outcomes = {"loaded": 0, "refused": 0, "harmless refused": 0}
 

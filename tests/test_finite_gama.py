@@ -19,25 +19,16 @@ from alignability import (
 )
 from alignability.generators import figure2, random_mdp, relabel
 from benchmarks import discrete_alignment
-from gama.finite import (
-    FiniteConfig,
-    align_exact,
-    align_exact_prefixes,
-    cesaro_limit,
-    composite_policy,
-    exact_objective,
-    exact_targets,
-    occupancy,
-    triple,
-)
-from gama.finite import policy_chain as torch_chain
+from gama.finite import FiniteConfig, align_exact, align_exact_prefixes, exact_objective, exact_targets
+from gama.finite_chains import cesaro_limit, composite_policy, occupancy, triple
+from gama.finite_chains import policy_chain as torch_chain
 
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "finite-alignment.md"
 
 
 def _ring_with_goal() -> FiniteMDP:
     """3 states on a ring (forward, stay); staying pays in states 1 and 2: no symmetry is left. (Not every
-    such ring is learned: docs/finite-alignment.md counts the local optima.)"""
+    such ring is learned: docs/experiments/finite-alignment.md counts the local optima.)"""
     return FiniteMDP([[1, 0], [2, 1], [0, 2]], [[0, 0], [0, 1], [0, 1]], [Fraction(1, 3)] * 3, Fraction(9, 10))
 
 

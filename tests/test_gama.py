@@ -1,4 +1,5 @@
-"""GAMA (gama.run, gama.adapt, gama.evaluate): API and shapes, learning, checkpoints and resume, errors."""
+"""GAMA (gama.run, gama.stages, gama.checkpoint, gama.restarts, gama.adapt, gama.evaluate): API and shapes,
+learning, checkpoints and resume, errors."""
 
 import csv
 import dataclasses
@@ -23,8 +24,9 @@ from gama.demos import Episode, transitions
 from gama.domains import get_domain
 from gama.metrics import expert_states, state_map_error
 from gama.rollouts import mean_return, rollout
-from gama.run import NonFiniteLossError, Run, align
+from gama.run import NonFiniteLossError, align
 from gama.rundir import CheckpointError, content_sha256, run_lock
+from gama.stages import Run
 from gama.training import window_starts
 
 SMALL = dict(map_hidden=(32, 32), dynamics_hidden=(32, 32), discriminator_hidden=(32, 32), policy_hidden=(32, 32))
@@ -345,30 +347,27 @@ def _resign(path, state: dict) -> None:
     torch.save(state, path)
 
 
-def test_run_from_before_an_option_existed_resumes_and_an_unknown_option_is_refused(task_set, tiny_run, tmp_path):
-    reference, _ = tiny_run
-    align(task_set, seed=3, config=TINY, out=tmp_path, progress=False, max_steps=75)
-    state = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
-    del state["fingerprint"]["config"]["transition_features"]  # as saved by a version without the option
-    _resign(tmp_path / "checkpoint.pt", state)
+def test_a_checkpoint_config_must_match_field_for_field(task_set, tiny_run, tmp_path):
+    """Version 0.1 keeps no compatibility with files saved before a field existed: a checkpoint whose config lacks a
+    field (whatever its default) or holds an unknown one is another run's, refused in one line naming the config."""
+    reference, out = tiny_run
+    changes = {
+        "transition_features": lambda c: c.pop("transition_features"),  # as saved by a version without the option
+        "model_lr_decay": lambda c: c.pop("model_lr_decay"),  # an option whose default changed what a run does
+        "option_from_the_future": lambda c: c.update(option_from_the_future=1),
+    }
+    for name, change in changes.items():
+        directory = tmp_path / name
+        directory.mkdir()
+        state = torch.load(out / "checkpoint.pt", weights_only=True)
+        change(state["fingerprint"]["config"])
+        _resign(directory / "checkpoint.pt", state)
+        with pytest.raises(CheckpointError, match="belongs to another run: its config does not match") as refused:
+            align(task_set, seed=3, config=TINY, out=directory, progress=False)
+        assert "\n" not in str(refused.value) and "the original settings to resume" in str(refused.value), name
+        assert f"(differs in ['{name}'])" in str(refused.value)  # the field named, not two 2 kB dicts
+    shutil.copy(out / "checkpoint.pt", tmp_path / "checkpoint.pt")  # the same config: the run resumes (finished)
     assert _same(align(task_set, seed=3, config=TINY, out=tmp_path, progress=False), reference)
-    # a run from before model_lr_decay fitted its models at a constant rate: not the new default's run
-    before = tmp_path / "before"
-    constant = dataclasses.replace(TINY, model_lr_decay=False)
-    align(task_set, seed=3, config=constant, out=before, progress=False, max_steps=75)
-    state = torch.load(before / "checkpoint.pt", weights_only=True)
-    del state["fingerprint"]["config"]["model_lr_decay"]
-    _resign(before / "checkpoint.pt", state)
-    with pytest.raises(CheckpointError, match="model_lr_decay"):
-        align(task_set, seed=3, config=TINY, out=before, progress=False)
-    assert align(task_set, seed=3, config=constant, out=before, progress=False).info["complete"]
-    other = tmp_path / "other"
-    align(task_set, seed=3, config=TINY, out=other, progress=False, max_steps=75)
-    state = torch.load(other / "checkpoint.pt", weights_only=True)
-    state["fingerprint"]["config"]["option_from_the_future"] = 1
-    _resign(other / "checkpoint.pt", state)
-    with pytest.raises(CheckpointError, match="its config does not match"):
-        align(task_set, seed=3, config=TINY, out=other, progress=False)
 
 
 def test_crash_after_the_last_checkpoint_replays_the_lost_steps(task_set, tiny_run, tmp_path):
@@ -484,7 +483,8 @@ def test_matching_bound_benchmark_rows(tiny_run, task_set, data_root, tmp_path, 
 
     alignment, run = tiny_run
     results = tmp_path / "results.json"
-    results.write_text(json.dumps({"errors_held_out": {"pen-pen": {"gama": {"0": 0.1, "1": 0.2}, "cca": {"0": 9}}}}))
+    fits = {"pen-pen gama seed=0": 0.1, "pen-pen gama seed=1": 0.2, "pen-pen cca seed=0": 9}
+    results.write_text(json.dumps({"fits": {key: {"error_held_out": error} for key, error in fits.items()}}))
     argv = ["bench", "--pairs", "pen-pen", "--root", str(data_root), "--samples", "50", "--results", str(results)]
     monkeypatch.setattr(sys, "argv", [*argv, "--runs", str(run)])
     bench.main()

@@ -11,7 +11,8 @@ from gama.batched import StackedMLP
 from gama.config import GamaConfig
 from gama.datasets import load_task_set, make_task_set
 from gama.networks import mlp
-from gama.run import Run, align
+from gama.run import align
+from gama.stages import Run
 
 torch.set_num_threads(1)
 

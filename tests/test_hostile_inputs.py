@@ -42,9 +42,10 @@ from payloads import live_payload
 
 import gama
 from alignability import cli as alignability_cli
-from gama import cli, datasets
+from gama import cli, dataset_manifest, datasets
 from gama.dail import rl
-from gama.datasets import DatasetError, load_task_set
+from gama.dataset_manifest import DatasetError
+from gama.datasets import load_task_set
 from gama.rundir import CheckpointError, content_sha256
 
 PAIR = "pen-pen"
@@ -139,11 +140,11 @@ def _copy(source: Path, destination: Path) -> Path:
 
 
 def _data_dir(root: Path, task: str, side: str) -> Path:
-    return root / datasets.dataset_id(PAIR, task, side) / "data"
+    return root / dataset_manifest.dataset_id(PAIR, task, side) / "data"
 
 
 def _manifest_path(root: Path) -> Path:
-    return datasets.task_set_dir(PAIR, root) / datasets.MANIFEST
+    return datasets.task_set_dir(PAIR, root) / dataset_manifest.MANIFEST
 
 
 def _tasks(root: Path, key: str) -> list[str]:
@@ -155,7 +156,7 @@ def _rehash(root: Path, task: str, side: str) -> None:
     edits a set on purpose would: what refuses the edit is then a check past the checksum."""
     path = _manifest_path(root)
     manifest = json.loads(path.read_text())
-    entry = manifest["datasets"][datasets.dataset_id(PAIR, task, side)]
+    entry = manifest["datasets"][dataset_manifest.dataset_id(PAIR, task, side)]
     data = _data_dir(root, task, side)
     for prefix, file in (("", data / "main_data.hdf5"), ("metadata_", data / "metadata.json")):
         if f"{prefix}sha256" in entry:
@@ -558,7 +559,7 @@ def test_a_full_disk_while_checkpointing_is_one_line_naming_the_path_and_keeps_t
 
 @pytest.mark.parametrize(
     "version",
-    [False, 0.0, bool(datasets.FORMAT_VERSION), float(datasets.FORMAT_VERSION)],
+    [False, 0.0, bool(dataset_manifest.FORMAT_VERSION), float(dataset_manifest.FORMAT_VERSION)],
     ids=["false", "0.0", "the version as a JSON boolean", "the version as a JSON float"],
 )
 def test_a_manifest_format_version_equal_only_in_python_is_refused(root, version):

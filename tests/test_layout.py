@@ -90,6 +90,15 @@ def test_no_module_forwards_moved_names(package: str):
     assert shims == (["gama/__init__.py"] if package == "gama" else []), shims
 
 
+def test_no_gama_module_holds_more_than_one_idea_by_length():
+    """The line count a module of one idea stays under (450): longer ones were split along their ideas."""
+    lengths = {
+        path.relative_to(ROOT).as_posix(): len(path.read_text().splitlines()) for path in (ROOT / "gama").rglob("*.py")
+    }
+    assert len(lengths) > 50 and max(lengths.values()) > 300  # the walk finds the modules
+    assert not {name: n for name, n in lengths.items() if n > 450}
+
+
 def test_no_file_holds_a_merge_conflict_marker():
     import subprocess
 

@@ -44,6 +44,12 @@ def tiny(**overrides) -> table1.Table1Config:
     )
 
 
+def by_seed(results, method: str, key: str = "error") -> dict[int, float]:
+    """One method's pen-pen errors of one kind, by seed, from a results dict."""
+    fits = results["fits"]
+    return {s: fits[k][key] for s in range(5) if (k := table1.fit_key("pen-pen", method, s)) in fits}
+
+
 def test_held_out_split_keeps_the_held_out_self_episodes_out_of_training(root):
     task_set = load_task_set("pen-pen", root)
     train, held = table1.held_out_split(task_set, np.random.default_rng(0))
@@ -60,49 +66,44 @@ def test_held_out_split_keeps_the_held_out_self_episodes_out_of_training(root):
 def test_run_scores_every_method_and_seed_then_resumes_without_refitting(root, tmp_path, monkeypatch):
     out = tmp_path / "out"
     results = table1.run(tiny(), out, root=str(root), progress=False)
-    errors = results["errors"]["pen-pen"]
-    assert set(errors) == {"gama", "cca", "random"}
-    assert all(set(by_seed) == {"0", "1"} for by_seed in errors.values())
-    assert all(np.isfinite(e) and e > 0 for by_seed in errors.values() for e in by_seed.values())
-    assert json.loads((out / "results.json").read_text())["errors"] == results["errors"]
+    errors = {method: by_seed(results, method) for method in ("gama", "cca", "random")}
+    assert len(results["fits"]) == 6 and all(set(seeds) == {0, 1} for seeds in errors.values())
+    assert all(np.isfinite(e) and e > 0 for seeds in errors.values() for e in seeds.values())
+    assert json.loads((out / "results.json").read_text())["fits"] == results["fits"]
     # the main row scores on the expert's own rollouts, the other on the held-out demonstrations
     from gama.metrics import expert_states, state_map_error
 
     train, held = table1.held_out_split(load_task_set("pen-pen", root), np.random.default_rng([1, 0]))
     cca = fitter("cca")(train, np.random.default_rng([1, 1]))
     on_expert = state_map_error(cca.map_states, "pen-pen", expert_states("pen-pen", ["swingup"], 5))
-    assert errors["cca"]["1"] == pytest.approx(on_expert)
+    assert errors["cca"][1] == pytest.approx(on_expert)
     on_held_out = state_map_error(cca.map_states, "pen-pen", held)
-    assert results["errors_held_out"]["pen-pen"]["cca"]["1"] == pytest.approx(on_held_out)
+    assert by_seed(results, "cca", "error_held_out")[1] == pytest.approx(on_held_out)
     assert (out / "gama" / "pen-pen-seed0" / "alignment.json").is_file()  # GAMA's own run directory
 
     fits = []
     real = table1._fitter
     monkeypatch.setattr(table1, "_fitter", lambda *a: fits.append(a[0]) or real(*a))
     again = table1.run(tiny(), out, root=str(root), progress=False)
-    assert fits == [] and again["errors"] == results["errors"]
+    assert fits == [] and again["fits"] == results["fits"]
     table1.run(tiny(seeds=3, methods=("cca",)), out, root=str(root), progress=False)
     assert fits == ["cca"]  # only the new seed is fitted
     with pytest.raises(ValueError, match="other settings"):
         table1.run(tiny(hyper={"if": {"rounds": 1}}), out, root=str(root), progress=False)
-    # GAMA results remember the resolved GamaConfig, so a changed default cannot reuse them
+    # GAMA results remember the resolved GamaConfig, so a changed default cannot reuse them; a config saved before a
+    # field existed is another config (version 0.1 keeps no compatibility with such files)
     saved = json.loads((out / "results.json").read_text())
     assert saved["gama_config"]["pen-pen"]["align_steps"] == TINY_GAMA["align_steps"]
-    for change, accepted in (
-        (lambda c: c.pop("align_patience"), True),
-        (lambda c: c.update(map_lr=1.0), False),
-        (lambda c: c.update(retired_option=1), False),  # from before a changed default:
-        (lambda c: c.pop("model_lr_decay"), False),
+    for change, field in (
+        (lambda c: c.pop("align_patience"), "align_patience"),
+        (lambda c: c.update(map_lr=1.0), "map_lr"),
+        (lambda c: c.update(retired_option=1), "retired_option"),
     ):
         edited = json.loads(json.dumps(saved))
         change(edited["gama_config"]["pen-pen"])
         (out / "results.json").write_text(json.dumps(edited))
-        if accepted:  # an option added since: its default
-            assert table1.run(tiny(), out, root=str(root), progress=False)["errors"] == saved["errors"]
-        else:
-            differs = r"another GamaConfig \(differs in \['(map_lr|retired_option|model_lr_decay)'\]"
-            with pytest.raises(ValueError, match=differs):
-                table1.run(tiny(), out, root=str(root), progress=False)
+        with pytest.raises(ValueError, match=rf"another GamaConfig \(differs in \['{field}'\]"):
+            table1.run(tiny(), out, root=str(root), progress=False)
     del edited["gama_config"]
     (out / "results.json").write_text(json.dumps(edited))
     with pytest.raises(ValueError, match="no GamaConfig recorded"):
@@ -123,16 +124,16 @@ def test_tables_and_figure_are_written_from_the_results(root, tmp_path):
     assert "| pen-pen | expert rollouts (2 seeds) |" in markdown and "0.72 ± 0.25" in markdown  # the paper's CCA entry
     rows = list(csv.DictReader((out / "table1.csv").open()))
     assert [r["method"] for r in rows] == ["gama", "cca", "random"]
-    cca = results["errors"]["pen-pen"]["cca"]
+    cca = by_seed(results, "cca")
     assert float(rows[1]["mean"]) == pytest.approx(np.mean(list(cca.values())))
     assert float(rows[1]["std"]) == pytest.approx(np.std(list(cca.values()), ddof=1))
-    mirrored = results["errors_up_to_symmetry"]["pen-pen"]["cca"]
+    mirrored = by_seed(results, "cca", "error_up_to_symmetry")
     assert all(mirrored[s] <= cca[s] for s in cca)  # the nearest of the ground truth and its mirror
     assert float(rows[1]["mean_sym"]) == pytest.approx(np.mean(list(mirrored.values())))
     assert "| | up to the mirror |" in markdown and "| | held-out demonstrations |" in markdown
-    held = results["errors_held_out"]["pen-pen"]["cca"]
+    held = by_seed(results, "cca", "error_held_out")
     assert float(rows[1]["mean_held"]) == pytest.approx(np.mean(list(held.values())))
-    figure = table1.plot_maps(out, config.pairs, out / "maps.png")
+    figure = table1.plot_learned_against_truth(out, config.pairs, out / "maps.png")
     assert figure.is_file() and figure.stat().st_size > 10_000
     assert sorted(p.name for p in (out / "maps").iterdir()) == ["pen-pen-cca.npz", "pen-pen-gama.npz"]
 
@@ -145,7 +146,7 @@ def test_quick_presets_are_valid_settings():
     for name, hyper in quick.hyper.items():
         assert set(hyper) <= set(inspect.signature(fitter(name)).parameters), name
     assert quick.seeds == 2 and table1.full_config().seeds == 5
-    assert set(table1.full_config().methods) == set(table1.METHODS)
+    assert set(table1.full_config().methods) == set(table1.ALIGNERS)
 
 
 def test_cli_prints_the_table_and_writes_the_files(root, tmp_path, capsys):

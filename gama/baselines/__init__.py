@@ -21,7 +21,7 @@ import numpy as np
 from gama.baselines.common import StateMap
 from gama.errors import UnknownName
 
-__all__ = ["BASELINES", "StateMap", "fitter"]
+__all__ = ["BASELINES", "QUICK_HYPER", "StateMap", "fitter"]
 
 # Name -> module; each module defines ``fit(task_set, rng, **hyper) -> StateMap``.
 BASELINES: dict[str, str] = {
@@ -31,6 +31,14 @@ BASELINES: dict[str, str] = {
     "ifo": "gama.baselines.ifo",
     "random": "gama.baselines.random_map",
     "gw": "gama.baselines.gromov",
+}
+
+# Short fits for the quick runs (`gama table1 --quick`, and the RL baselines of `gama dail --quick`): keyword
+# arguments per baseline; the others keep their defaults.
+QUICK_HYPER: dict[str, dict[str, Any]] = {
+    "if": {"rounds": 2, "steps_per_round": 600},
+    "ifo": {"steps": 1500},
+    "gw": {"n_points": 300},
 }
 
 

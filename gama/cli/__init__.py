@@ -52,7 +52,7 @@ def _user_errors() -> tuple[type[BaseException], ...]:
     """The errors printed in one line. A library module's own error can only have been raised once the module was
     imported, so none is imported here: a mistake found before the work (an unknown name) costs no torch import."""
     errors: list[type[BaseException]] = [UsageError, UnknownName, CheckpointError, FileExistsError]
-    for module, name in (("gama.run", "NonFiniteLossError"), ("gama.datasets", "DatasetError")):
+    for module, name in (("gama.run", "NonFiniteLossError"), ("gama.dataset_manifest", "DatasetError")):
         if module in sys.modules:
             errors.append(getattr(sys.modules[module], name))
     return tuple(errors)

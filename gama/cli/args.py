@@ -11,7 +11,7 @@ from typing import Any, TypeVar
 
 from gama.config import GamaConfig
 from gama.errors import UsageError
-from gama.grid import ENGINES, Backend
+from gama.jobs import ENGINES, Backend
 
 __all__ = [
     "at_least",
@@ -69,7 +69,7 @@ def show_progress(args: argparse.Namespace) -> bool:
 
 def grid_arguments(parser: argparse.ArgumentParser) -> None:
     """``--workers``, ``--engine``, ``--address`` and ``--connect-timeout``, for a command that runs a grid of fits
-    (:class:`gama.grid.Backend`); :func:`grid_backend` reads them."""
+    (:class:`gama.jobs.Backend`); :func:`grid_backend` reads them."""
     parser.add_argument(
         "--workers",
         type=at_least(1),

@@ -1,4 +1,4 @@
-"""``gama dail``: the paper's DAIL experiments (:mod:`gama.dail.grid`): both complexity curves, tabled and drawn."""
+"""``gama dail``: the paper's DAIL experiments (:mod:`gama.dail.curves`): both complexity curves, tabled and drawn."""
 
 from __future__ import annotations
 
@@ -17,9 +17,10 @@ from gama.cli.args import (
     show_progress,
     with_gama_overrides,
 )
-from gama.dail.grid import full_config, plot_curves, quick_config, run, summarise, write_tables
-from gama.dail.methods import METHODS, PROXY, RL_METHODS, TRUTH_PROXY
+from gama.dail.curves import full_config, quick_config, run
+from gama.dail.methods import METHODS
 from gama.dail.problems import PROBLEMS, get_problem
+from gama.dail.report import plot_curves, summarise, write_tables
 from gama.dail.rl import SACSettings
 
 __all__ = ["register"]
@@ -34,8 +35,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "Pretrain and a random map on the target tasks, next to a uniform-random policy (0) and the self expert "
         "(1): the alignment-complexity curve (score against N, with the most target demonstrations) and the "
         "adaptation-complexity curve (score against K target demonstrations per task, with the largest N). The "
-        f"transfer baselines ({' '.join(PROXY)}: SAC on a proxy reward from the baseline's state map and the expert "
-        f"demonstrations; {TRUTH_PROXY}: the same through the pair's exact ground truth, their ceiling) and the "
+        "transfer baselines (cca-rl uma-rl if-rl ifo-rl gw-rl: SAC on a proxy reward from the baseline's state map and "
+        "the expert demonstrations; truth-rl: the same through the pair's exact ground truth, their ceiling) and the "
         "adversarial ones (tpil: TPIL, domain-confused features; sail: SAIL distilled to state-occupancy matching; "
         "SAC on a discriminator's reward, no alignment task set) join the adaptation "
         "curve, and sac-true (the same SAC on the true reward) the references, "
@@ -49,14 +50,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="PROBLEM",
         help=f"problems (default: all of {' '.join(PROBLEMS)}; D-R2R D-R2P with --quick)",
     )
-    fitted = [m for m in METHODS if m not in RL_METHODS]
+    fitted = [m.name for m in METHODS.values() if not (m.sac or m.always)]
+    sac = [m.name for m in METHODS.values() if m.sac]
     p.add_argument(
         "--methods",
         nargs="+",
         default=fitted,
-        choices=list(METHODS),
+        choices=fitted + sac,
         metavar="METHOD",
-        help=f"methods (default: {' '.join(fitted)}; also: {' '.join(RL_METHODS)}, SAC runs); the random "
+        help=f"methods (default: {' '.join(fitted)}; also: {' '.join(sac)}, SAC runs); the random "
         "policy and the self expert always run",
     )
     p.add_argument("--seeds", type=at_least(1), default=None, help="grid seeds 0..SEEDS-1 (default 5; 2 with --quick)")
@@ -109,7 +111,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=at_least(1),
         default=None,
         metavar="S",
-        help=f"environment steps of every RL method's SAC run (default {SACSettings().steps})",
+        help=f"environment steps of every SAC method's run (default {SACSettings().steps})",
     )
     root_argument(p)
     p.add_argument(

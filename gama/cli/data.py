@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from gama import datasets, demos
+from gama import dataset_manifest, datasets, demos
 from gama.cli.args import at_least, root_argument, show_progress
 from gama.domains import get_pair, pairs
 from gama.errors import UsageError
@@ -104,7 +104,7 @@ def _summary(task_set: demos.TaskSet, only: str | None = None) -> dict[str, Any]
     rows = [
         r
         for r in datasets.summary(task_set)
-        if only is None or datasets.dataset_id(task_set.pair, r["task"], r["side"]) == only
+        if only is None or dataset_manifest.dataset_id(task_set.pair, r["task"], r["side"]) == only
     ]
     totals = {
         side: sum(len(e) for sides in task_set.alignment.values() for e in sides[i])
@@ -189,11 +189,14 @@ def _info(args: argparse.Namespace) -> int:
 
 
 def _list(args: argparse.Namespace) -> int:
-    listing: dict[str, Any] = {"root": str(datasets.datasets_root(args.root) / datasets.NAMESPACE), "task_sets": []}
+    listing: dict[str, Any] = {
+        "root": str(datasets.datasets_root(args.root) / dataset_manifest.NAMESPACE),
+        "task_sets": [],
+    }
     for directory in datasets.local_task_sets(args.root):
         try:
-            manifest = datasets.read_manifest(directory, directory.name)
-        except datasets.DatasetError as err:
+            manifest = dataset_manifest.read_manifest(directory, directory.name)
+        except dataset_manifest.DatasetError as err:
             listing["task_sets"].append({"pair": directory.name, "error": str(err)})
             continue
         n_self = sum(

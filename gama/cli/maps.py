@@ -78,7 +78,7 @@ def _main(args: argparse.Namespace) -> int:
     from gama.datasets import load_task_set
     from gama.domains import get_pair
     from gama.mapping_figure import episode_states, plot_maps
-    from gama.table1 import METHODS
+    from gama.table1 import ALIGNERS
 
     pair = get_pair(args.pair)
     alignment = Alignment.load(args.alignment)
@@ -93,8 +93,8 @@ def _main(args: argparse.Namespace) -> int:
     for name in args.baselines:
         started = time.monotonic()
         if not args.no_progress:
-            print(f"gama maps: fitting {METHODS[name]} on {pair.name} ...", end="", file=sys.stderr, flush=True)
-        maps[METHODS[name]] = fitter(name)(task_set, np.random.default_rng(args.seed))
+            print(f"gama maps: fitting {ALIGNERS[name]} on {pair.name} ...", end="", file=sys.stderr, flush=True)
+        maps[ALIGNERS[name]] = fitter(name)(task_set, np.random.default_rng(args.seed))
         if not args.no_progress:
             print(f" {time.monotonic() - started:.0f} s", file=sys.stderr)
     task = args.task or task_set.tasks[0]

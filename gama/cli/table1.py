@@ -18,7 +18,16 @@ from gama.cli.args import (
 )
 from gama.domains import get_pair
 from gama.errors import UsageError
-from gama.table1 import METHODS, PAIRS, full_config, plot_maps, quick_config, run, summarise, write_tables
+from gama.table1 import (
+    ALIGNERS,
+    PAIRS,
+    full_config,
+    plot_learned_against_truth,
+    quick_config,
+    run,
+    summarise,
+    write_tables,
+)
 
 __all__ = ["register"]
 
@@ -43,10 +52,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--methods",
         nargs="+",
-        default=list(METHODS),
-        choices=list(METHODS),
+        default=list(ALIGNERS),
+        choices=list(ALIGNERS),
         metavar="METHOD",
-        help=f"methods (default: all of {' '.join(METHODS)})",
+        help=f"methods (default: all of {' '.join(ALIGNERS)})",
     )
     p.add_argument("--seeds", type=at_least(1), default=None, help="seeds per method (default 5; 2 with --quick)")
     p.add_argument(
@@ -95,7 +104,7 @@ def _main(args: argparse.Namespace) -> int:
     args.interrupted = f"every finished fit is kept in {out / 'results.json'}: rerun the same command to resume"
     results = run(config, out, args.root, progress=show_progress(args), backend=backend)
     table = write_tables(results, config, out)
-    figure = plot_maps(out, config.pairs, out / "table1-maps.png")
+    figure = plot_learned_against_truth(out, config.pairs, out / "table1-maps.png")
     if args.json:
         print(json.dumps({"rows": summarise(results, config), "data": results["data"]}, indent=2))
         return 0

@@ -30,7 +30,7 @@ from tqdm.auto import tqdm
 
 from gama.errors import UsageError
 
-__all__ = ["ENGINES", "Backend", "Job", "LostWorker", "run_grid"]
+__all__ = ["ENGINES", "Backend", "Job", "LostWorker", "in_this_process", "run_jobs"]
 
 ENGINES = ("pool", "ray")
 
@@ -94,6 +94,12 @@ class Backend:
         _probe(self.address, self.connect_timeout)
 
 
+def in_this_process(backend: Backend | None) -> bool:
+    """Whether ``backend`` (``None``: the default) runs its jobs here, one at a time: only then may each job show its
+    own progress bar (several workers' bars would overwrite each other)."""
+    return backend is None or (backend.workers == 1 and not backend.ray)
+
+
 def _host_port(address: str) -> tuple[str, int]:
     host, sep, port = address.rpartition(":")
     if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
@@ -153,7 +159,7 @@ def _call(job: Job) -> Any:
     return job.fn(*job.args)
 
 
-def run_grid(
+def run_jobs(
     jobs: Sequence[Job],
     on_done: Callable[[Job, Any], None],
     backend: Backend | None = None,

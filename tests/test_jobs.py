@@ -1,4 +1,4 @@
-"""Grids of fits (gama.grid): the same results on 1 worker or several, a killed worker's job retried, a job's own
+"""Grids of fits (gama.jobs): the same results on 1 worker or several, a killed worker's job retried, a job's own
 error not retried, Table 1 on two workers equal to Table 1 in one process, the pool unless Ray is asked for, and
 every backend that cannot work (Ray missing, a wrong --address) refused in one line before any work."""
 
@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gama import grid
+from gama import jobs
 from gama.errors import UsageError
-from gama.grid import Backend, Job, LostWorker, run_grid
+from gama.jobs import Backend, Job, LostWorker, run_jobs
 
 
 def fit(seed: int, marker: str | None = None) -> float:
@@ -38,7 +38,7 @@ def fails(_seed: int) -> float:
 
 def _collect(jobs, **kwargs) -> dict[str, float]:
     found: dict[str, float] = {}
-    run_grid(jobs, lambda job, result: found.__setitem__(job.key, result), progress=False, **kwargs)
+    run_jobs(jobs, lambda job, result: found.__setitem__(job.key, result), progress=False, **kwargs)
     return found
 
 
@@ -91,17 +91,17 @@ def test_table1_on_two_workers_equals_one_process(tmp_path):
     config = table1.quick_config(pairs=("pen-pen",), methods=("cca", "random"), seeds=2)
     one = table1.run(config, tmp_path / "one", str(root), progress=False)
     two = table1.run(config, tmp_path / "two", str(root), progress=False, backend=Backend(2))
-    assert one["errors"] == two["errors"] and one["errors_held_out"] == two["errors_held_out"]
-    assert json.loads((tmp_path / "two" / "results.json").read_text())["errors"] == one["errors"]
+    assert len(one["fits"]) == 4 and one["fits"] == two["fits"]
+    assert json.loads((tmp_path / "two" / "results.json").read_text())["fits"] == one["fits"]
     again = table1.run(config, tmp_path / "two", str(root), progress=False, backend=Backend(2))  # nothing left to fit
-    assert again["errors"] == one["errors"]
+    assert again["fits"] == one["fits"]
 
 
 def test_the_pool_is_the_default_engine_and_ray_needs_asking_for(monkeypatch):
     def no_ray(*_args):
         raise AssertionError("Ray was used without --engine ray or --address")
 
-    monkeypatch.setattr(grid, "_ray", no_ray)
+    monkeypatch.setattr(jobs, "_ray", no_ray)
     assert _collect([Job(f"seed {s}", fit, (s,)) for s in range(3)], backend=Backend(2)) == {
         f"seed {s}": fit(s) for s in range(3)
     }
