@@ -1,5 +1,13 @@
 """Exact toolkit for MDP alignment on finite deterministic MDPs (Kim et al., ICML 2020)."""
 
+from .alignments import (
+    alignment_from_reduction,
+    codomain_distribution,
+    composite_policy,
+    expert_distribution,
+    objectives,
+    reduction_from_alignment,
+)
 from .chains import (
     InvalidPolicy,
     is_ergodic,
@@ -48,20 +56,8 @@ from .solve import (
     policy_values,
     q_values,
 )
-from .theorems import (
-    STATEMENTS,
-    TheoremCheck,
-    alignment_from_reduction,
-    check_theorem1,
-    check_theorem2_converse,
-    check_theorem2_forward,
-    codomain_distribution,
-    composite_policy,
-    expert_distribution,
-    objectives,
-    reduction_from_alignment,
-    satisfies_assumption1,
-)
+from .theorem_cases import satisfies_assumption1
+from .theorems import STATEMENTS, TheoremCheck, check_theorem1, check_theorem2_converse, check_theorem2_forward
 
 __all__ = [
     "FiniteMDP",

@@ -6,103 +6,58 @@ hypotheses, how many of those met its conclusions, and keeps the counterexamples
 hypothesis of a weakened statement it also runs the *drop-one* variant (all other hypotheses, this one
 false): counterexamples there show the hypothesis is needed. Stored minimal counterexamples
 (``alignability/data/counterexamples/*.json``) are re-checked, and the literal Assumption 1 is tested
-for satisfiability over all transition structures up to a size.
+for satisfiability over all transition structures up to a size (:mod:`alignability.assumption1_census`).
 
-The MDPs swept: every deterministic MDP with at most ``max_states`` states and ``max_actions``
-actions, rewards in ``rewards``, ``gamma = 1/2`` and a point-mass initial state, one per
-isomorphism class (states and actions relabelled).
+The MDPs swept (:mod:`alignability.small_mdps`): every deterministic MDP with at most ``max_states`` states and
+``max_actions`` actions, rewards in ``rewards``, ``gamma = 1/2`` and a point-mass initial state, one per
+isomorphism class (states and actions relabelled). The command line is in :mod:`alignability.cli`.
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import os
 import sys
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
 from importlib import resources
-from itertools import permutations, product
+from itertools import product
 from pathlib import Path
 from typing import Any
 
 from tqdm import tqdm
 
-from . import cli
+from .alignments import alignment_from_reduction, optimally_reachable
+from .assumption1_census import assumption1_census
 from .chains import stochastic_policy
 from .mdp import FiniteMDP
 from .predicates import covering_policy
-from .solve import optimal_actions
+from .small_mdps import mdps_of_size, small_mdps
+from .theorem_cases import Case, theorem1_case, theorem2_converse_case, theorem2_forward_case
 from .theorems import (
     STATEMENTS,
-    Case,
     TheoremCheck,
     Variant,
-    alignment_from_reduction,
     check_theorem1,
     check_theorem2_converse,
     check_theorem2_forward,
-    optimally_reachable,
-    satisfies_assumption1,
-    theorem1_case,
-    theorem2_converse_case,
-    theorem2_forward_case,
     variants,
 )
 
-__all__ = ["small_mdps", "sweep", "run_audit", "assumption1_census", "load_counterexamples", "register", "main"]
-
-HALF = Fraction(1, 2)
-
-# -- the MDPs swept --------------------------------------------------------------------------------
-
-
-def _canonical(transitions: Sequence[Sequence[int]], labels: Sequence[Sequence[int]], start: int) -> tuple:
-    """The smallest encoding of (transitions, a label per state-action, start) over all relabellings."""
-    n, k = len(transitions), len(transitions[0])
-    best = None
-    for sp in permutations(range(n)):
-        inv = sorted(range(n), key=sp.__getitem__)
-        for ap in permutations(range(k)):
-            inv_a = sorted(range(k), key=ap.__getitem__)
-            key = (
-                tuple(tuple(sp[transitions[inv[s]][inv_a[a]]] for a in range(k)) for s in range(n)),
-                tuple(tuple(labels[inv[s]][inv_a[a]] for a in range(k)) for s in range(n)),
-                sp[start],
-            )
-            if best is None or key < best:
-                best = key
-    return best
+__all__ = [
+    "sweep",
+    "search_counterexample",
+    "write_counterexamples",
+    "load_counterexamples",
+    "recheck",
+    "run_audit",
+    "print_report",
+]
 
 
-def mdps_of_size(n_states: int, n_actions: int, rewards: Sequence[int] = (0, 1)) -> list[FiniteMDP]:
-    """Every deterministic MDP with exactly these sizes (rewards from ``rewards``, ``gamma = 1/2``, a
-    point-mass initial state), one per class of equal *optimality structure*: same transitions, initial
-    state and table of optimal actions (``Q* = V*``) up to relabelling states and actions. Every
-    hypothesis and conclusion of Theorems 1-2 depends on an MDP only through that structure, so one
-    representative (the first in enumeration order) stands for its class."""
-    n, k = n_states, n_actions
-    out, seen = [], set()
-    for flat_t in product(range(n), repeat=n * k):
-        t = [flat_t[s * k : (s + 1) * k] for s in range(n)]
-        for flat_r in product(rewards, repeat=n * k):
-            r = [flat_r[s * k : (s + 1) * k] for s in range(n)]
-            for start in range(n):
-                m = FiniteMDP(t, r, [int(s == start) for s in range(n)], HALF)
-                key = _canonical(t, optimal_actions(m).astype(int).tolist(), start)
-                if key not in seen:
-                    seen.add(key)
-                    out.append(m)
-    return out
-
-
-def small_mdps(max_states: int = 2, max_actions: int = 2, rewards: Sequence[int] = (0, 1)) -> list[FiniteMDP]:
-    """:func:`mdps_of_size` for every size up to the bounds, smallest first."""
-    return [m for n in range(1, max_states + 1) for k in range(1, max_actions + 1) for m in mdps_of_size(n, k, rewards)]
-
-
+# -- the cases swept -------------------------------------------------------------------------------
 def _policies(m: FiniteMDP) -> list[tuple]:
     """Expert policies swept: every deterministic policy, the uniform one and the covering one."""
     k = m.n_actions
@@ -328,56 +283,6 @@ def write_counterexamples(
     return written
 
 
-# -- Assumption 1 ----------------------------------------------------------------------------------
-def _all_policies_irreducible(transitions: Sequence[Sequence[int]]) -> bool:
-    """Every deterministic policy's chain is irreducible: its successor map is one cycle through all states."""
-    n = len(transitions)
-    for policy in product(range(len(transitions[0])), repeat=n):
-        s, seen = 0, set()
-        while s not in seen:
-            seen.add(s)
-            s = transitions[s][policy[s]]
-        if s != 0 or len(seen) != n:
-            return False
-    return True
-
-
-def assumption1_census(max_states: int = 3, max_actions: int = 2, rewards: Sequence[int] = (0, 1)) -> dict[str, Any]:
-    """Exhaustive test of the literal Assumption 1.
-
-    Every transition structure up to the sizes is tested for "every policy is irreducible" (stochastic
-    policies are irreducible when every deterministic one is, since each contains a deterministic one).
-    The survivors are completed with every reward table over ``rewards``, ``gamma = 1/2`` and every
-    point-mass initial state, and tested for the full Assumption 1 (:func:`satisfies_assumption1`).
-    """
-    sizes, structures, irreducible, single_successor, mdps, satisfying = [], 0, 0, 0, 0, []
-    for n in range(1, max_states + 1):
-        for k in range(1, max_actions + 1):
-            sizes.append([n, k])
-            for flat in product(range(n), repeat=n * k):
-                t = [flat[s * k : (s + 1) * k] for s in range(n)]
-                structures += 1
-                if not _all_policies_irreducible(t):
-                    continue
-                irreducible += 1
-                single_successor += all(len(set(row)) == 1 for row in t)
-                for flat_r in product(rewards, repeat=n * k):
-                    r = [flat_r[s * k : (s + 1) * k] for s in range(n)]
-                    for start in range(n):
-                        m = FiniteMDP(t, r, [int(s == start) for s in range(n)], HALF)
-                        mdps += 1
-                        if satisfies_assumption1(m):
-                            satisfying.append(m.to_dict())
-    return {
-        "sizes": sizes,
-        "transition_structures": structures,
-        "every_policy_irreducible": irreducible,
-        "of_which_single_successor_cycle": single_successor,
-        "mdps_tested": mdps,
-        "satisfying": satisfying,
-    }
-
-
 # -- stored counterexamples -------------------------------------------------------------------------
 def load_counterexamples() -> list[dict[str, Any]]:
     """The stored minimal counterexamples (``alignability/data/counterexamples/*.json``), sorted by name."""
@@ -456,7 +361,8 @@ def run_audit(
     }
 
 
-def _print(data: dict[str, Any], out: Any) -> None:
+def print_report(data: dict[str, Any], out: Any) -> None:
+    """:func:`run_audit`'s data as the text ``alignability audit`` prints, to the stream ``out``."""
     census = data["assumption1"]
     sizes = data["sizes"]
     print(
@@ -493,63 +399,3 @@ def _print(data: dict[str, Any], out: Any) -> None:
     for f in data["fixtures"]:
         status = "still refutes" if f["refutes"] else "NO LONGER REFUTES"
         print(f"  {f['name']}: {f['theorem']} [{f['variant']}] {status}", file=out)
-
-
-def register(subparsers: Any) -> argparse.ArgumentParser:
-    """Add the ``audit`` sub-command to an argparse ``subparsers`` object."""
-    p = subparsers.add_parser(
-        "audit",
-        help="check Theorems 1-2 exhaustively on all small MDP pairs",
-        description=(
-            "Sweep every deterministic MDP pair up to the given sizes (one per isomorphism class, rewards in "
-            "{0, 1}, gamma 1/2, point-mass start) through Theorems 1 and 2: per statement (the paper's, the "
-            "weakened one, and the weakened one with one hypothesis dropped) print how many cases met the "
-            "hypotheses, how many conclusions held, and counterexamples; test whether the paper's Assumption 1 "
-            "admits any MDP; re-check the stored minimal counterexamples. Exact arithmetic throughout."
-        ),
-    )
-    p.add_argument("--max-states", type=cli.at_least(1), default=2, help="largest number of states swept (default 2)")
-    p.add_argument("--max-actions", type=cli.at_least(1), default=2, help="largest number of actions swept (default 2)")
-    p.add_argument(
-        "--census-states", type=cli.at_least(1), default=3, help="largest state count for the Assumption 1 test"
-    )
-    p.add_argument(
-        "--census-actions", type=cli.at_least(1), default=2, help="largest action count for the Assumption 1 test"
-    )
-    p.add_argument("--keep", type=cli.at_least(0), default=1, help="counterexamples kept per statement (default 1)")
-    p.add_argument(
-        "--drop-one",
-        action="store_true",
-        help="also sweep each weakened statement with one hypothesis false (shows which are needed; ~3x slower)",
-    )
-    p.add_argument("--json", action="store_true", help="print the results as JSON instead of text")
-    p.add_argument("--no-progress", action="store_true", help="hide the progress bar (shown on a terminal)")
-    p.set_defaults(func=_command)
-    return p
-
-
-def _command(args: argparse.Namespace) -> int:
-    data = run_audit(
-        args.max_states,
-        args.max_actions,
-        census_states=args.census_states,
-        census_actions=args.census_actions,
-        keep=args.keep,
-        drop_one=args.drop_one,
-        progress=not (args.json or args.no_progress) and sys.stderr.isatty(),
-    )
-    if args.json:
-        json.dump(data, sys.stdout, indent=1)
-        print()
-    else:
-        _print(data, sys.stdout)
-    return 0
-
-
-def main(argv: Iterable[str] | None = None) -> int:
-    """Run ``audit`` on its own (``python -m alignability.audit``), as ``alignability audit``."""
-    return cli.main(["audit", *(argv if argv is not None else sys.argv[1:])])
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

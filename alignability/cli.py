@@ -1,16 +1,15 @@
-"""The ``alignability`` command line: solve MDPs exactly, check, list and count MDP reductions.
+"""The ``alignability`` command line: solve MDPs exactly, check, list and count MDP reductions, audit Theorems 1-2.
 
 MDP files are JSON in the format of ``FiniteMDP.to_dict`` (see ``alignability/data/`` for examples).
 Every command prints a readable table, or JSON with ``--json``. Bad input prints one line and exits
 with status 2 (a bad option value too: see :func:`at_least`); ``check`` exits with 1 when the maps are
-not a reduction; Ctrl-C prints one line and exits with 130. Extra sub-commands come from the modules in
-``COMMAND_MODULES`` (each defines ``register(subparsers)``).
+not a reduction; Ctrl-C prints one line and exits with 130. Every sub-command's options are parsed here;
+``audit`` runs :func:`alignability.audit.run_audit`.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import itertools
 import json
 import re
@@ -19,6 +18,7 @@ from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
+from .audit import print_report, run_audit
 from .generators import figure2, joint_example
 from .maps import InvalidReduction, Reduction
 from .mdp import FiniteMDP, InvalidMDP, dump, load
@@ -34,9 +34,6 @@ from .reductions import (
     reductions,
 )
 from .solve import optimal_actions, optimal_values, optimality
-
-# Modules that contribute further sub-commands, in the order `alignability --help` lists them.
-COMMAND_MODULES: tuple[str, ...] = ("alignability.audit",)
 
 
 class CliError(ValueError):
@@ -274,6 +271,24 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_audit(args: argparse.Namespace) -> int:
+    data = run_audit(
+        args.max_states,
+        args.max_actions,
+        census_states=args.census_states,
+        census_actions=args.census_actions,
+        keep=args.keep,
+        drop_one=args.drop_one,
+        progress=not (args.json or args.no_progress) and sys.stderr.isatty(),
+    )
+    if args.json:
+        json.dump(data, sys.stdout, indent=1)
+        print()
+    else:
+        print_report(data, sys.stdout)
+    return 0
+
+
 # -- parser --------------------------------------------------------------------------------------
 
 
@@ -322,8 +337,32 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="DIR",
         help="also write the example's MDPs (Figure 2's pair and the second task's) as JSON files to DIR",
     )
-    for name in COMMAND_MODULES:
-        importlib.import_module(name).register(sub)
+    p = sub.add_parser(
+        "audit",
+        help="check Theorems 1-2 exhaustively on all small MDP pairs",
+        description=(
+            "Sweep every deterministic MDP pair up to the given sizes (one per isomorphism class, rewards in "
+            "{0, 1}, gamma 1/2, point-mass start) through Theorems 1 and 2: per statement (the paper's, the "
+            "weakened one, and the weakened one with one hypothesis dropped) print how many cases met the "
+            "hypotheses, how many conclusions held, and counterexamples; test whether the paper's Assumption 1 "
+            "admits any MDP; re-check the stored minimal counterexamples. Exact arithmetic throughout."
+        ),
+    )
+    p.add_argument("--max-states", type=at_least(1), default=2, help="largest number of states swept (default 2)")
+    p.add_argument("--max-actions", type=at_least(1), default=2, help="largest number of actions swept (default 2)")
+    p.add_argument("--census-states", type=at_least(1), default=3, help="largest state count for the Assumption 1 test")
+    p.add_argument(
+        "--census-actions", type=at_least(1), default=2, help="largest action count for the Assumption 1 test"
+    )
+    p.add_argument("--keep", type=at_least(0), default=1, help="counterexamples kept per statement (default 1)")
+    p.add_argument(
+        "--drop-one",
+        action="store_true",
+        help="also sweep each weakened statement with one hypothesis false (shows which are needed; ~3x slower)",
+    )
+    p.add_argument("--json", action="store_true", help="print the results as JSON instead of text")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar (shown on a terminal)")
+    p.set_defaults(func=cmd_audit)
     return parser
 
 

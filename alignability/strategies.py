@@ -33,11 +33,11 @@ from typing import NamedTuple
 import numpy as np
 from hypothesis import strategies as st
 
+from .alignments import Policy, composite_policy, optimally_reachable, state_distribution
 from .generators import lift, relabel
 from .maps import Reduction
 from .mdp import FiniteMDP
 from .solve import optimality
-from .theorems import Policy, composite_policy, optimally_reachable, state_distribution
 
 __all__ = [
     "GAMMAS",

@@ -19,8 +19,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import networkx as nx  # noqa: E402
 
 from alignability import FiniteMDP, optimality  # noqa: E402
+from alignability.alignments import optimally_reachable  # noqa: E402
 from alignability.audit import load_counterexamples  # noqa: E402
-from alignability.theorems import optimally_reachable  # noqa: E402
 
 COLOURS = ["#8dd3c7", "#fdb462", "#bebada", "#fb8072", "#80b1d3", "#b3de69"]
 OUT = Path("docs/img")

@@ -2,16 +2,10 @@
 
 import json
 
-from alignability.audit import (
-    assumption1_census,
-    load_counterexamples,
-    main,
-    mdps_of_size,
-    recheck,
-    run_audit,
-    small_mdps,
-    sweep,
-)
+from alignability.assumption1_census import assumption1_census
+from alignability.audit import load_counterexamples, recheck, run_audit, sweep
+from alignability.cli import main
+from alignability.small_mdps import mdps_of_size, small_mdps
 from alignability.theorems import STATEMENTS, variants
 
 
@@ -59,9 +53,9 @@ def test_run_audit_data_and_cli(capsys):
     assert data["mdps"] == 3 and data["pairs"] == 9
     assert all(f["refutes"] for f in data["fixtures"])
     assert {row["theorem"] for row in data["theorems"]} == set(STATEMENTS)
-    assert main(["--max-states", "1", "--max-actions", "2", "--census-states", "2", "--json"]) == 0
+    assert main(["audit", "--max-states", "1", "--max-actions", "2", "--census-states", "2", "--json"]) == 0
     parsed = json.loads(capsys.readouterr().out)
     assert parsed["pairs"] == 9
-    assert main(["--max-states", "1", "--max-actions", "1", "--census-states", "1", "--drop-one"]) == 0
+    assert main(["audit", "--max-states", "1", "--max-actions", "1", "--census-states", "1", "--drop-one"]) == 0
     text = capsys.readouterr().out
     assert "Assumption 1" in text and "theorem2-converse" in text and "still refutes" in text

@@ -7,7 +7,7 @@ from importlib import resources
 
 import pytest
 
-from alignability.cli import COMMAND_MODULES, build_parser, main
+from alignability.cli import build_parser, main
 
 DATA = resources.files("alignability") / "data"
 X, Y = str(DATA / "figure2_x.json"), str(DATA / "figure2_y.json")
@@ -26,7 +26,6 @@ def test_help_lists_every_command(capsys):
     out = capsys.readouterr().out
     for name in ("solve", "check", "reductions", "joint", "alignable", "demo", "audit"):
         assert name in out
-    assert "alignability.audit" in COMMAND_MODULES
 
 
 def test_audit_runs_from_the_main_cli(capsys):

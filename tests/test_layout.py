@@ -90,12 +90,13 @@ def test_no_module_forwards_moved_names(package: str):
     assert shims == (["gama/__init__.py"] if package == "gama" else []), shims
 
 
-def test_no_gama_module_holds_more_than_one_idea_by_length():
+@pytest.mark.parametrize("package", ["alignability", "gama"])
+def test_no_module_holds_more_than_one_idea_by_length(package: str):
     """The line count a module of one idea stays under (450): longer ones were split along their ideas."""
     lengths = {
-        path.relative_to(ROOT).as_posix(): len(path.read_text().splitlines()) for path in (ROOT / "gama").rglob("*.py")
+        path.relative_to(ROOT).as_posix(): len(path.read_text().splitlines()) for path in (ROOT / package).rglob("*.py")
     }
-    assert len(lengths) > 50 and max(lengths.values()) > 300  # the walk finds the modules
+    assert len(lengths) > 20 and max(lengths.values()) > 300  # the walk finds the modules
     assert not {name: n for name, n in lengths.items() if n > 450}
 
 

@@ -6,6 +6,7 @@ from cases import require_cases
 from hypothesis import given, settings
 
 from alignability import check_reduction, is_covering
+from alignability.alignments import optimally_reachable, state_distribution
 from alignability.chains import policy_chain, recurrent_classes
 from alignability.predicates import covering_policy
 from alignability.strategies import (
@@ -18,7 +19,7 @@ from alignability.strategies import (
     relabellings,
     theorem2_converse_cases,
 )
-from alignability.theorems import _supported_on_optimal, optimally_reachable, state_distribution
+from alignability.theorem_cases import supported_on_optimal
 
 N = 40
 
@@ -94,7 +95,7 @@ def test_policy_strategies():
     @given(mdps().flatmap(lambda m: optimal_on_reachable_policies(m).map(lambda p: (m, p))))
     def optimal_on_reachable(case):
         m, pi = case
-        assert _supported_on_optimal(m, pi, optimally_reachable(m))
+        assert supported_on_optimal(m, pi, optimally_reachable(m))
 
     covering()
     optimal_on_reachable()

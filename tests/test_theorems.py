@@ -10,26 +10,19 @@ from hypothesis import event, given, settings
 from hypothesis import strategies as st
 
 from alignability import FiniteMDP, check_reduction, is_optimal_policy, triple_distribution
-from alignability.generators import figure2
-from alignability.predicates import covering_policy
-from alignability.strategies import mdps, policies, theorem1_cases, theorem2_converse_cases, theorem2_forward_cases
-from alignability.theorems import (
-    STATEMENTS,
-    _plays_optimally,
-    _reduction_equations,
-    _support,
+from alignability.alignments import (
     alignment_from_reduction,
-    check_theorem1,
-    check_theorem2_converse,
-    check_theorem2_forward,
     codomain_distribution,
     composite_policy,
     objectives,
     reduction_from_alignment,
-    satisfies_assumption1,
     state_distribution,
-    variants,
 )
+from alignability.generators import figure2
+from alignability.predicates import covering_policy
+from alignability.strategies import mdps, policies, theorem1_cases, theorem2_converse_cases, theorem2_forward_cases
+from alignability.theorem_cases import plays_optimally, policy_support, reduction_equations, satisfies_assumption1
+from alignability.theorems import STATEMENTS, check_theorem1, check_theorem2_converse, check_theorem2_forward, variants
 
 F = Fraction
 
@@ -78,12 +71,12 @@ def test_fast_paths_agree_with_the_reference_functions(data):
     mx = data.draw(mdps(max_states=3, max_actions=2))
     my = data.draw(mdps(max_states=3, max_actions=2))
     pi = data.draw(policies(mx))
-    assert _plays_optimally(mx, _support(pi)) == is_optimal_policy(mx, pi)
+    assert plays_optimally(mx, policy_support(pi)) == is_optimal_policy(mx, pi)
     phi = tuple(data.draw(st.integers(0, my.n_states - 1)) for _ in range(mx.n_states))
     psi = tuple(data.draw(st.integers(0, my.n_actions - 1)) for _ in range(mx.n_actions))
     check = check_reduction(mx, my, phi, psi)
     failed = {v.condition for v in check.violations}
-    assert _reduction_equations(mx, my, phi, psi) == tuple(
+    assert reduction_equations(mx, my, phi, psi) == tuple(
         c not in failed for c in ("optimality", "surjectivity", "dynamics")
     )
 
