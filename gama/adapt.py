@@ -10,12 +10,13 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
 from tqdm.auto import tqdm
 
+from gama.devices import resolve_device
 from gama.networks import Affine, BCPolicy
 from gama.rollouts import Policy
 
@@ -36,8 +37,11 @@ def behavioral_cloning(
     obs_norm: Affine | None = None,
     act_norm: Affine | None = None,
     progress: bool = False,
+    device: Any = None,
 ) -> BCPolicy:
-    """Fit a :class:`BCPolicy` to ``(observations, actions)`` pairs by minibatch Adam on the BC loss.
+    """Fit a :class:`BCPolicy` to ``(observations, actions)`` pairs by minibatch Adam on the BC loss, on ``device``
+    (:func:`gama.devices.resolve_device`; None: CUDA if torch sees one); the policy returned is on the CPU, where
+    rollouts run.
 
     The normalisers default to the data's own (standardised observations, actions scaled to [-1, 1]).
     """
@@ -52,15 +56,17 @@ def behavioral_cloning(
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(seed)
         policy = BCPolicy(obs_norm or Affine.standardize(observations), act_norm or Affine.unit_box(actions), hidden)
-    z = policy.obs_norm.normalize(torch.as_tensor(observations))
-    u = policy.act_norm.normalize(torch.as_tensor(actions))
+    device = resolve_device(device)
+    policy.to(device)
+    z = policy.obs_norm.normalize(torch.as_tensor(observations, device=device))
+    u = policy.act_norm.normalize(torch.as_tensor(actions, device=device))
     optimizer = torch.optim.Adam(policy.parameters(), lr=lr)
     for _ in tqdm(range(steps), desc="behavioural cloning", disable=not progress, leave=False):
         idx = torch.as_tensor(rng.integers(len(z), size=min(batch_size, len(z))))
         optimizer.zero_grad()
         policy.loss(z[idx], u[idx]).backward()
         optimizer.step()
-    return policy.eval()
+    return policy.cpu().eval()
 
 
 class _Composite:

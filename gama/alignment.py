@@ -125,8 +125,9 @@ class Alignment:
         batch = array[None] if single else array
         if batch.ndim != 2 or batch.shape[1] != dim:
             raise ValueError(f"{what} must have shape (N, {dim}) or ({dim},), got {array.shape}")
+        device = next(self.modules.parameters()).device  # a run's maps while it trains may be on a GPU
         with torch.no_grad():
-            out = fn(torch.as_tensor(batch)).numpy()
+            out = fn(torch.as_tensor(batch, device=device)).cpu().numpy()
         return out[0] if single else out
 
     def map_states(self, obs_x: np.ndarray) -> np.ndarray:
@@ -178,7 +179,7 @@ class Alignment:
                 raise CheckpointError(f"{path} is missing: {directory} holds no saved alignment (did the run finish?)")
         try:
             spec = json.loads(spec_path.read_text())
-            weights = torch.load(weights_path, weights_only=True)
+            weights = torch.load(weights_path, map_location="cpu", weights_only=True)
             check_sha256(
                 weights,
                 spec.pop("weights_sha256", None),

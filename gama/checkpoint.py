@@ -48,7 +48,7 @@ def restore_checkpoint(run, path: Path) -> None:
     if not path.is_file():  # a FIFO would block torch.load forever, a device never end it
         raise CheckpointError(f"{path} is not a regular file (a directory, a FIFO or a device); remove it")
     try:
-        state = torch.load(path, weights_only=True)
+        state = torch.load(path, map_location="cpu", weights_only=True)  # then copied to the run's device
         if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
             raise CheckpointError(f"{path} is not a GAMA checkpoint (format {CHECKPOINT_FORMAT!r} expected)")
     except CheckpointError:

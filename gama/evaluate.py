@@ -30,9 +30,11 @@ def evaluate(
     bc_steps: int = 3000,
     seed: int = 0,
     progress: bool = False,
+    device: Any = None,
 ) -> dict[str, Any]:
     """The numbers ``gama evaluate`` prints, as a dict (also written to ``directory/evaluation.json``);
-    ``directory`` may also name one of the saved alignment's files."""
+    ``directory`` may also name one of the saved alignment's files. The expert policies are cloned on ``device``
+    (:func:`gama.devices.resolve_device`)."""
     if rollouts < 1 or state_episodes < 1 or bc_steps < 1:
         raise UsageError(
             f"rollouts, state_episodes and bc_steps must be >= 1, got {rollouts}, {state_episodes}, {bc_steps}"
@@ -59,7 +61,7 @@ def evaluate(
         result["target"] = {}
         for task in targets:
             obs, act, _ = transitions(task_set.target[task][1])
-            expert_policy = behavioral_cloning(obs, act, seed=seed, steps=bc_steps)
+            expert_policy = behavioral_cloning(obs, act, seed=seed, steps=bc_steps, device=device)
             env = x.make(task)
             result["target"][task] = {
                 "gama_pa": mean_return(env, adapt_policy(alignment, expert_policy), seeds),

@@ -51,7 +51,7 @@ def combine_restarts(run: Run, candidates: list[Alignment], kept: int) -> Alignm
     far from the kept one (docs/experiments/gama-results.md, "Restarts and their mean"). Deterministic: a resumed
     run recombines the same."""
     within, base = run.config.average_restarts_within, candidates[kept]
-    z = torch.cat([d[0][i] for d, i in zip(run.x_data, run.eval_idx)])
+    z = torch.cat([d[0][i] for d, i in zip(run.x_data, run.eval_idx)]).cpu()  # the alignments are on the CPU
     with torch.no_grad():
         mapped = [c.modules["f"](z) for c in candidates]
     apart = [float((m - mapped[kept]).norm(dim=1).mean()) for m in mapped]
@@ -69,7 +69,7 @@ def combine_restarts(run: Run, candidates: list[Alignment], kept: int) -> Alignm
             "f_inv": copy.deepcopy(base.modules["f_inv"]).requires_grad_(True),
         }
     )
-    config, states = run.config, run.x_pooled[0]
+    config, states = run.config, run.x_pooled[0].cpu()
     optimizer = torch.optim.Adam(modules["f_inv"].parameters(), lr=config.map_lr, foreach=True)
     rng = np.random.default_rng([run.seed, 2])
     for _ in range(config.inverse_steps):

@@ -42,6 +42,7 @@ from tqdm.auto import tqdm
 from gama.alignment import Alignment
 from gama.config import GamaConfig
 from gama.demos import MAX_ABS_VALUE, check_demonstrations
+from gama.devices import resolve_device
 from gama.restarts import adopt_plain_run, combine_restarts
 from gama.rundir import RunLog, atomic_write, check_tensorboard, run_lock
 from gama.stages import Run
@@ -63,6 +64,7 @@ def align(
     progress: bool = True,
     max_steps: int | None = None,
     tensorboard: bool = False,
+    device: str | None = None,
 ) -> Alignment:
     """Learn an alignment from ``task_set``'s alignment tasks by GAMA (Algorithm 1).
 
@@ -79,6 +81,9 @@ def align(
             with the same ``out`` resumes. The alignment returned by a stopped run is marked incomplete.
         tensorboard: also write the log's numbers as TensorBoard scalars to ``out/tensorboard`` (needs ``out``
             and the ``tensorboard`` package); view them with ``tensorboard --logdir out``.
+        device: where torch trains (:func:`gama.devices.resolve_device`: "cpu", "cuda", "cuda:N"; None: CUDA if
+            torch sees one, else the CPU); recorded in the alignment's ``info["device"]``. The alignment returned
+            is on the CPU.
 
     With ``config.restarts = R > 1`` the run is made of R independent runs (in ``out/restart-0`` ...;
     restart 0 is the plain run of ``seed``, restart r draws its maps, discriminators and minibatches from the
@@ -96,6 +101,7 @@ def align(
     :class:`NonFiniteLossError` before that step is checkpointed.
     """
     check_demonstrations(task_set)
+    device = resolve_device(device)
     config = GamaConfig.for_pair(task_set.pair) if config is None else config
     out = Path(out) if out is not None else None
     if tensorboard:
@@ -104,20 +110,20 @@ def align(
     torch.set_num_threads(1)
     try:
         with run_lock(out):
-            return _align(task_set, seed, config, out, progress, max_steps, tensorboard)
+            return _align(task_set, seed, config, out, progress, max_steps, tensorboard, device)
     finally:
         torch.set_num_threads(torch_threads)
 
 
-def _align(task_set, seed, config, out, progress, max_steps, tensorboard) -> Alignment:
+def _align(task_set, seed, config, out, progress, max_steps, tensorboard, device) -> Alignment:
     if config.restarts == 1 and (out is None or not (out / "restart-0").is_dir()):
-        return _align_once(task_set, seed, config, 0, out, progress, max_steps, tensorboard)[0]
+        return _align_once(task_set, seed, config, 0, out, progress, max_steps, tensorboard, device)[0]
     if out is not None:
         adopt_plain_run(out)
     candidates, models = [], None
     for r in range(config.restarts):
         sub = out / f"restart-{r}" if out is not None else None
-        alignment, run = _align_once(task_set, seed, config, r, sub, progress, max_steps, tensorboard, models)
+        alignment, run = _align_once(task_set, seed, config, r, sub, progress, max_steps, tensorboard, device, models)
         if not alignment.info["complete"]:
             return alignment
         candidates.append(alignment)
@@ -158,12 +164,12 @@ def _passes(count: int, n: int, every: int) -> bool:
 
 
 def _align_once(
-    task_set, seed, config, restart, out, progress, max_steps, tensorboard, models=None
+    task_set, seed, config, restart, out, progress, max_steps, tensorboard, device, models=None
 ) -> tuple[Alignment, Run]:
     """One run; with ``models`` (restart 0's fitted ``pi_y,Ti`` and ``P_x``), a fresh run starts after the
     ``models`` stage with them: restarts differ in the maps and discriminators only, and their GAMA losses
     are taken under the same models."""
-    run = Run(task_set, seed, config, restart)
+    run = Run(task_set, seed, config, restart, device)
     checkpoint = out / "checkpoint.pt" if out is not None else None
     if checkpoint is not None:
         out.mkdir(parents=True, exist_ok=True)

@@ -57,8 +57,9 @@ class Run:
     the GAMA loss; :meth:`fake` makes the fake tuples of Algorithm 1. ``step`` counts updates over all stages.
     """
 
-    def __init__(self, task_set, seed: int, config: GamaConfig, restart: int = 0):
+    def __init__(self, task_set, seed: int, config: GamaConfig, restart: int = 0, device: Any = None):
         self.seed, self.config, self.restart = int(seed), config, int(restart)
+        self.device = torch.device("cpu" if device is None else device)  # gama.devices: built here, then moved
         # restart 0 draws from the seed itself, restart r > 0 from the seed sequence (seed, r)
         init_seed = self.seed
         if restart:
@@ -107,8 +108,8 @@ class Run:
             s, a, s2 = (torch.as_tensor(v) for v in side)
             return obs_norm.normalize(s), act_norm.normalize(a), obs_norm.normalize(s2)
 
-        self.x_data = [normalised(raw[t][0], norms["x_obs"], norms["x_act"]) for t in self.tasks]
-        self.y_data = [normalised(raw[t][1], norms["y_obs"], norms["y_act"]) for t in self.tasks]
+        self.x_data = [self._moved(normalised(raw[t][0], norms["x_obs"], norms["x_act"])) for t in self.tasks]
+        self.y_data = [self._moved(normalised(raw[t][1], norms["y_obs"], norms["y_act"])) for t in self.tasks]
         # where a window of discriminator_steps transitions starts inside one episode: the expert's real windows
         # and, with demo_discriminator, the self demonstrations' fake ones (else every self transition starts one)
         k = config.discriminator_steps
@@ -130,9 +131,11 @@ class Run:
             self.dynamics = Dynamics(x["obs_dim"], x["act_dim"], config.dynamics_hidden)
             d_in = (k + 1) * y["obs_dim"] + (0 if config.demo_discriminator else k * y["act_dim"])
             self.discriminators = nn.ModuleList(mlp(d_in, 1, config.discriminator_hidden) for _ in range(n))
+        for module in (self.maps, self.policies, self.dynamics, self.discriminators):
+            module.to(self.device)
         # with batched_models, the models stage trains the policies as one stacked network (gama.batched); the
         # per-task modules keep the saved format and are synchronised with it (sync_tasks)
-        self.stacked = StackedMLP([p.net for p in self.policies]) if config.batched_models else None
+        self.stacked = StackedMLP([p.net for p in self.policies]).to(self.device) if config.batched_models else None
         self.batches = TaskBatches(self.y_data) if config.batched_models else None
         policies = self.policies if self.stacked is None else self.stacked
         f, g, f_inv = self.maps["f"], self.maps["g"], self.maps["f_inv"]
@@ -162,6 +165,9 @@ class Run:
         self.step = 0
         self._trainable_stage: str | None = None  # the stage whose modules are unfrozen (_set_trainable)
         self.best: dict[str, Any] = {"loss": math.inf, "step": -1, "f": None, "g": None}
+
+    def _moved(self, tensors: Sequence[torch.Tensor]) -> tuple[torch.Tensor, ...]:
+        return tuple(t.to(self.device) for t in tensors)
 
     def sync_tasks(self, to_stacked: bool = False) -> None:
         """With ``batched_models``: copy the stacked policies' weights into the per-task ones (or, with ``to_stacked``,
@@ -414,6 +420,7 @@ class Run:
             complete=complete,
             restart=self.restart,
             best_step=self.best["step"],
+            device=str(self.device),
             gama_loss=self.best["loss"] if self.best["f"] is not None else None,
         )
         modules = alignment_modules(spec)

@@ -29,6 +29,7 @@ from gama import experiment
 from gama.baselines import QUICK_HYPER
 from gama.config import QUICK_GAMA, GamaConfig
 from gama.demos import held_out_split
+from gama.devices import resolve_device
 from gama.domains import get_domain, get_pair
 from gama.errors import UsageError
 from gama.jobs import Backend, Job, in_this_process
@@ -116,6 +117,7 @@ class Table1Config:
     hyper: dict[str, dict[str, Any]] = field(default_factory=dict)  # baseline name -> fit keyword arguments
     episodes: int | None = None  # None: about 1e5 transitions per domain (gama.datasets.episodes_for_transitions)
     eval_episodes: int = 5  # expert rollouts per alignment task for the main row (gama.metrics.expert_states)
+    device: str | None = None  # where GAMA trains (gama.devices; None: CUDA if torch sees one); not a setting
 
     def __post_init__(self) -> None:
         unknown = [m for m in self.methods if m not in ALIGNERS]
@@ -163,6 +165,7 @@ def _fitter(method: str, config: Table1Config, run_dir: Path, progress: bool) ->
                 config=GamaConfig.for_pair(task_set.pair, **config.gama),
                 out=run_dir / "gama" / f"{task_set.pair}-seed{seed}",
                 progress=progress,
+                device=config.device,
             )
 
         return fit_gama
@@ -228,7 +231,8 @@ def fit_and_score(
     config: Table1Config, out: Path, root: str | None, pair: str, method: str, seed: int, progress: bool = False
 ) -> dict[str, float]:
     """One job of Table 1: fit ``method`` on ``pair``'s training split for ``seed`` and score its state map on the
-    expert's rollouts (``error``, and ``error_up_to_symmetry``) and on the held-out demonstrations."""
+    expert's rollouts (``error``, and ``error_up_to_symmetry``) and on the held-out demonstrations; ``device``: where
+    it trained (the baselines on the CPU)."""
     from gama.metrics import state_map_error
 
     task_set, eval_states = _scoring_data(
@@ -252,7 +256,7 @@ def fit_and_score(
                 np.savez(handle, obs=eval_states, predicted=predicted)
 
         atomic_write(out / "maps" / f"{pair}-{method}.npz", write)
-    return errors
+    return {**errors, "device": str(resolve_device(config.device)) if method == "gama" else "cpu"}
 
 
 def summarise(results: dict[str, Any], config: Table1Config) -> list[dict[str, Any]]:

@@ -9,7 +9,7 @@ import dataclasses
 import json
 from pathlib import Path
 
-from gama.cli.args import at_least, root_argument, show_progress, sizes
+from gama.cli.args import at_least, device_argument, root_argument, show_progress, sizes
 from gama.config import PAIR_DEFAULTS, QUICK_GAMA, GamaConfig
 from gama.datasets import load_task_set
 from gama.domains import get_pair
@@ -50,6 +50,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="stop after this many steps, counted over all stages, and keep the checkpoint to resume "
         "from (default: run to the end)",
     )
+    device_argument(p)
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.add_argument(
         "--tensorboard",
@@ -96,6 +97,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--bc-steps", type=at_least(1), default=3000, help="behavioural-cloning steps for each pi_y,T")
     p.add_argument("--seed", type=int, default=0, help="seed of the behavioural cloning")
+    device_argument(p)
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.add_argument("--json", action="store_true", help="print the result as JSON (what evaluation.json holds)")
     p.set_defaults(func=_evaluate_command, interrupted="nothing was written")
@@ -148,6 +150,7 @@ def _align_command(args: argparse.Namespace) -> int:
         progress=show_progress(args),
         max_steps=args.max_steps,
         tensorboard=args.tensorboard,
+        device=args.device,
     )
     info = alignment.info
     if not info["complete"]:
@@ -175,7 +178,14 @@ def _evaluate_command(args: argparse.Namespace) -> int:
     from gama.evaluate import evaluate
 
     result = evaluate(
-        args.dir, args.root, args.rollouts, args.state_episodes, args.bc_steps, args.seed, progress=show_progress(args)
+        args.dir,
+        args.root,
+        args.rollouts,
+        args.state_episodes,
+        args.bc_steps,
+        args.seed,
+        progress=show_progress(args),
+        device=args.device,
     )
     if args.json:
         print(json.dumps(result, indent=2))

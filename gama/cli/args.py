@@ -61,6 +61,18 @@ def root_argument(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def device_argument(parser: argparse.ArgumentParser) -> None:
+    """``--device``, for a command that trains (:func:`gama.devices.resolve_device` reads it)."""
+    parser.add_argument(
+        "--device",
+        default=None,
+        metavar="DEVICE",
+        help="where torch trains: cpu, cuda or cuda:N (default: cuda if torch sees a GPU, else cpu); on the CPU "
+        "the numbers are the same as ever, on a GPU equal to float rounding; not a setting: a results or run "
+        "directory may be resumed on another device",
+    )
+
+
 def show_progress(args: argparse.Namespace) -> bool:
     """Whether a command draws progress bars: not with ``--no-progress``, and only where stderr is a terminal (a
     redirected stream, a log file, gets none)."""

@@ -10,6 +10,7 @@ from typing import Any
 
 from gama.cli.args import (
     at_least,
+    device_argument,
     gama_arguments,
     grid_arguments,
     grid_backend,
@@ -22,6 +23,7 @@ from gama.dail.methods import METHODS
 from gama.dail.problems import PROBLEMS, get_problem
 from gama.dail.report import plot_curves, summarise, write_tables
 from gama.dail.rl import SACSettings
+from gama.devices import resolve_device
 
 __all__ = ["register"]
 
@@ -122,6 +124,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     grid_arguments(p)
     gama_arguments(p)
+    device_argument(p)
     p.add_argument("--no-progress", action="store_true", help="hide progress bars")
     p.add_argument("--json", action="store_true", help="print the table's rows as JSON (what dail.csv holds)")
     p.set_defaults(
@@ -131,7 +134,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _main(args: argparse.Namespace) -> int:
-    overrides: dict[str, Any] = {"methods": tuple(args.methods)}
+    overrides: dict[str, Any] = {"methods": tuple(args.methods), "device": args.device}
     for name in ("seeds", "only_seeds", "alignment_ns", "adaptation_ks", "episodes"):
         if getattr(args, name) is not None:
             value = getattr(args, name)
@@ -141,6 +144,7 @@ def _main(args: argparse.Namespace) -> int:
     if args.problems:
         overrides["problems"] = tuple(get_problem(name).name for name in args.problems)
     config = (quick_config if args.quick else full_config)(**overrides)
+    resolve_device(args.device)  # an unusable --device fails here, before anything runs
     config = with_gama_overrides(config, args.gama, {get_problem(p).pair for p in config.problems})
     backend = grid_backend(args)
     out = args.out or Path("results/dail-quick" if args.quick else "results/dail")

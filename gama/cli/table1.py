@@ -9,6 +9,7 @@ from typing import Any
 
 from gama.cli.args import (
     at_least,
+    device_argument,
     gama_arguments,
     grid_arguments,
     grid_backend,
@@ -16,6 +17,7 @@ from gama.cli.args import (
     show_progress,
     with_gama_overrides,
 )
+from gama.devices import resolve_device
 from gama.domains import get_pair
 from gama.errors import UsageError
 from gama.table1 import (
@@ -81,13 +83,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     grid_arguments(p)
     gama_arguments(p)
+    device_argument(p)
     p.add_argument("--no-progress", action="store_true", help="hide progress bars")
     p.add_argument("--json", action="store_true", help="print the table's rows as JSON (what table1.csv holds)")
     p.set_defaults(func=_main)
 
 
 def _main(args: argparse.Namespace) -> int:
-    overrides: dict[str, Any] = {"pairs": tuple(args.pairs), "methods": tuple(args.methods)}
+    overrides: dict[str, Any] = {"pairs": tuple(args.pairs), "methods": tuple(args.methods), "device": args.device}
     if args.seeds is not None:
         overrides["seeds"] = args.seeds
     if args.episodes is not None:
@@ -98,6 +101,7 @@ def _main(args: argparse.Namespace) -> int:
         raise UsageError(str(err)) from None
     for pair in config.pairs:
         get_pair(pair)  # an unknown name fails here, before anything runs
+    resolve_device(args.device)  # an unusable --device fails here, before anything runs
     config = with_gama_overrides(config, args.gama, config.pairs)
     backend = grid_backend(args)
     out = args.out or Path("results/table1-quick" if args.quick else "results/table1")

@@ -33,6 +33,7 @@ from gama.dail.methods import METHODS, BCSettings, Method, eval_seeds, method_po
 from gama.dail.problems import PROBLEMS, get_problem, sanity_problem
 from gama.dail.rl import AdversarialSettings, SACSettings
 from gama.demos import TaskSet
+from gama.devices import resolve_device
 from gama.errors import UsageError
 from gama.jobs import Backend, Job, in_this_process
 
@@ -69,6 +70,7 @@ class DailConfig:
     rl: SACSettings = field(default_factory=SACSettings)  # every RL method's SAC run: budget and hyper-parameters
     baselines: dict[str, dict[str, Any]] = field(default_factory=dict)  # baseline -> fit keyword arguments (RL methods)
     adversarial: AdversarialSettings = field(default_factory=AdversarialSettings)  # TPIL's and SAIL's discriminator
+    device: str | None = None  # where GAMA, cloning and SAC train (gama.devices; None: CUDA if torch sees one)
 
     def __post_init__(self) -> None:
         for name in self.problems:
@@ -229,8 +231,10 @@ def fit_alignment(config: DailConfig, out: Path, root: str | None, pair: str, n:
         config=GamaConfig.for_pair(pair, **config.gama),
         out=_alignment_dir(out, pair, n, seed),
         progress=False,
+        device=config.device,
     )
-    return {"seconds": round(time.perf_counter() - started, 1), "gama_loss": alignment.info.get("gama_loss")}
+    seconds = round(time.perf_counter() - started, 1)
+    return {"seconds": seconds, "gama_loss": alignment.info.get("gama_loss"), "device": alignment.info["device"]}
 
 
 def _random_alignment(task_set: TaskSet, seed: int, config: DailConfig) -> Any:
@@ -241,7 +245,7 @@ def _random_alignment(task_set: TaskSet, seed: int, config: DailConfig) -> Any:
         task_set.pair,
         **{**config.gama, "model_steps": 0, "pretrain_steps": 0, "align_steps": 1, "inverse_steps": 0, "restarts": 1},
     )
-    return align(task_set, seed=seed, config=untrained, progress=False)
+    return align(task_set, seed=seed, config=untrained, progress=False, device=config.device)
 
 
 def fit_and_score(
@@ -281,9 +285,11 @@ def fit_and_score(
         hyper=config.baselines,
         progress=progress,
         adversarial=config.adversarial,
+        device=config.device,
     )
     result = score(problem, policy_for, eval_seeds(seed, config.rollouts))
-    return {**result, "seconds": round(time.perf_counter() - started, 1)}
+    seconds = round(time.perf_counter() - started, 1)
+    return {**result, "seconds": seconds, "device": str(resolve_device(config.device))}
 
 
 def run(

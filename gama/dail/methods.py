@@ -113,6 +113,7 @@ class Inputs:
     hyper: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)  # baseline -> fit keyword arguments
     adversarial: AdversarialSettings = field(default_factory=AdversarialSettings)  # TPIL's and SAIL's discriminator
     progress: bool = False  # a SAC run's progress bar
+    device: str | None = None  # where cloning and SAC train (gama.devices; None: CUDA if torch sees one)
 
     def target_demos(self, side: int) -> tuple[np.ndarray, np.ndarray]:
         """Observations and actions of every target task's first ``k`` demonstrations on ``side`` (0: self)."""
@@ -123,7 +124,9 @@ class Inputs:
         """Behavioural cloning under ``bc`` (:func:`gama.adapt.behavioral_cloning`)."""
         from gama.adapt import behavioral_cloning  # torch, only once a policy is fitted
 
-        return behavioral_cloning(obs, act, seed=self.seed, steps=self.bc.steps, hidden=self.bc.hidden)
+        return behavioral_cloning(
+            obs, act, seed=self.seed, steps=self.bc.steps, hidden=self.bc.hidden, device=self.device
+        )
 
 
 PolicyFor = Callable[[str], Policy]
@@ -223,7 +226,14 @@ def _sac(inputs: Inputs, envs: Mapping[str, gym.Env], hook: TrainingHook | None 
         raise UsageError("a SAC method needs run_dir, a directory for its checkpoints")
     run_dir = Path(inputs.run_dir)
     policy = train_sac(
-        MultiTaskEnv(envs), run_dir, inputs.rl, inputs.seed, progress=inputs.progress, desc=run_dir.name, hook=hook
+        MultiTaskEnv(envs),
+        run_dir,
+        inputs.rl,
+        inputs.seed,
+        progress=inputs.progress,
+        desc=run_dir.name,
+        hook=hook,
+        device=inputs.device,
     )
     return _same(policy)
 
@@ -300,7 +310,7 @@ def method_policy(
     ``map_states``, ``map_actions`` and ``inverse_map_states``, for the methods with one) learned on the first ``n``
     alignment tasks; ``k`` target demonstrations per target task and side; ``settings`` the rest of
     :class:`Inputs` (``rl``, ``run_dir``: a SAC method's run and checkpoints; ``hyper``, ``adversarial``,
-    ``progress``)."""
+    ``progress``, ``device``)."""
     if method not in METHODS:
         raise UnknownName(f"unknown method {method!r}; choose from: {', '.join(METHODS)}")
     return METHODS[method].fit(METHODS[method], Inputs(problem, task_set, n, k, seed, bc, alignment, **settings))

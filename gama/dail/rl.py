@@ -29,6 +29,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from gama.dail import sac_checkpoints
+from gama.devices import resolve_device
 from gama.rundir import run_lock
 
 __all__ = ["SACSettings", "AdversarialSettings", "TrainingHook", "SACPolicy", "new_sac", "train_sac"]
@@ -169,7 +170,13 @@ def _callbacks(
 
 
 def _resume(
-    out: Path, identity: dict[str, Any], env: gym.Env, settings: SACSettings, seed: int, hook: TrainingHook | None
+    out: Path,
+    identity: dict[str, Any],
+    env: gym.Env,
+    settings: SACSettings,
+    seed: int,
+    hook: TrainingHook | None,
+    device: Any = "cpu",
 ) -> tuple[Any, sac_checkpoints.ResetState, bool]:
     """SAC on ``env`` from the checkpoint in ``out`` if there is one (refused unless it is this run's and fits), else
     new from ``seed``; with the wrapper that records the env's generator states, and whether the run finished."""
@@ -180,7 +187,7 @@ def _resume(
     recorder = sac_checkpoints.ResetState(env)
     vec_env = DummyVecEnv([lambda: Monitor(recorder)])
     buffer_class = None if hook is None else hook.replay_buffer_class
-    model = new_sac(vec_env, settings, seed if checkpoint is None else None, buffer_class)
+    model = new_sac(vec_env, settings, seed if checkpoint is None else None, buffer_class, device)
     if checkpoint is None:
         return model, recorder, False
     sac_checkpoints.restore(out / sac_checkpoints.CHECKPOINT, checkpoint, model, recorder, hook)
@@ -196,10 +203,12 @@ def _unlogged(model: Any) -> Any:
     return model
 
 
-def new_sac(env: Any, settings: SACSettings, seed: int | None, replay_buffer_class: type | None = None) -> Any:
-    """An untrained SB3 SAC of ``settings`` on ``env`` (a gymnasium env or an SB3 VecEnv), seeded, on the CPU, with
-    ``replay_buffer_class`` (None: SB3's). ``seed`` None, for a model whose state is loaded next: SB3 would otherwise
-    reseed every generator (and the env's next reset)."""
+def new_sac(
+    env: Any, settings: SACSettings, seed: int | None, replay_buffer_class: type | None = None, device: Any = "cpu"
+) -> Any:
+    """An untrained SB3 SAC of ``settings`` on ``env`` (a gymnasium env or an SB3 VecEnv), seeded, on ``device``
+    (:func:`gama.devices.resolve_device`), with ``replay_buffer_class`` (None: SB3's). ``seed`` None, for a model
+    whose state is loaded next: SB3 would otherwise reseed every generator (and the env's next reset)."""
     from stable_baselines3 import SAC
 
     return _unlogged(
@@ -214,7 +223,7 @@ def new_sac(env: Any, settings: SACSettings, seed: int | None, replay_buffer_cla
             replay_buffer_class=replay_buffer_class,
             policy_kwargs={"net_arch": list(settings.hidden)},
             seed=None if seed is None else int(seed),
-            device="cpu",
+            device=resolve_device(device),
             verbose=0,
         )
     )
@@ -229,13 +238,16 @@ def train_sac(
     progress: bool = True,
     desc: str = "SAC",
     hook: TrainingHook | None = None,
+    device: Any = None,
 ) -> SACPolicy:
     """Train SAC on ``env`` for ``settings.steps`` environment steps from ``seed`` (SB3's ``seed``: the global
     generators, the action space and the env's first reset), checkpointing into ``out`` and resuming from its
     checkpoint if there is one (module docstring); return the deterministic policy. ``out`` is locked while the
     run trains (:func:`gama.rundir.run_lock`); a checkpoint of other settings or another seed is refused.
     ``hook`` (e.g. an adversarial reward, :mod:`gama.dail.adversarial`) sets SAC's replay buffer class, runs its
-    callback, and its identity and state join the checkpoint's, so a resumed run resumes it too."""
+    callback, and its identity and state join the checkpoint's, so a resumed run resumes it too. SAC trains on
+    ``device`` (:func:`gama.devices.resolve_device`; None: CUDA if torch sees one), the hook on the CPU; the
+    checkpoint records the device, which is not part of the run's identity (a run may resume on another)."""
     import torch
 
     if checkpoint_every < 1:
@@ -247,7 +259,7 @@ def train_sac(
     identity = json.loads(json.dumps(identity))  # as the checkpoint's record reads back: tuples are lists
     torch.set_num_threads(1)
     with run_lock(out):
-        model, recorder, finished = _resume(out, identity, env, settings, seed, hook)
+        model, recorder, finished = _resume(out, identity, env, settings, seed, hook, resolve_device(device))
         if not finished:
             callbacks = _callbacks(out, identity, recorder, checkpoint_every, settings.steps, progress, desc, hook)
             model.learn(settings.steps - model.num_timesteps, reset_num_timesteps=False, callback=callbacks)

@@ -62,6 +62,7 @@ def save(out: Path, identity: dict[str, Any], model: Any, recorder: ResetState |
     import torch
 
     record = {"format": _FORMAT, "identity": identity, "steps": int(model.num_timesteps), "finished": recorder is None}
+    record["device"] = str(model.device)  # where it trained (gama.devices); a resumed run may move
     tensors = {"policy": model.policy.state_dict()}
     if recorder is not None:
         buffer = model.replay_buffer
@@ -145,7 +146,7 @@ def load(out: Path, identity: dict[str, Any]) -> tuple[dict[str, Any], dict[str,
         data = _read(tensors_path)
         if hashlib.sha256(data).hexdigest() != sha256:
             raise ValueError(f"its SHA-256 is not the one {path.name} recorded")
-        tensors = torch.load(io.BytesIO(data), weights_only=True)
+        tensors = torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)  # then copied to the model's
         if not isinstance(tensors, dict):
             raise ValueError("not a dict of tensors")
     except pickle.UnpicklingError as err:  # torch's message would suggest loading it unsafely
