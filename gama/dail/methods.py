@@ -134,8 +134,8 @@ PolicyFor = Callable[[str], Policy]
 
 @dataclass(frozen=True)
 class Method:
-    """One DAIL method: its name and label, how it is fitted (``fit(inputs) -> policy_for(task)``), and what a grid
-    needs to place it."""
+    """One DAIL method: its name and label, how it is fitted (``fit(method, inputs) -> policy_for(task)``, given its
+    own record), and what a grid needs to place it."""
 
     name: str
     label: str
@@ -197,20 +197,20 @@ def proxy_envs(inputs: Inputs, state_map: str) -> dict[str, ProxyReward]:
     """Each target task's self-domain env paying a proxy reward against that task's first ``k`` expert
     demonstrations, through ``state_map``: a baseline's map fitted on the first ``n`` alignment tasks with
     ``inputs.hyper[state_map]``, or "exact", the pair's ground truth. What a proxy row's SAC trains on."""
-    problem, task_set, baseline = inputs.problem, inputs.task_set, state_map
+    problem, task_set = inputs.problem, inputs.task_set
     if state_map == "exact":
         from gama.alignment import TruthAlignment
 
-        state_map = TruthAlignment(problem.pair)
+        mapping = TruthAlignment(problem.pair)
     else:
         from gama.baselines import fitter
 
         aligned = replace(task_set, alignment={t: task_set.alignment[t] for t in problem.alignment_tasks(inputs.n)})
-        fit_kwargs = inputs.hyper.get(baseline, {})
-        state_map = fitter(baseline)(aligned, np.random.default_rng([inputs.seed, 1]), **fit_kwargs)
+        fit_kwargs = inputs.hyper.get(state_map, {})
+        mapping = fitter(state_map)(aligned, np.random.default_rng([inputs.seed, 1]), **fit_kwargs)
     demos = {task: [e.observations for e in _task_demos(task_set, task, 1, inputs.k)] for task in problem.targets}
     space = ComparisonSpace.fit(
-        state_map.map_states, [d for ds in demos.values() for d in ds], get_domain(problem.expert_domain).agent_dims
+        mapping.map_states, [d for ds in demos.values() for d in ds], get_domain(problem.expert_domain).agent_dims
     )
     x = get_domain(problem.self_domain)
     return {
