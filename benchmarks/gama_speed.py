@@ -8,6 +8,11 @@ machine is shared). Seconds per seed are the measured seconds over the fraction 
 its per-step cost); steps are Algorithm 1's one-task steps.
 
     python -m benchmarks.gama_speed --root DIR [--pairs pen-pen ...] [--steps-fraction 0.05] [--repeats 2]
+        [--variant NAME FIELD=VALUE ... [--variant ...]]
+
+``--variant`` times another setting beside the default (a name and ``GamaConfig`` fields over the pair's defaults,
+e.g. ``--variant disc64 discriminator_hidden=64,64``): how much arithmetic a lever saves, before its accuracy is
+measured on Table 1's protocol.
 
 With ``--profile STEPS``, instead: per pair and stage, where ``STEPS`` steps of the default spend their time
 (torch.profiler's operators by self CPU time), and the milliseconds of one GAMA loss and one truth error.
@@ -24,6 +29,7 @@ import time
 
 import torch
 
+from gama.cli.args import gama_override
 from gama.config import GamaConfig
 from gama.dataset_manifest import DatasetError
 from gama.datasets import load_task_set
@@ -147,7 +153,21 @@ def main(argv: list[str] | None = None) -> None:
         metavar="STEPS",
         help="time each stage eagerly and under torch.compile instead",
     )
+    parser.add_argument(
+        "--variant",
+        nargs="+",
+        action="append",
+        default=[],
+        metavar="NAME FIELD=VALUE",
+        help="another setting to time: a name and GamaConfig fields (repeatable)",
+    )
     args = parser.parse_args(argv)
+    settings = dict(SETTINGS)
+    for name, *fields in args.variant:
+        try:
+            settings[name] = dict(gama_override(field) for field in fields)
+        except argparse.ArgumentTypeError as error:
+            parser.error(f"--variant {name}: {error}")
     for name in ("profile", "compile"):
         if getattr(args, name) is not None and getattr(args, name) < 1:
             parser.error(f"--{name} takes a number of steps, at least 1; got {getattr(args, name)}")
@@ -171,7 +191,7 @@ def main(argv: list[str] | None = None) -> None:
             compare_compile(task_sets[pair], GamaConfig.for_pair(pair), args.compile)
         return
     print(f"steps fraction {args.steps_fraction}, fastest of {args.repeats}, torch {torch.__version__}, 1 thread")
-    others = [name for name in SETTINGS if name != "before"]
+    others = [name for name in settings if name != "before"]
     print(
         "| pair | tasks | before: steps a seed | before: s a seed | "
         + " | ".join(f"{n}: steps a seed | {n}: s a seed | before / {n}" for n in others)
@@ -180,8 +200,8 @@ def main(argv: list[str] | None = None) -> None:
     print("|---" * (4 + 3 * len(others)) + "|")
     for pair in args.pairs:
         task_set = task_sets[pair]
-        full = {name: GamaConfig.for_pair(pair, **options) for name, options in SETTINGS.items()}
-        seconds = {name: [] for name in SETTINGS}
+        full = {name: GamaConfig.for_pair(pair, **options) for name, options in settings.items()}
+        seconds = {name: [] for name in settings}
         for _ in range(args.repeats):
             for name, config in full.items():
                 short = scaled(config, args.steps_fraction)

@@ -877,3 +877,19 @@ def test_a_checkpoint_or_alignment_holding_objects_is_refused_in_one_line(task_s
     with pytest.raises(CheckpointError, match=r"corrupt or truncated \(UnpicklingError: Unsupported operand") as e:
         align(task_set, seed=3, config=TINY, out=tmp_path / "run", progress=False)
     assert "\n" not in str(e.value)
+
+
+def test_the_speed_benchmark_times_a_variant_beside_the_default(data_root, capsys):
+    """benchmarks.gama_speed --variant: a named setting timed beside the default in the same run, its ratio printed;
+    a field that is not GamaConfig's is refused in one line."""
+    from benchmarks import gama_speed
+
+    argv = ["--root", str(data_root), "--pairs", "pen-pen", "--steps-fraction", "0.001", "--repeats", "1"]
+    gama_speed.main([*argv, "--variant", "disc64", "discriminator_hidden=64,64"])
+    lines = capsys.readouterr().out.splitlines()
+    assert "disc64: s a seed" in lines[1] and "before / disc64" in lines[1]
+    row = [cell.strip() for cell in lines[3].split("|")[1:-1]]
+    assert row[0] == "pen-pen" and len(row) == 4 + 3 * 2 and float(row[-1]) > 0
+    with pytest.raises(SystemExit):
+        gama_speed.main([*argv, "--variant", "bad", "no_such_field=1"])
+    assert "--variant bad: expected FIELD=VALUE" in capsys.readouterr().err
