@@ -43,8 +43,12 @@ __all__ = [
     "codomain_distribution",
     "objectives",
     "optimally_reachable",
+    "policy_support",
+    "long_run_classes",
+    "sigma_matches",
     "alignment_from_reduction",
     "reduction_from_alignment",
+    "converse_construction",
 ]
 
 Policy = tuple[tuple[Fraction, ...], ...]
@@ -111,6 +115,35 @@ def long_run_distribution(m: FiniteMDP, policy: Policy) -> tuple[Fraction, ...]:
     return memoized(m, "mu", policy, lambda: stationary_distribution(policy_chain(m, policy), m.initial))
 
 
+def policy_support(pi: Policy) -> tuple[tuple[int, ...], ...]:
+    """The actions each row of ``pi`` plays with positive probability."""
+    return tuple(tuple(a for a, p in enumerate(row) if p) for row in pi)
+
+
+def long_run_classes(m: FiniteMDP, support: Sequence[Sequence[int]]) -> tuple[frozenset[int], ...]:
+    """The recurrent classes reached from ``supp(eta)`` by a policy playing the actions ``support[s]`` at ``s``
+    (any probabilities): the closed classes of its graph that the start reaches. Their union is the support of
+    the Cesàro limit, the states of positive long-run frequency (memoised)."""
+
+    def compute() -> tuple[frozenset[int], ...]:
+        closure = []
+        for s in range(m.n_states):
+            seen, stack = {s}, [s]
+            while stack:
+                u = stack.pop()
+                for a in support[u]:
+                    t = m.transitions[u][a]
+                    if t not in seen:
+                        seen.add(t)
+                        stack.append(t)
+            closure.append(seen)
+        start = set().union(*(closure[s] for s, p in enumerate(m.initial) if p))
+        recurrent = {s for s in start if all(s in closure[t] for t in closure[s])}
+        return tuple(sorted({frozenset(closure[s]) for s in recurrent}, key=min))
+
+    return memoized(m, "classes of support", tuple(tuple(sorted(row)) for row in support), compute)
+
+
 def sigma_yy(my: FiniteMDP, policy: Policy) -> Triple:
     """:func:`expert_distribution` of a policy already given as exact rows (memoised; not a copy)."""
     return memoized(my, "sigma", policy, lambda: triple_distribution(my, policy))
@@ -128,6 +161,29 @@ def sigma_xy(mx: FiniteMDP, f: tuple[int, ...], g: tuple[int, ...], policy_y: Po
                 key = (f[s], a_y, f[mx.transitions[s][g[a_y]]])
                 sigma[key] = sigma.get(key, Fraction(0)) + mass * p
     return sigma
+
+
+def sigma_matches(mx: FiniteMDP, my: FiniteMDP, f: tuple[int, ...], g: tuple[int, ...], policy_y: Policy) -> bool:
+    """Objective 2, ``sigma_xy == sigma_yy``, decided from supports wherever they decide it, exactly.
+
+    Let ``X`` be the long-run support of ``pi_x = g . pi_y . f`` and ``Y`` that of ``pi_y``. The triples of
+    ``sigma_xy`` are ``(f(s), a, f(P_x(s, g(a))))`` for ``s`` in ``X`` and ``a`` played at ``f(s)``; those of
+    ``sigma_yy`` are ``(s, a, P_y(s, a))``. So equality needs (a) ``f(X) = Y`` and (b) ``f(P_x(s, g(a))) =
+    P_y(f(s), a)`` on those triples. Given (b), ``f`` maps the chain of ``pi_x`` on ``X`` onto the chain of
+    ``pi_y``, so ``f_* mu_x`` is stationary for ``pi_y``; given (a) it lives on ``Y``. When ``Y`` is one recurrent
+    class its stationary law is unique, so ``f_* mu_x = mu_y`` and both triple laws are ``mu_y(s) pi_y(a|s)``.
+    With several classes their weights decide, and the distributions are compared exactly.
+    """
+    support_y = policy_support(policy_y)
+    played = [sorted({g[a] for a in support_y[s_y]}) for s_y in f]
+    x_support = set().union(*long_run_classes(mx, played))
+    y_classes = long_run_classes(my, support_y)
+    if {f[s] for s in x_support} != set().union(*y_classes):
+        return False
+    t_x, t_y = mx.transitions, my.transitions
+    if any(f[t_x[s][g[a]]] != t_y[f[s]][a] for s in x_support for a in support_y[f[s]]):
+        return False
+    return len(y_classes) == 1 or sigma_xy(mx, f, g, policy_y) == sigma_yy(my, policy_y)
 
 
 def state_distribution(m: FiniteMDP, pi: Sequence[Any]) -> tuple[Fraction, ...]:
@@ -212,13 +268,26 @@ def reduction_from_alignment(
     f, g = checked_state_map(mx, my, f), checked_action_map(mx, my, g)
     if len(set(g)) != len(g):
         raise ValueError(f"g: {g} is not injective; the converse construction needs an injective action map")
-    policy_y = stochastic_policy(my, pi_y)
-    policy_x = composite_policy(f, g, policy_y, mx.n_actions)
-    mu = long_run_distribution(mx, policy_x)
-    d_states, d_actions = dummy_states(my), dummy_actions(my)
-    phi = tuple(f[s] if mu[s] or not d_states else d_states[0] for s in range(mx.n_states))
-    kept = {a for row in policy_x for a, p in enumerate(row) if p} if psi_rule == "paper" else set(g)
+    support_y = policy_support(stochastic_policy(my, pi_y))
+    played = [{g[a] for a in support_y[s]} for s in f]
+    visited = set().union(*long_run_classes(mx, played))
+    kept = set().union(*played) if psi_rule == "paper" else set(g)
+    return converse_construction(f, g, visited, kept, dummy_states(my), dummy_actions(my), mx.n_actions)
+
+
+def converse_construction(
+    f: Sequence[int],
+    g: Sequence[int],
+    visited: set[int] | frozenset[int],
+    kept: set[int],
+    d_states: Sequence[int],
+    d_actions: Sequence[int],
+    n_actions_x: int,
+) -> Reduction:
+    """:func:`reduction_from_alignment` from its ingredients: ``phi = f`` on ``visited``, else the first of
+    ``d_states`` (``f`` if none); ``psi = g^-1`` on ``kept``, else the first of ``d_actions`` (action 0 if none)."""
+    phi = tuple(f[s] if s in visited or not d_states else d_states[0] for s in range(len(f)))
     inverse = {a_x: a_y for a_y, a_x in enumerate(g)}
     fallback = d_actions[0] if d_actions else 0
-    psi = tuple(inverse[a] if a in kept else fallback for a in range(mx.n_actions))
+    psi = tuple(inverse[a] if a in kept else fallback for a in range(n_actions_x))
     return Reduction(phi, psi)

@@ -19,9 +19,10 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from .audit import print_report, run_audit
+from .certificate import Range
 from .generators import figure2, joint_example
 from .maps import InvalidReduction, Reduction
-from .mdp import FiniteMDP, InvalidMDP, dump, load
+from .mdp import FiniteMDP, InvalidMDP, dump, load, write_text_atomically
 from .rationals import approximate, fraction_to_json, short_str, shown
 from .reductions import (
     alignable,
@@ -272,15 +273,27 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 
 def cmd_audit(args: argparse.Namespace) -> int:
-    data = run_audit(
-        args.max_states,
-        args.max_actions,
-        census_states=args.census_states,
-        census_actions=args.census_actions,
-        keep=args.keep,
-        drop_one=args.drop_one,
-        progress=not (args.json or args.no_progress) and sys.stderr.isatty(),
-    )
+    expert = (args.expert_max_states or args.max_states, args.expert_max_actions or args.max_actions)
+    sweep_range = Range((args.max_states, args.max_actions), expert)
+    try:
+        data = run_audit(
+            sweep_range,
+            census_states=args.census_states,
+            census_actions=args.census_actions,
+            keep=args.keep,
+            jobs=args.jobs,
+            state=args.state,
+            progress=not (args.json or args.no_progress) and sys.stderr.isatty(),
+        )
+    except KeyboardInterrupt:
+        if args.state is None:
+            raise
+        print(
+            f"alignability: interrupted; the finished units are in {args.state}: run again to resume", file=sys.stderr
+        )
+        return 130
+    if args.certificate is not None:
+        write_text_atomically(args.certificate, json.dumps(data["certificate"], indent=1) + "\n")
     if args.json:
         json.dump(data, sys.stdout, indent=1)
         print()
@@ -341,25 +354,40 @@ def build_parser() -> argparse.ArgumentParser:
         "audit",
         help="check Theorems 1-2 exhaustively on all small MDP pairs",
         description=(
-            "Sweep every deterministic MDP pair up to the given sizes (one per isomorphism class, rewards in "
-            "{0, 1}, gamma 1/2, point-mass start) through Theorems 1 and 2: per statement (the paper's, the "
-            "weakened one, and the weakened one with one hypothesis dropped) print how many cases met the "
-            "hypotheses, how many conclusions held, and counterexamples; test whether the paper's Assumption 1 "
-            "admits any MDP; re-check the stored minimal counterexamples. Exact arithmetic throughout."
+            "Sweep every deterministic MDP pair up to the given sizes (one MDP per optimality structure, which "
+            "are the same classes for every reward set with two values and every gamma; point-mass start) through "
+            "Theorems 1 and 2: per statement (the paper's, the weakened one, and the weakened one with one "
+            "hypothesis dropped) print how many cases met the hypotheses, how many conclusions held, and "
+            "counterexamples; test whether the paper's Assumption 1 admits any MDP; re-check the stored minimal "
+            "counterexamples. Exact throughout. Larger ranges: --jobs N processes, --state DIR to resume, "
+            "--certificate FILE for the counts as data."
         ),
     )
-    p.add_argument("--max-states", type=at_least(1), default=2, help="largest number of states swept (default 2)")
-    p.add_argument("--max-actions", type=at_least(1), default=2, help="largest number of actions swept (default 2)")
+    p.add_argument(
+        "--max-states", type=at_least(1), default=2, help="largest number of states of the self MDPs (default 2)"
+    )
+    p.add_argument(
+        "--max-actions", type=at_least(1), default=2, help="largest number of actions of the self MDPs (default 2)"
+    )
+    p.add_argument(
+        "--expert-max-states", type=at_least(1), help="largest number of states of the expert MDPs (default: as self)"
+    )
+    p.add_argument(
+        "--expert-max-actions", type=at_least(1), help="largest number of actions of the expert MDPs (default: as self)"
+    )
     p.add_argument("--census-states", type=at_least(1), default=3, help="largest state count for the Assumption 1 test")
     p.add_argument(
         "--census-actions", type=at_least(1), default=2, help="largest action count for the Assumption 1 test"
     )
     p.add_argument("--keep", type=at_least(0), default=1, help="counterexamples kept per statement (default 1)")
+    p.add_argument("--jobs", type=at_least(1), default=1, help="processes sweeping in parallel (default 1)")
     p.add_argument(
-        "--drop-one",
-        action="store_true",
-        help="also sweep each weakened statement with one hypothesis false (shows which are needed; ~3x slower)",
+        "--state",
+        type=Path,
+        metavar="DIR",
+        help="save each finished unit (one expert MDP) to DIR, and continue a sweep DIR holds (resumable)",
     )
+    p.add_argument("--certificate", type=Path, metavar="FILE", help="also write the sweep's certificate (JSON) to FILE")
     p.add_argument("--json", action="store_true", help="print the results as JSON instead of text")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar (shown on a terminal)")
     p.set_defaults(func=cmd_audit)

@@ -24,7 +24,7 @@ import numpy as np
 
 from .rationals import fraction_to_json, short_str, shown, to_fraction
 
-__all__ = ["FiniteMDP", "InvalidMDP", "load", "dump"]
+__all__ = ["FiniteMDP", "InvalidMDP", "load", "dump", "write_text_atomically"]
 
 DICT_KEYS = ("transitions", "rewards", "initial", "gamma")
 OPTIONAL_KEYS = ("states", "actions")
@@ -378,17 +378,22 @@ def load(path: str | os.PathLike[str]) -> FiniteMDP:
         raise InvalidMDP(f"{path}: {err}") from None
 
 
-def dump(mdp: FiniteMDP, path: str | os.PathLike[str]) -> None:
-    """Write ``mdp`` to a JSON file, atomically (a temporary file renamed into place). The temporary file is made
-    new, never opened through a link (a leftover of its name, a planted link included, is removed first), and the
-    rename replaces ``path`` itself: no write follows a symbolic link."""
+def write_text_atomically(path: str | os.PathLike[str], text: str) -> None:
+    """Write ``text`` to ``path`` atomically (a temporary file renamed into place). The temporary file is made new,
+    never opened through a link (a leftover of its name, a planted link included, is removed first), and the rename
+    replaces ``path`` itself: no write follows a symbolic link."""
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     try:
         tmp.unlink(missing_ok=True)
         fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o644)
         with os.fdopen(fd, "w") as file:
-            file.write(json.dumps(mdp.to_dict(), indent=1) + "\n")
+            file.write(text)
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
+
+
+def dump(mdp: FiniteMDP, path: str | os.PathLike[str]) -> None:
+    """Write ``mdp`` to a JSON file with :func:`write_text_atomically` (no write follows a symbolic link)."""
+    write_text_atomically(path, json.dumps(mdp.to_dict(), indent=1) + "\n")

@@ -24,13 +24,13 @@ from .alignments import (
     checked_reduction,
     checked_state_map,
     composite_policy,
-    long_run_distribution,
+    converse_construction,
+    long_run_classes,
     memoized,
     objectives,
     optimally_reachable,
-    reduction_from_alignment,
-    sigma_xy,
-    sigma_yy,
+    policy_support,
+    sigma_matches,
 )
 from .chains import policy_chain, recurrent_classes, stochastic_policy
 from .maps import Reduction
@@ -48,7 +48,6 @@ from .solve import optimal_actions, optimality
 __all__ = [
     "Case",
     "satisfies_assumption1",
-    "policy_support",
     "plays_optimally",
     "reduction_equations",
     "supported_on_optimal",
@@ -78,27 +77,27 @@ def _q_optimal(m: FiniteMDP) -> tuple[tuple[bool, ...], ...]:
     return memoized(m, "Qopt", None, lambda: _bool_table(optimal_actions(m)))
 
 
-def policy_support(pi: Policy) -> tuple[tuple[int, ...], ...]:
-    return tuple(tuple(a for a, p in enumerate(row) if p) for row in pi)
-
-
 def plays_optimally(m: FiniteMDP, support: Sequence[Sequence[int]]) -> bool:
     """A policy with these supports is optimal for ``J``: every action it plays at a state it reaches from
     ``supp(eta)`` is optimal there. The characterisation of :func:`is_optimal_policy`, on cached tables,
-    for the sweeps (the tests check that both agree)."""
-    opt = _q_optimal(m)
-    seen = {s for s, p in enumerate(m.initial) if p}
-    stack = list(seen)
-    while stack:
-        s = stack.pop()
-        for a in support[s]:
-            if not opt[s][a]:
-                return False
-            t = m.transitions[s][a]
-            if t not in seen:
-                seen.add(t)
-                stack.append(t)
-    return True
+    for the sweeps (the tests check that both agree; memoised per support)."""
+
+    def compute() -> bool:
+        opt = _q_optimal(m)
+        seen = {s for s, p in enumerate(m.initial) if p}
+        stack = list(seen)
+        while stack:
+            s = stack.pop()
+            for a in support[s]:
+                if not opt[s][a]:
+                    return False
+                t = m.transitions[s][a]
+                if t not in seen:
+                    seen.add(t)
+                    stack.append(t)
+        return True
+
+    return memoized(m, "plays optimally", tuple(tuple(sorted(row)) for row in support), compute)
 
 
 def reduction_equations(
@@ -223,7 +222,13 @@ class _ReductionCase(Case):
     @cached_property
     def pi_y_optimal_on_R_y(self) -> bool:
         """``pi_y`` plays only ``O_y``-optimal actions at every optimally reachable expert state."""
-        return supported_on_optimal(self.my, self.pi_y, optimally_reachable(self.my))
+        support = policy_support(self.pi_y)
+        return memoized(
+            self.my,
+            "optimal on R_y",
+            support,
+            lambda: supported_on_optimal(self.my, self.pi_y, optimally_reachable(self.my)),
+        )
 
     @cached_property
     def initial_into_R_y(self) -> bool:
@@ -261,7 +266,7 @@ class _ReductionCase(Case):
 
     @cached_property
     def objective2(self) -> bool:
-        return sigma_xy(self.mx, self.phi, self.g, self.pi_y) == sigma_yy(self.my, self.pi_y)
+        return sigma_matches(self.mx, self.my, self.phi, self.g, self.pi_y)
 
 
 class _AlignmentCase(Case):
@@ -293,32 +298,29 @@ class _AlignmentCase(Case):
 
     @cached_property
     def objective1(self) -> bool:
-        support_y = policy_support(self.pi_y)
-        return plays_optimally(self.mx, [sorted({self.g[a] for a in support_y[s]}) for s in self.f])
+        return plays_optimally(self.mx, self._played)
 
     @cached_property
     def objective2(self) -> bool:
-        return sigma_xy(self.mx, self.f, self.g, self.pi_y) == sigma_yy(self.my, self.pi_y)
+        return sigma_matches(self.mx, self.my, self.f, self.g, self.pi_y)
 
     @cached_property
     def support_x(self) -> frozenset[int]:
         """``supp(sigma_xx)``: self states of positive long-run frequency under ``pi_x``."""
-        policy = composite_policy(self.f, self.g, self.pi_y, self.mx.n_actions)
-        return frozenset(s for s, p in enumerate(long_run_distribution(self.mx, policy)) if p)
+        return frozenset().union(*long_run_classes(self.mx, self._played))
 
     @cached_property
     def R_y_recurrent(self) -> bool:
         """Every optimally reachable expert state has positive long-run frequency under ``pi_y``."""
-        mu = long_run_distribution(self.my, self.pi_y)
-        return all(mu[s] for s in optimally_reachable(self.my))
+        return optimally_reachable(self.my) <= frozenset().union(*long_run_classes(self.my, policy_support(self.pi_y)))
 
     @cached_property
     def dummy_state(self) -> bool:
-        return bool(dummy_states(self.my))
+        return bool(memoized(self.my, "dummy states", None, lambda: dummy_states(self.my)))
 
     @cached_property
     def dummy_action(self) -> bool:
-        return bool(dummy_actions(self.my))
+        return bool(memoized(self.my, "dummy actions", None, lambda: dummy_actions(self.my)))
 
     @cached_property
     def dummy_state_if_needed(self) -> bool:
@@ -330,8 +332,18 @@ class _AlignmentCase(Case):
         """A dummy expert action exists, or ``g`` is onto the self actions."""
         return self.dummy_action or len(set(self.g)) == self.mx.n_actions
 
+    @cached_property
+    def _played(self) -> list[set[int]]:
+        """The self actions ``pi_x`` plays at each self state."""
+        support_y = policy_support(self.pi_y)
+        return [{self.g[a] for a in support_y[s]} for s in self.f]
+
     def _constructed(self, psi_rule: str) -> Reduction:
-        return reduction_from_alignment(self.mx, self.my, self.f, self.g, self.pi_y, psi_rule)
+        """:func:`reduction_from_alignment` on the cached ingredients."""
+        kept = set().union(*self._played) if psi_rule == "paper" else set(self.g)
+        d_states = memoized(self.my, "dummy states", None, lambda: dummy_states(self.my))
+        d_actions = memoized(self.my, "dummy actions", None, lambda: dummy_actions(self.my))
+        return converse_construction(self.f, self.g, self.support_x, kept, d_states, d_actions, self.mx.n_actions)
 
     def _is_reduction(self, phi: Sequence[int], psi: Sequence[int]) -> bool:
         return all(reduction_equations(self.mx, self.my, phi, psi))

@@ -30,7 +30,7 @@ def test_help_lists_every_command(capsys):
 
 def test_audit_runs_from_the_main_cli(capsys):
     code, out, _ = run(capsys, "audit", "--max-states", "1", "--max-actions", "1", "--census-states", "1", "--json")
-    assert code == 0 and json.loads(out)["pairs"] == 1
+    assert code == 0 and json.loads(out)["certificate"]["pairs"] == 1
 
 
 def test_solve_table_and_json(capsys):

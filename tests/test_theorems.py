@@ -15,13 +15,14 @@ from alignability.alignments import (
     codomain_distribution,
     composite_policy,
     objectives,
+    policy_support,
     reduction_from_alignment,
     state_distribution,
 )
 from alignability.generators import figure2
 from alignability.predicates import covering_policy
 from alignability.strategies import mdps, policies, theorem1_cases, theorem2_converse_cases, theorem2_forward_cases
-from alignability.theorem_cases import plays_optimally, policy_support, reduction_equations, satisfies_assumption1
+from alignability.theorem_cases import plays_optimally, reduction_equations, satisfies_assumption1
 from alignability.theorems import STATEMENTS, check_theorem1, check_theorem2_converse, check_theorem2_forward, variants
 
 F = Fraction
