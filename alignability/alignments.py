@@ -24,7 +24,7 @@ from .maps import Reduction
 from .mdp import FiniteMDP
 from .predicates import covering_policy, dummy_actions, dummy_states
 from .reductions import action_section
-from .solve import is_optimal_policy, optimal_reachable_states
+from .solve import is_optimal_policy, optimal_reachable_states, reachable_along
 
 __all__ = [
     "Policy",
@@ -126,20 +126,9 @@ def long_run_classes(m: FiniteMDP, support: Sequence[Sequence[int]]) -> tuple[fr
     the Cesàro limit, the states of positive long-run frequency (memoised)."""
 
     def compute() -> tuple[frozenset[int], ...]:
-        closure = []
-        for s in range(m.n_states):
-            seen, stack = {s}, [s]
-            while stack:
-                u = stack.pop()
-                for a in support[u]:
-                    t = m.transitions[u][a]
-                    if t not in seen:
-                        seen.add(t)
-                        stack.append(t)
-            closure.append(seen)
-        start = set().union(*(closure[s] for s, p in enumerate(m.initial) if p))
-        recurrent = {s for s in start if all(s in closure[t] for t in closure[s])}
-        return tuple(sorted({frozenset(closure[s]) for s in recurrent}, key=min))
+        closure = [reachable_along(m, support, [s]) for s in range(m.n_states)]
+        recurrent = {s for s in reachable_along(m, support) if all(s in closure[t] for t in closure[s])}
+        return tuple(sorted({closure[s] for s in recurrent}, key=min))
 
     return memoized(m, "classes of support", tuple(tuple(sorted(row)) for row in support), compute)
 

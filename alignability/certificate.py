@@ -5,9 +5,10 @@ A :class:`Range` is every self MDP up to ``self_size`` (states, actions) against
 every discount give these classes). :func:`certify` runs one unit per expert MDP
 (:func:`alignability.sweep.expert_tallies` against every self MDP) in ``jobs`` processes. With a ``state`` folder
 each finished unit is appended to ``<state>/units.jsonl`` (one JSON line, flushed to disk), so a killed sweep
-continues where it stopped; the folder's ``range.json`` says which range it holds. The certificate lists the range,
-the number of classes and a digest of them, the toolkit version, and per statement the cases, how many met the
-hypotheses, how many conclusions held, the counterexamples and the first one found.
+continues where it stopped; the folder's ``range.json`` says which range it holds. Resuming trusts the folder's
+counts (each line is checked for form, not recomputed): resume only a sweep of your own. The certificate lists the
+range, the number of classes and a digest of them, the toolkit version, and per statement the cases, how many met
+the hypotheses, how many conclusions held, the counterexamples and the first one found.
 """
 
 from __future__ import annotations
@@ -100,7 +101,7 @@ def _header(sweep_range: Range, selves: list[FiniteMDP], experts: list[FiniteMDP
 
 
 def _parsed_unit(line: str, number: int, path: Path, n_experts: int) -> dict[str, Any] | None:
-    """A unit line read back and checked; ``None`` for a last line cut off mid-write."""
+    """A unit line read back and checked; ``None`` if it is not JSON."""
     try:
         unit = json.loads(line)
     except json.JSONDecodeError:
@@ -116,7 +117,9 @@ def _parsed_unit(line: str, number: int, path: Path, n_experts: int) -> dict[str
             raise InvalidState(f"{where}: {theorem} must list {sorted(variants(theorem))}; delete the folder")
         for name, counts in by_variant.items():
             ok = isinstance(counts, dict) and set(counts) == {"cases", "met", "held", "nontrivial", "counterexamples"}
-            if not ok or not all(isinstance(counts[k], int) and counts[k] >= 0 for k in ("cases", "met", "held")):
+            ok = ok and all(type(counts[k]) is int and counts[k] >= 0 for k in ("cases", "met", "held", "nontrivial"))
+            ok = ok and isinstance(counts["counterexamples"], list)
+            if not ok or not all(isinstance(c, dict) for c in counts["counterexamples"]):
                 raise InvalidState(f"{where}: {theorem} [{name}] is not a tally of counts; delete the folder")
     return unit
 
@@ -144,14 +147,13 @@ def _open_state(folder: Path, header: dict[str, Any], n_experts: int) -> tuple[d
         raise InvalidState(f"{units_path}: not a regular file; delete it")
     with os.fdopen(os.dup(fd), "rb") as file:
         data = file.read()
-    good = 0
-    for number, line in enumerate(data.split(b"\n"), 1):
-        unit = _parsed_unit(line.decode("utf-8", "replace"), number, units_path, n_experts) if line.strip() else None
+    *finished, cut = data.split(b"\n")  # what follows the last newline was cut off by a kill mid-write
+    for number, line in enumerate(finished, 1):
+        unit = _parsed_unit(line.decode("utf-8", "replace"), number, units_path, n_experts)
         if unit is None:
-            break
+            raise InvalidState(f"{units_path} line {number}: not JSON; delete the folder to start over")
         done[unit["expert"]] = unit
-        good += len(line) + 1
-    os.ftruncate(fd, min(good, len(data)))
+    os.ftruncate(fd, len(data) - len(cut))
     os.lseek(fd, 0, os.SEEK_END)
     return done, fd
 

@@ -53,6 +53,7 @@ __all__ = [
     "optimal_actions",
     "optimality",
     "optimal_reachable_states",
+    "reachable_along",
     "is_optimal_policy",
     "optimal_policy",
 ]
@@ -357,19 +358,26 @@ def optimal_policy(m: FiniteMDP) -> tuple[int, ...]:
     return tuple(int(np.argmax(row)) for row in optimal_actions(m))
 
 
-def _reachable(m: FiniteMDP, allowed: np.ndarray) -> np.ndarray:
-    """Boolean (S,): states reachable from ``supp(initial)`` along pairs ``(s, a)`` with ``allowed[s, a]``."""
-    seen = np.zeros(m.n_states, dtype=bool)
-    queue = deque(s for s, p in enumerate(m.initial) if p > 0)
-    seen[list(queue)] = True
+def reachable_along(
+    m: FiniteMDP, actions: Sequence[Iterable[int]], sources: Iterable[int] | None = None
+) -> frozenset[int]:
+    """The states reachable from ``sources`` (default ``supp(initial)``) along the actions ``actions[s]`` at each
+    state ``s``: with a policy's supports, the states it can visit."""
+    seen = {s for s, p in enumerate(m.initial) if p > 0} if sources is None else set(sources)
+    queue = deque(seen)
     while queue:
         s = queue.popleft()
-        for a in np.flatnonzero(allowed[s]):
+        for a in actions[s]:
             t = m.transitions[s][a]
-            if not seen[t]:
-                seen[t] = True
+            if t not in seen:
+                seen.add(t)
                 queue.append(t)
-    return seen
+    return frozenset(seen)
+
+
+def _reachable(m: FiniteMDP, allowed: np.ndarray) -> np.ndarray:
+    """Boolean (S,): states reachable from ``supp(initial)`` along pairs ``(s, a)`` with ``allowed[s, a]``."""
+    return np.isin(np.arange(m.n_states), list(reachable_along(m, [np.flatnonzero(row) for row in allowed])))
 
 
 def _read_only(a: np.ndarray) -> np.ndarray:

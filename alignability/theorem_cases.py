@@ -43,7 +43,7 @@ from .predicates import (
     is_paper_unichain,
     is_standard_unichain,
 )
-from .solve import optimal_actions, optimality
+from .solve import optimal_actions, optimality, reachable_along
 
 __all__ = [
     "Case",
@@ -84,18 +84,7 @@ def plays_optimally(m: FiniteMDP, support: Sequence[Sequence[int]]) -> bool:
 
     def compute() -> bool:
         opt = _q_optimal(m)
-        seen = {s for s, p in enumerate(m.initial) if p}
-        stack = list(seen)
-        while stack:
-            s = stack.pop()
-            for a in support[s]:
-                if not opt[s][a]:
-                    return False
-                t = m.transitions[s][a]
-                if t not in seen:
-                    seen.add(t)
-                    stack.append(t)
-        return True
+        return all(opt[s][a] for s in reachable_along(m, support) for a in support[s])
 
     return memoized(m, "plays optimally", tuple(tuple(sorted(row)) for row in support), compute)
 

@@ -20,7 +20,9 @@ its optimum: the Jensen-Shannon divergence). :func:`align_sampled` follows Algor
 demonstrations: a tabular BC expert policy and dynamics model, one tabular discriminator per task. The
 maps are read off by argmax into an ``alignability`` :class:`~alignability.Reduction`, which
 :func:`~alignability.check_reduction` checks exactly. The chain quantities both modes differentiate through
-(occupancy, Cesàro limit, ``sigma``) are :mod:`gama.finite_chains`.
+(occupancy, Cesàro limit, ``sigma``) are :mod:`gama.finite_chains`. Both objectives see the maps only on the
+states reached from each task's start (:mod:`alignability.occupancy_support`), so a state no optimal policy
+reaches is left to the logits' drift.
 """
 
 from __future__ import annotations

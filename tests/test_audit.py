@@ -21,7 +21,7 @@ from alignability.alignments import (
 from alignability.assumption1_census import assumption1_census
 from alignability.audit import load_counterexamples, recheck, run_audit
 from alignability.case_tables import all_maps, equations, policy_graph, tables
-from alignability.certificate import UNITS, InvalidState, Range, certify
+from alignability.certificate import UNITS, InvalidState, Range, certify, classes_digest
 from alignability.cli import main
 from alignability.small_mdps import _structures, canonical_structure, mdps_of_size, small_mdps, structures_from_rewards
 from alignability.sweep import _policies, sweep
@@ -168,6 +168,24 @@ def test_the_committed_certificate_of_the_smallest_range_is_reproduced():
     assert (weak["cases"], weak["met"], weak["held"], weak["nontrivial"]) == (1954057, 18719, 18719, 8754)
 
 
+def test_the_committed_certificates_are_of_todays_classes_and_hold_the_weakened_statements():
+    """Every committed certificate names the classes the enumeration gives today (count and digest), its counts
+    are consistent, and no weakened statement has a counterexample."""
+    files = sorted(p.name for p in CERTIFICATES.iterdir() if p.name.endswith(".json"))
+    assert files == ["self-2x2--expert-2x2.json", "self-2x2--expert-3x2.json", "self-3x2--expert-2x2.json"]
+    for name in files:
+        cert = json.loads((CERTIFICATES / name).read_text())
+        sweep_range = Range(tuple(cert["range"]["self"]), tuple(cert["range"]["expert"]))
+        assert f"{sweep_range.name}.json" == name
+        selves, experts = sweep_range.mdps()
+        assert (cert["self_classes"], cert["expert_classes"]) == (len(selves), len(experts))
+        assert cert["classes_digest"] == classes_digest(selves + experts)
+        for theorem, by_variant in cert["statements"].items():
+            assert by_variant["weakened"]["met"] > 0 and by_variant["weakened"]["counterexamples"] == 0, theorem
+            for row in by_variant.values():
+                assert row["cases"] >= row["met"] >= row["held"] and row["counterexamples"] == row["met"] - row["held"]
+
+
 def test_a_killed_sweep_resumes_to_the_same_certificate(tmp_path):
     small = Range((2, 2), (2, 1))
     whole = certify(small)
@@ -187,6 +205,9 @@ def test_a_state_folder_of_another_sweep_is_refused(tmp_path, capsys):
         certify(Range((1, 2), (1, 2)), state=state)
     (state / UNITS).write_text('{"expert": 0, "tallies": {}}\n{"expert": 1}\n')
     with pytest.raises(InvalidState, match="line 1: tallies must name"):
+        certify(Range((1, 1), (1, 2)), state=state)
+    (state / UNITS).write_text("not json\n")  # only a last line without its newline may be cut off
+    with pytest.raises(InvalidState, match="line 1: not JSON"):
         certify(Range((1, 1), (1, 2)), state=state)
     link = tmp_path / "link"
     link.symlink_to(state)

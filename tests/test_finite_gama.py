@@ -11,15 +11,26 @@ import torch
 
 from alignability import (
     FiniteMDP,
+    check_reduction,
     count_reductions,
+    joint_reductions,
     occupancy_measure,
     policy_chain,
     stationary_distribution,
     triple_distribution,
 )
+from alignability.alignments import optimally_reachable
 from alignability.generators import figure2, random_mdp, relabel
+from alignability.occupancy_support import reached_states
 from benchmarks import discrete_alignment
-from gama.finite import FiniteConfig, align_exact, align_exact_prefixes, exact_objective, exact_targets
+from gama.finite import (
+    FiniteAlignment,
+    FiniteConfig,
+    align_exact,
+    align_exact_prefixes,
+    exact_objective,
+    exact_targets,
+)
 from gama.finite_chains import cesaro_limit, composite_policy, occupancy, triple
 from gama.finite_chains import policy_chain as torch_chain
 
@@ -167,3 +178,72 @@ def test_experiment_bad_option_is_one_line_and_exit_2(capsys):
     assert discrete_alignment.main(["--instances", "0"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--instances" in err
+
+
+@pytest.mark.parametrize("family", ["half-start", "off-path"])
+def test_partial_support_families_are_valid(family):
+    """Nine tasks on shared dynamics, a start on part of the states, and the planted map a reduction of each."""
+    unseen = []
+    for seed in range(6):
+        inst = discrete_alignment.instance(seed, family)
+        (mx0, my0), n = inst.tasks[0], discrete_alignment.N_VALUES[-1]
+        assert len(inst.tasks) == n + 1
+        for mx, my in inst.tasks:
+            assert (mx.transitions, my.transitions) == (mx0.transitions, my0.transitions)
+            assert 0 < sum(1 for p in mx.initial if p) < mx.n_states
+            assert check_reduction(mx, my, *inst.planted)
+        unseen.append(discrete_alignment.n_unseen(inst.tasks[:n]))
+        if family == "off-path":  # state 3 is reachable from the start, but only off every optimal policy
+            uniform = [[Fraction(1, 2)] * 2] * my0.n_states
+            assert 3 in reached_states(my0, uniform)
+            assert all(3 not in optimally_reachable(my) for _, my in inst.tasks)
+    assert min(unseen) >= (family == "off-path") and max(unseen) > 0  # some states no objective can see
+    assert discrete_alignment.n_unseen(discrete_alignment.instance(0, "ring").tasks[:1]) == 0  # full support
+
+
+def _hard(phi: tuple[int, ...], psi: tuple[int, ...], n_states_y: int) -> FiniteAlignment:
+    """A learned alignment whose read-off is ``(phi, psi)``, ``psi`` a permutation: one-hot ``f``, ``g = psi^-1``."""
+    f = np.eye(n_states_y)[list(phi)]
+    g = np.eye(len(psi))[np.argsort(psi)]
+    return FiniteAlignment(f, g, 0.0, np.zeros(1))
+
+
+def test_failure_cause_separates_unseen_from_seen_states():
+    """The planted map of an off-path instance, changed only at the self state it sends to the expert's
+    absorbing state (which no objective sees), is an ``unseen`` failure; changed at a state the objectives
+    see as well, a ``seen`` one."""
+    inst = discrete_alignment.instance(1, "off-path")
+    tasks, members = inst.tasks[:2], list(joint_reductions(inst.tasks[:2]))
+    phi, psi = inst.planted
+    pit = phi.index(3)
+    core = [s for s in range(4) if s != pit]
+    unseen = tuple(phi[core[0]] if s == pit else phi[s] for s in range(4))
+    learned = _hard(unseen, psi, 4)
+    assert learned.reduction == (unseen, psi)
+    assert pit not in discrete_alignment.seen_states(tasks, learned)  # the hypothesis: the change is unseen
+    row = discrete_alignment._outcome(inst, 2, learned, members)
+    assert not row["in_gamma_n"] and row["cause"] == "unseen"
+    seen = tuple(phi[core[1]] if s == core[0] else phi[core[0]] if s == core[1] else v for s, v in enumerate(unseen))
+    row = discrete_alignment._outcome(inst, 2, _hard(seen, psi, 4), members)
+    assert not row["in_gamma_n"] and row["cause"] == "seen"
+    assert discrete_alignment._outcome(inst, 2, _hard(phi, psi, 4), members)["cause"] == ""  # in Γ(N): no cause
+
+
+def test_experiment_resumes_where_it_stopped(tmp_path, capsys):
+    out = tmp_path / "run"
+    common = ["--quick", "--families", "half-start", "off-path", "--episodes", "2", "--out", str(out)]
+    assert discrete_alignment.main([*common, "--instances", "1"]) == 0
+    assert discrete_alignment.main([*common, "--instances", "2", "--resume"]) == 0
+    assert "2 instances (1 run now)" in capsys.readouterr().out
+    with open(out.with_suffix(".csv")) as fh:
+        rows = list(csv.DictReader(fh))
+    assert sorted({(r["seed"], r["family"]) for r in rows}) == [("0", "half-start"), ("1", "off-path")]
+    assert {r["start_states"] for r in rows} == {"2", "3"}
+    out.with_suffix(".csv").write_text("seed,other\n")
+    assert discrete_alignment.main([*common, "--resume"]) == 2
+    assert "--resume" in capsys.readouterr().err
+
+
+def test_unknown_family_names_the_field():
+    with pytest.raises(ValueError, match="family"):
+        discrete_alignment.instance(0, "torus")
