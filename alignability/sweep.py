@@ -241,6 +241,7 @@ def _theorem2_forward(block: Block, my: FiniteMDP, y: Tables, out: dict[str, Tal
     policies = my.memo(("sweep", "covering policies"), lambda: _covering_policies(my))
     probe = theorem1_case(block.mdps[0], my, (phis[0], psis[0]), [0] * my.n_actions, policies[0])
     space |= _per_policy(probe, policies, ("pi_y_covering", "single_optimal_class"))
+    # the proof's g: a section of psi (it does not depend on phi)
     sections = [action_section(Reduction(tuple(phis[0]), tuple(map(int, q))), my.n_actions) for q in psis]
     shape = (len(block.mdps), len(phis), len(psis), len(policies))
     objective1, objective2 = np.zeros(shape, dtype=bool), np.zeros(shape, dtype=bool)
@@ -278,10 +279,8 @@ def _theorem2_converse(block: Block, my: FiniteMDP, y: Tables, out: dict[str, Ta
     names = ("objective1", "objective2", "dummy_state_if_needed", "constructed_is_reduction")
     names += ("paper_construction_is_reduction", "paper_psi_inverts_g")
     tables_mgrf = {n: np.zeros(shape, dtype=bool) for n in names}
-    inverts, phi_f = (
-        np.zeros(len(sections), dtype=bool),
-        np.zeros((len(block.mdps), len(sections), len(fs)), dtype=bool),
-    )
+    inverts = np.zeros(len(sections), dtype=bool)  # psi_inverts_g
+    phi_f = np.zeros((len(block.mdps), len(sections), len(fs)), dtype=bool)  # reduction_with_phi_equal_f
     for gi, g in enumerate(sections):
         if len(set(g)) != k_y:  # every statement of the converse assumes an injective g (the tables stay false)
             continue
@@ -298,10 +297,9 @@ def _theorem2_converse(block: Block, my: FiniteMDP, y: Tables, out: dict[str, Ta
             tables_mgrf["objective1"][:, gi, r] = values["objective1"]
             tables_mgrf["objective2"][:, gi, r] = values["objective2"]
             tables_mgrf["dummy_state_if_needed"][:, gi, r] = visited.all(axis=2) | bool(d_states)
-            tables_mgrf["constructed_is_reduction"][:, gi, r] = equations(x, y, phi, image_psi[None, None])[
-                "reduction"
-            ][:, :, 0]
+            constructed = equations(x, y, phi, image_psi[None, None])["reduction"][:, :, 0]
             paper = equations(x, y, phi, paper_psi[:, None, :])["reduction"][:, :, 0]
+            tables_mgrf["constructed_is_reduction"][:, gi, r] = constructed
             tables_mgrf["paper_construction_is_reduction"][:, gi, r] = paper
             tables_mgrf["paper_psi_inverts_g"][:, gi, r] = (paper_psi[:, list(g)] == np.arange(k_y)).all(axis=1)[None]
     space |= {n: (t, "mgrf") for n, t in tables_mgrf.items()}
