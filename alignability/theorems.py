@@ -173,13 +173,13 @@ def _closure(name: str) -> set[str]:
 NOT_DROPPED = {"theorem2-forward": {"pi_y_covering"}, "theorem2-converse": {"g_injective"}}
 
 
-def variants(theorem: str, drop_one: bool = True) -> dict[str, Variant]:
-    """The theorem's statements (:data:`STATEMENTS`) and, with ``drop_one``, for each hypothesis ``h`` of
-    the weakened statement the variant ``"without h"``: all other hypotheses hold and ``h`` fails (a
-    counterexample to it shows ``h`` is needed)."""
+def variants(theorem: str) -> dict[str, Variant]:
+    """The theorem's statements (:data:`STATEMENTS`) and, for each hypothesis ``h`` of the weakened statement,
+    the *drop-one* variant ``"without h"``: all other hypotheses hold and ``h`` fails (a counterexample to it
+    shows ``h`` is needed)."""
     out = dict(STATEMENTS[theorem])
     weak, paper = out["weakened"], out["paper"]
-    for h in weak.hypotheses if drop_one else ():
+    for h in weak.hypotheses:
         if h in NOT_DROPPED.get(theorem, ()):
             continue
         kept = [x for x in weak.hypotheses if x != h]
