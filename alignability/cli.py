@@ -275,6 +275,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
 def cmd_audit(args: argparse.Namespace) -> int:
     expert = (args.expert_max_states or args.max_states, args.expert_max_actions or args.max_actions)
     sweep_range = Range((args.max_states, args.max_actions), expert)
+    if args.certificate is not None and (args.certificate.is_dir() or not args.certificate.parent.is_dir()):
+        raise CliError(f"--certificate {args.certificate}: name a file in an existing folder")
     try:
         data = run_audit(
             sweep_range,
@@ -293,7 +295,10 @@ def cmd_audit(args: argparse.Namespace) -> int:
         )
         return 130
     if args.certificate is not None:
-        write_text_atomically(args.certificate, json.dumps(data["certificate"], indent=1) + "\n")
+        try:
+            write_text_atomically(args.certificate, json.dumps(data["certificate"], indent=1) + "\n")
+        except OSError as error:
+            raise CliError(f"--certificate {args.certificate}: not written ({error.strerror})") from None
     if args.json:
         json.dump(data, sys.stdout, indent=1)
         print()

@@ -200,7 +200,18 @@ def _per_policy(case: Any, policies: Sequence[tuple], names: Sequence[str]) -> d
     return {n: (np.array([case.but(pi_y=p).value(n) for p in policies]), "r") for n in names}
 
 
-def _reduction_space(block: Block, my: FiniteMDP, y: Tables) -> tuple[np.ndarray, np.ndarray, dict[str, Factor]]:
+def _reduction_space(
+    block: Block, my: FiniteMDP, y: Tables, shared: dict[str, Any]
+) -> tuple[np.ndarray, np.ndarray, dict[str, Factor]]:
+    """Every ``(phi, psi)`` and the hypotheses they decide, computed once per block for Theorem 1 and Theorem 2
+    (=>) (``shared``); each caller gets its own copy of the table dict to add to."""
+    if "reductions" not in shared:
+        shared["reductions"] = _reductions(block, my, y)
+    phis, psis, space = shared["reductions"]
+    return phis, psis, dict(space)
+
+
+def _reductions(block: Block, my: FiniteMDP, y: Tables) -> tuple[np.ndarray, np.ndarray, dict[str, Factor]]:
     x = block.tables
     (n_x, k_x), (n_y, k_y) = x.transitions.shape[1:], y.transitions.shape[1:]
     phis, psis = all_maps(n_x, n_y), all_maps(k_x, k_y)
@@ -210,8 +221,8 @@ def _reduction_space(block: Block, my: FiniteMDP, y: Tables) -> tuple[np.ndarray
     return phis, psis, space
 
 
-def _theorem1(block: Block, my: FiniteMDP, y: Tables, out: dict[str, Tally], keep: int) -> None:
-    phis, psis, space = _reduction_space(block, my, y)
+def _theorem1(block: Block, my: FiniteMDP, y: Tables, out: dict[str, Tally], keep: int, shared: dict[str, Any]) -> None:
+    phis, psis, space = _reduction_space(block, my, y, shared)
     k_x, k_y = block.tables.transitions.shape[2], my.n_actions
     sections = list(product(range(k_x), repeat=k_y))
     policies = my.memo(("sweep", "policies"), lambda: _policies(my))
@@ -236,8 +247,10 @@ def _theorem1(block: Block, my: FiniteMDP, y: Tables, out: dict[str, Tally], kee
     _tally("theorem1", space, "mpqgr", shape, (_merges(phis), "p"), checker, out, keep)
 
 
-def _theorem2_forward(block: Block, my: FiniteMDP, y: Tables, out: dict[str, Tally], keep: int) -> None:
-    phis, psis, space = _reduction_space(block, my, y)
+def _theorem2_forward(
+    block: Block, my: FiniteMDP, y: Tables, out: dict[str, Tally], keep: int, shared: dict[str, Any]
+) -> None:
+    phis, psis, space = _reduction_space(block, my, y, shared)
     policies = my.memo(("sweep", "covering policies"), lambda: _covering_policies(my))
     probe = theorem1_case(block.mdps[0], my, (phis[0], psis[0]), [0] * my.n_actions, policies[0])
     space |= _per_policy(probe, policies, ("pi_y_covering", "single_optimal_class"))
@@ -260,7 +273,9 @@ def _theorem2_forward(block: Block, my: FiniteMDP, y: Tables, out: dict[str, Tal
     _tally("theorem2-forward", space, "mpqr", shape, (_merges(phis), "p"), checker, out, keep)
 
 
-def _theorem2_converse(block: Block, my: FiniteMDP, y: Tables, out: dict[str, Tally], keep: int) -> None:
+def _theorem2_converse(
+    block: Block, my: FiniteMDP, y: Tables, out: dict[str, Tally], keep: int, shared: dict[str, Any]
+) -> None:
     if not all("g_injective" in v.hypotheses for v in variants("theorem2-converse").values()):
         raise AssertionError("the converse's tables assume that every statement has an injective g")
     x = block.tables
@@ -329,8 +344,9 @@ def expert_tallies(
     out = {t: {name: Tally() for name in variants(t)} for t in theorems}
     y = tables([my])
     for block in selves:
+        shared: dict[str, Any] = {}  # what two theorems share for this block
         for theorem in theorems:
-            THEOREMS[theorem](block, my, y, out[theorem], keep)
+            THEOREMS[theorem](block, my, y, out[theorem], keep, shared)
     return out
 
 

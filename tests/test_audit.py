@@ -213,6 +213,16 @@ def test_a_state_folder_of_another_sweep_is_refused(tmp_path, capsys):
     link.symlink_to(state)
     assert main(["audit", "--max-states", "1", "--max-actions", "1", "--census-states", "1", "--state", str(link)]) == 2
     assert capsys.readouterr().err.startswith(f"alignability: error: --state {link}: not a folder")
+    missing = tmp_path / "no such folder" / "cert.json"
+    assert (
+        main(
+            ["audit", "--max-states", "1", "--max-actions", "1", "--census-states", "1", "--certificate", str(missing)]
+        )
+        == 2
+    )
+    assert (
+        capsys.readouterr().err == f"alignability: error: --certificate {missing}: name a file in an existing folder\n"
+    )
 
 
 # -- the census, the stored counterexamples, the command line --------------------------------------
